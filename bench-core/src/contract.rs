@@ -1,0 +1,76 @@
+//! The boundary between the internal frame and the observation contract
+//! `roadtest.obs.v1`, whose ego frame follows CARLA (where the seed policy was
+//! trained): x forward, y to the RIGHT, z up; steering positive = right.
+//!
+//! Internally everything is OpenDRIVE's right-handed frame (y to the left, headings
+//! counter-clockwise, a left turn is a positive heading change). This module is the only
+//! place that flips the sign; every encoder and every policy adapter goes through it.
+
+use crate::geom::{Point2, Pose2};
+
+/// A world point in the contract's ego frame: (x forward, y right), metres.
+pub fn world_to_ego(ego: &Pose2, point: &Point2) -> [f64; 2] {
+    let local = ego.to_local(point);
+    [local.x, -local.y]
+}
+
+/// A contract-frame ego point (x forward, y right) back in the world frame.
+pub fn ego_to_world(ego: &Pose2, ego_point: [f64; 2]) -> Point2 {
+    ego.from_local(ego_point[0], -ego_point[1])
+}
+
+/// Contract steering (positive = right, [-1, 1]) to the internal convention
+/// (positive = left, the sign of the resulting yaw rate).
+pub fn steer_to_internal(steer_contract: f64) -> f64 {
+    -steer_contract
+}
+
+/// Internal steering (positive = left) to the contract's (positive = right).
+pub fn steer_to_contract(steer_internal: f64) -> f64 {
+    -steer_internal
+}
+
+/// A lateral velocity in the ego frame, internal (positive left) to contract (positive right).
+pub fn lateral_to_contract(lateral_left_mps: f64) -> f64 {
+    -lateral_left_mps
+}
+
+/// CARLA's yaw in degrees (clockwise seen from above, since its y points the other way)
+/// for an internal heading in radians.
+pub fn heading_to_carla_yaw_deg(heading_rad: f64) -> f64 {
+    -heading_rad.to_degrees()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::FRAC_PI_2;
+
+    #[test]
+    fn point_to_the_right_has_positive_y() {
+        // Ego at the origin facing east; a point 3 m south is on its right.
+        let ego = Pose2::new(0.0, 0.0, 0.0);
+        let [x, y] = world_to_ego(&ego, &Point2::new(2.0, -3.0));
+        assert!((x - 2.0).abs() < 1e-12);
+        assert!((y - 3.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn rotated_ego_frame() {
+        // Facing north: east is to the right.
+        let ego = Pose2::new(1.0, 1.0, FRAC_PI_2);
+        let [x, y] = world_to_ego(&ego, &Point2::new(4.0, 6.0));
+        assert!((x - 5.0).abs() < 1e-12, "forward {x}");
+        assert!((y - 3.0).abs() < 1e-12, "right {y}");
+        let back = ego_to_world(&ego, [x, y]);
+        assert!((back - Point2::new(4.0, 6.0)).norm() < 1e-12);
+    }
+
+    #[test]
+    fn steering_and_yaw_flip_sign() {
+        assert_eq!(steer_to_internal(0.3), -0.3);
+        assert_eq!(steer_to_contract(steer_to_internal(-0.7)), -0.7);
+        assert_eq!(lateral_to_contract(1.5), -1.5);
+        assert!((heading_to_carla_yaw_deg(FRAC_PI_2) + 90.0).abs() < 1e-12);
+    }
+}

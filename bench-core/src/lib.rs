@@ -1,0 +1,20 @@
+//! bench-core: roadtest's simulator and evaluation engine.
+//!
+//! Owns the map layer ([`map`]: OpenDRIVE through `xodr`, repaired, with travel-ordered
+//! lane queries, spawn points, maneuvers and routes), the built-in procedural towns
+//! ([`towns`]), planar geometry in the internal frame ([`geom`]), the one conversion to
+//! the observation contract's CARLA-style ego frame ([`contract`]), and top-down
+//! pictures ([`viz`]). Later: the world (rapier3d), sensors, the episode monitor,
+//! protocols and metrics.
+//!
+//! Must not touch: ONNX engines and policy files (the `policies` crate), training and
+//! burn (the `training` crate), command-line parsing, progress bars and exit codes (the
+//! `roadtest` binary). Nothing here prints.
+
+pub mod contract;
+pub mod fsutil;
+pub mod geom;
+pub mod map;
+pub mod report;
+pub mod towns;
+pub mod viz;

@@ -1,0 +1,333 @@
+//! The map layer: any OpenDRIVE file loaded through `xodr` (after [`repair`]), with the
+//! queries a simulator needs every step, all in the direction of travel.
+//!
+//! `xodr` stores lane centrelines in geometry (+s) order and returns headings and
+//! offsets in that order. [`RoadMap`] copies every driving lane's centreline once, in
+//! travel order, so that no query below ever flips a sign: s runs with the traffic,
+//! headings point with the traffic and lateral offsets are positive to the left of it.
+
+pub mod repair;
+
+mod graph;
+mod index;
+mod lanes;
+mod spawn;
+
+use std::collections::{BTreeMap, HashMap};
+use std::path::Path;
+
+pub use graph::{LANE_CHANGE_PENALTY_M, Route, RouteError};
+pub use lanes::{LaneErrors, LaneProjection, LaneTracker, Surface};
+pub use repair::RepairAction;
+pub use spawn::{Branch, Fork, Maneuver, SpawnPoint, SpawnRules};
+
+use crate::geom::{Point2, Vector2};
+use index::LaneGrid;
+
+/// Dense index of a driving lane in [`RoadMap::lanes`]. Stable for a given file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct LaneIx(pub u32);
+
+/// A place on a driving lane's centreline: `s_m` is arc length along the centreline
+/// from the lane's entry end, in the direction of travel.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LanePoint {
+    pub lane: LaneIx,
+    pub s_m: f64,
+}
+
+/// Why a map could not be used.
+#[derive(Debug, thiserror::Error)]
+pub enum MapError {
+    #[error("{path}: cannot read the map file: {source}")]
+    Read {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error("{path}: not a usable OpenDRIVE file: {message}")]
+    Import { path: String, message: String },
+    #[error(
+        "{path}: the map has no driving lanes ({lanes} lanes of other types); roadtest needs at least one lane of type \"driving\""
+    )]
+    NoDrivingLanes { path: String, lanes: usize },
+}
+
+/// One importer warning, with its kind (the `xodr::Warning` variant) for grouping.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MapWarning {
+    pub kind: String,
+    pub message: String,
+}
+
+/// One driving lane in travel order.
+#[derive(Debug, Clone)]
+pub struct DrivingLane {
+    pub id: xodr::LaneId,
+    pub road_od_id: String,
+    pub od_lane_id: i32,
+    pub section: usize,
+    pub junction_od_id: Option<String>,
+    /// Travel runs against the file's +s direction.
+    pub backward: bool,
+    pub successors: Vec<LaneIx>,
+    pub predecessors: Vec<LaneIx>,
+    /// Same-direction lanes beside this one (lane-change targets).
+    pub neighbors: Vec<LaneIx>,
+    points: Vec<Point2>,
+    tangents: Vec<Vector2>,
+    cum_s: Vec<f64>,
+    widths_m: Vec<f64>,
+}
+
+impl DrivingLane {
+    pub fn length_m(&self) -> f64 {
+        *self.cum_s.last().unwrap_or(&0.0)
+    }
+    pub fn in_junction(&self) -> bool {
+        self.junction_od_id.is_some()
+    }
+    /// Centreline vertices in travel order.
+    pub fn points(&self) -> &[Point2] {
+        &self.points
+    }
+    pub fn width_at(&self, s_m: f64) -> f64 {
+        let (i, t) = self.locate(s_m);
+        self.widths_m[i] * (1.0 - t) + self.widths_m[i + 1] * t
+    }
+    /// Segment index and fraction within it for arc length `s_m` (clamped).
+    fn locate(&self, s_m: f64) -> (usize, f64) {
+        let s = s_m.clamp(0.0, self.length_m());
+        let last = self.points.len() - 2;
+        let i = self
+            .cum_s
+            .partition_point(|&c| c <= s)
+            .saturating_sub(1)
+            .min(last);
+        let seg = self.cum_s[i + 1] - self.cum_s[i];
+        let t = if seg > 1e-12 {
+            (s - self.cum_s[i]) / seg
+        } else {
+            0.0
+        };
+        (i, t.clamp(0.0, 1.0))
+    }
+}
+
+/// A loaded, repaired road network with travel-ordered driving lanes.
+pub struct RoadMap {
+    pub name: String,
+    pub source: String,
+    net: xodr::RoadNetwork,
+    lanes: Vec<DrivingLane>,
+    ix_of: HashMap<xodr::LaneId, LaneIx>,
+    grid: LaneGrid,
+    pub repairs: Vec<RepairAction>,
+    pub warnings: Vec<MapWarning>,
+    junctions: usize,
+}
+
+impl RoadMap {
+    /// Load an OpenDRIVE file. The map's name is the file stem.
+    pub fn from_file(path: impl AsRef<Path>) -> Result<Self, MapError> {
+        let path = path.as_ref();
+        let shown = path.display().to_string();
+        let xml = std::fs::read_to_string(path).map_err(|source| MapError::Read {
+            path: shown.clone(),
+            source,
+        })?;
+        let name = path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| shown.clone());
+        Self::from_xml(&name, &shown, &xml)
+    }
+
+    /// Load from OpenDRIVE text; `source` names it in errors.
+    pub fn from_xml(name: &str, source: &str, xml: &str) -> Result<Self, MapError> {
+        let (fixed, repairs) = repair::repair(xml);
+        let (net, provenance) =
+            xodr::load_str_with_provenance(&fixed).map_err(|e| MapError::Import {
+                path: source.to_owned(),
+                message: e.to_string(),
+            })?;
+        let warnings = provenance
+            .warnings
+            .iter()
+            .filter(|w| !w.is_ignored())
+            .map(|w| MapWarning {
+                kind: variant_name(&format!("{w:?}")),
+                message: w.to_string(),
+            })
+            .collect();
+        let lanes_total = net.lanes().len();
+        let mut map = Self {
+            name: name.to_owned(),
+            source: source.to_owned(),
+            lanes: Vec::new(),
+            ix_of: HashMap::new(),
+            grid: LaneGrid::default(),
+            repairs,
+            warnings,
+            junctions: provenance.junctions.len(),
+            net,
+        };
+        map.build_lanes();
+        if map.lanes.is_empty() {
+            return Err(MapError::NoDrivingLanes {
+                path: source.to_owned(),
+                lanes: lanes_total,
+            });
+        }
+        map.grid = LaneGrid::build(&map.lanes);
+        Ok(map)
+    }
+
+    fn build_lanes(&mut self) {
+        let mut lanes = Vec::new();
+        for lane in self.net.driving_lanes() {
+            let pts = lane.center.points();
+            if pts.len() < 2 {
+                continue;
+            }
+            let backward = lane.direction == xodr::Direction::Backward;
+            let mut points: Vec<Point2> = pts
+                .iter()
+                .map(|p| Point2::new(p.x as f64, p.y as f64))
+                .collect();
+            let mut tangents: Vec<Vector2> = lane
+                .center
+                .tangents()
+                .iter()
+                .map(|t| Vector2::new(t.x as f64, t.y as f64))
+                .collect();
+            let mut widths: Vec<f64> = (0..points.len())
+                .map(|i| {
+                    lane.widths
+                        .get(i)
+                        .or(lane.widths.last())
+                        .copied()
+                        .unwrap_or(lane.width) as f64
+                })
+                .collect();
+            if backward {
+                points.reverse();
+                tangents.reverse();
+                tangents.iter_mut().for_each(|t| *t = -*t);
+                widths.reverse();
+            }
+            // A vertex without a tangent takes its segment's direction.
+            for i in 0..tangents.len() {
+                if tangents[i].norm() < 1e-6 {
+                    let (a, b) = if i + 1 < points.len() {
+                        (i, i + 1)
+                    } else {
+                        (i - 1, i)
+                    };
+                    tangents[i] = (points[b] - points[a])
+                        .try_normalize(1e-12)
+                        .unwrap_or(Vector2::x());
+                } else {
+                    tangents[i] = tangents[i].normalize();
+                }
+            }
+            let mut cum_s = vec![0.0; points.len()];
+            for i in 1..points.len() {
+                cum_s[i] = cum_s[i - 1] + (points[i] - points[i - 1]).norm();
+            }
+            let place = self.net.road_lane(lane.id);
+            let road = place.and_then(|p| self.net.road(p.road));
+            self.ix_of.insert(lane.id, LaneIx(lanes.len() as u32));
+            lanes.push(DrivingLane {
+                id: lane.id,
+                road_od_id: road.map(|r| r.od_id().to_owned()).unwrap_or_default(),
+                od_lane_id: place.map(|p| p.od_id).unwrap_or(0),
+                section: place.map(|p| p.section).unwrap_or(0),
+                junction_od_id: road
+                    .and_then(|r| r.junction())
+                    .filter(|j| *j != "-1" && !j.is_empty())
+                    .map(str::to_owned),
+                backward,
+                successors: Vec::new(),
+                predecessors: Vec::new(),
+                neighbors: Vec::new(),
+                points,
+                tangents,
+                cum_s,
+                widths_m: widths,
+            });
+        }
+        // Graph edges restricted to driving lanes, in the importer's order.
+        for ix in 0..lanes.len() {
+            let lane = self.net.lane(lanes[ix].id).expect("lane from this network");
+            let map_ids = |ids: &[xodr::LaneId]| -> Vec<LaneIx> {
+                let mut out: Vec<LaneIx> = Vec::new();
+                for id in ids {
+                    if let Some(&l) = self.ix_of.get(id) {
+                        if !out.contains(&l) {
+                            out.push(l);
+                        }
+                    }
+                }
+                out
+            };
+            lanes[ix].successors = map_ids(&lane.successors);
+            lanes[ix].predecessors = map_ids(&lane.predecessors);
+            lanes[ix].neighbors = map_ids(&lane.neighbors);
+        }
+        self.lanes = lanes;
+    }
+
+    pub fn lanes(&self) -> &[DrivingLane] {
+        &self.lanes
+    }
+    pub fn lane(&self, ix: LaneIx) -> &DrivingLane {
+        &self.lanes[ix.0 as usize]
+    }
+    /// The underlying `xodr` network, for the mesh, road marks and lane types.
+    pub fn network(&self) -> &xodr::RoadNetwork {
+        &self.net
+    }
+    pub fn lane_ix(&self, id: xodr::LaneId) -> Option<LaneIx> {
+        self.ix_of.get(&id).copied()
+    }
+    pub fn road_count(&self) -> usize {
+        self.net.roads().len()
+    }
+    pub fn junction_count(&self) -> usize {
+        self.junctions
+    }
+    pub fn driving_length_m(&self) -> f64 {
+        self.lanes.iter().map(DrivingLane::length_m).sum()
+    }
+    /// Warnings grouped by kind, sorted by kind.
+    pub fn warnings_by_kind(&self) -> BTreeMap<String, usize> {
+        let mut out = BTreeMap::new();
+        for w in &self.warnings {
+            *out.entry(w.kind.clone()).or_insert(0) += 1;
+        }
+        out
+    }
+    /// Axis-aligned bounds of all lanes' centrelines: (min, max).
+    pub fn bounds(&self) -> (Point2, Point2) {
+        let mut lo = Point2::new(f64::INFINITY, f64::INFINITY);
+        let mut hi = Point2::new(f64::NEG_INFINITY, f64::NEG_INFINITY);
+        for lane in self.net.lanes() {
+            for p in lane.center.points() {
+                lo.x = lo.x.min(p.x as f64);
+                lo.y = lo.y.min(p.y as f64);
+                hi.x = hi.x.max(p.x as f64);
+                hi.y = hi.y.max(p.y as f64);
+            }
+        }
+        (lo, hi)
+    }
+}
+
+/// `LinkGap { road_id: .. }` -> `LinkGap`.
+fn variant_name(debug: &str) -> String {
+    debug
+        .split(|c: char| c == '{' || c == '(' || c.is_whitespace())
+        .next()
+        .unwrap_or(debug)
+        .to_owned()
+}

@@ -1,0 +1,106 @@
+//! What `roadtest towns check` reports about a map, computed once here so the CLI and the
+//! tests read the same numbers.
+
+use std::collections::BTreeMap;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::map::{LaneIx, LanePoint, RoadMap, SpawnRules};
+
+/// Below this share of driving length in one strongly connected component, most routes
+/// are impossible and the map is refused.
+pub const MIN_USABLE_SCC_SHARE: f64 = 0.5;
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct MapReport {
+    pub name: String,
+    pub source: String,
+    pub roads: usize,
+    pub junctions: usize,
+    pub driving_lanes: usize,
+    pub driving_km: f64,
+    pub repairs: Vec<String>,
+    pub warnings_by_kind: BTreeMap<String, usize>,
+    /// Share of driving length in the largest strongly connected component, [0, 1].
+    pub largest_scc_share: f64,
+    pub spawn_points: usize,
+    /// Feasible-maneuver sets at the first fork ahead of each spawn point (e.g.
+    /// "Left+Straight"), counted over spawn points.
+    pub maneuvers: BTreeMap<String, usize>,
+    /// Spawn points with no fork within 80 m.
+    pub spawn_points_without_fork: usize,
+    /// Junction driving lanes lacking a predecessor or a successor.
+    pub junction_lanes_unlinked: usize,
+}
+
+impl MapReport {
+    pub fn of(map: &RoadMap) -> Self {
+        let spawns = map.spawn_points(&SpawnRules::default());
+        let mut maneuvers = BTreeMap::new();
+        let mut without = 0;
+        for sp in &spawns {
+            match map.fork_ahead(sp.at) {
+                Some(fork) => *maneuvers.entry(fork.label()).or_insert(0) += 1,
+                None => without += 1,
+            }
+        }
+        let unlinked = map
+            .lanes()
+            .iter()
+            .filter(|l| l.in_junction() && (l.successors.is_empty() || l.predecessors.is_empty()))
+            .count();
+        Self {
+            name: map.name.clone(),
+            source: map.source.clone(),
+            roads: map.road_count(),
+            junctions: map.junction_count(),
+            driving_lanes: map.lanes().len(),
+            driving_km: map.driving_length_m() / 1000.0,
+            repairs: map.repairs.iter().map(|r| r.to_string()).collect(),
+            warnings_by_kind: map.warnings_by_kind(),
+            largest_scc_share: map.largest_component_share(),
+            spawn_points: spawns.len(),
+            maneuvers,
+            spawn_points_without_fork: without,
+            junction_lanes_unlinked: unlinked,
+        }
+    }
+
+    /// Why the map cannot be used for evaluation; empty when it can.
+    pub fn problems(&self) -> Vec<String> {
+        let mut out = Vec::new();
+        if self.spawn_points == 0 {
+            out.push(
+                "no spawn points: no off-junction driving lane is long enough to start on"
+                    .to_owned(),
+            );
+        }
+        if self.largest_scc_share < MIN_USABLE_SCC_SHARE {
+            out.push(format!(
+                "only {:.1} % of driving length is in one strongly connected component (need {:.0} %): most routes are impossible",
+                100.0 * self.largest_scc_share,
+                100.0 * MIN_USABLE_SCC_SHARE
+            ));
+        }
+        out
+    }
+}
+
+/// Plan `count` routes between random lane points (seeded) and count those found.
+pub fn random_routes(map: &RoadMap, count: usize, seed: u64) -> (usize, usize) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let n = map.lanes().len();
+    let pick = |rng: &mut ChaCha8Rng| {
+        let lane = LaneIx(rng.random_range(0..n) as u32);
+        let s_m = rng.random_range(0.0..=1.0) * map.lane(lane).length_m();
+        LanePoint { lane, s_m }
+    };
+    let ok = (0..count)
+        .filter(|_| {
+            let (a, b) = (pick(&mut rng), pick(&mut rng));
+            map.shortest_route(a, b, true).is_some()
+        })
+        .count();
+    (ok, count)
+}

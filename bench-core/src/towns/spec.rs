@@ -1,0 +1,218 @@
+//! The town spec: a small TOML file that fully determines a generated town.
+
+use std::path::Path;
+
+use serde::Deserialize;
+
+#[derive(Debug, thiserror::Error)]
+pub enum SpecError {
+    #[error("{path}: cannot read the town spec: {source}")]
+    Read {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error("{path}: {message}")]
+    Parse { path: String, message: String },
+    #[error("{path}: field `{field}`: {message}")]
+    Invalid {
+        path: String,
+        field: &'static str,
+        message: String,
+    },
+}
+
+/// Whether a town may be used for demonstrations.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Role {
+    Train,
+    Unseen,
+}
+
+impl std::fmt::Display for Role {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Self::Train => "train",
+            Self::Unseen => "unseen",
+        })
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Family {
+    /// Nodes on a (possibly skewed, jittered) lattice joined by roads; every node is a
+    /// junction (corners have two arms, sides three, the interior four).
+    Grid,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TownSpec {
+    pub town: TownSection,
+    pub grid: GridSection,
+    pub road: RoadSection,
+    pub markings: Markings,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TownSection {
+    pub name: String,
+    pub role: Role,
+    pub family: Family,
+    #[serde(default)]
+    pub description: String,
+    pub seed: u64,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GridSection {
+    /// Distances between neighbouring node columns (cols - 1 entries), metres.
+    pub block_x_m: Vec<f64>,
+    /// Distances between neighbouring node rows (rows - 1 entries), metres.
+    pub block_y_m: Vec<f64>,
+    /// Angle between the lattice's two axes; 90 is a square grid.
+    #[serde(default = "right_angle")]
+    pub axis_angle_deg: f64,
+    /// Nodes move by up to this much in x and y (seeded).
+    #[serde(default)]
+    pub jitter_m: f64,
+    /// Each junction's arms turn together by up to this much (seeded); roads curve to meet.
+    #[serde(default)]
+    pub rotation_deg: f64,
+    /// Perimeter roads bow outwards by this angle at both ends.
+    #[serde(default)]
+    pub bow_deg: f64,
+    /// Edges to leave out, as pairs of node indices (row-major), to make T-junctions.
+    #[serde(default)]
+    pub removed_edges: Vec<[usize; 2]>,
+}
+
+fn right_angle() -> f64 {
+    90.0
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RoadSection {
+    pub lanes_per_direction: u32,
+    pub lane_width_m: f64,
+    pub sidewalk_width_m: f64,
+    /// Distance from a node to where its arms' roads begin; connecting roads fill it.
+    pub junction_radius_m: f64,
+    pub speed_limit_kmh: f64,
+}
+
+/// OpenDRIVE road-mark types (`solid`, `broken`, `solid solid`, `none`, ...) and colours.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Markings {
+    pub centre: String,
+    pub centre_color: String,
+    pub lane: String,
+    pub lane_color: String,
+    pub edge: String,
+    pub edge_color: String,
+}
+
+impl TownSpec {
+    pub fn from_file(path: impl AsRef<Path>) -> Result<Self, SpecError> {
+        let path = path.as_ref();
+        let shown = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| SpecError::Read {
+            path: shown.clone(),
+            source,
+        })?;
+        Self::from_toml(&shown, &text)
+    }
+
+    pub fn from_toml(path: &str, text: &str) -> Result<Self, SpecError> {
+        let spec: Self = toml::from_str(text).map_err(|e| SpecError::Parse {
+            path: path.to_owned(),
+            message: e.to_string(),
+        })?;
+        spec.validate(path)?;
+        Ok(spec)
+    }
+
+    fn validate(&self, path: &str) -> Result<(), SpecError> {
+        let bad = |field, message: String| {
+            Err(SpecError::Invalid {
+                path: path.to_owned(),
+                field,
+                message,
+            })
+        };
+        let g = &self.grid;
+        let r = &self.road;
+        if g.block_x_m.is_empty() || g.block_y_m.is_empty() {
+            return bad(
+                "grid.block_x_m",
+                "both block lists need at least one entry (two nodes per axis)".into(),
+            );
+        }
+        if let Some(b) = g
+            .block_x_m
+            .iter()
+            .chain(&g.block_y_m)
+            .find(|b| !(**b >= 4.0 * r.junction_radius_m))
+        {
+            return bad(
+                "grid.block_x_m",
+                format!(
+                    "block length {b} m must be at least 4 x junction_radius_m = {} m",
+                    4.0 * r.junction_radius_m
+                ),
+            );
+        }
+        if !(45.0..=135.0).contains(&g.axis_angle_deg) {
+            return bad(
+                "grid.axis_angle_deg",
+                format!("{} is outside 45..135 degrees", g.axis_angle_deg),
+            );
+        }
+        if !(0.0..=10.0).contains(&g.rotation_deg) || !(0.0..=10.0).contains(&g.bow_deg) {
+            return bad("grid.rotation_deg", "rotation_deg and bow_deg must be within 0..10 degrees so straight-through stays straight".into());
+        }
+        if !(0.0..=20.0).contains(&g.jitter_m) {
+            return bad(
+                "grid.jitter_m",
+                format!("{} is outside 0..20 m", g.jitter_m),
+            );
+        }
+        if !(1..=4).contains(&r.lanes_per_direction) {
+            return bad(
+                "road.lanes_per_direction",
+                format!("{} is outside 1..4", r.lanes_per_direction),
+            );
+        }
+        if !(2.5..=5.0).contains(&r.lane_width_m) {
+            return bad(
+                "road.lane_width_m",
+                format!("{} is outside 2.5..5 m", r.lane_width_m),
+            );
+        }
+        let needed = r.lanes_per_direction as f64 * r.lane_width_m + 2.0;
+        if r.junction_radius_m < needed {
+            return bad(
+                "road.junction_radius_m",
+                format!(
+                    "{} m is too tight for {} lanes of {} m: at least {needed} m",
+                    r.junction_radius_m, r.lanes_per_direction, r.lane_width_m
+                ),
+            );
+        }
+        if !(0.0..=5.0).contains(&r.sidewalk_width_m) {
+            return bad(
+                "road.sidewalk_width_m",
+                format!("{} is outside 0..5 m", r.sidewalk_width_m),
+            );
+        }
+        if !(r.speed_limit_kmh > 0.0) {
+            return bad("road.speed_limit_kmh", "must be positive".into());
+        }
+        Ok(())
+    }
+}

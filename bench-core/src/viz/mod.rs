@@ -1,0 +1,232 @@
+//! Top-down pictures of a map: lanes coloured by type, lane markings, junction lanes,
+//! numbered spawn points and an optional route. Drawn with tiny-skia, written as PNG.
+
+mod digits;
+
+use tiny_skia::{FillRule, Paint, PathBuilder, Pixmap, Stroke, Transform};
+
+use crate::geom::Point2;
+use crate::map::{LanePoint, RoadMap, SpawnPoint};
+
+/// What to draw on top of the road network.
+#[derive(Debug, Default, Clone)]
+pub struct Overlay<'a> {
+    pub spawn_points: &'a [SpawnPoint],
+    /// A route or trajectory, as points in the world frame.
+    pub route: Vec<Point2>,
+    /// Extra trajectories (e.g. driven paths), drawn thinner.
+    pub paths: Vec<Vec<Point2>>,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum VizError {
+    #[error("picture of {width}x{height} px is too large or empty")]
+    Size { width: u32, height: u32 },
+    #[error("PNG encoding failed: {0}")]
+    Encode(String),
+}
+
+fn lane_color(kind: xodr::LaneType, junction: bool) -> [u8; 3] {
+    use xodr::LaneType as T;
+    match kind {
+        T::Driving if junction => [84, 84, 96],
+        T::Driving => [64, 64, 68],
+        T::Sidewalk => [178, 174, 166],
+        T::Shoulder | T::Border | T::Curb => [150, 132, 104],
+        T::Parking => [98, 92, 110],
+        T::None => [110, 110, 110],
+        _ => [126, 120, 100],
+    }
+}
+
+fn paint(rgb: [u8; 3], alpha: u8) -> Paint<'static> {
+    let mut p = Paint::default();
+    p.set_color_rgba8(rgb[0], rgb[1], rgb[2], alpha);
+    p.anti_alias = true;
+    p
+}
+
+/// Draw the map with `overlay`; `max_px` bounds the longer side.
+pub fn draw_map(map: &RoadMap, overlay: &Overlay, max_px: u32) -> Result<Vec<u8>, VizError> {
+    let (lo, hi) = map.bounds();
+    let margin = 12.0;
+    let (w_m, h_m) = (hi.x - lo.x + 2.0 * margin, hi.y - lo.y + 2.0 * margin);
+    let scale = (max_px as f64 / w_m.max(h_m)).min(6.0);
+    let (width, height) = ((w_m * scale).ceil() as u32, (h_m * scale).ceil() as u32);
+    let mut pix = Pixmap::new(width, height).ok_or(VizError::Size { width, height })?;
+    pix.fill(tiny_skia::Color::from_rgba8(92, 122, 76, 255));
+    let to_px = |x: f64, y: f64| -> (f32, f32) {
+        (
+            ((x - lo.x + margin) * scale) as f32,
+            ((hi.y + margin - y) * scale) as f32,
+        )
+    };
+    let net = map.network();
+    let junction_lanes: std::collections::HashSet<xodr::LaneId> = map
+        .lanes()
+        .iter()
+        .filter(|l| l.in_junction())
+        .map(|l| l.id)
+        .collect();
+    // Non-driving lanes first, so driving lanes (and junction overlaps) sit on top.
+    let mut order: Vec<&xodr::Lane> = net.lanes().iter().collect();
+    order.sort_by_key(|l| {
+        (
+            l.kind == xodr::LaneType::Driving,
+            junction_lanes.contains(&l.id),
+        )
+    });
+    for lane in order {
+        let pts = lane.center.points();
+        let tans = lane.center.tangents();
+        if pts.len() < 2 {
+            continue;
+        }
+        let half = |i: usize| {
+            0.5 * lane
+                .widths
+                .get(i)
+                .or(lane.widths.last())
+                .copied()
+                .unwrap_or(lane.width)
+        };
+        let mut pb = PathBuilder::new();
+        let edge = |i: usize, side: f32| {
+            let (p, t) = (pts[i], tans[i]);
+            to_px(
+                (p.x - t.y * side * half(i)) as f64,
+                (p.y + t.x * side * half(i)) as f64,
+            )
+        };
+        let (x, y) = edge(0, 1.0);
+        pb.move_to(x, y);
+        for i in 1..pts.len() {
+            let (x, y) = edge(i, 1.0);
+            pb.line_to(x, y);
+        }
+        for i in (0..pts.len()).rev() {
+            let (x, y) = edge(i, -1.0);
+            pb.line_to(x, y);
+        }
+        pb.close();
+        if let Some(path) = pb.finish() {
+            let rgb = lane_color(lane.kind, junction_lanes.contains(&lane.id));
+            pix.fill_path(
+                &path,
+                &paint(rgb, 255),
+                FillRule::Winding,
+                Transform::identity(),
+                None,
+            );
+        }
+    }
+    for mark in net.road_marks() {
+        for line in &mark.lines {
+            let rgb = if line.color.eq_ignore_ascii_case("yellow") {
+                [236, 200, 40]
+            } else {
+                [240, 240, 240]
+            };
+            let p = paint(rgb, 255);
+            for quad in &line.pieces {
+                let mut pb = PathBuilder::new();
+                for (k, c) in quad.iter().enumerate() {
+                    let (x, y) = to_px(c.x as f64, c.y as f64);
+                    if k == 0 {
+                        pb.move_to(x, y)
+                    } else {
+                        pb.line_to(x, y)
+                    }
+                }
+                pb.close();
+                if let Some(path) = pb.finish() {
+                    pix.fill_path(&path, &p, FillRule::Winding, Transform::identity(), None);
+                }
+            }
+        }
+    }
+    let polyline = |pix: &mut Pixmap, pts: &[Point2], rgb: [u8; 3], width: f32| {
+        let mut pb = PathBuilder::new();
+        for (k, p) in pts.iter().enumerate() {
+            let (x, y) = to_px(p.x, p.y);
+            if k == 0 {
+                pb.move_to(x, y)
+            } else {
+                pb.line_to(x, y)
+            }
+        }
+        if let Some(path) = pb.finish() {
+            let stroke = Stroke {
+                width,
+                ..Stroke::default()
+            };
+            pix.stroke_path(
+                &path,
+                &paint(rgb, 220),
+                &stroke,
+                Transform::identity(),
+                None,
+            );
+        }
+    };
+    for path in &overlay.paths {
+        polyline(
+            &mut pix,
+            path,
+            [255, 150, 30],
+            (0.6 * scale).max(1.5) as f32,
+        );
+    }
+    if overlay.route.len() > 1 {
+        polyline(
+            &mut pix,
+            &overlay.route,
+            [40, 140, 255],
+            (1.2 * scale).max(2.0) as f32,
+        );
+        for (p, rgb) in [
+            (overlay.route[0], [40, 220, 80]),
+            (*overlay.route.last().unwrap(), [230, 40, 40]),
+        ] {
+            let (x, y) = to_px(p.x, p.y);
+            if let Some(c) = PathBuilder::from_circle(x, y, (2.5 * scale).max(4.0) as f32) {
+                pix.fill_path(
+                    &c,
+                    &paint(rgb, 255),
+                    FillRule::Winding,
+                    Transform::identity(),
+                    None,
+                );
+            }
+        }
+    }
+    let dot = (0.9 * scale).max(2.5) as f32;
+    let glyph_px = ((0.35 * scale).round() as u32).clamp(1, 3);
+    for sp in overlay.spawn_points {
+        let (x, y) = to_px(sp.pose.position_m.x, sp.pose.position_m.y);
+        let tip = sp.pose.from_local(3.0, 0.0);
+        polyline(
+            &mut pix,
+            &[sp.pose.position_m, tip],
+            [230, 60, 60],
+            (0.4 * scale).max(1.0) as f32,
+        );
+        if let Some(c) = PathBuilder::from_circle(x, y, dot) {
+            pix.fill_path(
+                &c,
+                &paint([230, 60, 60], 255),
+                FillRule::Winding,
+                Transform::identity(),
+                None,
+            );
+        }
+        digits::draw_number(&mut pix, sp.index, x + dot + 1.0, y - dot - 1.0, glyph_px);
+    }
+    pix.encode_png()
+        .map_err(|e| VizError::Encode(e.to_string()))
+}
+
+/// World points of a lane-point list (e.g. a sampled route).
+pub fn lane_points_to_world(map: &RoadMap, points: &[LanePoint]) -> Vec<Point2> {
+    points.iter().map(|&p| map.pose_at(p).position_m).collect()
+}

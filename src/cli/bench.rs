@@ -1,0 +1,131 @@
+//! `roadtest bench ...`: speed measured on this machine, reported as ratios against a
+//! baseline measured in the same run (the machine is shared and noisy).
+
+use std::hint::black_box;
+use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::Result;
+use bench_core::geom::Pose2;
+use bench_core::map::{LaneTracker, SpawnRules};
+use clap::Subcommand;
+
+use super::Context;
+use super::towns::resolve_map;
+
+#[derive(Subcommand)]
+pub enum BenchCommand {
+    /// Per-step map queries against xodr's own nearest_lane (the baseline).
+    #[command(after_help = "Example:\n  roadtest bench map --map ../shared/carla-maps/Town03.xodr")]
+    Map {
+        /// A built-in town name or an OpenDRIVE file.
+        #[arg(long, default_value = "town-a")]
+        map: String,
+        /// Rounds per query (the median round is reported).
+        #[arg(long, default_value_t = 7)]
+        rounds: usize,
+    },
+}
+
+pub fn run(ctx: &Context, cmd: BenchCommand) -> Result<ExitCode> {
+    match cmd {
+        BenchCommand::Map { map, rounds } => bench_map(ctx, &map, rounds),
+    }
+}
+
+/// Median nanoseconds per call of `f` over `rounds` rounds of `calls` calls.
+fn median_ns(rounds: usize, calls: usize, mut f: impl FnMut(usize)) -> f64 {
+    let mut per_call: Vec<f64> = (0..rounds.max(1))
+        .map(|_| {
+            let t = Instant::now();
+            for i in 0..calls {
+                f(i);
+            }
+            t.elapsed().as_nanos() as f64 / calls as f64
+        })
+        .collect();
+    per_call.sort_by(f64::total_cmp);
+    per_call[per_call.len() / 2]
+}
+
+fn bench_map(ctx: &Context, name: &str, rounds: usize) -> Result<ExitCode> {
+    let map = resolve_map(ctx, name)?;
+    // A realistic query stream: poses every 0.5 m (10 m/s at 20 Hz) along planned routes
+    // from the first spawn points, 0.3 m off centre and 2 degrees off heading.
+    let spawns = map.spawn_points(&SpawnRules::default());
+    let mut poses: Vec<Pose2> = Vec::new();
+    for sp in spawns.iter().take(20) {
+        if let Ok(route) = map.plan_route(sp.at, &[], 300.0) {
+            for p in route.sample(&map, 0.5) {
+                let lane = map.pose_at(p);
+                let pos = lane.from_local(0.0, 0.3);
+                poses.push(Pose2 {
+                    position_m: pos,
+                    heading_rad: lane.heading_rad + 2f64.to_radians(),
+                });
+            }
+        }
+    }
+    anyhow::ensure!(
+        !poses.is_empty(),
+        "{}: no routes to benchmark along",
+        map.name
+    );
+    let n = poses.len();
+    let net = map.network();
+    let xp = |p: &Pose2| xodr::Point::new(p.position_m.x as f32, p.position_m.y as f32, 0.0);
+    let baseline = median_ns(rounds, n, |i| {
+        black_box(net.nearest_lane(xp(&poses[i])));
+    });
+    let mut tracker = LaneTracker::acquire(&map, &poses[0]).expect("first pose is on a lane");
+    let tracker_ns = median_ns(rounds, n, |i| {
+        black_box(tracker.update(&map, &poses[i]));
+    });
+    let lane_of: Vec<_> = poses
+        .iter()
+        .map(|p| map.nearest_waypoint(p, 10.0).expect("on a lane"))
+        .collect();
+    let rows: Vec<(&str, f64)> = vec![
+        ("xodr nearest_lane (baseline)", baseline),
+        ("LaneTracker::update (e_y, e_psi)", tracker_ns),
+        (
+            "nearest_waypoint (heading-aware)",
+            median_ns(rounds, n, |i| {
+                black_box(map.nearest_waypoint(&poses[i], 10.0));
+            }),
+        ),
+        (
+            "lane_errors (whole-lane projection)",
+            median_ns(rounds, n, |i| {
+                black_box(map.lane_errors(lane_of[i].lane, &poses[i]));
+            }),
+        ),
+        (
+            "next(2 m), all branches",
+            median_ns(rounds, n, |i| {
+                black_box(map.next(lane_of[i], 2.0));
+            }),
+        ),
+        (
+            "waypoint walk 25 x 2 m",
+            median_ns(rounds, n, |i| {
+                black_box(map.walk(lane_of[i], 25, 2.0));
+            }),
+        ),
+        (
+            "surface_at (lane type)",
+            median_ns(rounds, n, |i| {
+                black_box(map.surface_at(&poses[i].position_m));
+            }),
+        ),
+    ];
+    println!(
+        "map {} ({} query poses, median of {} rounds)",
+        map.name, n, rounds
+    );
+    println!("{:<38} {:>10} {:>14}", "query", "ns/call", "x baseline");
+    for (label, ns) in rows {
+        println!("{:<38} {:>10.0} {:>14.2}", label, ns, ns / baseline);
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,69 @@
+//! Subcommands and their arguments.
+
+mod bench;
+mod towns;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+#[derive(Parser)]
+#[command(
+    name = "roadtest",
+    version,
+    about = "Closed-loop benchmark and evaluation suite for learned driving policies",
+    after_help = "Examples:\n  roadtest towns list\n  roadtest towns check ../shared/carla-maps/Town03.xodr\n  roadtest towns show town-a --png town-a.png\n  roadtest bench map"
+)]
+pub struct Cli {
+    /// Folder holding protocols/ and towns/ (default: the repository's scenarios/).
+    #[arg(long, global = true, env = "ROADTEST_SCENARIOS")]
+    scenarios: Option<PathBuf>,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Built-in towns and any OpenDRIVE map: list, check, draw, regenerate.
+    #[command(subcommand)]
+    Towns(towns::TownsCommand),
+    /// Benchmarks (speed is measured here, never in tests).
+    #[command(subcommand)]
+    Bench(bench::BenchCommand),
+}
+
+/// A failure caused by what the user gave us (exit code 2).
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct BadInput(pub String);
+
+pub fn is_bad_input(err: &anyhow::Error) -> bool {
+    err.chain().any(|e| {
+        e.is::<BadInput>()
+            || e.is::<bench_core::map::MapError>()
+            || e.is::<bench_core::towns::SpecError>()
+    })
+}
+
+pub struct Context {
+    pub scenarios: PathBuf,
+}
+
+impl Context {
+    pub fn towns_dir(&self) -> PathBuf {
+        self.scenarios.join("towns")
+    }
+}
+
+pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
+    let ctx = Context {
+        scenarios: cli
+            .scenarios
+            .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios")),
+    };
+    match cli.command {
+        Command::Towns(cmd) => towns::run(&ctx, cmd),
+        Command::Bench(cmd) => bench::run(&ctx, cmd),
+    }
+}
