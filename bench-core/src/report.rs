@@ -32,7 +32,13 @@ pub struct MapReport {
     pub spawn_points_without_fork: usize,
     /// Junction driving lanes lacking a predecessor or a successor.
     pub junction_lanes_unlinked: usize,
+    /// Of [`CHECK_ROUTES`] random routes (seed [`CHECK_ROUTE_SEED`]), how many were found.
+    pub routes_found: usize,
 }
+
+/// How many random routes `towns check` plans, and from which seed.
+pub const CHECK_ROUTES: usize = 400;
+pub const CHECK_ROUTE_SEED: u64 = 2026;
 
 impl MapReport {
     pub fn of(map: &RoadMap) -> Self {
@@ -64,6 +70,7 @@ impl MapReport {
             maneuvers,
             spawn_points_without_fork: without,
             junction_lanes_unlinked: unlinked,
+            routes_found: random_routes(map, CHECK_ROUTES, CHECK_ROUTE_SEED).0,
         }
     }
 
@@ -87,14 +94,27 @@ impl MapReport {
     }
 }
 
-/// Plan `count` routes between random lane points (seeded) and count those found.
+/// Plan `count` routes between random places on the driving lanes (uniform over
+/// driving length, seeded; lane changes allowed) and count those found.
 pub fn random_routes(map: &RoadMap, count: usize, seed: u64) -> (usize, usize) {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let n = map.lanes().len();
+    let mut cumulative = Vec::with_capacity(map.lanes().len());
+    let mut total = 0.0;
+    for lane in map.lanes() {
+        total += lane.length_m();
+        cumulative.push(total);
+    }
     let pick = |rng: &mut ChaCha8Rng| {
-        let lane = LaneIx(rng.random_range(0..n) as u32);
-        let s_m = rng.random_range(0.0..=1.0) * map.lane(lane).length_m();
-        LanePoint { lane, s_m }
+        let u = rng.random_range(0.0..total);
+        let i = cumulative
+            .partition_point(|&c| c <= u)
+            .min(cumulative.len() - 1);
+        let lane = LaneIx(i as u32);
+        let start = if i == 0 { 0.0 } else { cumulative[i - 1] };
+        LanePoint {
+            lane,
+            s_m: (u - start).clamp(0.0, map.lane(lane).length_m()),
+        }
     };
     let ok = (0..count)
         .filter(|_| {

@@ -164,6 +164,11 @@ fn print_report(r: &MapReport) {
         100.0 * r.largest_scc_share
     );
     println!(
+        "  random routes found: {}/{}",
+        r.routes_found,
+        bench_core::report::CHECK_ROUTES
+    );
+    println!(
         "  spawn points {}  (without a fork within 80 m: {})",
         r.spawn_points, r.spawn_points_without_fork
     );

@@ -181,11 +181,11 @@ impl RoadMap {
             }
         }
         while let Some(Reverse((d, l))) = heap.pop() {
-            let d = d as f64 / 1e6;
             let li = l as usize;
-            if d > dist[li] + 1e-9 {
-                continue;
+            if d > ordered(dist[li]) {
+                continue; // a stale entry
             }
+            let d = dist[li];
             if l == to.lane.0 {
                 break;
             }

@@ -215,17 +215,22 @@ impl RoadMap {
             }
         }
         let q = xodr::Point::new(p.x as f32, p.y as f32, 0.0);
-        match self
+        // `lane_position` answers with the nearest lane of any type however far away,
+        // so check that the point lies within that lane's width.
+        let Some(lane) = self
             .net
             .lane_position(q)
             .and_then(|at| self.net.lane(at.lane))
-        {
-            // `lane_position` can answer with a driving lane the grid says the point is
-            // just outside of (at a seam); trust the grid's stricter answer for driving.
-            Some(lane) if lane.kind != xodr::LaneType::Driving => {
-                Surface::NonDriving(lane.kind.as_str())
-            }
-            _ => Surface::OffRoad,
+        else {
+            return Surface::OffRoad;
+        };
+        let proj = lane.center.project(q);
+        let inside = proj.offset.abs() <= 0.5 * lane.width_at(proj.s) + 1e-3;
+        match lane.kind {
+            // A driving lane here means the grid found the point just outside it.
+            _ if !inside => Surface::OffRoad,
+            xodr::LaneType::Driving => Surface::OffRoad,
+            kind => Surface::NonDriving(kind.as_str()),
         }
     }
 }

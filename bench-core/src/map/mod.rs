@@ -126,6 +126,16 @@ pub struct RoadMap {
     junctions: usize,
 }
 
+impl std::fmt::Debug for RoadMap {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RoadMap")
+            .field("name", &self.name)
+            .field("source", &self.source)
+            .field("driving_lanes", &self.lanes.len())
+            .finish_non_exhaustive()
+    }
+}
+
 impl RoadMap {
     /// Load an OpenDRIVE file. The map's name is the file stem.
     pub fn from_file(path: impl AsRef<Path>) -> Result<Self, MapError> {
@@ -331,3 +341,6 @@ fn variant_name(debug: &str) -> String {
         .unwrap_or(debug)
         .to_owned()
 }
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,157 @@
+//! End-to-end tests of the `roadtest` binary: what a user types, what they get back,
+//! and the exit codes CI relies on (0 ok, 1 failed check, 2 bad input).
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn roadtest(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_roadtest"))
+        .args(args)
+        .output()
+        .expect("runs")
+}
+
+fn text(out: &Output) -> (String, String) {
+    (
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+#[test]
+fn towns_list_shows_every_built_in_town_with_its_role() {
+    let out = roadtest(&["towns", "list"]);
+    let (stdout, stderr) = text(&out);
+    assert!(out.status.success(), "{stderr}");
+    for (town, role) in [
+        ("town-a", "train"),
+        ("town-b", "train"),
+        ("town-c", "unseen"),
+        ("town-d", "unseen"),
+    ] {
+        let line = stdout
+            .lines()
+            .find(|l| l.starts_with(town))
+            .unwrap_or_else(|| panic!("{town} missing:\n{stdout}"));
+        assert!(line.contains(role), "{line}");
+    }
+}
+
+#[test]
+fn towns_check_reports_a_built_in_town() {
+    let out = roadtest(&["towns", "check", "town-c"]);
+    let (stdout, stderr) = text(&out);
+    assert!(out.status.success(), "{stderr}");
+    assert!(
+        stdout.contains("largest strongly connected component: 100.00 %"),
+        "{stdout}"
+    );
+    assert!(stdout.contains("random routes found: 400/400"), "{stdout}");
+    assert!(stdout.contains("warnings: none"), "{stdout}");
+}
+
+#[test]
+fn towns_check_refuses_bad_maps_with_exit_code_2() {
+    let dir = scratch("bad-maps");
+    let truncated = dir.join("truncated.xodr");
+    std::fs::write(
+        &truncated,
+        "<OpenDRIVE><header revMajor=\"1\"/><road id=\"1\" length=\"5\"",
+    )
+    .unwrap();
+    let no_driving = dir.join("sidewalk.xodr");
+    std::fs::write(&no_driving, r#"<OpenDRIVE><header revMajor="1" revMinor="4"/>
+<road id="1" length="10" junction="-1"><planView><geometry s="0" x="0" y="0" hdg="0" length="10"><line/></geometry></planView>
+<lanes><laneSection s="0"><center><lane id="0" type="none"/></center><right><lane id="-1" type="sidewalk"><width sOffset="0" a="2" b="0" c="0" d="0"/></lane></right></laneSection></lanes></road></OpenDRIVE>"#).unwrap();
+    let missing = dir.join("missing.xodr");
+    for (path, needle) in [
+        (&truncated, "not a usable OpenDRIVE file"),
+        (&no_driving, "no driving lanes"),
+        (&missing, "cannot read"),
+    ] {
+        let out = roadtest(&["towns", "check", path.to_str().unwrap()]);
+        let (_, stderr) = text(&out);
+        assert_eq!(out.status.code(), Some(2), "{}: {stderr}", path.display());
+        assert!(
+            stderr.contains(path.to_str().unwrap()) && stderr.contains(needle),
+            "{stderr}"
+        );
+        assert!(!stderr.contains("panicked"), "{stderr}");
+    }
+    let out = roadtest(&[
+        "towns",
+        "show",
+        "no-such-town",
+        "--png",
+        dir.join("x.png").to_str().unwrap(),
+    ]);
+    let (_, stderr) = text(&out);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("no-such-town") && stderr.contains("town-a"),
+        "{stderr}"
+    );
+}
+
+#[test]
+fn towns_show_writes_a_png_with_a_route() {
+    let dir = scratch("show");
+    let png = dir.join("town-a.png");
+    let out = roadtest(&[
+        "towns",
+        "show",
+        "town-a",
+        "--png",
+        png.to_str().unwrap(),
+        "--route-from",
+        "3",
+        "--turns",
+        "right,left",
+        "--max-px",
+        "600",
+    ]);
+    assert!(out.status.success(), "{}", text(&out).1);
+    let bytes = std::fs::read(&png).unwrap();
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
+    // A maneuver the junction does not offer is a clear error.
+    let out = roadtest(&[
+        "towns",
+        "show",
+        "town-a",
+        "--png",
+        png.to_str().unwrap(),
+        "--route-from",
+        "3",
+        "--turns",
+        "left",
+    ]);
+    let (_, stderr) = text(&out);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(stderr.contains("no Left branch"), "{stderr}");
+}
+
+#[test]
+fn towns_generate_check_confirms_committed_towns() {
+    let out = roadtest(&["towns", "generate", "--check"]);
+    let (stdout, stderr) = text(&out);
+    assert!(out.status.success(), "{stdout}{stderr}");
+    assert_eq!(stdout.matches("identical").count(), 4, "{stdout}");
+}
+
+#[test]
+fn bench_map_runs_and_reports_ratios() {
+    let out = roadtest(&["bench", "map", "--map", "town-b", "--rounds", "1"]);
+    let (stdout, stderr) = text(&out);
+    assert!(out.status.success(), "{stderr}");
+    assert!(
+        stdout.contains("xodr nearest_lane (baseline)") && stdout.contains("LaneTracker::update"),
+        "{stdout}"
+    );
+}
