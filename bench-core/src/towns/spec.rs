@@ -157,7 +157,7 @@ impl TownSpec {
             .block_x_m
             .iter()
             .chain(&g.block_y_m)
-            .find(|b| !(**b >= 4.0 * r.junction_radius_m))
+            .find(|b| b.is_nan() || **b < 4.0 * r.junction_radius_m)
         {
             return bad(
                 "grid.block_x_m",
@@ -210,7 +210,7 @@ impl TownSpec {
                 format!("{} is outside 0..5 m", r.sidewalk_width_m),
             );
         }
-        if !(r.speed_limit_kmh > 0.0) {
+        if r.speed_limit_kmh.is_nan() || r.speed_limit_kmh <= 0.0 {
             return bad("road.speed_limit_kmh", "must be positive".into());
         }
         Ok(())
