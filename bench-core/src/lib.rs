@@ -3,7 +3,8 @@
 //! Owns the map layer ([`map`]: OpenDRIVE through `xodr`, repaired, with travel-ordered
 //! lane queries, spawn points, maneuvers and routes), the built-in procedural towns
 //! ([`towns`]), planar geometry in the internal frame ([`geom`]), the one conversion to
-//! the observation contract's CARLA-style ego frame ([`contract`]), and top-down
+//! the observation contract's CARLA-style ego frame ([`contract`]), the contract's
+//! encoders ([`obs`]: telemetry, waypoints, LiDAR BEV, resize, history) and top-down
 //! pictures ([`viz`]). Later: the world (rapier3d), sensors, the episode monitor,
 //! protocols and metrics.
 //!
@@ -15,6 +16,7 @@ pub mod contract;
 pub mod fsutil;
 pub mod geom;
 pub mod map;
+pub mod obs;
 pub mod report;
 pub mod towns;
 pub mod viz;

@@ -30,6 +30,24 @@ impl Maneuver {
     }
 }
 
+impl Maneuver {
+    /// The seed's check of what a rollout actually did: the signed extremum of
+    /// wrap(psi_t - psi_0) over the yaw trajectory (internal frame, radians), classified
+    /// with the same 25-degree rule. `None` for an empty trajectory.
+    pub fn executed(yaw_rad: &[f64]) -> Option<Self> {
+        let first = *yaw_rad.first()?;
+        let extremum =
+            yaw_rad
+                .iter()
+                .map(|&psi| wrap_angle_rad(psi - first))
+                .fold(
+                    0.0f64,
+                    |best, d| if d.abs() > best.abs() { d } else { best },
+                );
+        Some(Self::classify(extremum))
+    }
+}
+
 impl fmt::Display for Maneuver {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(match self {

@@ -6,7 +6,7 @@
 use std::f64::consts::{FRAC_PI_4, PI};
 
 use super::*;
-use crate::geom::Pose2;
+use crate::geom::{Pose2, wrap_angle_rad};
 use crate::towns::{TownSpec, generate};
 
 const SPEC: &str = r#"
@@ -180,6 +180,24 @@ fn classification_threshold_is_25_degrees() {
     assert_eq!(Maneuver::classify(24f64.to_radians()), Maneuver::Straight);
     assert_eq!(Maneuver::classify(-26f64.to_radians()), Maneuver::Right);
     assert_eq!(Maneuver::classify(-24f64.to_radians()), Maneuver::Straight);
+}
+
+#[test]
+fn executed_maneuver_uses_the_signed_extremum_of_wrapped_yaw() {
+    // A right turn starting near +180 degrees wraps through -180: still a right turn.
+    let right: Vec<f64> = (0..=90).map(|d| (178.0 - d as f64).to_radians()).collect();
+    assert_eq!(Maneuver::executed(&right), Some(Maneuver::Right));
+    let left: Vec<f64> = (0..=90)
+        .map(|d| wrap_angle_rad((170.0 + d as f64).to_radians()))
+        .collect();
+    assert_eq!(Maneuver::executed(&left), Some(Maneuver::Left));
+    // A lane wobble of +-10 degrees is straight; the larger excursion decides the sign.
+    assert_eq!(
+        Maneuver::executed(&[0.0, 0.17, -0.1, 0.0]),
+        Some(Maneuver::Straight)
+    );
+    assert_eq!(Maneuver::executed(&[0.0, 0.2, -0.6]), Some(Maneuver::Right));
+    assert_eq!(Maneuver::executed(&[]), None);
 }
 
 #[test]

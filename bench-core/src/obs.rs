@@ -1,0 +1,264 @@
+//! Encoders of the observation contract `roadtest.obs.v1` (the seed's, exactly). Pure
+//! functions from simulator quantities to the arrays a policy receives; every sign
+//! conversion goes through [`crate::contract`].
+
+use std::collections::VecDeque;
+
+use crate::contract;
+use crate::geom::{Point2, Pose2, Vector2};
+
+/// Frames of history a policy sees (0.25 s at 20 Hz).
+pub const HISTORY_K: usize = 5;
+/// Lane waypoints per frame, and their spacing.
+pub const WAYPOINTS: usize = 25;
+pub const WAYPOINT_SPACING_M: f64 = 2.0;
+/// LiDAR bird's-eye-view histogram size and extent (sensor frame, x forward, y right).
+pub const BEV_CELLS: usize = 64;
+pub const BEV_X_MAX_M: f64 = 30.0;
+pub const BEV_Y_HALF_M: f64 = 10.0;
+/// Camera: rendered at 224x224, resized to 96x96.
+pub const CAMERA_RENDER_PX: usize = 224;
+pub const CAMERA_OBS_PX: usize = 96;
+
+/// The seed's telemetry: (tanh(|v|/20), tanh(3.6|v|/72), tanh(|a|/5), tanh(v_f/20),
+/// tanh(v_l/20)) with v_l positive to the RIGHT (the contract's frame).
+pub fn telemetry(
+    velocity_mps: &Vector2,
+    acceleration_mps2: &Vector2,
+    heading_rad: f64,
+) -> [f32; 5] {
+    let speed = velocity_mps.norm();
+    let (c, s) = (heading_rad.cos(), heading_rad.sin());
+    let v_forward = velocity_mps.x * c + velocity_mps.y * s;
+    let v_left = -velocity_mps.x * s + velocity_mps.y * c;
+    let v_right = contract::lateral_to_contract(v_left);
+    [
+        (speed / 20.0).tanh() as f32,
+        (3.6 * speed / 72.0).tanh() as f32,
+        (acceleration_mps2.norm() / 5.0).tanh() as f32,
+        (v_forward / 20.0).tanh() as f32,
+        (v_right / 20.0).tanh() as f32,
+    ]
+}
+
+/// The seed's waypoint encoding in the contract's ego frame (x forward, y right):
+/// (x/d, y/d, min(d, 50)/50), and (1, 0, 0) where d < 1 mm.
+pub fn encode_waypoints(ego: &Pose2, waypoints: &[Point2]) -> Vec<[f32; 3]> {
+    waypoints
+        .iter()
+        .map(|w| {
+            let [x, y] = contract::world_to_ego(ego, w);
+            let d = (x * x + y * y).sqrt();
+            if d < 1e-3 {
+                [1.0, 0.0, 0.0]
+            } else {
+                [(x / d) as f32, (y / d) as f32, (d.min(50.0) / 50.0) as f32]
+            }
+        })
+        .collect()
+}
+
+/// The seed's LiDAR BEV: count points with 0 < x < 30 m and |y| < 10 m into 64x64 bins
+/// (row = x bin, row 0 nearest; column = y bin, column 0 at y = -10 m), then divide by
+/// (max bin + 1e-6). Points are (x forward, y right, z up) in the sensor frame; ground
+/// returns count. Row-major, `BEV_CELLS * BEV_CELLS` values.
+pub fn lidar_bev(points_sensor: &[[f32; 3]]) -> Vec<f32> {
+    let n = BEV_CELLS;
+    let mut counts = vec![0u32; n * n];
+    let (dx, dy) = (BEV_X_MAX_M / n as f64, 2.0 * BEV_Y_HALF_M / n as f64);
+    for p in points_sensor {
+        let (x, y) = (p[0] as f64, p[1] as f64);
+        if !(x > 0.0 && x < BEV_X_MAX_M && y.abs() < BEV_Y_HALF_M) {
+            continue;
+        }
+        let row = ((x / dx) as usize).min(n - 1);
+        let col = (((y + BEV_Y_HALF_M) / dy) as usize).min(n - 1);
+        counts[row * n + col] += 1;
+    }
+    let max = counts.iter().copied().max().unwrap_or(0) as f64;
+    counts
+        .iter()
+        .map(|&c| (c as f64 / (max + 1e-6)) as f32)
+        .collect()
+}
+
+/// Bilinear resize of an interleaved RGB image (values in [0, 1]) with half-pixel
+/// centres, as OpenCV's INTER_LINEAR and TensorFlow 2's `tf.image.resize` do.
+pub fn resize_bilinear(src: &[f32], src_px: usize, dst_px: usize) -> Vec<f32> {
+    assert_eq!(
+        src.len(),
+        src_px * src_px * 3,
+        "image is not {src_px}x{src_px}x3"
+    );
+    let scale = src_px as f64 / dst_px as f64;
+    let mut out = vec![0.0f32; dst_px * dst_px * 3];
+    let sample = |v: f64| {
+        let v = ((v + 0.5) * scale - 0.5).clamp(0.0, (src_px - 1) as f64);
+        let i = (v.floor() as usize).min(src_px - 1);
+        let j = (i + 1).min(src_px - 1);
+        (i, j, (v - i as f64) as f32)
+    };
+    for r in 0..dst_px {
+        let (r0, r1, fr) = sample(r as f64);
+        for c in 0..dst_px {
+            let (c0, c1, fc) = sample(c as f64);
+            for ch in 0..3 {
+                let at = |rr: usize, cc: usize| src[(rr * src_px + cc) * 3 + ch];
+                let top = at(r0, c0) * (1.0 - fc) + at(r0, c1) * fc;
+                let bottom = at(r1, c0) * (1.0 - fc) + at(r1, c1) * fc;
+                out[(r * dst_px + c) * 3 + ch] = top * (1.0 - fr) + bottom * fr;
+            }
+        }
+    }
+    out
+}
+
+/// The last K frames of one input, oldest first; after a reset the first frame is
+/// repeated to fill the history, as the seed's deployment loop does.
+#[derive(Debug, Clone, PartialEq)]
+pub struct History<T> {
+    frames: VecDeque<T>,
+    k: usize,
+}
+
+impl<T: Clone> History<T> {
+    pub fn new(k: usize) -> Self {
+        assert!(k > 0, "history needs at least one frame");
+        Self {
+            frames: VecDeque::with_capacity(k),
+            k,
+        }
+    }
+
+    pub fn reset(&mut self) {
+        self.frames.clear();
+    }
+
+    /// Add the newest frame; the first after a reset fills the whole history.
+    pub fn push(&mut self, frame: T) {
+        if self.frames.is_empty() {
+            self.frames.extend(std::iter::repeat_n(frame, self.k));
+        } else {
+            self.frames.pop_front();
+            self.frames.push_back(frame);
+        }
+    }
+
+    /// Oldest first; empty before the first push.
+    pub fn frames(&self) -> impl Iterator<Item = &T> {
+        self.frames.iter()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::FRAC_PI_2;
+
+    fn close(a: f32, b: f64) -> bool {
+        (a as f64 - b).abs() < 1e-6
+    }
+
+    #[test]
+    fn telemetry_matches_hand_computed_values() {
+        // Facing north at 10 m/s, sliding 2 m/s east (to the vehicle's RIGHT), 3 m/s^2.
+        let v = Vector2::new(2.0, 10.0);
+        let t = telemetry(&v, &Vector2::new(0.0, 3.0), FRAC_PI_2);
+        let speed = 104f64.sqrt();
+        assert!(close(t[0], (speed / 20.0).tanh()));
+        assert!(
+            close(t[1], t[0] as f64),
+            "3.6/72 = 1/20: the first two are equal"
+        );
+        assert!(close(t[2], (3.0f64 / 5.0).tanh()));
+        assert!(close(t[3], (10.0f64 / 20.0).tanh()));
+        assert!(
+            close(t[4], (2.0f64 / 20.0).tanh()),
+            "lateral speed to the right is positive"
+        );
+        let left = telemetry(&Vector2::new(-2.0, 10.0), &Vector2::zeros(), FRAC_PI_2);
+        assert!(left[4] < 0.0);
+    }
+
+    #[test]
+    fn waypoints_in_the_contract_ego_frame() {
+        let ego = Pose2::new(0.0, 0.0, 0.0); // facing east
+        let w = encode_waypoints(
+            &ego,
+            &[
+                Point2::new(3.0, -4.0),
+                Point2::new(0.0, 0.0),
+                Point2::new(0.0, 80.0),
+            ],
+        );
+        // 3 m ahead, 4 m to the right (south): (0.6, 0.8, 5/50).
+        assert!(
+            close(w[0][0], 0.6) && close(w[0][1], 0.8) && close(w[0][2], 0.1),
+            "{:?}",
+            w[0]
+        );
+        assert_eq!(w[1], [1.0, 0.0, 0.0], "d -> 0 gives (1, 0, 0)");
+        // 80 m to the left: (0, -1, 1) (distance capped at 50 m).
+        assert!(
+            close(w[2][0], 0.0) && close(w[2][1], -1.0) && close(w[2][2], 1.0),
+            "{:?}",
+            w[2]
+        );
+    }
+
+    #[test]
+    fn bev_bins_and_normalises() {
+        let pts = [
+            [0.1, -9.9, 0.0],  // row 0, col 0
+            [0.2, -9.8, -2.4], // row 0, col 0 again (ground returns count)
+            [29.9, 9.9, 0.0],  // row 63, col 63
+            [15.0, 0.0, 1.0],  // row 32, col 32
+            [30.0, 0.0, 0.0],  // x not < 30: dropped
+            [-1.0, 0.0, 0.0],  // behind: dropped
+            [5.0, 10.0, 0.0],  // |y| not < 10: dropped
+        ];
+        let bev = lidar_bev(&pts);
+        assert_eq!(bev.len(), 64 * 64);
+        let at = |r: usize, c: usize| bev[r * 64 + c];
+        assert!(close(at(0, 0), 2.0 / (2.0 + 1e-6)));
+        assert!(close(at(63, 63), 1.0 / (2.0 + 1e-6)));
+        assert!(close(at(32, 32), 1.0 / (2.0 + 1e-6)));
+        assert_eq!(bev.iter().filter(|&&v| v > 0.0).count(), 3);
+        assert!(lidar_bev(&[]).iter().all(|&v| v == 0.0));
+    }
+
+    #[test]
+    fn bilinear_resize_matches_half_pixel_centres() {
+        // 4x4 -> 2x2 of a horizontal ramp 0, 1, 2, 3: output pixel 0 samples x = 0.5
+        // (between 0 and 1), pixel 1 samples x = 2.5.
+        let mut src = Vec::new();
+        for _r in 0..4 {
+            for c in 0..4 {
+                src.extend([c as f32, 0.0, 1.0]);
+            }
+        }
+        let out = resize_bilinear(&src, 4, 2);
+        assert!(close(out[0], 0.5) && close(out[3], 2.5), "{out:?}");
+        assert!(close(out[1], 0.0) && close(out[2], 1.0));
+        // 224 -> 96 keeps a constant image constant.
+        let flat = vec![0.25f32; 224 * 224 * 3];
+        assert!(
+            resize_bilinear(&flat, 224, 96)
+                .iter()
+                .all(|&v| close(v, 0.25))
+        );
+    }
+
+    #[test]
+    fn history_pads_by_repetition_after_reset() {
+        let mut h = History::new(HISTORY_K);
+        h.push(7);
+        assert_eq!(h.frames().copied().collect::<Vec<_>>(), vec![7; 5]);
+        h.push(8);
+        h.push(9);
+        assert_eq!(h.frames().copied().collect::<Vec<_>>(), vec![7, 7, 7, 8, 9]);
+        h.reset();
+        h.push(1);
+        assert_eq!(h.frames().copied().collect::<Vec<_>>(), vec![1; 5]);
+    }
+}
