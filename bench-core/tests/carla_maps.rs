@@ -55,6 +55,18 @@ fn carla_maps_are_connected_and_routable_after_repair() {
     }
 }
 
+#[test]
+fn the_repair_is_what_reconnects_town06() {
+    let Some(dir) = maps_dir() else {
+        eprintln!("SKIPPED: no CARLA maps at ../shared/carla-maps (set ROADTEST_CARLA_MAPS)");
+        return;
+    };
+    let raw = RoadMap::from_file_with(dir.join("Town06.xodr"), false).unwrap();
+    assert!(raw.largest_component_share() < 0.5, "{}", raw.largest_component_share());
+    let fixed = RoadMap::from_file(dir.join("Town06.xodr")).unwrap();
+    assert!(fixed.largest_component_share() > 0.995);
+}
+
 fn gap_m(message: &str) -> f64 {
     message
         .rsplit(", ")

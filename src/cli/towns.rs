@@ -26,6 +26,9 @@ pub enum TownsCommand {
         /// OpenDRIVE files or built-in town names.
         #[arg(required = true)]
         maps: Vec<String>,
+        /// Load without the repair pre-pass, to see what it changes.
+        #[arg(long)]
+        no_repair: bool,
     },
     /// Draw a town top-down: lanes by type, markings, junctions, numbered spawn points,
     /// optionally a route.
@@ -62,7 +65,7 @@ pub enum TownsCommand {
 pub fn run(ctx: &Context, cmd: TownsCommand) -> Result<ExitCode> {
     match cmd {
         TownsCommand::List => list(ctx),
-        TownsCommand::Check { maps } => check(ctx, &maps),
+        TownsCommand::Check { maps, no_repair } => check(ctx, &maps, !no_repair),
         TownsCommand::Show {
             map,
             png,
@@ -81,13 +84,17 @@ fn builtins(ctx: &Context) -> Result<Vec<BuiltinTown>> {
 
 /// A built-in town name or a path to an OpenDRIVE file.
 pub fn resolve_map(ctx: &Context, name_or_path: &str) -> Result<RoadMap> {
+    resolve_map_with(ctx, name_or_path, true)
+}
+
+fn resolve_map_with(ctx: &Context, name_or_path: &str, repair: bool) -> Result<RoadMap> {
     let path = Path::new(name_or_path);
     if !path.exists() {
         if let Some(town) = builtins(ctx)?
             .into_iter()
             .find(|t| t.name() == name_or_path)
         {
-            return Ok(RoadMap::from_file(&town.xodr_path)?);
+            return Ok(RoadMap::from_file_with(&town.xodr_path, repair)?);
         }
         if path.extension().is_none() {
             let known: Vec<String> = builtins(ctx)?.iter().map(|t| t.name().to_owned()).collect();
@@ -98,7 +105,7 @@ pub fn resolve_map(ctx: &Context, name_or_path: &str) -> Result<RoadMap> {
             .into());
         }
     }
-    Ok(RoadMap::from_file(path)?)
+    Ok(RoadMap::from_file_with(path, repair)?)
 }
 
 fn list(ctx: &Context) -> Result<ExitCode> {
@@ -125,10 +132,10 @@ fn list(ctx: &Context) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn check(ctx: &Context, maps: &[String]) -> Result<ExitCode> {
+fn check(ctx: &Context, maps: &[String], repair: bool) -> Result<ExitCode> {
     let mut failed = 0;
     for name in maps {
-        let map = match resolve_map(ctx, name) {
+        let map = match resolve_map_with(ctx, name, repair) {
             Ok(map) => map,
             Err(err) => {
                 eprintln!("error: {err:#}");

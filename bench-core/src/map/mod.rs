@@ -139,6 +139,11 @@ impl std::fmt::Debug for RoadMap {
 impl RoadMap {
     /// Load an OpenDRIVE file. The map's name is the file stem.
     pub fn from_file(path: impl AsRef<Path>) -> Result<Self, MapError> {
+        Self::from_file_with(path, true)
+    }
+
+    /// [`Self::from_file`], optionally without the repair pre-pass (to see what it buys).
+    pub fn from_file_with(path: impl AsRef<Path>, repair: bool) -> Result<Self, MapError> {
         let path = path.as_ref();
         let shown = path.display().to_string();
         let xml = std::fs::read_to_string(path).map_err(|source| MapError::Read {
@@ -149,12 +154,20 @@ impl RoadMap {
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_else(|| shown.clone());
-        Self::from_xml(&name, &shown, &xml)
+        Self::from_xml_with(&name, &shown, &xml, repair)
     }
 
     /// Load from OpenDRIVE text; `source` names it in errors.
     pub fn from_xml(name: &str, source: &str, xml: &str) -> Result<Self, MapError> {
-        let (fixed, repairs) = repair::repair(xml);
+        Self::from_xml_with(name, source, xml, true)
+    }
+
+    fn from_xml_with(name: &str, source: &str, xml: &str, repair: bool) -> Result<Self, MapError> {
+        let (fixed, repairs) = if repair {
+            repair::repair(xml)
+        } else {
+            (xml.to_owned(), Vec::new())
+        };
         let (net, provenance) =
             xodr::load_str_with_provenance(&fixed).map_err(|e| MapError::Import {
                 path: source.to_owned(),
