@@ -14,15 +14,19 @@ fn maps_dir() -> Option<PathBuf> {
         .unwrap_or_else(|| {
             PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/carla-maps")
         });
-    dir.join("Town01.xodr").exists().then_some(dir)
+    let found = dir.join("Town01.xodr").exists();
+    if !found {
+        eprintln!(
+            "SKIPPED: no CARLA maps at {} (set ROADTEST_CARLA_MAPS)",
+            dir.display()
+        );
+    }
+    found.then_some(dir)
 }
 
 #[test]
 fn carla_maps_are_connected_and_routable_after_repair() {
-    let Some(dir) = maps_dir() else {
-        eprintln!("SKIPPED: no CARLA maps at ../shared/carla-maps (set ROADTEST_CARLA_MAPS)");
-        return;
-    };
+    let Some(dir) = maps_dir() else { return };
     for town in ["Town01", "Town02", "Town03", "Town04", "Town05", "Town06"] {
         let map = RoadMap::from_file(dir.join(format!("{town}.xodr"))).unwrap();
         let report = MapReport::of(&map);
@@ -57,12 +61,13 @@ fn carla_maps_are_connected_and_routable_after_repair() {
 
 #[test]
 fn the_repair_is_what_reconnects_town06() {
-    let Some(dir) = maps_dir() else {
-        eprintln!("SKIPPED: no CARLA maps at ../shared/carla-maps (set ROADTEST_CARLA_MAPS)");
-        return;
-    };
+    let Some(dir) = maps_dir() else { return };
     let raw = RoadMap::from_file_with(dir.join("Town06.xodr"), false).unwrap();
-    assert!(raw.largest_component_share() < 0.5, "{}", raw.largest_component_share());
+    assert!(
+        raw.largest_component_share() < 0.5,
+        "{}",
+        raw.largest_component_share()
+    );
     let fixed = RoadMap::from_file(dir.join("Town06.xodr")).unwrap();
     assert!(fixed.largest_component_share() > 0.995);
 }
