@@ -90,14 +90,12 @@ pub fn resolve_map(ctx: &Context, name_or_path: &str) -> Result<RoadMap> {
 fn resolve_map_with(ctx: &Context, name_or_path: &str, repair: bool) -> Result<RoadMap> {
     let path = Path::new(name_or_path);
     if !path.exists() {
-        if let Some(town) = builtins(ctx)?
-            .into_iter()
-            .find(|t| t.name() == name_or_path)
-        {
+        let towns = builtins(ctx)?;
+        if let Some(town) = towns.iter().find(|t| t.name() == name_or_path) {
             return Ok(RoadMap::from_file_with(&town.xodr_path, repair)?);
         }
         if path.extension().is_none() {
-            let known: Vec<String> = builtins(ctx)?.iter().map(|t| t.name().to_owned()).collect();
+            let known: Vec<&str> = towns.iter().map(BuiltinTown::name).collect();
             return Err(BadInput(format!(
                 "{name_or_path}: no such map file and no built-in town of that name (built-in: {})",
                 known.join(", ")

@@ -226,11 +226,11 @@ impl RoadMap {
         };
         let proj = lane.center.project(q);
         let inside = proj.offset.abs() <= 0.5 * lane.width_at(proj.s) + 1e-3;
-        match lane.kind {
-            // A driving lane here means the grid found the point just outside it.
-            _ if !inside => Surface::OffRoad,
-            xodr::LaneType::Driving => Surface::OffRoad,
-            kind => Surface::NonDriving(kind.as_str()),
+        // A driving lane here means the grid found the point just outside it.
+        if inside && lane.kind != xodr::LaneType::Driving {
+            Surface::NonDriving(lane.kind.as_str())
+        } else {
+            Surface::OffRoad
         }
     }
 }
