@@ -82,3 +82,41 @@ mod tests {
         assert!((back - p).norm() < 1e-12);
     }
 }
+
+pub type Vector3 = nalgebra::Vector3<f64>;
+pub type Matrix3 = nalgebra::Matrix3<f64>;
+
+/// A rigid frame in the 3D world (internal convention: x east, y north, z up): its
+/// origin and its axes as the columns of `axes` (body x forward, y left, z up).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Frame3 {
+    pub origin_m: Vector3,
+    pub axes: Matrix3,
+}
+
+impl Frame3 {
+    /// A level frame at height `z_m` above a planar pose.
+    pub fn level(pose: &Pose2, z_m: f64) -> Self {
+        let (c, s) = (pose.heading_rad.cos(), pose.heading_rad.sin());
+        Self {
+            origin_m: Vector3::new(pose.position_m.x, pose.position_m.y, z_m),
+            axes: Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0),
+        }
+    }
+
+    pub fn to_world(&self, local: &Vector3) -> Vector3 {
+        self.origin_m + self.axes * local
+    }
+
+    pub fn to_local(&self, world: &Vector3) -> Vector3 {
+        self.axes.transpose() * (world - self.origin_m)
+    }
+
+    /// A sensor rigidly mounted at `offset_m` in this frame, with the same axes.
+    pub fn mounted(&self, offset_m: &Vector3) -> Self {
+        Self {
+            origin_m: self.to_world(offset_m),
+            axes: self.axes,
+        }
+    }
+}

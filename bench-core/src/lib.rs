@@ -13,10 +13,17 @@
 //! `roadtest` binary). Nothing here prints.
 
 pub mod contract;
+pub mod env;
+pub mod expert;
 pub mod fsutil;
 pub mod geom;
 pub mod map;
+pub mod monitor;
 pub mod obs;
+pub mod policy;
 pub mod report;
+pub mod routes;
+pub mod sensors;
+pub mod sim;
 pub mod towns;
 pub mod viz;

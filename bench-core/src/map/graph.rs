@@ -236,6 +236,37 @@ impl RoadMap {
         maneuvers: &[Maneuver],
         length_m: f64,
     ) -> Result<Route, RouteError> {
+        self.plan_route_with(start, length_m, |fork, branches| {
+            let wanted = maneuvers.get(fork).copied();
+            let chosen = match wanted {
+                Some(m) => branches.iter().find(|(_, l)| *l == m),
+                None => branches
+                    .iter()
+                    .find(|(_, l)| *l == Maneuver::Straight)
+                    .or(branches.first()),
+            };
+            chosen
+                .map(|(b, _)| *b)
+                .ok_or_else(|| RouteError::ManeuverUnavailable {
+                    wanted: wanted.unwrap_or(Maneuver::Straight),
+                    junction: fork + 1,
+                    offered: branches
+                        .iter()
+                        .map(|(_, l)| l.to_string())
+                        .collect::<Vec<_>>()
+                        .join("+"),
+                })
+        })
+    }
+
+    /// A route of `length_m` from `start` along the lane graph; at the k-th fork (counted
+    /// from 0) `choose(k, branches)` picks one of the labelled successor lanes.
+    pub fn plan_route_with(
+        &self,
+        start: LanePoint,
+        length_m: f64,
+        mut choose: impl FnMut(usize, &[(LaneIx, Maneuver)]) -> Result<LaneIx, RouteError>,
+    ) -> Result<Route, RouteError> {
         let mut lanes = vec![start.lane];
         let mut driven = self.lane(start.lane).length_m() - start.s_m;
         let mut forks = 0;
@@ -264,25 +295,9 @@ impl RoadMap {
                             )
                         })
                         .collect();
-                    let wanted = maneuvers.get(forks).copied();
+                    let chosen = choose(forks, &labelled)?;
                     forks += 1;
-                    let chosen = match wanted {
-                        Some(m) => labelled.iter().find(|(_, l)| *l == m).map(|(b, _)| *b),
-                        None => labelled
-                            .iter()
-                            .find(|(_, l)| *l == Maneuver::Straight)
-                            .or(labelled.first())
-                            .map(|(b, _)| *b),
-                    };
-                    chosen.ok_or_else(|| RouteError::ManeuverUnavailable {
-                        wanted: wanted.unwrap_or(Maneuver::Straight),
-                        junction: forks,
-                        offered: labelled
-                            .iter()
-                            .map(|(_, l)| l.to_string())
-                            .collect::<Vec<_>>()
-                            .join("+"),
-                    })?
+                    chosen
                 }
             };
             lanes.push(next);

@@ -1,0 +1,267 @@
+//! One closed-loop environment: a physics [`World`], the seed's sensor rig, the
+//! observation history and the episode [`Monitor`]. `reset` starts an episode, `step`
+//! applies a contract action and advances 50 ms. An environment is deterministic: the
+//! same scene, config and [`EpisodeStart`] give bit-identical observations and poses.
+
+use std::sync::Arc;
+
+use crate::contract;
+use crate::geom::{Point2, Pose2, Vector3};
+use crate::map::LaneTracker;
+use crate::monitor::{Monitor, MonitorStep, RoutePath};
+use crate::obs::{self, CAMERA_OBS_PX, HISTORY_K, History, WAYPOINT_SPACING_M, WAYPOINTS};
+use crate::policy::{Action, Inputs, Observation, Privileged};
+use crate::sensors::{CAMERA_MOUNT_M, Camera, LIDAR_MOUNT_M, Lidar, Lighting};
+use crate::sim::{Control, Scene, VehicleSpec, VehicleState, World};
+
+/// How an environment senses.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EnvConfig {
+    /// Inputs to compute (the union of what the policy and any recorder need).
+    pub inputs: Inputs,
+    pub history_k: usize,
+    /// Vary lighting with the episode seed (otherwise [`Lighting::default`]).
+    pub vary_lighting: bool,
+    /// LiDAR range noise, metres (standard deviation; 0 = exact).
+    pub lidar_noise_std_m: f64,
+    /// Draw the debug waypoints into the RGB image (the seed's privileged-RGB condition).
+    pub debug_waypoints: bool,
+    pub vehicle: VehicleSpec,
+}
+
+impl Default for EnvConfig {
+    fn default() -> Self {
+        Self {
+            inputs: Inputs::ALL,
+            history_k: HISTORY_K,
+            vary_lighting: false,
+            lidar_noise_std_m: 0.0,
+            debug_waypoints: false,
+            vehicle: VehicleSpec::default(),
+        }
+    }
+}
+
+/// Where and how an episode starts.
+#[derive(Debug, Clone)]
+pub struct EpisodeStart {
+    pub route: Arc<RoutePath>,
+    pub pose: Pose2,
+    pub speed_mps: f64,
+    /// Seeds everything random in the episode (sensor noise, lighting).
+    pub seed: u64,
+}
+
+/// One frame of every computed input.
+#[derive(Debug, Clone, Default)]
+struct Frame {
+    rgb: Vec<f32>,
+    lidar: Vec<f32>,
+    telemetry: [f32; 5],
+    waypoints: Vec<[f32; 3]>,
+}
+
+pub struct Env {
+    scene: Arc<Scene>,
+    config: EnvConfig,
+    world: World,
+    camera: Camera,
+    lidar: Lidar,
+    lighting: Lighting,
+    tracker: Option<LaneTracker>,
+    history: History<Frame>,
+    monitor: Monitor,
+    observation: Observation,
+    /// World points of the last waypoint walk (for debug dots and pictures).
+    waypoints_world: Vec<Point2>,
+    last_rgb_224: Vec<f32>,
+}
+
+fn seed_mix(seed: u64, stream: u64) -> u64 {
+    // SplitMix64 of (seed, stream): independent streams per sensor from one seed.
+    let mut z = seed ^ stream.wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+impl Env {
+    /// An environment with an episode already started at `start`.
+    pub fn new(scene: Arc<Scene>, config: EnvConfig, start: &EpisodeStart) -> Self {
+        let world = World::new(scene.clone(), &config.vehicle, &start.pose, start.speed_mps);
+        let monitor = Monitor::new(start.route.clone(), &scene.map, &start.pose);
+        let observation = Observation {
+            k: config.history_k,
+            rgb: Vec::new(),
+            lidar: Vec::new(),
+            telemetry: Vec::new(),
+            waypoints: Vec::new(),
+            privileged: privileged(&world.state(), &start.route, monitor.route_s_m()),
+        };
+        let mut env = Self {
+            lidar: Lidar::new(config.lidar_noise_std_m, 0),
+            history: History::new(config.history_k),
+            scene,
+            config,
+            world,
+            camera: Camera::default(),
+            lighting: Lighting::default(),
+            tracker: None,
+            monitor,
+            observation,
+            waypoints_world: Vec::new(),
+            last_rgb_224: Vec::new(),
+        };
+        env.reset(start);
+        env
+    }
+
+    /// Start a new episode: a fresh world, monitor, history and noise streams.
+    pub fn reset(&mut self, start: &EpisodeStart) {
+        self.world = World::new(
+            self.scene.clone(),
+            &self.config.vehicle,
+            &start.pose,
+            start.speed_mps,
+        );
+        self.monitor = Monitor::new(start.route.clone(), &self.scene.map, &start.pose);
+        self.lidar.reseed(seed_mix(start.seed, 1));
+        self.lighting = if self.config.vary_lighting {
+            Lighting::from_seed(seed_mix(start.seed, 2))
+        } else {
+            Lighting::default()
+        };
+        self.tracker = LaneTracker::acquire(&self.scene.map, &start.pose);
+        self.history.reset();
+        self.capture();
+    }
+
+    /// A safety driver's intervention: the car is put back at `pose` (at `speed_mps`),
+    /// contacts are forgotten and the history restarts as after a reset.
+    pub fn intervene(&mut self, pose: &Pose2, speed_mps: f64) {
+        self.world.teleport(pose, speed_mps);
+        self.monitor.reset_to(&self.scene.map, pose);
+        self.tracker = LaneTracker::acquire(&self.scene.map, pose);
+        self.history.reset();
+        self.capture();
+    }
+
+    pub fn observation(&self) -> &Observation {
+        &self.observation
+    }
+
+    pub fn state(&self) -> VehicleState {
+        self.world.state()
+    }
+
+    pub fn monitor(&self) -> &Monitor {
+        &self.monitor
+    }
+
+    pub fn scene(&self) -> &Arc<Scene> {
+        &self.scene
+    }
+
+    /// The current 224x224 camera image (before the resize), if the camera is on.
+    pub fn rgb_224(&self) -> &[f32] {
+        &self.last_rgb_224
+    }
+
+    /// World positions of the current frame's 25 lane waypoints.
+    pub fn waypoints_world(&self) -> &[Point2] {
+        &self.waypoints_world
+    }
+
+    /// Apply a contract action (clipped; steer positive = right) for one 50 ms step.
+    pub fn step(&mut self, action: &Action) -> MonitorStep {
+        let a = action.clipped();
+        let control = Control {
+            throttle: a.throttle as f64,
+            brake: a.brake as f64,
+            steer_left: contract::steer_to_internal(a.steer as f64),
+        };
+        let events = self.world.step(&control);
+        let state = self.world.state();
+        let report = self.monitor.observe(&self.scene.map, &state, &events);
+        self.capture();
+        report
+    }
+
+    /// Sense the current state into the history and rebuild the observation.
+    fn capture(&mut self) {
+        let state = self.world.state();
+        let map = &self.scene.map;
+        let inputs = self.config.inputs;
+        let mut frame = Frame::default();
+        let need_waypoints = inputs.waypoints || (inputs.rgb && self.config.debug_waypoints);
+        self.waypoints_world.clear();
+        if need_waypoints {
+            let tracker = match self.tracker.as_mut() {
+                Some(t) => Some(t),
+                None => {
+                    self.tracker = LaneTracker::acquire(map, &state.pose);
+                    self.tracker.as_mut()
+                }
+            };
+            if let Some(t) = tracker {
+                t.update(map, &state.pose);
+                let walk = map.walk(t.at, WAYPOINTS, WAYPOINT_SPACING_M);
+                self.waypoints_world
+                    .extend(walk.iter().map(|lp| map.pose_at(*lp).position_m));
+            } else {
+                // Far from every lane: the waypoints collapse onto the ego, d -> 0.
+                self.waypoints_world
+                    .extend(std::iter::repeat_n(state.pose.position_m, WAYPOINTS));
+            }
+        }
+        if inputs.rgb {
+            let cam = state.frame.mounted(&Vector3::from(CAMERA_MOUNT_M));
+            let dots = self.config.debug_waypoints.then_some(&self.waypoints_world[..]);
+            let px = self.camera.px;
+            let img = self.camera.render(&self.scene, &cam, &self.lighting, dots);
+            self.last_rgb_224.clear();
+            self.last_rgb_224.extend_from_slice(img);
+            frame.rgb = obs::resize_bilinear(img, px, CAMERA_OBS_PX);
+        }
+        if inputs.lidar {
+            let sensor = state.frame.mounted(&Vector3::from(LIDAR_MOUNT_M));
+            frame.lidar = obs::lidar_bev(self.lidar.scan(&self.scene, &sensor));
+        }
+        if inputs.telemetry {
+            frame.telemetry = obs::telemetry(
+                &state.velocity_mps,
+                &state.acceleration_mps2,
+                state.pose.heading_rad,
+            );
+        }
+        if inputs.waypoints {
+            frame.waypoints = obs::encode_waypoints(&state.pose, &self.waypoints_world);
+        }
+        self.history.push(frame);
+        let o = &mut self.observation;
+        o.rgb.clear();
+        o.lidar.clear();
+        o.telemetry.clear();
+        o.waypoints.clear();
+        for f in self.history.frames() {
+            o.rgb.extend_from_slice(&f.rgb);
+            o.lidar.extend_from_slice(&f.lidar);
+            if inputs.telemetry {
+                o.telemetry.extend_from_slice(&f.telemetry);
+            }
+            o.waypoints.extend(f.waypoints.iter().flatten());
+        }
+        o.privileged = privileged(&state, self.monitor.path(), self.monitor.route_s_m());
+    }
+}
+
+fn privileged(state: &VehicleState, route: &Arc<RoutePath>, route_s_m: f64) -> Privileged {
+    Privileged {
+        pose: state.pose,
+        velocity_mps: state.velocity_mps,
+        speed_mps: state.speed_mps,
+        yaw_rate_rad_s: state.yaw_rate_rad_s,
+        route: route.clone(),
+        route_s_m,
+    }
+}

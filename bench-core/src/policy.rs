@@ -1,0 +1,130 @@
+//! The interface between the suite and a driving policy (DESIGN.md §4): observations in
+//! the contract `roadtest.obs.v1`, actions in the contract's convention, and the batched
+//! [`Policy`] trait that the expert, ONNX models and baselines implement.
+
+use std::sync::Arc;
+
+use crate::geom::{Pose2, Vector2};
+use crate::monitor::RoutePath;
+
+/// A policy's command in the contract's convention: throttle and brake in [0, 1], steer
+/// in [-1, 1] with positive = RIGHT. The suite clips before actuating.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Action {
+    pub throttle: f32,
+    pub brake: f32,
+    pub steer: f32,
+}
+
+impl Action {
+    /// Whether every component is a finite number (a policy returning NaN or inf fails
+    /// its episode rather than being silently clipped).
+    pub fn is_finite(&self) -> bool {
+        self.throttle.is_finite() && self.brake.is_finite() && self.steer.is_finite()
+    }
+
+    /// Clipped to the contract's ranges.
+    pub fn clipped(&self) -> Self {
+        Self {
+            throttle: self.throttle.clamp(0.0, 1.0),
+            brake: self.brake.clamp(0.0, 1.0),
+            steer: self.steer.clamp(-1.0, 1.0),
+        }
+    }
+}
+
+/// Which of the contract's inputs a policy reads; the environment skips rendering what
+/// nobody needs (the expert needs none of them).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Inputs {
+    pub rgb: bool,
+    pub lidar: bool,
+    pub telemetry: bool,
+    pub waypoints: bool,
+}
+
+impl Inputs {
+    pub const ALL: Self = Self {
+        rgb: true,
+        lidar: true,
+        telemetry: true,
+        waypoints: true,
+    };
+    pub const NONE: Self = Self {
+        rgb: false,
+        lidar: false,
+        telemetry: false,
+        waypoints: false,
+    };
+
+    pub fn union(self, other: Self) -> Self {
+        Self {
+            rgb: self.rgb || other.rgb,
+            lidar: self.lidar || other.lidar,
+            telemetry: self.telemetry || other.telemetry,
+            waypoints: self.waypoints || other.waypoints,
+        }
+    }
+}
+
+/// What only a privileged driver may read: the true state and the planned route.
+#[derive(Debug, Clone)]
+pub struct Privileged {
+    pub pose: Pose2,
+    pub velocity_mps: Vector2,
+    pub speed_mps: f64,
+    pub yaw_rate_rad_s: f64,
+    pub route: Arc<RoutePath>,
+    /// Arc length along `route` of the vehicle's projection.
+    pub route_s_m: f64,
+}
+
+/// One environment's observation: K frames of each input, oldest first, flattened
+/// channels-last exactly as the contract's tensors without the batch axis. Inputs the
+/// environment was not asked for are empty.
+#[derive(Debug, Clone)]
+pub struct Observation {
+    pub k: usize,
+    /// `[K, 96, 96, 3]` in [0, 1].
+    pub rgb: Vec<f32>,
+    /// `[K, 64, 64, 1]`.
+    pub lidar: Vec<f32>,
+    /// `[K, 5]`.
+    pub telemetry: Vec<f32>,
+    /// `[K, 25, 3]`.
+    pub waypoints: Vec<f32>,
+    pub privileged: Privileged,
+}
+
+/// Why a policy could not produce actions.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PolicyError {
+    #[error("the policy's output has shape {actual:?}; expected {expected:?}")]
+    Shape {
+        expected: Vec<usize>,
+        actual: Vec<usize>,
+    },
+    #[error("the policy returned a non-finite action {0:?}")]
+    NonFinite([f32; 3]),
+    #[error("the policy needs input {0}, which this observation lacks")]
+    MissingInput(&'static str),
+    #[error("the policy failed: {0}")]
+    Failed(String),
+}
+
+/// A driving policy, batched over environments. Slot `i` of a batch is always the same
+/// environment within an episode; `reset(slot)` says a new episode starts there.
+pub trait Policy: Send {
+    /// A short name for reports.
+    fn name(&self) -> String;
+    /// The contract inputs this policy reads.
+    fn inputs(&self) -> Inputs;
+    /// Frames of history the policy expects.
+    fn history_k(&self) -> usize {
+        crate::obs::HISTORY_K
+    }
+    /// Forget any state kept for `slot` (a new episode starts there).
+    fn reset(&mut self, slot: usize);
+    /// One action per observation, in order.
+    fn act(&mut self, batch: &[&Observation]) -> Result<Vec<Action>, PolicyError>;
+}

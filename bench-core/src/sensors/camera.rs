@@ -1,0 +1,280 @@
+//! The seed's RGB camera: FOV 90 deg, mounted at (0.4, 0, 1.6) m, rendered headless on
+//! the CPU at 224x224. Props are flat-shaded boxes through [`super::raster`]; the
+//! ground is ray-intersected per pixel (the terrain is flat, z = 0) and read from the
+//! town's [`super::ground::GroundTexture`]; above the horizon, a sky gradient. Simple
+//! sun-and-ambient lighting, with distance haze, that a seed may vary.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use super::raster::{NEAR_M, Target};
+use crate::geom::{Frame3, Point2, Vector3};
+use crate::obs::CAMERA_RENDER_PX;
+use crate::sim::Scene;
+
+/// Camera mount in the vehicle frame (x forward, y left, z up from the ground below the
+/// vehicle centre), metres.
+pub const CAMERA_MOUNT_M: [f64; 3] = [0.4, 0.0, 1.6];
+pub const CAMERA_FOV_DEG: f64 = 90.0;
+/// Props farther than this are not drawn (haze has hidden them by then).
+const VIEW_M: f64 = 150.0;
+const GROUND_FAR_M: f64 = 600.0;
+const DEBUG_DOT_RGB: [f32; 3] = [0.12, 0.85, 0.18];
+
+/// Sun, sky and haze. All colours linear RGB in [0, 1].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Lighting {
+    /// Unit vector towards the sun (world frame).
+    pub sun_dir: [f64; 3],
+    pub sun: f32,
+    pub ambient: f32,
+    pub sky_zenith: [f32; 3],
+    pub sky_horizon: [f32; 3],
+    /// Distance at which haze covers 63 % of a colour.
+    pub haze_m: f64,
+}
+
+impl Default for Lighting {
+    /// Clear late morning: sun 50 deg up.
+    fn default() -> Self {
+        Self::from_angles(50f64.to_radians(), 35f64.to_radians(), 0.62, 0.42)
+    }
+}
+
+impl Lighting {
+    fn from_angles(elevation_rad: f64, azimuth_rad: f64, sun: f32, ambient: f32) -> Self {
+        let (ce, se) = (elevation_rad.cos(), elevation_rad.sin());
+        Self {
+            sun_dir: [ce * azimuth_rad.cos(), ce * azimuth_rad.sin(), se],
+            sun,
+            ambient,
+            sky_zenith: [0.30, 0.48, 0.78],
+            sky_horizon: [0.72, 0.80, 0.88],
+            haze_m: 450.0,
+        }
+    }
+
+    /// A seed's lighting: sun elevation 20–75 deg at any azimuth, sun and ambient
+    /// strength within +-15 %, haze 250–700 m.
+    pub fn from_seed(seed: u64) -> Self {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x11_6874_u64);
+        let mut l = Self::from_angles(
+            rng.random_range(20f64..75.0).to_radians(),
+            rng.random_range(0f64..360.0).to_radians(),
+            0.62 * rng.random_range(0.85f32..1.15),
+            0.42 * rng.random_range(0.85f32..1.15),
+        );
+        l.haze_m = rng.random_range(250.0..700.0);
+        l
+    }
+
+    fn shade(&self, normal: [f64; 3]) -> f32 {
+        let d = normal[0] * self.sun_dir[0] + normal[1] * self.sun_dir[1] + normal[2] * self.sun_dir[2];
+        self.ambient + self.sun * d.max(0.0) as f32
+    }
+
+    fn haze(&self, rgb: [f32; 3], dist_m: f64) -> [f32; 3] {
+        let k = (1.0 - (-dist_m / self.haze_m).exp()) as f32;
+        [
+            rgb[0] + (self.sky_horizon[0] - rgb[0]) * k,
+            rgb[1] + (self.sky_horizon[1] - rgb[1]) * k,
+            rgb[2] + (self.sky_horizon[2] - rgb[2]) * k,
+        ]
+    }
+}
+
+/// Reusable buffers for one camera.
+pub struct Camera {
+    pub px: usize,
+    pub f_px: f64,
+    rgb: Vec<f32>,
+    depth: Vec<f32>,
+    near: Vec<(u32, u8)>,
+}
+
+impl Default for Camera {
+    fn default() -> Self {
+        Self::new(CAMERA_RENDER_PX)
+    }
+}
+
+impl Camera {
+    pub fn new(px: usize) -> Self {
+        let f_px = 0.5 * px as f64 / (0.5 * CAMERA_FOV_DEG.to_radians()).tan();
+        Self {
+            px,
+            f_px,
+            rgb: vec![0.0; px * px * 3],
+            depth: vec![f32::INFINITY; px * px],
+            near: Vec::new(),
+        }
+    }
+
+    /// Camera space (x right, y up, z forward) of a world point seen from `cam`.
+    pub fn to_camera(cam: &Frame3, world: &Vector3) -> [f64; 3] {
+        let l = cam.to_local(world);
+        [-l.y, l.z, l.x]
+    }
+
+    /// Pixel (column, row; continuous, centres at +0.5) of a world point, if in front.
+    pub fn project(&self, cam: &Frame3, world: &Vector3) -> Option<[f64; 2]> {
+        let p = Self::to_camera(cam, world);
+        (p[2] > NEAR_M).then(|| {
+            let c = 0.5 * self.px as f64;
+            [c + self.f_px * p[0] / p[2], c - self.f_px * p[1] / p[2]]
+        })
+    }
+
+    /// Render the scene from `cam` (a frame with x forward, y left, z up). Returns the
+    /// interleaved RGB image, `px * px * 3` values in [0, 1], row 0 at the top.
+    /// `debug_waypoints` are drawn as green dots on the ground, as CARLA's debug
+    /// helper drew them into the seed's collection images.
+    pub fn render(
+        &mut self,
+        scene: &Scene,
+        cam: &Frame3,
+        light: &Lighting,
+        debug_waypoints: Option<&[Point2]>,
+    ) -> &[f32] {
+        self.depth.fill(f32::INFINITY);
+        self.draw_props(scene, cam, light);
+        self.draw_ground_and_sky(scene, cam, light);
+        if let Some(points) = debug_waypoints {
+            self.draw_dots(cam, points);
+        }
+        &self.rgb
+    }
+
+    fn draw_props(&mut self, scene: &Scene, cam: &Frame3, light: &Lighting) {
+        let eye = Point2::new(cam.origin_m.x, cam.origin_m.y);
+        scene.grid.near(&eye, VIEW_M, &mut self.near);
+        let near = std::mem::take(&mut self.near);
+        let mut target = Target {
+            px: self.px,
+            f_px: self.f_px,
+            rgb: &mut self.rgb,
+            depth: &mut self.depth,
+        };
+        for &(pi, bi) in &near {
+            let b = &scene.props[pi as usize].boxes[bi as usize];
+            let dist = (b.center_m - eye).norm();
+            if dist - b.radius_m() > VIEW_M {
+                continue;
+            }
+            let corners = b.corners();
+            // Entirely behind the camera: skip before any projection work.
+            let fwd = Vector3::new(cam.axes[(0, 0)], cam.axes[(1, 0)], 0.0);
+            if corners.iter().all(|c| {
+                (c.x - eye.x) * fwd.x + (c.y - eye.y) * fwd.y < -1.0
+            }) {
+                continue;
+            }
+            let world = |c: &Point2, z: f64| Vector3::new(c.x, c.y, z);
+            let lo: Vec<[f64; 3]> = corners
+                .iter()
+                .map(|c| Camera::to_camera(cam, &world(c, b.bottom_m)))
+                .collect();
+            let hi: Vec<[f64; 3]> = corners
+                .iter()
+                .map(|c| Camera::to_camera(cam, &world(c, b.top_m)))
+                .collect();
+            let tint = |shade: f32| {
+                light.haze(
+                    [b.rgb[0] * shade, b.rgb[1] * shade, b.rgb[2] * shade],
+                    dist,
+                )
+            };
+            if cam.origin_m.z > b.top_m {
+                target.fill_polygon(&hi, tint(light.shade([0.0, 0.0, 1.0])));
+            }
+            for k in 0..4 {
+                let (a, c) = (corners[k], corners[(k + 1) % 4]);
+                let e = c - a;
+                // Corners run counter-clockwise, so the outward normal is (e.y, -e.x).
+                let n = [e.y / e.norm(), -e.x / e.norm(), 0.0];
+                let to_eye = [eye.x - a.x, eye.y - a.y];
+                if n[0] * to_eye[0] + n[1] * to_eye[1] <= 0.0 {
+                    continue;
+                }
+                let face = [lo[k], lo[(k + 1) % 4], hi[(k + 1) % 4], hi[k]];
+                target.fill_polygon(&face, tint(light.shade(n)));
+            }
+        }
+        self.near = near;
+    }
+
+    fn draw_ground_and_sky(&mut self, scene: &Scene, cam: &Frame3, light: &Lighting) {
+        let n = self.px;
+        let half = 0.5 * n as f64;
+        let (fwd, left, up) = (
+            cam.axes.column(0).into_owned(),
+            cam.axes.column(1).into_owned(),
+            cam.axes.column(2).into_owned(),
+        );
+        let ground_shade = light.shade([0.0, 0.0, 1.0]);
+        let ground = scene.ground();
+        let o = cam.origin_m;
+        for r in 0..n {
+            let b = -(r as f64 + 0.5 - half) / self.f_px;
+            let row_base = fwd + up * b;
+            let step = -left / self.f_px;
+            for c in 0..n {
+                let a = c as f64 + 0.5 - half;
+                // Ray through the pixel: forward component 1, so the ground hit's
+                // parameter t equals its camera depth.
+                let d = row_base + step * a;
+                let i = r * n + c;
+                let len = d.norm();
+                let t = if d.z < -1e-9 { -o.z / d.z } else { f64::INFINITY };
+                if t < GROUND_FAR_M {
+                    if t as f32 >= self.depth[i] {
+                        continue;
+                    }
+                    let (x, y) = (o.x + t * d.x, o.y + t * d.y);
+                    let dist = t * len;
+                    let graze = (-d.z / len).max(0.02);
+                    let footprint = dist / self.f_px / graze.sqrt();
+                    let tex = ground.sample(x, y, footprint);
+                    let lit = [tex[0] * ground_shade, tex[1] * ground_shade, tex[2] * ground_shade];
+                    let rgb = light.haze(lit, dist);
+                    self.rgb[3 * i..3 * i + 3].copy_from_slice(&rgb.map(|v| v.clamp(0.0, 1.0)));
+                    self.depth[i] = t as f32;
+                } else if self.depth[i].is_infinite() {
+                    let elev = (d.z / len).max(0.0) as f32;
+                    let k = (elev * 2.2).min(1.0);
+                    let (z, h) = (light.sky_zenith, light.sky_horizon);
+                    self.rgb[3 * i..3 * i + 3].copy_from_slice(&[
+                        h[0] + (z[0] - h[0]) * k,
+                        h[1] + (z[1] - h[1]) * k,
+                        h[2] + (z[2] - h[2]) * k,
+                    ]);
+                }
+            }
+        }
+    }
+
+    fn draw_dots(&mut self, cam: &Frame3, points: &[Point2]) {
+        for p in points {
+            let world = Vector3::new(p.x, p.y, 0.05);
+            let q = Camera::to_camera(cam, &world);
+            if q[2] <= NEAR_M {
+                continue;
+            }
+            let Some([x, y]) = self.project(cam, &world) else {
+                continue;
+            };
+            let r = (0.12 * self.f_px / q[2]).max(0.8);
+            let (c0, c1) = ((x - r).floor().max(0.0) as usize, (x + r).ceil().min(self.px as f64) as usize);
+            let (r0, r1) = ((y - r).floor().max(0.0) as usize, (y + r).ceil().min(self.px as f64) as usize);
+            for row in r0..r1 {
+                for col in c0..c1 {
+                    let (dx, dy) = (col as f64 + 0.5 - x, row as f64 + 0.5 - y);
+                    let i = row * self.px + col;
+                    if dx * dx + dy * dy <= r * r && self.depth[i] >= q[2] as f32 - 0.1 {
+                        self.rgb[3 * i..3 * i + 3].copy_from_slice(&DEBUG_DOT_RGB);
+                    }
+                }
+            }
+        }
+    }
+}

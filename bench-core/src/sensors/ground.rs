@@ -1,0 +1,166 @@
+//! The ground as the camera sees it: the map painted top-down once per town (asphalt,
+//! sidewalks, shoulders, the map's own road marks, grass) into a texture with a mip
+//! chain, so a far pixel reads a pre-averaged texel instead of aliasing on the markings.
+
+use tiny_skia::Pixmap;
+
+use crate::geom::Point2;
+use crate::map::RoadMap;
+use crate::viz;
+
+/// Texel size of the finest level. Markings are 0.12–0.15 m wide.
+pub const TEXEL_M: f64 = 0.08;
+/// Upper bound on the finest level's texels (4 bytes each); larger maps get coarser texels.
+const MAX_TEXELS: f64 = 120e6;
+const MARGIN_M: f64 = 60.0;
+const LEVELS: usize = 7;
+
+fn lane_rgb(kind: xodr::LaneType, _junction: bool) -> [u8; 3] {
+    use xodr::LaneType as T;
+    match kind {
+        T::Driving => [78, 78, 82],
+        T::Sidewalk => [168, 164, 156],
+        T::Shoulder | T::Border | T::Curb => [122, 112, 96],
+        T::Parking => [90, 90, 96],
+        _ => [112, 106, 92],
+    }
+}
+
+const GRASS: [u8; 3] = [84, 110, 60];
+
+/// One mip level: RGB texels (linear in [0, 255]) packed as [u8; 4], row 0 at the
+/// texture's minimum y.
+#[derive(Debug, Clone)]
+struct Level {
+    texel_m: f64,
+    cols: usize,
+    rows: usize,
+    rgba: Vec<[u8; 4]>,
+}
+
+#[derive(Debug, Clone)]
+pub struct GroundTexture {
+    origin: Point2,
+    levels: Vec<Level>,
+    grass: [f32; 3],
+}
+
+/// Deterministic texel noise (asphalt grain, grass patches) from integer coordinates.
+fn hash_noise(x: u32, y: u32) -> f32 {
+    let mut h = x.wrapping_mul(0x9E37_79B1) ^ y.wrapping_mul(0x85EB_CA77);
+    h ^= h >> 15;
+    h = h.wrapping_mul(0x2C1B_3C6D);
+    h ^= h >> 12;
+    (h & 0xffff) as f32 / 65535.0 - 0.5
+}
+
+impl GroundTexture {
+    pub fn build(map: &RoadMap) -> Self {
+        let (lo, hi) = map.bounds();
+        let origin = Point2::new(lo.x - MARGIN_M, lo.y - MARGIN_M);
+        let (w_m, h_m) = (hi.x - lo.x + 2.0 * MARGIN_M, hi.y - lo.y + 2.0 * MARGIN_M);
+        let texel = TEXEL_M.max((w_m * h_m / MAX_TEXELS).sqrt());
+        let cols = (w_m / texel).ceil() as u32;
+        let rows = (h_m / texel).ceil() as u32;
+        let mut pix = Pixmap::new(cols, rows).expect("ground texture size is bounded");
+        pix.fill(tiny_skia::Color::from_rgba8(GRASS[0], GRASS[1], GRASS[2], 255));
+        // Rows grow with y here (no flip): texel (c, r) covers origin + (c, r) * texel.
+        let to_px = |x: f64, y: f64| {
+            (
+                ((x - origin.x) / texel) as f32,
+                ((y - origin.y) / texel) as f32,
+            )
+        };
+        viz::paint_road(&mut pix, map, &to_px, &lane_rgb, &|yellow| {
+            if yellow { [222, 178, 36] } else { [232, 232, 228] }
+        });
+        let (cols, rows) = (cols as usize, rows as usize);
+        let mut base = Vec::with_capacity(cols * rows);
+        for (i, px) in pix.pixels().iter().enumerate() {
+            let c = px.demultiply();
+            let (x, y) = ((i % cols) as u32, (i / cols) as u32);
+            // Grain on the texel scale plus blotches on a 2.5 m scale, like worn asphalt
+            // and patchy grass; road marks stay clean.
+            let is_mark = c.red() > 200 && c.green() > 160;
+            let n = if is_mark {
+                0.0
+            } else {
+                0.10 * hash_noise(x, y) + 0.08 * hash_noise(x / 32, y / 32)
+            };
+            let f = |v: u8| (v as f32 * (1.0 + n)).clamp(0.0, 255.0) as u8;
+            base.push([f(c.red()), f(c.green()), f(c.blue()), 255]);
+        }
+        let mut levels = vec![Level {
+            texel_m: texel,
+            cols,
+            rows,
+            rgba: base,
+        }];
+        while levels.len() < LEVELS {
+            let prev = levels.last().unwrap();
+            let (c2, r2) = (prev.cols.div_ceil(2), prev.rows.div_ceil(2));
+            let mut rgba = Vec::with_capacity(c2 * r2);
+            for r in 0..r2 {
+                for c in 0..c2 {
+                    let mut acc = [0u32; 3];
+                    for (dr, dc) in [(0, 0), (0, 1), (1, 0), (1, 1)] {
+                        let rr = (2 * r + dr).min(prev.rows - 1);
+                        let cc = (2 * c + dc).min(prev.cols - 1);
+                        let t = prev.rgba[rr * prev.cols + cc];
+                        for k in 0..3 {
+                            acc[k] += t[k] as u32;
+                        }
+                    }
+                    rgba.push([
+                        (acc[0] / 4) as u8,
+                        (acc[1] / 4) as u8,
+                        (acc[2] / 4) as u8,
+                        255,
+                    ]);
+                }
+            }
+            let texel_m = prev.texel_m * 2.0;
+            levels.push(Level {
+                texel_m,
+                cols: c2,
+                rows: r2,
+                rgba,
+            });
+        }
+        Self {
+            origin,
+            levels,
+            grass: GRASS.map(|v| v as f32 / 255.0),
+        }
+    }
+
+    pub fn texel_m(&self) -> f64 {
+        self.levels[0].texel_m
+    }
+
+    /// Colour in [0, 1] at world (x, y), read from the level whose texel best matches a
+    /// footprint of `footprint_m`.
+    #[inline]
+    pub fn sample(&self, x: f64, y: f64, footprint_m: f64) -> [f32; 3] {
+        let ratio = footprint_m / self.levels[0].texel_m;
+        let level = if ratio <= 1.0 {
+            0
+        } else {
+            (ratio.log2() as usize).min(self.levels.len() - 1)
+        };
+        let l = &self.levels[level];
+        let c = (x - self.origin.x) / l.texel_m;
+        let r = (y - self.origin.y) / l.texel_m;
+        if c < 0.0 || r < 0.0 || c >= l.cols as f64 || r >= l.rows as f64 {
+            return self.grass;
+        }
+        let t = l.rgba[r as usize * l.cols + c as usize];
+        const S: f32 = 1.0 / 255.0;
+        [t[0] as f32 * S, t[1] as f32 * S, t[2] as f32 * S]
+    }
+
+    /// Bytes held by all levels.
+    pub fn bytes(&self) -> usize {
+        self.levels.iter().map(|l| l.rgba.len() * 4).sum()
+    }
+}

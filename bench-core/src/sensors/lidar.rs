@@ -1,0 +1,164 @@
+//! The seed's LiDAR: 32 channels from +10 to -30 deg, 50 m range, 2,500 points per
+//! 20 Hz frame (one revolution per tick), mounted at (0, 0, 2.4) m. The flat ground is
+//! hit analytically; props are ray-cast with parry3d, each ray only against the boxes
+//! whose azimuth span contains it. Points come back in the contract's sensor frame
+//! (x forward, y right, z up), ready for [`crate::obs::lidar_bev`].
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rapier3d::parry::query::{Ray, RayCast};
+use rapier3d::parry::shape::Cuboid;
+use rapier3d::math::{Pose, Rot3, Vec3};
+
+use crate::contract;
+use crate::geom::{Frame3, Point2, Vector3, wrap_angle_rad};
+use crate::sim::Scene;
+
+pub const LIDAR_MOUNT_M: [f64; 3] = [0.0, 0.0, 2.4];
+pub const LIDAR_CHANNELS: usize = 32;
+pub const LIDAR_RANGE_M: f64 = 50.0;
+pub const LIDAR_POINTS: usize = 2500;
+pub const LIDAR_UPPER_DEG: f64 = 10.0;
+pub const LIDAR_LOWER_DEG: f64 = -30.0;
+const AZIMUTH_BINS: usize = 720;
+
+pub struct Lidar {
+    /// Unit ray directions in the sensor frame (x forward, y left, z up).
+    rays: Vec<Vector3>,
+    /// Range noise: standard deviation in metres (0 = exact).
+    pub noise_std_m: f64,
+    rng: ChaCha8Rng,
+    near: Vec<(u32, u8)>,
+    /// Per azimuth bin, indices into `boxes`.
+    bins: Vec<Vec<u16>>,
+    boxes: Vec<(Cuboid, Pose, f64, f64)>,
+    points: Vec<[f32; 3]>,
+}
+
+impl Default for Lidar {
+    fn default() -> Self {
+        Self::new(0.0, 0)
+    }
+}
+
+impl Lidar {
+    pub fn new(noise_std_m: f64, seed: u64) -> Self {
+        // Ray i fires on channel i mod 32 at azimuth 2 pi i / N: the sweep turns once per
+        // frame with the channels interleaved, so every channel covers the whole circle.
+        let rays = (0..LIDAR_POINTS)
+            .map(|i| {
+                let ch = i % LIDAR_CHANNELS;
+                let el = (LIDAR_UPPER_DEG
+                    - (LIDAR_UPPER_DEG - LIDAR_LOWER_DEG) * ch as f64 / (LIDAR_CHANNELS - 1) as f64)
+                    .to_radians();
+                let az = std::f64::consts::TAU * i as f64 / LIDAR_POINTS as f64;
+                Vector3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin())
+            })
+            .collect();
+        Self {
+            rays,
+            noise_std_m,
+            rng: ChaCha8Rng::seed_from_u64(seed),
+            near: Vec::new(),
+            bins: vec![Vec::new(); AZIMUTH_BINS],
+            boxes: Vec::new(),
+            points: Vec::with_capacity(LIDAR_POINTS),
+        }
+    }
+
+    /// Restart the noise stream (at an episode reset).
+    pub fn reseed(&mut self, seed: u64) {
+        self.rng = ChaCha8Rng::seed_from_u64(seed);
+    }
+
+    fn bin_of(az_rad: f64) -> usize {
+        let t = az_rad.rem_euclid(std::f64::consts::TAU) / std::f64::consts::TAU;
+        ((t * AZIMUTH_BINS as f64) as usize).min(AZIMUTH_BINS - 1)
+    }
+
+    fn gather_boxes(&mut self, scene: &Scene, sensor: &Frame3) {
+        let eye = Point2::new(sensor.origin_m.x, sensor.origin_m.y);
+        scene.grid.near(&eye, LIDAR_RANGE_M, &mut self.near);
+        self.boxes.clear();
+        for bin in &mut self.bins {
+            bin.clear();
+        }
+        for &(pi, bi) in &self.near {
+            let b = &scene.props[pi as usize].boxes[bi as usize];
+            let to = b.center_m - eye;
+            if to.norm() - b.radius_m() > LIDAR_RANGE_M {
+                continue;
+            }
+            let k = self.boxes.len() as u16;
+            let half_h = 0.5 * (b.top_m - b.bottom_m);
+            let shape = Cuboid::new(Vec3::new(
+                b.half_length_m as f32,
+                b.half_width_m as f32,
+                half_h as f32,
+            ));
+            // Box poses relative to the sensor origin keep f32 precision in big towns.
+            let pose = Pose::from_parts(
+                Vec3::new(to.x as f32, to.y as f32, (b.bottom_m + half_h - sensor.origin_m.z) as f32),
+                Rot3::from_rotation_z(b.heading_rad as f32),
+            );
+            let centre_az = to.y.atan2(to.x);
+            let inside = to.norm() <= b.radius_m();
+            let (mut lo, mut hi) = (0.0f64, 0.0f64);
+            for c in b.corners() {
+                let d = wrap_angle_rad((c.y - eye.y).atan2(c.x - eye.x) - centre_az);
+                lo = lo.min(d);
+                hi = hi.max(d);
+            }
+            self.boxes.push((shape, pose, b.bottom_m, b.top_m));
+            if inside {
+                self.bins.iter_mut().for_each(|bin| bin.push(k));
+                continue;
+            }
+            let step = std::f64::consts::TAU / AZIMUTH_BINS as f64;
+            let n = ((hi - lo) / step).ceil() as usize + 2;
+            let first = Self::bin_of(centre_az + lo - step);
+            for j in 0..=n {
+                self.bins[(first + j) % AZIMUTH_BINS].push(k);
+            }
+        }
+    }
+
+    /// One revolution from `sensor` (x forward, y left, z up in the world). Returns the
+    /// returns within range, in the contract's sensor frame (x forward, y right, z up).
+    pub fn scan(&mut self, scene: &Scene, sensor: &Frame3) -> &[[f32; 3]] {
+        self.gather_boxes(scene, sensor);
+        self.points.clear();
+        let oz = sensor.origin_m.z;
+        for i in 0..self.rays.len() {
+            let d = sensor.axes * self.rays[i];
+            let mut t_hit = if d.z < -1e-9 { -oz / d.z } else { f64::INFINITY };
+            let bin = &self.bins[Self::bin_of(d.y.atan2(d.x))];
+            if !bin.is_empty() {
+                let ray = Ray::new(Vec3::ZERO, Vec3::new(d.x as f32, d.y as f32, d.z as f32));
+                let max_t = t_hit.min(LIDAR_RANGE_M) as f32;
+                for &k in bin {
+                    let (shape, pose, _, _) = &self.boxes[k as usize];
+                    if let Some(t) = shape.cast_ray(pose, &ray, max_t, true) {
+                        t_hit = t_hit.min(t as f64);
+                    }
+                }
+            }
+            if t_hit > LIDAR_RANGE_M {
+                continue;
+            }
+            if self.noise_std_m > 0.0 {
+                // Box–Muller: one normal deviate per return.
+                let (u1, u2): (f64, f64) = (self.rng.random::<f64>().max(1e-12), self.rng.random());
+                let z = (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos();
+                t_hit = (t_hit + z * self.noise_std_m).max(0.0);
+            }
+            let local = self.rays[i] * t_hit;
+            self.points.push([
+                local.x as f32,
+                contract::lateral_to_contract(local.y) as f32,
+                local.z as f32,
+            ]);
+        }
+        &self.points
+    }
+}

@@ -1,0 +1,176 @@
+//! A small triangle rasteriser with a depth buffer: enough for the flat-shaded boxes of
+//! the roadside props. Vertices are in camera space (x right, y up, z forward, metres);
+//! polygons are clipped at the near plane, projected with a pinhole model and filled
+//! with perspective-correct depth.
+
+/// Near clipping distance.
+pub const NEAR_M: f64 = 0.05;
+
+/// A colour buffer (RGB, row-major) with its depth buffer (camera z, metres).
+pub struct Target<'a> {
+    pub px: usize,
+    pub f_px: f64,
+    pub rgb: &'a mut [f32],
+    pub depth: &'a mut [f32],
+}
+
+impl Target<'_> {
+    /// Pixel coordinates (x right, y down, continuous; pixel centres at +0.5) of a
+    /// camera-space point in front of the camera.
+    #[inline]
+    pub fn project(&self, p: [f64; 3]) -> [f64; 2] {
+        let c = 0.5 * self.px as f64;
+        [c + self.f_px * p[0] / p[2], c - self.f_px * p[1] / p[2]]
+    }
+
+    /// Fill a convex polygon (camera space, any winding) with one colour.
+    pub fn fill_polygon(&mut self, poly: &[[f64; 3]], rgb: [f32; 3]) {
+        let clipped = clip_near(poly);
+        if clipped.len() < 3 {
+            return;
+        }
+        let screen: Vec<[f64; 3]> = clipped
+            .iter()
+            .map(|p| {
+                let [x, y] = self.project(*p);
+                [x, y, p[2]]
+            })
+            .collect();
+        for k in 1..screen.len() - 1 {
+            self.fill_triangle([screen[0], screen[k], screen[k + 1]], rgb);
+        }
+    }
+
+    /// Fill a screen-space triangle (x, y in pixels, z = camera depth); a pixel is
+    /// covered when its centre is inside (edges shared by two triangles go to one).
+    pub fn fill_triangle(&mut self, v: [[f64; 3]; 3], rgb: [f32; 3]) {
+        let area = edge(&v[0], &v[1], &v[2]);
+        if area.abs() < 1e-12 {
+            return;
+        }
+        let n = self.px as f64;
+        let min_x = v.iter().map(|p| p[0]).fold(f64::INFINITY, f64::min).max(0.0);
+        let max_x = v.iter().map(|p| p[0]).fold(f64::NEG_INFINITY, f64::max).min(n);
+        let min_y = v.iter().map(|p| p[1]).fold(f64::INFINITY, f64::min).max(0.0);
+        let max_y = v.iter().map(|p| p[1]).fold(f64::NEG_INFINITY, f64::max).min(n);
+        if min_x >= max_x || min_y >= max_y {
+            return;
+        }
+        let inv_z = [1.0 / v[0][2], 1.0 / v[1][2], 1.0 / v[2][2]];
+        let (c0, c1) = ((min_x - 0.5).ceil() as usize, ((max_x - 0.5).floor() as usize).min(self.px - 1));
+        let (r0, r1) = ((min_y - 0.5).ceil() as usize, ((max_y - 0.5).floor() as usize).min(self.px - 1));
+        let sign = area.signum();
+        // Top-left-style tie break: an edge owns the pixels exactly on it only on one side.
+        let owns = |a: &[f64; 3], b: &[f64; 3]| {
+            let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+            (dy * sign > 0.0) || (dy == 0.0 && dx * sign < 0.0)
+        };
+        let own = [owns(&v[1], &v[2]), owns(&v[2], &v[0]), owns(&v[0], &v[1])];
+        for r in r0..=r1 {
+            let y = r as f64 + 0.5;
+            for c in c0..=c1 {
+                let p = [c as f64 + 0.5, y, 0.0];
+                let w = [
+                    edge(&v[1], &v[2], &p) * sign,
+                    edge(&v[2], &v[0], &p) * sign,
+                    edge(&v[0], &v[1], &p) * sign,
+                ];
+                if (0..3).any(|k| w[k] < 0.0 || (w[k] == 0.0 && !own[k])) {
+                    continue;
+                }
+                let total = w[0] + w[1] + w[2];
+                let iz = (w[0] * inv_z[0] + w[1] * inv_z[1] + w[2] * inv_z[2]) / total;
+                let z = (1.0 / iz) as f32;
+                let i = r * self.px + c;
+                if z < self.depth[i] {
+                    self.depth[i] = z;
+                    self.rgb[3 * i..3 * i + 3].copy_from_slice(&rgb);
+                }
+            }
+        }
+    }
+}
+
+#[inline]
+fn edge(a: &[f64; 3], b: &[f64; 3], p: &[f64; 3]) -> f64 {
+    (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0])
+}
+
+/// Sutherland–Hodgman against z >= NEAR_M.
+fn clip_near(poly: &[[f64; 3]]) -> Vec<[f64; 3]> {
+    let mut out = Vec::with_capacity(poly.len() + 2);
+    for i in 0..poly.len() {
+        let (a, b) = (poly[i], poly[(i + 1) % poly.len()]);
+        let (ina, inb) = (a[2] >= NEAR_M, b[2] >= NEAR_M);
+        if ina {
+            out.push(a);
+        }
+        if ina != inb {
+            let t = (NEAR_M - a[2]) / (b[2] - a[2]);
+            out.push([
+                a[0] + t * (b[0] - a[0]),
+                a[1] + t * (b[1] - a[1]),
+                NEAR_M,
+            ]);
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn target(px: usize) -> (Vec<f32>, Vec<f32>) {
+        (vec![0.0; px * px * 3], vec![f32::INFINITY; px * px])
+    }
+
+    #[test]
+    fn a_square_facing_the_camera_covers_the_pixels_its_projection_covers() {
+        // 10 px image, f = 5 px: a 2 m square at 5 m spans x, y in [-1, 1] m -> 2 px
+        // around the centre, i.e. pixels 4 and 5 in each direction.
+        let (mut rgb, mut depth) = target(10);
+        let mut t = Target { px: 10, f_px: 5.0, rgb: &mut rgb, depth: &mut depth };
+        let sq = [[-1.0, -1.0, 5.0], [1.0, -1.0, 5.0], [1.0, 1.0, 5.0], [-1.0, 1.0, 5.0]];
+        t.fill_polygon(&sq, [1.0, 0.0, 0.0]);
+        let covered: Vec<usize> = (0..100).filter(|&i| depth[i].is_finite()).collect();
+        assert_eq!(covered, vec![44, 45, 54, 55]);
+        assert!((depth[44] - 5.0).abs() < 1e-5);
+        assert_eq!(&rgb[3 * 44..3 * 44 + 3], &[1.0, 0.0, 0.0]);
+    }
+
+    #[test]
+    fn nearer_polygon_wins_whatever_the_order_and_shared_edges_are_drawn_once() {
+        let (mut rgb, mut depth) = target(16);
+        let mut t = Target { px: 16, f_px: 8.0, rgb: &mut rgb, depth: &mut depth };
+        let quad = |z: f64| [[-2.0, -2.0, z], [2.0, -2.0, z], [2.0, 2.0, z], [-2.0, 2.0, z]];
+        t.fill_polygon(&quad(4.0), [0.0, 1.0, 0.0]);
+        t.fill_polygon(&quad(8.0), [0.0, 0.0, 1.0]);
+        let centre = 8 * 16 + 8;
+        assert_eq!(rgb[3 * centre + 1], 1.0);
+        assert_eq!(depth[centre], 4.0);
+        // Two triangles sharing a diagonal partition the pixels: none twice, none missed.
+        let count = |tri: [[f64; 3]; 3]| {
+            let (mut rgb, mut depth) = target(16);
+            let mut t = Target { px: 16, f_px: 8.0, rgb: &mut rgb, depth: &mut depth };
+            t.fill_triangle(tri, [1.0, 0.0, 0.0]);
+            depth.iter().filter(|z| z.is_finite()).count()
+        };
+        let (a, b, c, d) = ([0.0, 0.0, 1.0], [16.0, 0.0, 1.0], [16.0, 16.0, 1.0], [0.0, 16.0, 1.0]);
+        assert_eq!(count([a, b, c]) + count([a, c, d]), 256);
+        assert_eq!(count([c, b, a]) + count([a, c, d]), 256); // winding does not matter
+    }
+
+    #[test]
+    fn polygons_crossing_the_near_plane_are_clipped_not_dropped() {
+        let (mut rgb, mut depth) = target(20);
+        let mut t = Target { px: 20, f_px: 10.0, rgb: &mut rgb, depth: &mut depth };
+        // A floor-like quad from behind the camera to 10 m ahead, 1 m below.
+        let floor = [[-1.0, -1.0, -2.0], [1.0, -1.0, -2.0], [1.0, -1.0, 10.0], [-1.0, -1.0, 10.0]];
+        t.fill_polygon(&floor, [1.0, 1.0, 1.0]);
+        assert!(depth.iter().any(|z| z.is_finite()));
+        assert!(depth.iter().filter(|z| z.is_finite()).all(|&z| z >= NEAR_M as f32 - 1e-6));
+        // Nothing above the horizon row (a floor below the camera).
+        assert!(depth[..10 * 20].iter().all(|z| z.is_infinite()));
+    }
+}
