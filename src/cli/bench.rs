@@ -25,11 +25,25 @@ pub enum BenchCommand {
         #[arg(long, default_value_t = 7)]
         rounds: usize,
     },
+    /// Environment steps/s on one core: physics, each sensor, the full rig, the expert.
+    #[command(after_help = "Examples:\n  roadtest bench sim\n  roadtest bench sim --map ../shared/carla-maps/Town01.xodr --steps 400")]
+    Sim {
+        /// A built-in town name or an OpenDRIVE file.
+        #[arg(long, default_value = "town-a")]
+        map: String,
+        /// Steps per route (four routes).
+        #[arg(long, default_value_t = 300)]
+        steps: usize,
+        /// Rounds per configuration (the median is reported).
+        #[arg(long, default_value_t = 3)]
+        rounds: usize,
+    },
 }
 
 pub fn run(ctx: &Context, cmd: BenchCommand) -> Result<ExitCode> {
     match cmd {
         BenchCommand::Map { map, rounds } => bench_map(ctx, &map, rounds),
+        BenchCommand::Sim { map, steps, rounds } => super::bench_sim::bench_sim(ctx, &map, steps, rounds),
     }
 }
 

@@ -1,6 +1,8 @@
 //! Subcommands and their arguments.
 
 mod bench;
+mod bench_sim;
+mod render;
 mod towns;
 
 use std::path::PathBuf;
@@ -13,7 +15,7 @@ use clap::{Parser, Subcommand};
     name = "roadtest",
     version,
     about = "Closed-loop benchmark and evaluation suite for learned driving policies",
-    after_help = "Examples:\n  roadtest towns list\n  roadtest towns check ../shared/carla-maps/Town03.xodr\n  roadtest towns show town-a --png town-a.png\n  roadtest bench map"
+    after_help = "Examples:\n  roadtest towns list\n  roadtest towns check ../shared/carla-maps/Town03.xodr\n  roadtest towns show town-a --png town-a.png\n  roadtest bench map\n  roadtest render --town town-a --spawn 3 --out render/\n  roadtest bench sim"
 )]
 pub struct Cli {
     /// Folder holding protocols/ and towns/ (default: the repository's scenarios/).
@@ -31,6 +33,8 @@ enum Command {
     /// Benchmarks (speed is measured here, never in tests).
     #[command(subcommand)]
     Bench(bench::BenchCommand),
+    /// Drive the expert from a spawn point and write what a policy sees (PNG).
+    Render(render::RenderArgs),
 }
 
 /// A failure caused by what the user gave us (exit code 2).
@@ -65,5 +69,6 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Towns(cmd) => towns::run(&ctx, cmd),
         Command::Bench(cmd) => bench::run(&ctx, cmd),
+        Command::Render(args) => render::run(&ctx, args),
     }
 }

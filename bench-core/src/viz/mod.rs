@@ -2,6 +2,9 @@
 //! numbered spawn points and an optional route. Drawn with tiny-skia, written as PNG.
 
 mod digits;
+mod image;
+
+pub use image::{bev_png, rgb_png, waypoints_png};
 
 use tiny_skia::{FillRule, Paint, PathBuilder, Pixmap, Stroke, Transform};
 

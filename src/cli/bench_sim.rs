@@ -1,0 +1,101 @@
+//! `roadtest bench sim`: environment steps per second on one core, sensor by sensor,
+//! against physics alone measured in the same run; and what the expert costs.
+
+use std::hint::black_box;
+use std::process::ExitCode;
+use std::sync::Arc;
+use std::time::Instant;
+
+use anyhow::Result;
+use bench_core::env::{Env, EnvConfig, EpisodeStart};
+use bench_core::expert::{Expert, ExpertConfig};
+use bench_core::monitor::RoutePath;
+use bench_core::policy::{Action, Inputs, Policy};
+use bench_core::routes::route_set;
+use bench_core::sim::{Scene, VehicleSpec};
+
+use super::Context;
+use super::towns::resolve_map;
+
+pub fn bench_sim(ctx: &Context, name: &str, steps: usize, rounds: usize) -> Result<ExitCode> {
+    let map = resolve_map(ctx, name)?;
+    let scene = Arc::new(Scene::new(map));
+    let t = Instant::now();
+    scene.ground();
+    let ground_s = t.elapsed().as_secs_f64();
+    let cases = route_set(&scene.map, 4, 600.0);
+    anyhow::ensure!(!cases.is_empty(), "{}: no routes to benchmark along", scene.map.name);
+    let starts: Vec<EpisodeStart> = cases
+        .iter()
+        .map(|c| EpisodeStart {
+            route: Arc::new(RoutePath::new(&scene.map, &c.route)),
+            pose: c.spawn.pose,
+            speed_mps: 8.0,
+            seed: c.index as u64,
+        })
+        .collect();
+    // The expert drives once per route; every configuration then replays its actions,
+    // so all of them step through the same trajectories.
+    let mut expert = Expert::new(ExpertConfig::default(), &VehicleSpec::default());
+    let mut actions: Vec<Vec<Action>> = Vec::new();
+    let mut expert_s = 0.0;
+    for start in &starts {
+        let config = EnvConfig { inputs: Inputs::NONE, ..EnvConfig::default() };
+        let mut env = Env::new(scene.clone(), config, start);
+        expert.reset(0);
+        let mut seq = Vec::with_capacity(steps);
+        for _ in 0..steps {
+            let t = Instant::now();
+            let a = expert.act(&[env.observation()])?[0];
+            expert_s += t.elapsed().as_secs_f64();
+            env.step(&a);
+            seq.push(a);
+        }
+        actions.push(seq);
+    }
+    let total_steps = (steps * starts.len()) as f64;
+    let configs: [(&str, Inputs); 5] = [
+        ("physics + monitor (baseline)", Inputs::NONE),
+        ("+ telemetry + waypoints", Inputs { telemetry: true, waypoints: true, ..Inputs::NONE }),
+        ("+ LiDAR (2,500 rays, BEV)", Inputs { lidar: true, ..Inputs::NONE }),
+        ("+ camera (224 px, resize)", Inputs { rgb: true, ..Inputs::NONE }),
+        ("full rig", Inputs::ALL),
+    ];
+    println!(
+        "bench sim: {} ({} props), {} routes x {} steps, median of {} rounds, one thread; ground texture built in {:.2} s",
+        scene.map.name,
+        scene.props.len(),
+        starts.len(),
+        steps,
+        rounds,
+        ground_s
+    );
+    println!("{:<32} {:>12} {:>10} {:>12}", "configuration", "steps/s", "ms/step", "x baseline");
+    let mut baseline = 0.0;
+    for (label, inputs) in configs {
+        let mut per_round: Vec<f64> = (0..rounds.max(1))
+            .map(|_| {
+                let t = Instant::now();
+                for (start, seq) in starts.iter().zip(&actions) {
+                    let config = EnvConfig { inputs, ..EnvConfig::default() };
+                    let mut env = Env::new(scene.clone(), config, start);
+                    for a in seq {
+                        black_box(env.step(a));
+                    }
+                    black_box(env.observation());
+                }
+                t.elapsed().as_secs_f64()
+            })
+            .collect();
+        per_round.sort_by(f64::total_cmp);
+        let secs = per_round[per_round.len() / 2];
+        let ms = 1e3 * secs / total_steps;
+        if baseline == 0.0 {
+            baseline = ms;
+        }
+        println!("{:<32} {:>12.0} {:>10.3} {:>12.2}", label, 1e3 / ms, ms, ms / baseline);
+    }
+    let expert_ms = 1e3 * expert_s / total_steps;
+    println!("{:<32} {:>12.0} {:>10.3} {:>12.2}", "expert act (alone)", 1e3 / expert_ms, expert_ms, expert_ms / baseline);
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,130 @@
+//! `roadtest render`: drive the expert from a spawn point and write what a policy sees.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::Arc;
+
+use anyhow::{Context as _, Result};
+use bench_core::env::{Env, EnvConfig, EpisodeStart};
+use bench_core::expert::{Expert, ExpertConfig};
+use bench_core::fsutil::write_atomic;
+use bench_core::map::SpawnRules;
+use bench_core::monitor::RoutePath;
+use bench_core::obs::{BEV_CELLS, CAMERA_OBS_PX, CAMERA_RENDER_PX, WAYPOINTS};
+use bench_core::policy::{Inputs, Policy};
+use bench_core::routes::rotated_route;
+use bench_core::sim::{Scene, VehicleSpec};
+use bench_core::viz;
+use clap::Args;
+
+use super::towns::resolve_map;
+use super::{BadInput, Context};
+
+#[derive(Args)]
+#[command(after_help = "Examples:\n  roadtest render --town town-a --spawn 3 --steps 120 --out render/\n  roadtest render --town ../shared/carla-maps/Town02.xodr --spawn 0 --debug-waypoints --out render/")]
+pub struct RenderArgs {
+    /// A built-in town name or an OpenDRIVE file.
+    #[arg(long, default_value = "town-a")]
+    town: String,
+    /// Spawn point index (see `roadtest towns show`).
+    #[arg(long, default_value_t = 0)]
+    spawn: usize,
+    /// Expert steps (50 ms each) before the pictures are taken.
+    #[arg(long, default_value_t = 100)]
+    steps: usize,
+    /// Which maneuver rotation the route takes at forks (0: left first, 1: right, 2: straight).
+    #[arg(long, default_value_t = 0)]
+    route_phase: usize,
+    /// Draw the debug waypoints into the camera image (the seed's privileged-RGB condition).
+    #[arg(long)]
+    debug_waypoints: bool,
+    /// Vary the lighting with this seed (default: the standard lighting).
+    #[arg(long)]
+    lighting_seed: Option<u64>,
+    #[arg(long)]
+    out: PathBuf,
+}
+
+fn write(dir: &Path, name: &str, bytes: &[u8]) -> Result<()> {
+    let path = dir.join(name);
+    write_atomic(&path, bytes).with_context(|| format!("{}: cannot write", path.display()))
+}
+
+pub fn run(ctx: &Context, args: RenderArgs) -> Result<ExitCode> {
+    let map = resolve_map(ctx, &args.town)?;
+    let spawns = map.spawn_points(&SpawnRules::default());
+    let Some(spawn) = spawns.get(args.spawn).copied() else {
+        return Err(BadInput(format!(
+            "--spawn {}: {} has {} spawn points (0..{})",
+            args.spawn,
+            map.name,
+            spawns.len(),
+            spawns.len().saturating_sub(1)
+        ))
+        .into());
+    };
+    let (route, maneuvers) = rotated_route(&map, &spawn, args.route_phase, 800.0).ok_or_else(|| {
+        BadInput(format!("--spawn {}: no 800 m route from there (the lane graph dead-ends)", args.spawn))
+    })?;
+    let scene = Arc::new(Scene::new(map));
+    let path = Arc::new(RoutePath::new(&scene.map, &route));
+    let config = EnvConfig {
+        inputs: Inputs::ALL,
+        debug_waypoints: args.debug_waypoints,
+        vary_lighting: args.lighting_seed.is_some(),
+        ..EnvConfig::default()
+    };
+    let start = EpisodeStart {
+        route: path.clone(),
+        pose: spawn.pose,
+        speed_mps: 0.0,
+        seed: args.lighting_seed.unwrap_or(0),
+    };
+    let mut env = Env::new(scene.clone(), config, &start);
+    let mut expert = Expert::new(ExpertConfig::default(), &VehicleSpec::default());
+    let mut trajectory = vec![spawn.pose.position_m];
+    for _ in 0..args.steps {
+        let action = expert.act(&[env.observation()])?[0];
+        env.step(&action);
+        trajectory.push(env.state().pose.position_m);
+    }
+    let dir = &args.out;
+    let obs = env.observation();
+    let k = obs.k;
+    let last = |v: &[f32], n: usize| v[(k - 1) * n..k * n].to_vec();
+    let rgb96 = last(&obs.rgb, CAMERA_OBS_PX * CAMERA_OBS_PX * 3);
+    write(dir, "rgb.png", &viz::rgb_png(&rgb96, CAMERA_OBS_PX, 1)?)?;
+    write(dir, "rgb_x4.png", &viz::rgb_png(&rgb96, CAMERA_OBS_PX, 4)?)?;
+    write(dir, "rgb_224.png", &viz::rgb_png(env.rgb_224(), CAMERA_RENDER_PX, 1)?)?;
+    let bev = last(&obs.lidar, BEV_CELLS * BEV_CELLS);
+    write(dir, "lidar_bev.png", &viz::bev_png(&bev, BEV_CELLS, 4)?)?;
+    let wp: Vec<[f32; 3]> = last(&obs.waypoints, WAYPOINTS * 3)
+        .chunks(3)
+        .map(|c| [c[0], c[1], c[2]])
+        .collect();
+    write(dir, "waypoints.png", &viz::waypoints_png(&wp, 320)?)?;
+    let overlay = viz::Overlay {
+        spawn_points: &[],
+        route: path.points.clone(),
+        paths: vec![trajectory],
+    };
+    write(dir, "trajectory.png", &viz::draw_map(&scene.map, &overlay, 1200)?)?;
+    let state = env.state();
+    let m = env.monitor();
+    println!(
+        "{} spawn {} ({}): {} steps, {:.1} m driven, {:.1} m/s, {} collisions, {} off-road events",
+        scene.map.name,
+        spawn.index,
+        maneuvers.iter().map(|m| m.to_string()).collect::<Vec<_>>().join(", "),
+        m.steps,
+        m.distance_m,
+        state.speed_mps,
+        m.collisions.len(),
+        m.off_road_events
+    );
+    println!(
+        "wrote rgb.png (96x96), rgb_x4.png, rgb_224.png, lidar_bev.png, waypoints.png, trajectory.png to {}",
+        dir.display()
+    );
+    Ok(ExitCode::SUCCESS)
+}
