@@ -216,7 +216,10 @@ impl Env {
         }
         if inputs.rgb {
             let cam = state.frame.mounted(&Vector3::from(CAMERA_MOUNT_M));
-            let dots = self.config.debug_waypoints.then_some(&self.waypoints_world[..]);
+            let dots = self
+                .config
+                .debug_waypoints
+                .then_some(&self.waypoints_world[..]);
             let px = self.camera.px;
             let img = self.camera.render(&self.scene, &cam, &self.lighting, dots);
             self.last_rgb_224.clear();

@@ -27,3 +27,6 @@ pub mod sensors;
 pub mod sim;
 pub mod towns;
 pub mod viz;
+
+#[cfg(test)]
+mod testutil;

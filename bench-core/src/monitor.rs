@@ -118,7 +118,10 @@ impl RoutePath {
 
     /// Index of the segment containing arc length `s_m` (clamped).
     pub fn segment_at(&self, s_m: f64) -> usize {
-        let i = self.cum_s_m.partition_point(|&c| c <= s_m).saturating_sub(1);
+        let i = self
+            .cum_s_m
+            .partition_point(|&c| c <= s_m)
+            .saturating_sub(1);
         i.min(self.points.len().saturating_sub(2))
     }
 
@@ -150,7 +153,8 @@ impl RoutePath {
         let end = to_s_m.min(self.length_m());
         const SPAN_M: f64 = 2.0;
         while s + SPAN_M <= end {
-            let dh = wrap_angle_rad(self.pose_at(s + SPAN_M).heading_rad - self.pose_at(s).heading_rad);
+            let dh =
+                wrap_angle_rad(self.pose_at(s + SPAN_M).heading_rad - self.pose_at(s).heading_rad);
             worst = worst.max(dh.abs() / SPAN_M);
             s += 1.0;
         }
@@ -232,7 +236,12 @@ impl Monitor {
 
     /// Measure one step. Progress only grows: driving backwards does not undo it, and
     /// the projection cannot jump ahead past a stretch the car did not drive.
-    pub fn observe(&mut self, map: &RoadMap, state: &VehicleState, events: &StepEvents) -> MonitorStep {
+    pub fn observe(
+        &mut self,
+        map: &RoadMap,
+        state: &VehicleState,
+        events: &StepEvents,
+    ) -> MonitorStep {
         let p = state.pose.position_m;
         self.steps += 1;
         self.distance_m += (p - self.last_position).norm();
@@ -271,5 +280,107 @@ impl Monitor {
         self.s_m = self.path.project(&pose.position_m, Some(self.s_m)).s_m;
         self.last_position = pose.position_m;
         self.on_driving_lane = map.surface_at(&pose.position_m) == Surface::Driving;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geom::{Frame3, Pose2};
+    use crate::map::{LaneIx, Maneuver};
+
+    /// The grid town's road 1, east lane: centre y = -1.75, from x = 12 to x = 88.
+    fn east_route(map: &RoadMap, length_m: f64) -> Route {
+        let i = map
+            .lanes()
+            .iter()
+            .position(|l| l.road_od_id == "1" && l.od_lane_id == -1)
+            .unwrap();
+        let start = LanePoint {
+            lane: LaneIx(i as u32),
+            s_m: 8.0,
+        };
+        map.plan_route(start, &[Maneuver::Straight], length_m)
+            .unwrap()
+    }
+
+    fn state(x: f64, y: f64) -> VehicleState {
+        let pose = Pose2::new(x, y, 0.0);
+        VehicleState {
+            pose,
+            frame: Frame3::level(&pose, 0.0),
+            velocity_mps: Vector2::new(8.0, 0.0),
+            acceleration_mps2: Vector2::zeros(),
+            yaw_rate_rad_s: 0.0,
+            speed_mps: 8.0,
+        }
+    }
+
+    #[test]
+    fn route_path_projects_with_signed_lateral_error() {
+        let (map, _) = crate::testutil::grid_town();
+        let path = RoutePath::new(&map, &east_route(&map, 60.0));
+        assert!((path.length_m() - 60.0).abs() < 0.05, "{}", path.length_m());
+        // Route starts at x = 20 (8 m into the lane at x = 12).
+        let p = path.project(&Point2::new(50.0, -1.25), None);
+        assert!(
+            (p.s_m - 30.0).abs() < 1e-6 && (p.e_y_m - 0.5).abs() < 1e-6,
+            "{p:?}"
+        );
+        let q = path.project(&Point2::new(50.0, -2.75), Some(29.0));
+        assert!((q.e_y_m + 1.0).abs() < 1e-6, "right of travel is negative");
+        let pose = path.pose_at(10.0);
+        assert!((pose.position_m.x - 30.0).abs() < 1e-6 && pose.heading_rad.abs() < 1e-6);
+        assert!(
+            path.max_curvature(0.0, 60.0) < 1e-6,
+            "a straight has no curvature"
+        );
+    }
+
+    #[test]
+    fn counts_progress_distance_off_road_events_and_collisions() {
+        let (map, _) = crate::testutil::grid_town();
+        let path = Arc::new(RoutePath::new(&map, &east_route(&map, 60.0)));
+        let mut m = Monitor::new(path, &map, &Pose2::new(20.0, -1.75, 0.0));
+        let none = StepEvents::default();
+        let hit = StepEvents {
+            collisions: vec![(3, PropKind::Pole)],
+        };
+        // y = -6.5 lies beyond the 2 m sidewalk: off every lane.
+        let track = [
+            (25.0, -1.75),
+            (30.0, -6.5),
+            (35.0, -6.5),
+            (40.0, -1.75),
+            (45.0, -6.5),
+            (40.0, -1.75),
+        ];
+        let mut steps = Vec::new();
+        for (k, &(x, y)) in track.iter().enumerate() {
+            let ev = if k == 3 { &hit } else { &none };
+            steps.push(m.observe(&map, &state(x, y), ev));
+        }
+        assert_eq!(
+            m.off_road_events, 2,
+            "two departures from the driving lanes"
+        );
+        assert_eq!(m.off_road_steps, 3);
+        assert!(steps[1].left_road && !steps[2].left_road && steps[4].left_road);
+        assert_eq!(m.collisions, vec![(4, PropKind::Pole)]);
+        assert!(
+            (m.progress_m - 25.0).abs() < 1e-6,
+            "backing up keeps progress: {}",
+            m.progress_m
+        );
+        // Two 5 m straights and four diagonals of (5, 4.75) m.
+        let distance = 10.0 + 4.0 * (4.75f64 * 4.75 + 25.0).sqrt();
+        assert!(
+            (m.distance_m - distance).abs() < 1e-6,
+            "{} vs {distance}",
+            m.distance_m
+        );
+        assert!((m.route_completion() - 25.0 / 60.0).abs() < 1e-3);
+        assert!((steps[1].route_e_y_m + 4.75).abs() < 1e-6);
+        assert!(!m.route_done());
     }
 }

@@ -26,7 +26,9 @@ pub enum BenchCommand {
         rounds: usize,
     },
     /// Environment steps/s on one core: physics, each sensor, the full rig, the expert.
-    #[command(after_help = "Examples:\n  roadtest bench sim\n  roadtest bench sim --map ../shared/carla-maps/Town01.xodr --steps 400")]
+    #[command(
+        after_help = "Examples:\n  roadtest bench sim\n  roadtest bench sim --map ../shared/carla-maps/Town01.xodr --steps 400"
+    )]
     Sim {
         /// A built-in town name or an OpenDRIVE file.
         #[arg(long, default_value = "town-a")]
@@ -43,7 +45,9 @@ pub enum BenchCommand {
 pub fn run(ctx: &Context, cmd: BenchCommand) -> Result<ExitCode> {
     match cmd {
         BenchCommand::Map { map, rounds } => bench_map(ctx, &map, rounds),
-        BenchCommand::Sim { map, steps, rounds } => super::bench_sim::bench_sim(ctx, &map, steps, rounds),
+        BenchCommand::Sim { map, steps, rounds } => {
+            super::bench_sim::bench_sim(ctx, &map, steps, rounds)
+        }
     }
 }
 

@@ -24,7 +24,11 @@ pub fn bench_sim(ctx: &Context, name: &str, steps: usize, rounds: usize) -> Resu
     scene.ground();
     let ground_s = t.elapsed().as_secs_f64();
     let cases = route_set(&scene.map, 4, 600.0);
-    anyhow::ensure!(!cases.is_empty(), "{}: no routes to benchmark along", scene.map.name);
+    anyhow::ensure!(
+        !cases.is_empty(),
+        "{}: no routes to benchmark along",
+        scene.map.name
+    );
     let starts: Vec<EpisodeStart> = cases
         .iter()
         .map(|c| EpisodeStart {
@@ -40,7 +44,10 @@ pub fn bench_sim(ctx: &Context, name: &str, steps: usize, rounds: usize) -> Resu
     let mut actions: Vec<Vec<Action>> = Vec::new();
     let mut expert_s = 0.0;
     for start in &starts {
-        let config = EnvConfig { inputs: Inputs::NONE, ..EnvConfig::default() };
+        let config = EnvConfig {
+            inputs: Inputs::NONE,
+            ..EnvConfig::default()
+        };
         let mut env = Env::new(scene.clone(), config, start);
         expert.reset(0);
         let mut seq = Vec::with_capacity(steps);
@@ -56,9 +63,28 @@ pub fn bench_sim(ctx: &Context, name: &str, steps: usize, rounds: usize) -> Resu
     let total_steps = (steps * starts.len()) as f64;
     let configs: [(&str, Inputs); 5] = [
         ("physics + monitor (baseline)", Inputs::NONE),
-        ("+ telemetry + waypoints", Inputs { telemetry: true, waypoints: true, ..Inputs::NONE }),
-        ("+ LiDAR (2,500 rays, BEV)", Inputs { lidar: true, ..Inputs::NONE }),
-        ("+ camera (224 px, resize)", Inputs { rgb: true, ..Inputs::NONE }),
+        (
+            "+ telemetry + waypoints",
+            Inputs {
+                telemetry: true,
+                waypoints: true,
+                ..Inputs::NONE
+            },
+        ),
+        (
+            "+ LiDAR (2,500 rays, BEV)",
+            Inputs {
+                lidar: true,
+                ..Inputs::NONE
+            },
+        ),
+        (
+            "+ camera (224 px, resize)",
+            Inputs {
+                rgb: true,
+                ..Inputs::NONE
+            },
+        ),
         ("full rig", Inputs::ALL),
     ];
     println!(
@@ -70,14 +96,20 @@ pub fn bench_sim(ctx: &Context, name: &str, steps: usize, rounds: usize) -> Resu
         rounds,
         ground_s
     );
-    println!("{:<32} {:>12} {:>10} {:>12}", "configuration", "steps/s", "ms/step", "x baseline");
+    println!(
+        "{:<32} {:>12} {:>10} {:>12}",
+        "configuration", "steps/s", "ms/step", "x baseline"
+    );
     let mut baseline = 0.0;
     for (label, inputs) in configs {
         let mut per_round: Vec<f64> = (0..rounds.max(1))
             .map(|_| {
                 let t = Instant::now();
                 for (start, seq) in starts.iter().zip(&actions) {
-                    let config = EnvConfig { inputs, ..EnvConfig::default() };
+                    let config = EnvConfig {
+                        inputs,
+                        ..EnvConfig::default()
+                    };
                     let mut env = Env::new(scene.clone(), config, start);
                     for a in seq {
                         black_box(env.step(a));
@@ -93,9 +125,21 @@ pub fn bench_sim(ctx: &Context, name: &str, steps: usize, rounds: usize) -> Resu
         if baseline == 0.0 {
             baseline = ms;
         }
-        println!("{:<32} {:>12.0} {:>10.3} {:>12.2}", label, 1e3 / ms, ms, ms / baseline);
+        println!(
+            "{:<32} {:>12.0} {:>10.3} {:>12.2}",
+            label,
+            1e3 / ms,
+            ms,
+            ms / baseline
+        );
     }
     let expert_ms = 1e3 * expert_s / total_steps;
-    println!("{:<32} {:>12.0} {:>10.3} {:>12.2}", "expert act (alone)", 1e3 / expert_ms, expert_ms, expert_ms / baseline);
+    println!(
+        "{:<32} {:>12.0} {:>10.3} {:>12.2}",
+        "expert act (alone)",
+        1e3 / expert_ms,
+        expert_ms,
+        expert_ms / baseline
+    );
     Ok(ExitCode::SUCCESS)
 }

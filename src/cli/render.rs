@@ -21,7 +21,9 @@ use super::towns::resolve_map;
 use super::{BadInput, Context};
 
 #[derive(Args)]
-#[command(after_help = "Examples:\n  roadtest render --town town-a --spawn 3 --steps 120 --out render/\n  roadtest render --town ../shared/carla-maps/Town02.xodr --spawn 0 --debug-waypoints --out render/")]
+#[command(
+    after_help = "Examples:\n  roadtest render --town town-a --spawn 3 --steps 120 --out render/\n  roadtest render --town ../shared/carla-maps/Town02.xodr --spawn 0 --debug-waypoints --out render/"
+)]
 pub struct RenderArgs {
     /// A built-in town name or an OpenDRIVE file.
     #[arg(long, default_value = "town-a")]
@@ -63,9 +65,13 @@ pub fn run(ctx: &Context, args: RenderArgs) -> Result<ExitCode> {
         ))
         .into());
     };
-    let (route, maneuvers) = rotated_route(&map, &spawn, args.route_phase, 800.0).ok_or_else(|| {
-        BadInput(format!("--spawn {}: no 800 m route from there (the lane graph dead-ends)", args.spawn))
-    })?;
+    let (route, maneuvers) =
+        rotated_route(&map, &spawn, args.route_phase, 800.0).ok_or_else(|| {
+            BadInput(format!(
+                "--spawn {}: no 800 m route from there (the lane graph dead-ends)",
+                args.spawn
+            ))
+        })?;
     let scene = Arc::new(Scene::new(map));
     let path = Arc::new(RoutePath::new(&scene.map, &route));
     let config = EnvConfig {
@@ -95,7 +101,11 @@ pub fn run(ctx: &Context, args: RenderArgs) -> Result<ExitCode> {
     let rgb96 = last(&obs.rgb, CAMERA_OBS_PX * CAMERA_OBS_PX * 3);
     write(dir, "rgb.png", &viz::rgb_png(&rgb96, CAMERA_OBS_PX, 1)?)?;
     write(dir, "rgb_x4.png", &viz::rgb_png(&rgb96, CAMERA_OBS_PX, 4)?)?;
-    write(dir, "rgb_224.png", &viz::rgb_png(env.rgb_224(), CAMERA_RENDER_PX, 1)?)?;
+    write(
+        dir,
+        "rgb_224.png",
+        &viz::rgb_png(env.rgb_224(), CAMERA_RENDER_PX, 1)?,
+    )?;
     let bev = last(&obs.lidar, BEV_CELLS * BEV_CELLS);
     write(dir, "lidar_bev.png", &viz::bev_png(&bev, BEV_CELLS, 4)?)?;
     let wp: Vec<[f32; 3]> = last(&obs.waypoints, WAYPOINTS * 3)
@@ -108,14 +118,22 @@ pub fn run(ctx: &Context, args: RenderArgs) -> Result<ExitCode> {
         route: path.points.clone(),
         paths: vec![trajectory],
     };
-    write(dir, "trajectory.png", &viz::draw_map(&scene.map, &overlay, 1200)?)?;
+    write(
+        dir,
+        "trajectory.png",
+        &viz::draw_map(&scene.map, &overlay, 1200)?,
+    )?;
     let state = env.state();
     let m = env.monitor();
     println!(
         "{} spawn {} ({}): {} steps, {:.1} m driven, {:.1} m/s, {} collisions, {} off-road events",
         scene.map.name,
         spawn.index,
-        maneuvers.iter().map(|m| m.to_string()).collect::<Vec<_>>().join(", "),
+        maneuvers
+            .iter()
+            .map(|m| m.to_string())
+            .collect::<Vec<_>>()
+            .join(", "),
         m.steps,
         m.distance_m,
         state.speed_mps,

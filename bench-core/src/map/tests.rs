@@ -7,37 +7,9 @@ use std::f64::consts::{FRAC_PI_4, PI};
 
 use super::*;
 use crate::geom::{Pose2, wrap_angle_rad};
-use crate::towns::{TownSpec, generate};
-
-const SPEC: &str = r#"
-[town]
-name = "t"
-role = "train"
-family = "grid"
-seed = 1
-[grid]
-block_x_m = [100.0, 100.0]
-block_y_m = [100.0]
-[road]
-lanes_per_direction = 1
-lane_width_m = 3.5
-sidewalk_width_m = 2.0
-junction_radius_m = 12.0
-speed_limit_kmh = 30.0
-[markings]
-centre = "broken"
-centre_color = "white"
-lane = "broken"
-lane_color = "white"
-edge = "solid"
-edge_color = "white"
-"#;
 
 fn town() -> (RoadMap, crate::towns::Generated) {
-    let spec = TownSpec::from_toml("t.toml", SPEC).unwrap();
-    let generated = generate(&spec, "t.toml").unwrap();
-    let map = RoadMap::from_xml("t", "t.xodr", &generated.xodr).unwrap();
-    (map, generated)
+    crate::testutil::grid_town()
 }
 
 /// The driving lane of road `road` with OpenDRIVE lane id `od`.

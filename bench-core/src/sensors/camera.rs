@@ -69,7 +69,8 @@ impl Lighting {
     }
 
     fn shade(&self, normal: [f64; 3]) -> f32 {
-        let d = normal[0] * self.sun_dir[0] + normal[1] * self.sun_dir[1] + normal[2] * self.sun_dir[2];
+        let d =
+            normal[0] * self.sun_dir[0] + normal[1] * self.sun_dir[1] + normal[2] * self.sun_dir[2];
         self.ambient + self.sun * d.max(0.0) as f32
     }
 
@@ -164,9 +165,10 @@ impl Camera {
             let corners = b.corners();
             // Entirely behind the camera: skip before any projection work.
             let fwd = Vector3::new(cam.axes[(0, 0)], cam.axes[(1, 0)], 0.0);
-            if corners.iter().all(|c| {
-                (c.x - eye.x) * fwd.x + (c.y - eye.y) * fwd.y < -1.0
-            }) {
+            if corners
+                .iter()
+                .all(|c| (c.x - eye.x) * fwd.x + (c.y - eye.y) * fwd.y < -1.0)
+            {
                 continue;
             }
             let world = |c: &Point2, z: f64| Vector3::new(c.x, c.y, z);
@@ -179,10 +181,7 @@ impl Camera {
                 .map(|c| Camera::to_camera(cam, &world(c, b.top_m)))
                 .collect();
             let tint = |shade: f32| {
-                light.haze(
-                    [b.rgb[0] * shade, b.rgb[1] * shade, b.rgb[2] * shade],
-                    dist,
-                )
+                light.haze([b.rgb[0] * shade, b.rgb[1] * shade, b.rgb[2] * shade], dist)
             };
             if cam.origin_m.z > b.top_m {
                 target.fill_polygon(&hi, tint(light.shade([0.0, 0.0, 1.0])));
@@ -225,7 +224,11 @@ impl Camera {
                 let d = row_base + step * a;
                 let i = r * n + c;
                 let len = d.norm();
-                let t = if d.z < -1e-9 { -o.z / d.z } else { f64::INFINITY };
+                let t = if d.z < -1e-9 {
+                    -o.z / d.z
+                } else {
+                    f64::INFINITY
+                };
                 if t < GROUND_FAR_M {
                     if t as f32 >= self.depth[i] {
                         continue;
@@ -235,7 +238,11 @@ impl Camera {
                     let graze = (-d.z / len).max(0.02);
                     let footprint = dist / self.f_px / graze.sqrt();
                     let tex = ground.sample(x, y, footprint);
-                    let lit = [tex[0] * ground_shade, tex[1] * ground_shade, tex[2] * ground_shade];
+                    let lit = [
+                        tex[0] * ground_shade,
+                        tex[1] * ground_shade,
+                        tex[2] * ground_shade,
+                    ];
                     let rgb = light.haze(lit, dist);
                     self.rgb[3 * i..3 * i + 3].copy_from_slice(&rgb.map(|v| v.clamp(0.0, 1.0)));
                     self.depth[i] = t as f32;
@@ -264,8 +271,14 @@ impl Camera {
                 continue;
             };
             let r = (0.12 * self.f_px / q[2]).max(0.8);
-            let (c0, c1) = ((x - r).floor().max(0.0) as usize, (x + r).ceil().min(self.px as f64) as usize);
-            let (r0, r1) = ((y - r).floor().max(0.0) as usize, (y + r).ceil().min(self.px as f64) as usize);
+            let (c0, c1) = (
+                (x - r).floor().max(0.0) as usize,
+                (x + r).ceil().min(self.px as f64) as usize,
+            );
+            let (r0, r1) = (
+                (y - r).floor().max(0.0) as usize,
+                (y + r).ceil().min(self.px as f64) as usize,
+            );
             for row in r0..r1 {
                 for col in c0..c1 {
                     let (dx, dy) = (col as f64 + 0.5 - x, row as f64 + 0.5 - y);
@@ -276,5 +289,83 @@ impl Camera {
                 }
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geom::Pose2;
+    use crate::sim::{Prop, PropBox, PropKind};
+
+    fn eye() -> Frame3 {
+        Frame3::level(&Pose2::new(0.0, 0.0, 0.0), 1.6)
+    }
+
+    #[test]
+    fn projects_a_known_point() {
+        let cam = Camera::new(224);
+        assert!(
+            (cam.f_px - 112.0).abs() < 1e-9,
+            "FOV 90 deg: f = 224 / 2 / tan 45"
+        );
+        let centre = cam.project(&eye(), &Vector3::new(10.0, 0.0, 1.6)).unwrap();
+        assert!((centre[0] - 112.0).abs() < 1e-9 && (centre[1] - 112.0).abs() < 1e-9);
+        // 10 m ahead, 2 m to the right (y = -2 in the internal frame), 1 m below the lens.
+        let p = cam.project(&eye(), &Vector3::new(10.0, -2.0, 0.6)).unwrap();
+        assert!(
+            (p[0] - 134.4).abs() < 1e-9 && (p[1] - 123.2).abs() < 1e-9,
+            "{p:?}"
+        );
+        // On the 45-degree edge of the field of view.
+        let edge = cam.project(&eye(), &Vector3::new(5.0, 5.0, 1.6)).unwrap();
+        assert!(edge[0].abs() < 1e-9);
+        assert!(cam.project(&eye(), &Vector3::new(-1.0, 0.0, 1.6)).is_none());
+    }
+
+    #[test]
+    fn renders_sky_above_road_below_and_a_wall_in_front() {
+        let map = crate::testutil::grid_town().0;
+        let wall = Prop {
+            kind: PropKind::Wall,
+            boxes: vec![PropBox {
+                center_m: Point2::new(70.0, -1.75),
+                heading_rad: std::f64::consts::FRAC_PI_2,
+                half_length_m: 2.0,
+                half_width_m: 0.3,
+                bottom_m: 0.0,
+                top_m: 8.0,
+                rgb: [0.8, 0.1, 0.1],
+            }],
+        };
+        let scene = Scene::with_props(map, vec![wall]);
+        let cam_frame = Frame3::level(&Pose2::new(50.0, -1.75, 0.0), 1.6);
+        let mut cam = Camera::new(224);
+        let img = cam
+            .render(&scene, &cam_frame, &Lighting::default(), None)
+            .to_vec();
+        let px = |r: usize, c: usize| {
+            [
+                img[(r * 224 + c) * 3],
+                img[(r * 224 + c) * 3 + 1],
+                img[(r * 224 + c) * 3 + 2],
+            ]
+        };
+        let sky = px(5, 20);
+        assert!(sky[2] > sky[0] + 0.1, "sky is blue: {sky:?}");
+        let road = px(215, 112);
+        assert!(
+            (road[0] - road[2]).abs() < 0.08 && road[0] < 0.5,
+            "asphalt is dark grey: {road:?}"
+        );
+        let grass = px(125, 221); // 13 m ahead, 13 m to the right
+        assert!(
+            grass[1] > grass[0] && grass[1] > grass[2],
+            "beside the road is grass: {grass:?}"
+        );
+        // The wall's face (19.7 m ahead) covers the image centre, lit and hazed.
+        let w = px(112, 112);
+        assert!(w[0] > 2.0 * w[1] && w[0] > 0.3, "wall: {w:?}");
+        assert!(img.iter().all(|v| (0.0..=1.0).contains(v)));
     }
 }

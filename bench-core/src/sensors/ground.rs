@@ -63,7 +63,9 @@ impl GroundTexture {
         let cols = (w_m / texel).ceil() as u32;
         let rows = (h_m / texel).ceil() as u32;
         let mut pix = Pixmap::new(cols, rows).expect("ground texture size is bounded");
-        pix.fill(tiny_skia::Color::from_rgba8(GRASS[0], GRASS[1], GRASS[2], 255));
+        pix.fill(tiny_skia::Color::from_rgba8(
+            GRASS[0], GRASS[1], GRASS[2], 255,
+        ));
         // Rows grow with y here (no flip): texel (c, r) covers origin + (c, r) * texel.
         let to_px = |x: f64, y: f64| {
             (
@@ -72,7 +74,11 @@ impl GroundTexture {
             )
         };
         viz::paint_road(&mut pix, map, &to_px, &lane_rgb, &|yellow| {
-            if yellow { [222, 178, 36] } else { [232, 232, 228] }
+            if yellow {
+                [222, 178, 36]
+            } else {
+                [232, 232, 228]
+            }
         });
         let (cols, rows) = (cols as usize, rows as usize);
         let mut base = Vec::with_capacity(cols * rows);

@@ -6,9 +6,9 @@
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use rapier3d::math::{Pose, Rot3, Vec3};
 use rapier3d::parry::query::{Ray, RayCast};
 use rapier3d::parry::shape::Cuboid;
-use rapier3d::math::{Pose, Rot3, Vec3};
 
 use crate::contract;
 use crate::geom::{Frame3, Point2, Vector3, wrap_angle_rad};
@@ -49,7 +49,8 @@ impl Lidar {
             .map(|i| {
                 let ch = i % LIDAR_CHANNELS;
                 let el = (LIDAR_UPPER_DEG
-                    - (LIDAR_UPPER_DEG - LIDAR_LOWER_DEG) * ch as f64 / (LIDAR_CHANNELS - 1) as f64)
+                    - (LIDAR_UPPER_DEG - LIDAR_LOWER_DEG) * ch as f64
+                        / (LIDAR_CHANNELS - 1) as f64)
                     .to_radians();
                 let az = std::f64::consts::TAU * i as f64 / LIDAR_POINTS as f64;
                 Vector3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin())
@@ -98,7 +99,11 @@ impl Lidar {
             ));
             // Box poses relative to the sensor origin keep f32 precision in big towns.
             let pose = Pose::from_parts(
-                Vec3::new(to.x as f32, to.y as f32, (b.bottom_m + half_h - sensor.origin_m.z) as f32),
+                Vec3::new(
+                    to.x as f32,
+                    to.y as f32,
+                    (b.bottom_m + half_h - sensor.origin_m.z) as f32,
+                ),
                 Rot3::from_rotation_z(b.heading_rad as f32),
             );
             let centre_az = to.y.atan2(to.x);
@@ -131,7 +136,11 @@ impl Lidar {
         let oz = sensor.origin_m.z;
         for i in 0..self.rays.len() {
             let d = sensor.axes * self.rays[i];
-            let mut t_hit = if d.z < -1e-9 { -oz / d.z } else { f64::INFINITY };
+            let mut t_hit = if d.z < -1e-9 {
+                -oz / d.z
+            } else {
+                f64::INFINITY
+            };
             let bin = &self.bins[Self::bin_of(d.y.atan2(d.x))];
             if !bin.is_empty() {
                 let ray = Ray::new(Vec3::ZERO, Vec3::new(d.x as f32, d.y as f32, d.z as f32));
@@ -160,5 +169,83 @@ impl Lidar {
             ]);
         }
         &self.points
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geom::Pose2;
+    use crate::sim::{Prop, PropBox, PropKind};
+
+    fn sensor() -> Frame3 {
+        Frame3::level(&Pose2::new(50.0, -1.75, 0.0), 2.4)
+    }
+
+    #[test]
+    fn flat_ground_gives_rings_at_known_ranges() {
+        let scene = Scene::with_props(crate::testutil::grid_town().0, vec![]);
+        let mut lidar = Lidar::default();
+        let pts = lidar.scan(&scene, &sensor()).to_vec();
+        // Channels below -2.75 deg reach the ground within 50 m: 10..=31, 22 channels of
+        // 78 rays each (2,500 = 78 x 32 + 4, the extra four go to channels 0..3).
+        assert_eq!(pts.len(), 22 * 78);
+        assert!(
+            pts.iter().all(|p| (p[2] + 2.4).abs() < 1e-4),
+            "all ground returns"
+        );
+        let nearest = pts
+            .iter()
+            .map(|p| (p[0] * p[0] + p[1] * p[1]).sqrt())
+            .fold(f32::MAX, f32::min);
+        let ring = 2.4 / 30f64.to_radians().tan();
+        assert!((nearest as f64 - ring).abs() < 1e-3, "{nearest} vs {ring}");
+    }
+
+    #[test]
+    fn a_wall_ahead_returns_at_its_distance() {
+        let wall = Prop {
+            kind: PropKind::Wall,
+            boxes: vec![PropBox {
+                center_m: Point2::new(60.2, -1.75),
+                heading_rad: std::f64::consts::FRAC_PI_2,
+                half_length_m: 5.0,
+                half_width_m: 0.2,
+                bottom_m: 0.0,
+                top_m: 6.0,
+                rgb: [0.5; 3],
+            }],
+        };
+        let scene = Scene::with_props(crate::testutil::grid_town().0, vec![wall]);
+        let mut lidar = Lidar::default();
+        let pts = lidar.scan(&scene, &sensor()).to_vec();
+        // Ray 0: azimuth 0, elevation +10 deg, meets the face 10 m ahead.
+        let p = pts[0];
+        let z = 10.0 * 10f64.to_radians().tan();
+        assert!(
+            (p[0] - 10.0).abs() < 1e-3 && p[1].abs() < 1e-4 && (p[2] as f64 - z).abs() < 1e-3,
+            "{p:?}"
+        );
+        let bev = crate::obs::lidar_bev(&pts);
+        // The wall's column of returns lands in the x = 10 m row (row 21 of 64 over 30 m).
+        let row = (10.0 / (30.0 / 64.0)) as usize;
+        assert!(bev[row * 64 + 32] > 0.0);
+    }
+
+    #[test]
+    fn noise_follows_the_seed() {
+        let scene = Scene::with_props(crate::testutil::grid_town().0, vec![]);
+        let scan = |seed| Lidar::new(0.05, seed).scan(&scene, &sensor()).to_vec();
+        assert_eq!(scan(3), scan(3));
+        assert_ne!(scan(3), scan(4));
+        let exact = Lidar::default().scan(&scene, &sensor()).to_vec();
+        let noisy = scan(3);
+        let mean_abs: f32 = exact
+            .iter()
+            .zip(&noisy)
+            .map(|(a, b)| (a[0] - b[0]).abs())
+            .sum::<f32>()
+            / exact.len() as f32;
+        assert!(mean_abs > 0.005 && mean_abs < 0.1, "{mean_abs}");
     }
 }

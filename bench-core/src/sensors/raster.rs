@@ -49,16 +49,38 @@ impl Target<'_> {
             return;
         }
         let n = self.px as f64;
-        let min_x = v.iter().map(|p| p[0]).fold(f64::INFINITY, f64::min).max(0.0);
-        let max_x = v.iter().map(|p| p[0]).fold(f64::NEG_INFINITY, f64::max).min(n);
-        let min_y = v.iter().map(|p| p[1]).fold(f64::INFINITY, f64::min).max(0.0);
-        let max_y = v.iter().map(|p| p[1]).fold(f64::NEG_INFINITY, f64::max).min(n);
+        let min_x = v
+            .iter()
+            .map(|p| p[0])
+            .fold(f64::INFINITY, f64::min)
+            .max(0.0);
+        let max_x = v
+            .iter()
+            .map(|p| p[0])
+            .fold(f64::NEG_INFINITY, f64::max)
+            .min(n);
+        let min_y = v
+            .iter()
+            .map(|p| p[1])
+            .fold(f64::INFINITY, f64::min)
+            .max(0.0);
+        let max_y = v
+            .iter()
+            .map(|p| p[1])
+            .fold(f64::NEG_INFINITY, f64::max)
+            .min(n);
         if min_x >= max_x || min_y >= max_y {
             return;
         }
         let inv_z = [1.0 / v[0][2], 1.0 / v[1][2], 1.0 / v[2][2]];
-        let (c0, c1) = ((min_x - 0.5).ceil() as usize, ((max_x - 0.5).floor() as usize).min(self.px - 1));
-        let (r0, r1) = ((min_y - 0.5).ceil() as usize, ((max_y - 0.5).floor() as usize).min(self.px - 1));
+        let (c0, c1) = (
+            (min_x - 0.5).ceil() as usize,
+            ((max_x - 0.5).floor() as usize).min(self.px - 1),
+        );
+        let (r0, r1) = (
+            (min_y - 0.5).ceil() as usize,
+            ((max_y - 0.5).floor() as usize).min(self.px - 1),
+        );
         let sign = area.signum();
         // Top-left-style tie break: an edge owns the pixels exactly on it only on one side.
         let owns = |a: &[f64; 3], b: &[f64; 3]| {
@@ -107,11 +129,7 @@ fn clip_near(poly: &[[f64; 3]]) -> Vec<[f64; 3]> {
         }
         if ina != inb {
             let t = (NEAR_M - a[2]) / (b[2] - a[2]);
-            out.push([
-                a[0] + t * (b[0] - a[0]),
-                a[1] + t * (b[1] - a[1]),
-                NEAR_M,
-            ]);
+            out.push([a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1]), NEAR_M]);
         }
     }
     out
@@ -130,8 +148,18 @@ mod tests {
         // 10 px image, f = 5 px: a 2 m square at 5 m spans x, y in [-1, 1] m -> 2 px
         // around the centre, i.e. pixels 4 and 5 in each direction.
         let (mut rgb, mut depth) = target(10);
-        let mut t = Target { px: 10, f_px: 5.0, rgb: &mut rgb, depth: &mut depth };
-        let sq = [[-1.0, -1.0, 5.0], [1.0, -1.0, 5.0], [1.0, 1.0, 5.0], [-1.0, 1.0, 5.0]];
+        let mut t = Target {
+            px: 10,
+            f_px: 5.0,
+            rgb: &mut rgb,
+            depth: &mut depth,
+        };
+        let sq = [
+            [-1.0, -1.0, 5.0],
+            [1.0, -1.0, 5.0],
+            [1.0, 1.0, 5.0],
+            [-1.0, 1.0, 5.0],
+        ];
         t.fill_polygon(&sq, [1.0, 0.0, 0.0]);
         let covered: Vec<usize> = (0..100).filter(|&i| depth[i].is_finite()).collect();
         assert_eq!(covered, vec![44, 45, 54, 55]);
@@ -142,8 +170,20 @@ mod tests {
     #[test]
     fn nearer_polygon_wins_whatever_the_order_and_shared_edges_are_drawn_once() {
         let (mut rgb, mut depth) = target(16);
-        let mut t = Target { px: 16, f_px: 8.0, rgb: &mut rgb, depth: &mut depth };
-        let quad = |z: f64| [[-2.0, -2.0, z], [2.0, -2.0, z], [2.0, 2.0, z], [-2.0, 2.0, z]];
+        let mut t = Target {
+            px: 16,
+            f_px: 8.0,
+            rgb: &mut rgb,
+            depth: &mut depth,
+        };
+        let quad = |z: f64| {
+            [
+                [-2.0, -2.0, z],
+                [2.0, -2.0, z],
+                [2.0, 2.0, z],
+                [-2.0, 2.0, z],
+            ]
+        };
         t.fill_polygon(&quad(4.0), [0.0, 1.0, 0.0]);
         t.fill_polygon(&quad(8.0), [0.0, 0.0, 1.0]);
         let centre = 8 * 16 + 8;
@@ -152,11 +192,21 @@ mod tests {
         // Two triangles sharing a diagonal partition the pixels: none twice, none missed.
         let count = |tri: [[f64; 3]; 3]| {
             let (mut rgb, mut depth) = target(16);
-            let mut t = Target { px: 16, f_px: 8.0, rgb: &mut rgb, depth: &mut depth };
+            let mut t = Target {
+                px: 16,
+                f_px: 8.0,
+                rgb: &mut rgb,
+                depth: &mut depth,
+            };
             t.fill_triangle(tri, [1.0, 0.0, 0.0]);
             depth.iter().filter(|z| z.is_finite()).count()
         };
-        let (a, b, c, d) = ([0.0, 0.0, 1.0], [16.0, 0.0, 1.0], [16.0, 16.0, 1.0], [0.0, 16.0, 1.0]);
+        let (a, b, c, d) = (
+            [0.0, 0.0, 1.0],
+            [16.0, 0.0, 1.0],
+            [16.0, 16.0, 1.0],
+            [0.0, 16.0, 1.0],
+        );
         assert_eq!(count([a, b, c]) + count([a, c, d]), 256);
         assert_eq!(count([c, b, a]) + count([a, c, d]), 256); // winding does not matter
     }
@@ -164,12 +214,27 @@ mod tests {
     #[test]
     fn polygons_crossing_the_near_plane_are_clipped_not_dropped() {
         let (mut rgb, mut depth) = target(20);
-        let mut t = Target { px: 20, f_px: 10.0, rgb: &mut rgb, depth: &mut depth };
+        let mut t = Target {
+            px: 20,
+            f_px: 10.0,
+            rgb: &mut rgb,
+            depth: &mut depth,
+        };
         // A floor-like quad from behind the camera to 10 m ahead, 1 m below.
-        let floor = [[-1.0, -1.0, -2.0], [1.0, -1.0, -2.0], [1.0, -1.0, 10.0], [-1.0, -1.0, 10.0]];
+        let floor = [
+            [-1.0, -1.0, -2.0],
+            [1.0, -1.0, -2.0],
+            [1.0, -1.0, 10.0],
+            [-1.0, -1.0, 10.0],
+        ];
         t.fill_polygon(&floor, [1.0, 1.0, 1.0]);
         assert!(depth.iter().any(|z| z.is_finite()));
-        assert!(depth.iter().filter(|z| z.is_finite()).all(|&z| z >= NEAR_M as f32 - 1e-6));
+        assert!(
+            depth
+                .iter()
+                .filter(|z| z.is_finite())
+                .all(|&z| z >= NEAR_M as f32 - 1e-6)
+        );
         // Nothing above the horizon row (a floor below the camera).
         assert!(depth[..10 * 20].iter().all(|z| z.is_infinite()));
     }

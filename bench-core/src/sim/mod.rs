@@ -6,6 +6,9 @@ mod props;
 mod vehicle;
 mod world;
 
+#[cfg(test)]
+mod tests;
+
 use std::sync::OnceLock;
 
 pub use props::{Prop, PropBox, PropGrid, PropKind, place_props};
@@ -28,6 +31,11 @@ pub struct Scene {
 impl Scene {
     pub fn new(map: RoadMap) -> Self {
         let props = place_props(&map);
+        Self::with_props(map, props)
+    }
+
+    /// A scene with the given props instead of the placed ones (tests, custom worlds).
+    pub fn with_props(map: RoadMap, props: Vec<Prop>) -> Self {
         let grid = PropGrid::new(&props, 16.0);
         Self {
             map,

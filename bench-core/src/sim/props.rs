@@ -94,7 +94,10 @@ impl Placer<'_> {
             heading_rad: b.heading_rad,
         };
         let (l, w) = (b.half_length_m + margin_m, b.half_width_m + margin_m);
-        let (nl, nw) = ((2.0 * l / 0.5).ceil() as usize, (2.0 * w / 0.5).ceil() as usize);
+        let (nl, nw) = (
+            (2.0 * l / 0.5).ceil() as usize,
+            (2.0 * w / 0.5).ceil() as usize,
+        );
         let mut cells = Vec::new();
         for i in 0..=nl {
             for j in 0..=nw {

@@ -170,8 +170,14 @@ mod tests {
 
     #[test]
     fn bundled_sedan_file_is_the_default() {
-        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/vehicles/sedan.toml");
-        assert_eq!(VehicleSpec::from_file(path).unwrap(), VehicleSpec::default());
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../scenarios/vehicles/sedan.toml"
+        );
+        assert_eq!(
+            VehicleSpec::from_file(path).unwrap(),
+            VehicleSpec::default()
+        );
     }
 
     #[test]
@@ -182,7 +188,9 @@ mod tests {
         ))
         .unwrap()
         .replace("mass_kg = 1600.0", "mass_kg = -3.0");
-        let err = VehicleSpec::from_toml("x.toml", &text).unwrap_err().to_string();
+        let err = VehicleSpec::from_toml("x.toml", &text)
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("x.toml") && err.contains("mass_kg"), "{err}");
         let err = VehicleSpec::from_toml("y.toml", "[vehicle]\nmass = 3\n")
             .unwrap_err()

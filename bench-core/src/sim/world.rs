@@ -118,7 +118,11 @@ impl World {
                 s.cg_height_m as f32,
             ))
             .rotation(Vector::new(0.0, 0.0, start.heading_rad as f32))
-            .linvel(Vector::new((speed_mps * c) as f32, (speed_mps * sn) as f32, 0.0))
+            .linvel(Vector::new(
+                (speed_mps * c) as f32,
+                (speed_mps * sn) as f32,
+                0.0,
+            ))
             .additional_mass_properties(MassProperties::new(Vector::ZERO, m as f32, inertia))
             .can_sleep(false);
         // Body box from the clearance to the roof, relative to the centre of mass.
@@ -188,11 +192,16 @@ impl World {
         let dt = STEP_S / PHYSICS_SUBSTEPS as f64;
         let s = &self.spec;
         let drive = (throttle * s.max_engine_force_n - s.rolling_resistance_n).max(0.0);
-        let brake_impulse = ((brake * s.max_brake_force_n + s.rolling_resistance_n) * dt / 4.0) as f32;
+        let brake_impulse =
+            ((brake * s.max_brake_force_n + s.rolling_resistance_n) * dt / 4.0) as f32;
         for (k, wheel) in self.vehicle.wheels_mut().iter_mut().enumerate() {
             let front = k < 2;
             wheel.steering = if front { steer as f32 } else { 0.0 };
-            wheel.engine_force = if front && drive > 0.0 { (0.5 * drive) as f32 } else { 0.0 };
+            wheel.engine_force = if front && drive > 0.0 {
+                (0.5 * drive) as f32
+            } else {
+                0.0
+            };
             wheel.brake = brake_impulse;
         }
         let drag_c = s.drag_n_per_mps2;
@@ -222,7 +231,11 @@ impl World {
 
     fn collect_contacts(&mut self, events: &mut StepEvents) {
         let mut now = BTreeSet::new();
-        for pair in self.phys.narrow_phase.contact_pairs_with(self.body_collider) {
+        for pair in self
+            .phys
+            .narrow_phase
+            .contact_pairs_with(self.body_collider)
+        {
             if !pair.has_any_active_contact() {
                 continue;
             }

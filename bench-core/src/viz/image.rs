@@ -6,7 +6,8 @@ use tiny_skia::{Paint, PathBuilder, Pixmap, Stroke, Transform};
 use super::VizError;
 
 fn png(pix: &Pixmap) -> Result<Vec<u8>, VizError> {
-    pix.encode_png().map_err(|e| VizError::Encode(e.to_string()))
+    pix.encode_png()
+        .map_err(|e| VizError::Encode(e.to_string()))
 }
 
 fn pixmap(width: u32, height: u32) -> Result<Pixmap, VizError> {
@@ -59,7 +60,12 @@ pub fn waypoints_png(encoded: &[[f32; 3]], px: u32) -> Result<Vec<u8>, VizError>
     let mut pix = pixmap(px, px)?;
     pix.fill(tiny_skia::Color::from_rgba8(250, 250, 248, 255));
     let scale = px as f32 / 60.0; // 60 m across
-    let to_px = |fwd: f32, right: f32| (0.5 * px as f32 + right * scale, px as f32 - 5.0 - fwd * scale);
+    let to_px = |fwd: f32, right: f32| {
+        (
+            0.5 * px as f32 + right * scale,
+            px as f32 - 5.0 - fwd * scale,
+        )
+    };
     let mut grid = Paint::default();
     grid.set_color_rgba8(215, 215, 215, 255);
     for k in 0..=6 {
@@ -69,7 +75,13 @@ pub fn waypoints_png(encoded: &[[f32; 3]], px: u32) -> Result<Vec<u8>, VizError>
         pb.move_to(x0, y0);
         pb.line_to(x1, y1);
         if let Some(path) = pb.finish() {
-            pix.stroke_path(&path, &grid, &Stroke::default(), Transform::identity(), None);
+            pix.stroke_path(
+                &path,
+                &grid,
+                &Stroke::default(),
+                Transform::identity(),
+                None,
+            );
         }
     }
     let mut dot = Paint::default();
@@ -79,13 +91,24 @@ pub fn waypoints_png(encoded: &[[f32; 3]], px: u32) -> Result<Vec<u8>, VizError>
         let d = 50.0 * w[2];
         let (x, y) = to_px(w[0] * d, w[1] * d);
         if let Some(path) = PathBuilder::from_circle(x, y, 3.0) {
-            pix.fill_path(&path, &dot, tiny_skia::FillRule::Winding, Transform::identity(), None);
+            pix.fill_path(
+                &path,
+                &dot,
+                tiny_skia::FillRule::Winding,
+                Transform::identity(),
+                None,
+            );
         }
     }
     let mut ego = Paint::default();
     ego.set_color_rgba8(200, 40, 40, 255);
     let (x, y) = to_px(0.0, 0.0);
-    if let Some(rect) = tiny_skia::Rect::from_xywh(x - 0.925 * scale, y - 2.35 * scale, 1.85 * scale, 4.7 * scale) {
+    if let Some(rect) = tiny_skia::Rect::from_xywh(
+        x - 0.925 * scale,
+        y - 2.35 * scale,
+        1.85 * scale,
+        4.7 * scale,
+    ) {
         pix.fill_rect(rect, &ego, Transform::identity(), None);
     }
     png(&pix)

@@ -1,0 +1,139 @@
+//! The closed-loop environment: observation shapes of `roadtest.obs.v1`, history padding
+//! after a reset, and determinism (the same episode twice, on different threads, gives
+//! identical observation bytes and poses).
+
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use bench_core::env::{Env, EnvConfig, EpisodeStart};
+use bench_core::expert::{Expert, ExpertConfig};
+use bench_core::map::RoadMap;
+use bench_core::monitor::RoutePath;
+use bench_core::policy::{Inputs, Observation, Policy};
+use bench_core::routes::route_set;
+use bench_core::sim::{Scene, VehicleSpec};
+
+fn town_a() -> Arc<Scene> {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenarios/towns/town-a.xodr");
+    Arc::new(Scene::new(RoadMap::from_file(path).unwrap()))
+}
+
+fn start(scene: &Scene, route: usize, seed: u64) -> EpisodeStart {
+    let case = route_set(&scene.map, 4, 400.0).swap_remove(route);
+    EpisodeStart {
+        route: Arc::new(RoutePath::new(&scene.map, &case.route)),
+        pose: case.spawn.pose,
+        speed_mps: 6.0,
+        seed,
+    }
+}
+
+fn noisy_config() -> EnvConfig {
+    EnvConfig {
+        inputs: Inputs::ALL,
+        vary_lighting: true,
+        lidar_noise_std_m: 0.02,
+        debug_waypoints: true,
+        ..EnvConfig::default()
+    }
+}
+
+fn bytes(o: &Observation) -> Vec<u8> {
+    let mut out = Vec::new();
+    for v in [&o.rgb, &o.lidar, &o.telemetry, &o.waypoints] {
+        out.extend(v.iter().flat_map(|x| x.to_le_bytes()));
+    }
+    out
+}
+
+/// Observation bytes and (x, y, heading) bits after every step of a 40-step episode.
+fn episode(scene: Arc<Scene>, seed: u64) -> Vec<(Vec<u8>, [u64; 3])> {
+    let mut env = Env::new(scene.clone(), noisy_config(), &start(&scene, 1, seed));
+    let mut expert = Expert::new(ExpertConfig::default(), &VehicleSpec::default());
+    (0..40)
+        .map(|_| {
+            let a = expert.act(&[env.observation()]).unwrap()[0];
+            env.step(&a);
+            let p = env.state().pose;
+            (
+                bytes(env.observation()),
+                [
+                    p.position_m.x.to_bits(),
+                    p.position_m.y.to_bits(),
+                    p.heading_rad.to_bits(),
+                ],
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn the_same_episode_gives_identical_observation_bytes_and_poses() {
+    let scene = town_a();
+    let a = episode(scene.clone(), 7);
+    let other = scene.clone();
+    let b = std::thread::spawn(move || episode(other, 7))
+        .join()
+        .unwrap();
+    assert!(a == b, "two runs of one episode differ");
+    let c = episode(scene, 8);
+    assert!(
+        a.iter().zip(&c).any(|(x, y)| x.0 != y.0),
+        "another seed changes noise and lighting"
+    );
+}
+
+#[test]
+fn observations_have_the_contract_shapes_and_pad_history_after_reset() {
+    let scene = town_a();
+    let mut env = Env::new(scene.clone(), noisy_config(), &start(&scene, 0, 1));
+    let o = env.observation().clone();
+    assert_eq!(o.k, 5);
+    assert_eq!(o.rgb.len(), 5 * 96 * 96 * 3);
+    assert_eq!(o.lidar.len(), 5 * 64 * 64);
+    assert_eq!(o.telemetry.len(), 5 * 5);
+    assert_eq!(o.waypoints.len(), 5 * 25 * 3);
+    let frame = 96 * 96 * 3;
+    for k in 1..5 {
+        assert_eq!(
+            o.rgb[..frame],
+            o.rgb[k * frame..(k + 1) * frame],
+            "frame {k} repeats frame 0"
+        );
+        assert_eq!(o.telemetry[..5], o.telemetry[5 * k..5 * k + 5]);
+    }
+    assert!(o.rgb.iter().all(|v| (0.0..=1.0).contains(v)));
+    let bev_max = o.lidar[..64 * 64].iter().copied().fold(0.0f32, f32::max);
+    assert!(
+        bev_max > 0.99 && bev_max <= 1.0,
+        "max-normalised: {bev_max}"
+    );
+    // Moving at 6 m/s straight ahead: telemetry speed terms tanh(6/20).
+    assert!(
+        (o.telemetry[0] - (6.0f32 / 20.0).tanh()).abs() < 0.02,
+        "{:?}",
+        &o.telemetry[..5]
+    );
+    env.step(&bench_core::policy::Action {
+        throttle: 0.3,
+        brake: 0.0,
+        steer: 0.0,
+    });
+    let o2 = env.observation();
+    assert_eq!(
+        o2.rgb[..4 * frame],
+        o.rgb[frame..],
+        "history shifts by one frame"
+    );
+    assert_ne!(o2.rgb[4 * frame..], o.rgb[4 * frame..]);
+    // An environment asked for nothing renders nothing.
+    let bare = Env::new(
+        scene.clone(),
+        EnvConfig {
+            inputs: Inputs::NONE,
+            ..EnvConfig::default()
+        },
+        &start(&scene, 0, 1),
+    );
+    assert!(bare.observation().rgb.is_empty() && bare.observation().lidar.is_empty());
+}
