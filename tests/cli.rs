@@ -171,3 +171,78 @@ fn a_closed_output_pipe_ends_the_command_without_a_panic() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(!stderr.contains("panicked"), "{stderr}");
 }
+
+/// Width and height from a PNG's IHDR chunk.
+fn png_size(path: &std::path::Path) -> (u32, u32) {
+    let b = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    assert_eq!(&b[1..4], b"PNG", "{} is a PNG", path.display());
+    let be = |i: usize| u32::from_be_bytes([b[i], b[i + 1], b[i + 2], b[i + 3]]);
+    (be(16), be(20))
+}
+
+#[test]
+fn render_writes_what_the_policy_sees() {
+    let dir = scratch("render");
+    let out = roadtest(&[
+        "render",
+        "--town",
+        "town-b",
+        "--spawn",
+        "2",
+        "--steps",
+        "30",
+        "--debug-waypoints",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    let (stdout, stderr) = text(&out);
+    assert!(out.status.success(), "{stderr}");
+    assert!(
+        stdout.contains("0 collisions, 0 off-road events"),
+        "{stdout}"
+    );
+    assert_eq!(png_size(&dir.join("rgb.png")), (96, 96));
+    assert_eq!(png_size(&dir.join("rgb_224.png")), (224, 224));
+    assert_eq!(png_size(&dir.join("lidar_bev.png")), (256, 256));
+    for f in ["rgb_x4.png", "waypoints.png", "trajectory.png"] {
+        assert!(png_size(&dir.join(f)).0 > 0);
+    }
+}
+
+#[test]
+fn render_rejects_a_spawn_point_the_town_lacks() {
+    let dir = scratch("render-bad");
+    let out = roadtest(&[
+        "render",
+        "--town",
+        "town-b",
+        "--spawn",
+        "9999",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    let (_, stderr) = text(&out);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("--spawn 9999") && stderr.contains("spawn points"),
+        "{stderr}"
+    );
+}
+
+#[test]
+fn bench_sim_reports_every_configuration() {
+    let out = roadtest(&[
+        "bench", "sim", "--map", "town-b", "--steps", "5", "--rounds", "1",
+    ]);
+    let (stdout, stderr) = text(&out);
+    assert!(out.status.success(), "{stderr}");
+    for row in [
+        "physics + monitor (baseline)",
+        "+ LiDAR",
+        "+ camera",
+        "full rig",
+        "expert act",
+    ] {
+        assert!(stdout.contains(row), "{row} missing:\n{stdout}");
+    }
+}

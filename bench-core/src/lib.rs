@@ -4,9 +4,10 @@
 //! lane queries, spawn points, maneuvers and routes), the built-in procedural towns
 //! ([`towns`]), planar geometry in the internal frame ([`geom`]), the one conversion to
 //! the observation contract's CARLA-style ego frame ([`contract`]), the contract's
-//! encoders ([`obs`]: telemetry, waypoints, LiDAR BEV, resize, history) and top-down
-//! pictures ([`viz`]). Later: the world (rapier3d), sensors, the episode monitor,
-//! protocols and metrics.
+//! encoders ([`obs`]: telemetry, waypoints, LiDAR BEV, resize, history), pictures
+//! ([`viz`]), the world ([`sim`]: rapier3d vehicle, props), the sensor rig ([`sensors`]),
+//! the closed loop ([`env`]), the episode [`monitor`], the [`policy`] interface, the
+//! [`expert`] autopilot and deterministic route sets ([`routes`]).
 //!
 //! Must not touch: ONNX engines and policy files (the `policies` crate), training and
 //! burn (the `training` crate), command-line parsing, progress bars and exit codes (the

@@ -92,21 +92,23 @@ pub fn resize_bilinear(src: &[f32], src_px: usize, dst_px: usize) -> Vec<f32> {
     );
     let scale = src_px as f64 / dst_px as f64;
     let mut out = vec![0.0f32; dst_px * dst_px * 3];
-    let sample = |v: f64| {
-        let v = ((v + 0.5) * scale - 0.5).clamp(0.0, (src_px - 1) as f64);
-        let i = (v.floor() as usize).min(src_px - 1);
-        let j = (i + 1).min(src_px - 1);
-        (i, j, (v - i as f64) as f32)
-    };
-    for r in 0..dst_px {
-        let (r0, r1, fr) = sample(r as f64);
-        for c in 0..dst_px {
-            let (c0, c1, fc) = sample(c as f64);
+    // Rows and columns sample the same source positions: compute them once.
+    let taps: Vec<(usize, usize, f32)> = (0..dst_px)
+        .map(|d| {
+            let v = ((d as f64 + 0.5) * scale - 0.5).clamp(0.0, (src_px - 1) as f64);
+            let i = (v.floor() as usize).min(src_px - 1);
+            let j = (i + 1).min(src_px - 1);
+            (i, j, (v - i as f64) as f32)
+        })
+        .collect();
+    for (r, &(r0, r1, fr)) in taps.iter().enumerate() {
+        let (top, bottom) = (&src[r0 * src_px * 3..], &src[r1 * src_px * 3..]);
+        let row = &mut out[r * dst_px * 3..(r + 1) * dst_px * 3];
+        for (c, &(c0, c1, fc)) in taps.iter().enumerate() {
             for ch in 0..3 {
-                let at = |rr: usize, cc: usize| src[(rr * src_px + cc) * 3 + ch];
-                let top = at(r0, c0) * (1.0 - fc) + at(r0, c1) * fc;
-                let bottom = at(r1, c0) * (1.0 - fc) + at(r1, c1) * fc;
-                out[(r * dst_px + c) * 3 + ch] = top * (1.0 - fr) + bottom * fr;
+                let t = top[c0 * 3 + ch] * (1.0 - fc) + top[c1 * 3 + ch] * fc;
+                let b = bottom[c0 * 3 + ch] * (1.0 - fc) + bottom[c1 * 3 + ch] * fc;
+                row[c * 3 + ch] = t * (1.0 - fr) + b * fr;
             }
         }
     }

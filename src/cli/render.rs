@@ -43,6 +43,9 @@ pub struct RenderArgs {
     /// Vary the lighting with this seed (default: the standard lighting).
     #[arg(long)]
     lighting_seed: Option<u64>,
+    /// Vehicle spec (TOML `[vehicle]` table; default: scenarios/vehicles/sedan.toml).
+    #[arg(long)]
+    vehicle: Option<PathBuf>,
     #[arg(long)]
     out: PathBuf,
 }
@@ -72,12 +75,17 @@ pub fn run(ctx: &Context, args: RenderArgs) -> Result<ExitCode> {
                 args.spawn
             ))
         })?;
+    let vehicle = match &args.vehicle {
+        Some(p) => VehicleSpec::from_file(p).map_err(|e| BadInput(e.to_string()))?,
+        None => VehicleSpec::default(),
+    };
     let scene = Arc::new(Scene::new(map));
     let path = Arc::new(RoutePath::new(&scene.map, &route));
     let config = EnvConfig {
         inputs: Inputs::ALL,
         debug_waypoints: args.debug_waypoints,
         vary_lighting: args.lighting_seed.is_some(),
+        vehicle: vehicle.clone(),
         ..EnvConfig::default()
     };
     let start = EpisodeStart {
@@ -87,7 +95,7 @@ pub fn run(ctx: &Context, args: RenderArgs) -> Result<ExitCode> {
         seed: args.lighting_seed.unwrap_or(0),
     };
     let mut env = Env::new(scene.clone(), config, &start);
-    let mut expert = Expert::new(ExpertConfig::default(), &VehicleSpec::default());
+    let mut expert = Expert::new(ExpertConfig::default(), &vehicle);
     let mut trajectory = vec![spawn.pose.position_m];
     for _ in 0..args.steps {
         let action = expert.act(&[env.observation()])?[0];

@@ -19,6 +19,7 @@ pub const CAMERA_FOV_DEG: f64 = 90.0;
 /// Props farther than this are not drawn (haze has hidden them by then).
 const VIEW_M: f64 = 150.0;
 const GROUND_FAR_M: f64 = 600.0;
+const HAZE_LUT: usize = 512;
 const DEBUG_DOT_RGB: [f32; 3] = [0.12, 0.85, 0.18];
 
 /// Sun, sky and haze. All colours linear RGB in [0, 1].
@@ -213,6 +214,13 @@ impl Camera {
         let ground_shade = light.shade([0.0, 0.0, 1.0]);
         let ground = scene.ground();
         let o = cam.origin_m;
+        // Haze by table: one exp per entry instead of one per pixel (ground distances
+        // stay below GROUND_FAR_M * sqrt(3)).
+        let far = GROUND_FAR_M * 1.8;
+        let lut_per_m = (HAZE_LUT - 1) as f64 / far;
+        let haze_lut: Vec<f32> = (0..HAZE_LUT)
+            .map(|j| (1.0 - (-(j as f64 / lut_per_m) / light.haze_m).exp()) as f32)
+            .collect();
         for r in 0..n {
             let b = -(r as f64 + 0.5 - half) / self.f_px;
             let row_base = fwd + up * b;
@@ -243,7 +251,18 @@ impl Camera {
                         tex[1] * ground_shade,
                         tex[2] * ground_shade,
                     ];
-                    let rgb = light.haze(lit, dist);
+                    let k = {
+                        let u = (dist * lut_per_m).min((HAZE_LUT - 1) as f64 - 1e-9);
+                        let i = u as usize;
+                        let f = (u - i as f64) as f32;
+                        haze_lut[i] + (haze_lut[i + 1] - haze_lut[i]) * f
+                    };
+                    let h = light.sky_horizon;
+                    let rgb = [
+                        lit[0] + (h[0] - lit[0]) * k,
+                        lit[1] + (h[1] - lit[1]) * k,
+                        lit[2] + (h[2] - lit[2]) * k,
+                    ];
                     self.rgb[3 * i..3 * i + 3].copy_from_slice(&rgb.map(|v| v.clamp(0.0, 1.0)));
                     self.depth[i] = t as f32;
                 } else if self.depth[i].is_infinite() {

@@ -149,10 +149,11 @@ impl GroundTexture {
     #[inline]
     pub fn sample(&self, x: f64, y: f64, footprint_m: f64) -> [f32; 3] {
         let ratio = footprint_m / self.levels[0].texel_m;
-        let level = if ratio <= 1.0 {
+        // floor(log2(ratio)) from the float's exponent bits: this runs once per pixel.
+        let level = if ratio < 2.0 {
             0
         } else {
-            (ratio.log2() as usize).min(self.levels.len() - 1)
+            (((ratio.to_bits() >> 52) & 0x7ff) as usize - 1023).min(self.levels.len() - 1)
         };
         let l = &self.levels[level];
         let c = (x - self.origin.x) / l.texel_m;
