@@ -41,8 +41,33 @@ pub fn heading_to_carla_yaw_deg(heading_rad: f64) -> f64 {
     -heading_rad.to_degrees()
 }
 
+/// The seed's recovery start: from a lane pose (x0, y0, psi0) in CARLA's frame,
+/// (x0 - dy sin psi0, y0 + dy cos psi0, psi0 + dpsi), with dy and dpsi positive to the
+/// RIGHT (CARLA's y and yaw). In the internal frame that is `dy` along the pose's
+/// right-hand vector and a clockwise (negative) heading change of `dpsi`.
+pub fn recovery_start(lane: &Pose2, dy_right_m: f64, dpsi_right_deg: f64) -> Pose2 {
+    Pose2 {
+        position_m: lane.from_local(0.0, -dy_right_m),
+        heading_rad: crate::geom::wrap_angle_rad(lane.heading_rad - dpsi_right_deg.to_radians()),
+    }
+}
+
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn recovery_start_follows_the_seed_formula_in_carla_coordinates() {
+        // A lane pose facing internal north (CARLA yaw -90 deg); 2 m to the right is east.
+        let lane = Pose2::new(10.0, 5.0, FRAC_PI_2);
+        let p = recovery_start(&lane, 2.0, 15.0);
+        assert!((p.position_m.x - 12.0).abs() < 1e-12 && (p.position_m.y - 5.0).abs() < 1e-12);
+        // The seed's formula in CARLA coordinates (y flipped, yaw clockwise).
+        let (x0c, y0c, psi0c) = (10.0, -5.0, heading_to_carla_yaw_deg(FRAC_PI_2).to_radians());
+        let (xc, yc) = (x0c - 2.0 * psi0c.sin(), y0c + 2.0 * psi0c.cos());
+        assert!((p.position_m.x - xc).abs() < 1e-12 && (p.position_m.y + yc).abs() < 1e-12);
+        let yaw = heading_to_carla_yaw_deg(p.heading_rad);
+        assert!((yaw - (-90.0 + 15.0)).abs() < 1e-9, "{yaw}");
+    }
+
     use super::*;
     use std::f64::consts::FRAC_PI_2;
 

@@ -15,6 +15,7 @@
 
 pub mod contract;
 pub mod env;
+pub mod eval;
 pub mod expert;
 pub mod fsutil;
 pub mod geom;

@@ -2,7 +2,9 @@
 
 mod bench;
 mod bench_sim;
+mod evaluate;
 mod render;
+mod rundir;
 mod towns;
 
 use std::path::PathBuf;
@@ -15,7 +17,7 @@ use clap::{Parser, Subcommand};
     name = "roadtest",
     version,
     about = "Closed-loop benchmark and evaluation suite for learned driving policies",
-    after_help = "Examples:\n  roadtest towns list\n  roadtest towns check ../shared/carla-maps/Town03.xodr\n  roadtest towns show town-a --png town-a.png\n  roadtest bench map\n  roadtest render --town town-a --spawn 3 --out render/\n  roadtest bench sim"
+    after_help = "Examples:\n  roadtest evaluate --protocol recovery --policy expert\n  roadtest evaluate --protocol in-distribution --policy my.onnx --fail-under route_completion=0.9\n  roadtest towns list\n  roadtest towns check ../shared/carla-maps/Town03.xodr\n  roadtest towns show town-a --png town-a.png\n  roadtest bench map\n  roadtest render --town town-a --spawn 3 --out render/\n  roadtest bench sim"
 )]
 pub struct Cli {
     /// Folder holding protocols/ and towns/ (default: the repository's scenarios/).
@@ -33,6 +35,12 @@ enum Command {
     /// Benchmarks (speed is measured here, never in tests).
     #[command(subcommand)]
     Bench(bench::BenchCommand),
+    /// Run a protocol closed-loop and write episodes, summary, recovery curve, provenance.
+    Evaluate(evaluate::EvaluateArgs),
+    /// Join shard run directories into the files a single run would have written.
+    Merge(evaluate::MergeArgs),
+    /// Print a leaderboard CSV ranked per protocol.
+    Leaderboard(evaluate::LeaderboardArgs),
     /// Drive the expert from a spawn point and write what a policy sees (PNG).
     Render(render::RenderArgs),
 }
@@ -70,5 +78,8 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Towns(cmd) => towns::run(&ctx, cmd),
         Command::Bench(cmd) => bench::run(&ctx, cmd),
         Command::Render(args) => render::run(&ctx, args),
+        Command::Evaluate(args) => evaluate::run(&ctx, args),
+        Command::Merge(args) => evaluate::merge(&ctx, args),
+        Command::Leaderboard(args) => evaluate::leaderboard(args),
     }
 }

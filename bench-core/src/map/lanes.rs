@@ -205,6 +205,19 @@ impl RoadMap {
         best.map(|(_, at)| at)
     }
 
+    /// Distance from `p` to the edge of the nearest driving lane (0 inside one), if one
+    /// lies within `radius_m`.
+    pub fn driving_clearance(&self, p: &Point2, radius_m: f64) -> Option<f64> {
+        let mut best: Option<f64> = None;
+        for (ix, seg) in self.grid.candidates(p, radius_m) {
+            let lane = self.lane(ix);
+            let (s, _, d) = project_segment(lane, seg as usize, p);
+            let gap = (d - 0.5 * lane.width_at(s)).max(0.0);
+            best = Some(best.map_or(gap, |b| b.min(gap)));
+        }
+        best.filter(|g| *g <= radius_m)
+    }
+
     /// What is under `p`: a driving lane, another lane type, or nothing.
     pub fn surface_at(&self, p: &Point2) -> Surface {
         for (ix, seg) in self.grid.candidates(p, 0.0) {

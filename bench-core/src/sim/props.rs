@@ -77,6 +77,10 @@ pub struct Prop {
 const STEP_M: f64 = 4.0;
 /// Free space kept between a prop and any lane.
 const LANE_CLEARANCE_M: f64 = 0.6;
+/// Free space kept between a prop and any driving lane: the recovery protocol starts a
+/// car up to 3 m off the lane centre turned by up to 30 deg, which reaches 3.3 m past a
+/// 3.5 m lane's edge; no trial may start inside a prop.
+pub const DRIVING_CLEARANCE_M: f64 = 3.5;
 const CELL_M: f64 = 1.0;
 
 struct Placer<'a> {
@@ -112,6 +116,14 @@ impl Placer<'_> {
                 // Edge samples carry the lane clearance; interior ones only need to be off-road.
                 let edge = i == 0 || j == 0 || i == nl || j == nw;
                 if (edge || (i + j) % 2 == 0) && self.map.surface_at(&p) != Surface::OffRoad {
+                    return None;
+                }
+                if edge
+                    && self
+                        .map
+                        .driving_clearance(&p, DRIVING_CLEARANCE_M - margin_m)
+                        .is_some()
+                {
                     return None;
                 }
                 cells.push(cell);
@@ -192,7 +204,13 @@ pub fn place_props(map: &RoadMap) -> Vec<Prop> {
                 }
                 let draw: f64 = rng.random();
                 let heading = tan.y.atan2(tan.x);
-                let at = |offset: f64| p + normal * (half + offset);
+                // Beside a driving lane with no sidewalk, small props stand further out.
+                let base = if lane.kind == xodr::LaneType::Driving {
+                    2.6
+                } else {
+                    1.0
+                };
+                let at = |offset: f64| p + normal * (half + base + offset);
                 let upright = |c: Point2, hl: f64, hw: f64, h: f64, rgb: [f32; 3]| PropBox {
                     center_m: c,
                     heading_rad: heading,
@@ -204,7 +222,7 @@ pub fn place_props(map: &RoadMap) -> Vec<Prop> {
                 };
                 if draw < 0.40 {
                     let (hl, hw) = (rng.random_range(4.0..10.0), rng.random_range(4.0..7.0));
-                    let setback = rng.random_range(3.0..7.0);
+                    let setback = rng.random_range(2.0..6.0);
                     let h = rng.random_range(6.0..24.0);
                     let rgb = BUILDING_COLORS[rng.random_range(0..BUILDING_COLORS.len())];
                     placer.try_place(

@@ -2,8 +2,10 @@
 //! numbered spawn points and an optional route. Drawn with tiny-skia, written as PNG.
 
 mod digits;
+mod heatmap;
 mod image;
 
+pub use heatmap::heatmap_png;
 pub use image::{bev_png, rgb_png, waypoints_png};
 
 use tiny_skia::{FillRule, Paint, PathBuilder, Pixmap, Stroke, Transform};

@@ -1,0 +1,370 @@
+//! Protocol files (`scenarios/protocols/*.toml`): which towns, routes, seeds and
+//! conditions an evaluation runs, what a seed perturbs, and how failures are handled.
+//! Unknown keys and bad values are errors naming the file and the key. The episode list
+//! a protocol expands to is deterministic and numbered; shards are slices of it.
+
+use std::path::Path;
+
+use serde::Deserialize;
+
+/// The seed's route-generator start jitter: heading, lateral and longitudinal half-ranges.
+pub const JITTER_HEADING_DEG: f64 = 3.0;
+pub const JITTER_LATERAL_M: f64 = 0.25;
+pub const JITTER_LONGITUDINAL_M: f64 = 0.5;
+
+#[derive(Debug, thiserror::Error)]
+pub enum ProtocolError {
+    #[error("{path}: cannot read the protocol file: {source}")]
+    Read {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error("{path}: {message}")]
+    Parse { path: String, message: String },
+    #[error("{path}: key `{key}`: {message}")]
+    Value {
+        path: String,
+        key: String,
+        message: String,
+    },
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Kind {
+    /// Drive fixed routes; completion, infractions, interventions.
+    Routes,
+    /// Start at controlled offsets from the lane; recovery rate and time.
+    Recovery,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum OnFailure {
+    /// A simulated safety driver puts the car back on the route and counts an intervention.
+    Intervene,
+    /// The episode ends at the first failure.
+    Terminate,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProtocolSection {
+    pub name: String,
+    #[serde(default)]
+    pub description: String,
+    pub kind: Kind,
+    /// Built-in town names or OpenDRIVE paths; empty with `towns_from_maps_dir`.
+    #[serde(default)]
+    pub towns: Vec<String>,
+    /// Take the towns from `--maps-dir` (every `*.xodr` there).
+    #[serde(default)]
+    pub towns_from_maps_dir: bool,
+    pub seeds: Vec<u64>,
+    pub episode_s: f64,
+    /// Speed the car starts at, m/s.
+    pub initial_speed_mps: f64,
+    pub on_failure: OnFailure,
+    /// Environments per policy call. Only 1: batching measured no gain for seed-size
+    /// models on CPUs (notes/onnx-engines.md).
+    #[serde(default = "one")]
+    pub batch_size: usize,
+}
+
+fn one() -> usize {
+    1
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RoutesSection {
+    /// Routes per town, from `routes::route_set` (spread spawn points, rotating turns).
+    pub per_town: usize,
+    pub length_m: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct PerturbSection {
+    /// The seed's start jitter (heading +-3 deg, lateral +-0.25 m, longitudinal +-0.5 m).
+    #[serde(default)]
+    pub start_jitter: bool,
+    #[serde(default)]
+    pub lidar_noise_std_m: f64,
+    /// Lighting drawn from the seed.
+    #[serde(default)]
+    pub lighting: bool,
+    /// Draw the debug waypoints into the RGB image (the seed's privileged condition).
+    #[serde(default)]
+    pub debug_waypoints: bool,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FailureSection {
+    /// Off the driving lanes this long is a failure (s).
+    #[serde(default = "off_road_s")]
+    pub off_road_s: f64,
+    /// Slower than 0.5 m/s this long, route unfinished, is a failure (s).
+    #[serde(default = "stuck_s")]
+    pub stuck_s: f64,
+    /// Farther than this from the route is a failure (m).
+    #[serde(default = "deviation_m")]
+    pub deviation_m: f64,
+}
+
+fn off_road_s() -> f64 {
+    2.0
+}
+fn stuck_s() -> f64 {
+    10.0
+}
+fn deviation_m() -> f64 {
+    30.0
+}
+
+impl Default for FailureSection {
+    fn default() -> Self {
+        Self {
+            off_road_s: off_road_s(),
+            stuck_s: stuck_s(),
+            deviation_m: deviation_m(),
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RecoverySection {
+    /// Lateral offsets, m, positive to the RIGHT of the lane (the seed's CARLA frame).
+    pub dy_m: Vec<f64>,
+    /// Heading offsets, deg, positive to the RIGHT (clockwise, CARLA's yaw).
+    pub dpsi_deg: Vec<f64>,
+    pub window_s: f64,
+    pub hold_s: f64,
+    pub e_y_tol_m: f64,
+    pub e_psi_tol_deg: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ProtocolFile {
+    protocol: ProtocolSection,
+    routes: RoutesSection,
+    #[serde(default)]
+    perturb: PerturbSection,
+    #[serde(default)]
+    failure: FailureSection,
+    recovery: Option<RecoverySection>,
+}
+
+/// A validated protocol.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Protocol {
+    pub protocol: ProtocolSection,
+    pub routes: RoutesSection,
+    pub perturb: PerturbSection,
+    pub failure: FailureSection,
+    pub recovery: Option<RecoverySection>,
+}
+
+/// One episode of a protocol.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EpisodeSpec {
+    /// Position in the protocol's episode list (stable; shards slice by it).
+    pub index: usize,
+    pub town: String,
+    pub route: usize,
+    pub seed: u64,
+    /// (dy right m, dpsi right deg) for recovery episodes.
+    pub offset: Option<(f64, f64)>,
+}
+
+impl EpisodeSpec {
+    /// The condition an episode belongs to in the summary.
+    pub fn condition(&self) -> String {
+        match self.offset {
+            Some((dy, dpsi)) => format!("dy={dy:+.1}m dpsi={dpsi:+.0}deg"),
+            None => self.town.clone(),
+        }
+    }
+}
+
+impl Protocol {
+    pub fn from_file(path: &Path) -> Result<Self, ProtocolError> {
+        let name = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| ProtocolError::Read {
+            path: name.clone(),
+            source,
+        })?;
+        Self::from_toml(&name, &text)
+    }
+
+    pub fn from_toml(path: &str, text: &str) -> Result<Self, ProtocolError> {
+        let file: ProtocolFile = toml::from_str(text).map_err(|e| ProtocolError::Parse {
+            path: path.to_string(),
+            message: e.to_string().trim_end().to_string(),
+        })?;
+        let bad = |key: &str, message: String| ProtocolError::Value {
+            path: path.to_string(),
+            key: key.to_string(),
+            message,
+        };
+        let p = &file.protocol;
+        if p.name.trim().is_empty() {
+            return Err(bad("protocol.name", "must not be empty".into()));
+        }
+        if p.towns.is_empty() && !p.towns_from_maps_dir {
+            return Err(bad(
+                "protocol.towns",
+                "names no town (or set towns_from_maps_dir = true)".into(),
+            ));
+        }
+        if p.seeds.is_empty() {
+            return Err(bad("protocol.seeds", "needs at least one seed".into()));
+        }
+        let mut seeds = p.seeds.clone();
+        seeds.sort();
+        seeds.dedup();
+        if seeds.len() != p.seeds.len() {
+            return Err(bad("protocol.seeds", "lists a seed twice".into()));
+        }
+        if !(p.episode_s > 0.0 && p.episode_s <= 3600.0) {
+            return Err(bad(
+                "protocol.episode_s",
+                format!("{} is not in (0, 3600] seconds", p.episode_s),
+            ));
+        }
+        if !(p.initial_speed_mps >= 0.0 && p.initial_speed_mps <= 30.0) {
+            return Err(bad(
+                "protocol.initial_speed_mps",
+                format!("{} is not in [0, 30] m/s", p.initial_speed_mps),
+            ));
+        }
+        if p.batch_size != 1 {
+            return Err(bad(
+                "protocol.batch_size",
+                format!(
+                    "{} is not supported: only 1 (batching measured no gain on CPUs)",
+                    p.batch_size
+                ),
+            ));
+        }
+        if file.routes.per_town == 0 || file.routes.per_town > 1000 {
+            return Err(bad(
+                "routes.per_town",
+                format!("{} is not in 1..=1000", file.routes.per_town),
+            ));
+        }
+        if !(file.routes.length_m >= 10.0 && file.routes.length_m <= 20_000.0) {
+            return Err(bad(
+                "routes.length_m",
+                format!("{} is not in [10, 20000] m", file.routes.length_m),
+            ));
+        }
+        let n = file.perturb.lidar_noise_std_m;
+        if !(0.0..=1.0).contains(&n) {
+            return Err(bad(
+                "perturb.lidar_noise_std_m",
+                format!("{n} is not in [0, 1] m"),
+            ));
+        }
+        let f = &file.failure;
+        for (key, v) in [
+            ("failure.off_road_s", f.off_road_s),
+            ("failure.stuck_s", f.stuck_s),
+            ("failure.deviation_m", f.deviation_m),
+        ] {
+            if !(v > 0.0 && v.is_finite()) {
+                return Err(bad(key, format!("{v} must be positive")));
+            }
+        }
+        match (p.kind, &file.recovery) {
+            (Kind::Recovery, None) => {
+                return Err(bad(
+                    "recovery",
+                    "a recovery protocol needs a [recovery] table".into(),
+                ));
+            }
+            (Kind::Routes, Some(_)) => {
+                return Err(bad(
+                    "recovery",
+                    "only a protocol of kind \"recovery\" takes a [recovery] table".into(),
+                ));
+            }
+            (Kind::Recovery, Some(r)) => {
+                if r.dy_m.is_empty() || r.dy_m.iter().any(|v| !(v.abs() <= 10.0)) {
+                    return Err(bad("recovery.dy_m", "needs offsets within +-10 m".into()));
+                }
+                if r.dpsi_deg.is_empty() || r.dpsi_deg.iter().any(|v| !(v.abs() <= 90.0)) {
+                    return Err(bad(
+                        "recovery.dpsi_deg",
+                        "needs offsets within +-90 deg".into(),
+                    ));
+                }
+                for (key, v) in [
+                    ("recovery.window_s", r.window_s),
+                    ("recovery.hold_s", r.hold_s),
+                    ("recovery.e_y_tol_m", r.e_y_tol_m),
+                    ("recovery.e_psi_tol_deg", r.e_psi_tol_deg),
+                ] {
+                    if !(v > 0.0 && v.is_finite()) {
+                        return Err(bad(key, format!("{v} must be positive")));
+                    }
+                }
+                if r.window_s + r.hold_s > p.episode_s + 1e-9 {
+                    return Err(bad(
+                        "protocol.episode_s",
+                        format!(
+                            "{} s is shorter than recovery.window_s + hold_s = {} s",
+                            p.episode_s,
+                            r.window_s + r.hold_s
+                        ),
+                    ));
+                }
+            }
+            (Kind::Routes, None) => {}
+        }
+        Ok(Self {
+            protocol: file.protocol,
+            routes: file.routes,
+            perturb: file.perturb,
+            failure: file.failure,
+            recovery: file.recovery,
+        })
+    }
+
+    /// Every episode over `towns` (the resolved town names, in order): town, route,
+    /// recovery condition, seed — nested in that order.
+    pub fn episodes(&self, towns: &[String]) -> Vec<EpisodeSpec> {
+        let offsets: Vec<Option<(f64, f64)>> = match &self.recovery {
+            Some(r) => r
+                .dy_m
+                .iter()
+                .flat_map(|&dy| r.dpsi_deg.iter().map(move |&dpsi| Some((dy, dpsi))))
+                .collect(),
+            None => vec![None],
+        };
+        let mut out = Vec::new();
+        for town in towns {
+            for route in 0..self.routes.per_town {
+                for offset in &offsets {
+                    for &seed in &self.protocol.seeds {
+                        out.push(EpisodeSpec {
+                            index: out.len(),
+                            town: town.clone(),
+                            route,
+                            seed,
+                            offset: *offset,
+                        });
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    pub fn steps(&self) -> usize {
+        (self.protocol.episode_s / crate::sim::STEP_S).round() as usize
+    }
+}
