@@ -81,7 +81,8 @@ impl Expert {
             }
             d += 2.0;
         }
-        let remaining = route.length_m() - s_m - 1.5;
+        // Aim to stop at the very end, so the car passes the done mark still rolling.
+        let remaining = route.length_m() - s_m;
         v.min((2.0 * c.comfort_decel_mps2 * remaining.max(0.0)).sqrt())
     }
 

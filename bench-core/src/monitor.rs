@@ -10,6 +10,8 @@ use crate::geom::{Point2, Pose2, Vector2, wrap_angle_rad};
 use crate::map::{LanePoint, RoadMap, Route, Surface};
 use crate::sim::{PropKind, StepEvents, VehicleState};
 
+/// A route counts as done when the vehicle centre is this close to its end.
+pub const ROUTE_DONE_M: f64 = 2.0;
 /// Spacing of the dense route polyline.
 pub const ROUTE_STEP_M: f64 = 0.5;
 /// How far along the route, either way, a step may move the projection.
@@ -219,9 +221,9 @@ impl Monitor {
         self.s_m
     }
 
-    /// The route is done when its end is within a metre.
+    /// The route is done when its end is within [`ROUTE_DONE_M`].
     pub fn route_done(&self) -> bool {
-        self.progress_m >= self.path.length_m() - 1.0
+        self.progress_m >= self.path.length_m() - ROUTE_DONE_M
     }
 
     /// Share of the route progressed, in [0, 1].

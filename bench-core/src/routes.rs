@@ -43,8 +43,25 @@ pub fn rotated_route(
     Some((route, taken))
 }
 
+/// Whether a route's lane-centre path is continuous: consecutive 0.5 m samples at most
+/// 1 m apart and turning at most 20 deg. Some real maps have lane sections whose
+/// centrelines jump (CARLA Town03's road 847 by 6.5 m, as `xodr` evaluates it); a route
+/// across one would charge the policy for the map's defect, so route sets avoid them.
+pub fn is_continuous(map: &RoadMap, route: &Route) -> bool {
+    let poses: Vec<_> = route
+        .sample(map, 0.5)
+        .iter()
+        .map(|&p| map.pose_at(p))
+        .collect();
+    poses.windows(2).all(|w| {
+        let gap = (w[1].position_m - w[0].position_m).norm();
+        let turn = crate::geom::wrap_angle_rad(w[1].heading_rad - w[0].heading_rad).abs();
+        gap <= 1.0 && turn <= 20f64.to_radians()
+    })
+}
+
 /// `count` routes of `length_m`, or fewer if the map does not have that many spawn points
-/// with a route of that length. The same map always gives the same set.
+/// with a continuous route of that length. The same map always gives the same set.
 pub fn route_set(map: &RoadMap, count: usize, length_m: f64) -> Vec<RouteCase> {
     let spawns = map.spawn_points(&SpawnRules::default());
     let n = spawns.len();
@@ -62,7 +79,9 @@ pub fn route_set(map: &RoadMap, count: usize, length_m: f64) -> Vec<RouteCase> {
                 continue;
             }
             used[k] = true;
-            if let Some((route, maneuvers)) = rotated_route(map, &spawns[k], i, length_m) {
+            let found =
+                rotated_route(map, &spawns[k], i, length_m).filter(|(r, _)| is_continuous(map, r));
+            if let Some((route, maneuvers)) = found {
                 out.push(RouteCase {
                     index: out.len(),
                     spawn: spawns[k],

@@ -99,12 +99,9 @@ pub fn load_protocol(ctx: &Context, name: &str) -> Result<(Protocol, PathBuf, St
         let dir = ctx.scenarios.join("protocols");
         let mut known: Vec<String> = std::fs::read_dir(&dir)
             .map(|d| {
-                d.filter_map(|e| e.ok())
-                    .filter_map(|e| {
-                        e.path()
-                            .file_stem()
-                            .map(|s| s.to_string_lossy().into_owned())
-                    })
+                d.filter_map(|e| e.ok().map(|e| e.path()))
+                    .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+                    .filter_map(|p| p.file_stem().map(|s| s.to_string_lossy().into_owned()))
                     .collect()
             })
             .unwrap_or_default();

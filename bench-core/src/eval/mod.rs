@@ -8,6 +8,9 @@ pub mod record;
 pub mod report;
 pub mod runner;
 
+#[cfg(test)]
+mod tests;
+
 pub use protocol::{EpisodeSpec, Kind, OnFailure, Protocol, ProtocolError};
 pub use record::{EPISODE_COLUMNS, EpisodeRecord, episodes_csv, parse_episodes_csv};
 pub use report::{

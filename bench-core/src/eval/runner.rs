@@ -257,7 +257,12 @@ pub fn run_episode(
         })
         .to_string();
     rec.steps = m.steps;
-    rec.progress_m = m.progress_m.min(path.length_m());
+    // A completed route counts whole: "done" is declared ROUTE_DONE_M before its end.
+    rec.progress_m = if rec.outcome == "completed" {
+        path.length_m()
+    } else {
+        m.progress_m.min(path.length_m())
+    };
     rec.distance_m = m.distance_m;
     rec.collisions = collisions_by_kind;
     rec.off_road_events = m.off_road_events as u64;

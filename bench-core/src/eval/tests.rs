@@ -1,0 +1,279 @@
+//! Protocol validation and the runner's episode logic on the hand-computable grid town.
+
+use super::*;
+use crate::policy::{Action, Inputs, Observation, Policy, PolicyError};
+use crate::sim::VehicleSpec;
+
+const ROUTES: &str = r#"
+[protocol]
+name = "t"
+kind = "routes"
+towns = ["t"]
+seeds = [0, 1]
+episode_s = 20.0
+initial_speed_mps = 0.0
+on_failure = "intervene"
+[routes]
+per_town = 2
+length_m = 100.0
+"#;
+
+const RECOVERY: &str = r#"
+[protocol]
+name = "r"
+kind = "recovery"
+towns = ["t"]
+seeds = [0]
+episode_s = 6.0
+initial_speed_mps = 8.05
+on_failure = "terminate"
+[routes]
+per_town = 1
+length_m = 80.0
+[recovery]
+dy_m = [-2.0, 3.0]
+dpsi_deg = [0.0, 30.0]
+window_s = 5.0
+hold_s = 1.0
+e_y_tol_m = 0.5
+e_psi_tol_deg = 5.0
+"#;
+
+fn err(text: &str) -> String {
+    Protocol::from_toml("p.toml", text).unwrap_err().to_string()
+}
+
+#[test]
+fn protocol_errors_name_the_file_and_the_key() {
+    assert!(Protocol::from_toml("p.toml", ROUTES).is_ok());
+    let e = err(&ROUTES.replace("[routes]", "colour = 1\n[routes]"));
+    assert!(
+        e.starts_with("p.toml") && e.contains("unknown field `colour`"),
+        "{e}"
+    );
+    let e = err(&ROUTES.replace("seeds = [0, 1]", "seeds = [3, 3]"));
+    assert!(e.contains("protocol.seeds") && e.contains("twice"), "{e}");
+    let e = err(&ROUTES.replace("episode_s = 20.0", "episode_s = -1.0"));
+    assert!(e.contains("protocol.episode_s"), "{e}");
+    let e = err(&ROUTES.replace("per_town = 2", "per_town = 0"));
+    assert!(e.contains("routes.per_town"), "{e}");
+    let e = err(&format!(
+        "{ROUTES}\n[recovery]\ndy_m=[1.0]\ndpsi_deg=[0.0]\nwindow_s=5.0\nhold_s=1.0\ne_y_tol_m=0.5\ne_psi_tol_deg=5.0\n"
+    ));
+    assert!(e.contains("key `recovery`"), "{e}");
+    let e = err(&RECOVERY.replace("episode_s = 6.0", "episode_s = 5.5"));
+    assert!(e.contains("shorter than recovery.window_s"), "{e}");
+    let e = err(&ROUTES.replace("on_failure = \"intervene\"", "on_failure = \"pray\""));
+    assert!(e.contains("pray"), "{e}");
+    let e = err(&ROUTES.replace("initial_speed_mps = 0.0\n", ""));
+    assert!(e.contains("initial_speed_mps"), "{e}");
+}
+
+#[test]
+fn episodes_nest_town_route_condition_seed() {
+    let p = Protocol::from_toml("r.toml", RECOVERY).unwrap();
+    let eps = p.episodes(&["a".into(), "b".into()]);
+    assert_eq!(eps.len(), 2 * 4);
+    assert_eq!(eps[1].offset, Some((-2.0, 30.0)));
+    assert_eq!(eps[4].town, "b");
+    assert!(eps.iter().enumerate().all(|(i, e)| e.index == i));
+    assert_eq!(eps[3].condition(), "dy=+3.0m dpsi=+30deg");
+    assert_eq!(p.steps(), 120);
+}
+
+fn town(protocol: &Protocol) -> Town {
+    Town::new("t", crate::testutil::grid_town().0, protocol).unwrap()
+}
+
+fn expert() -> crate::expert::Expert {
+    crate::expert::Expert::new(
+        crate::expert::ExpertConfig::default(),
+        &VehicleSpec::default(),
+    )
+}
+
+/// Drives straight on, then returns NaN (or an error) from step `bad_from`.
+struct Faulty {
+    steps: usize,
+    bad_from: usize,
+    error: bool,
+}
+
+impl Policy for Faulty {
+    fn name(&self) -> String {
+        "faulty".into()
+    }
+    fn inputs(&self) -> Inputs {
+        Inputs {
+            telemetry: true,
+            ..Inputs::NONE
+        }
+    }
+    fn reset(&mut self, _slot: usize) {
+        self.steps = 0;
+    }
+    fn act(&mut self, batch: &[&Observation]) -> Result<Vec<Action>, PolicyError> {
+        self.steps += 1;
+        if self.steps > self.bad_from {
+            if self.error {
+                return Err(PolicyError::Failed("model crashed".into()));
+            }
+            return Ok(vec![
+                Action {
+                    throttle: f32::NAN,
+                    brake: 0.0,
+                    steer: 0.0
+                };
+                batch.len()
+            ]);
+        }
+        Ok(vec![
+            Action {
+                throttle: 0.3,
+                brake: 0.0,
+                steer: 0.0
+            };
+            batch.len()
+        ])
+    }
+}
+
+#[test]
+fn the_expert_completes_routes_and_faulty_policies_fail_with_a_reason() {
+    let p = Protocol::from_toml("t.toml", ROUTES).unwrap();
+    let t = town(&p);
+    let specs = p.episodes(&["t".into()]);
+    let rec = run_episode(&p, &t, &specs[0], &mut expert(), &VehicleSpec::default());
+    assert_eq!(rec.outcome, "completed");
+    assert_eq!(rec.route_completion(), 1.0);
+    assert_eq!(
+        (
+            rec.total_collisions(),
+            rec.off_road_events,
+            rec.interventions
+        ),
+        (0, 0, 0)
+    );
+    // Done 2 m before the end of the 100 m route (ROUTE_DONE_M).
+    assert!(rec.km() > 0.097 && rec.km() < 0.101, "{}", rec.km());
+    let mut nan = Faulty {
+        steps: 0,
+        bad_from: 30,
+        error: false,
+    };
+    let rec = run_episode(&p, &t, &specs[1], &mut nan, &VehicleSpec::default());
+    assert_eq!(rec.outcome, "policy-failure");
+    assert!(
+        rec.failure_reason.contains("non-finite"),
+        "{}",
+        rec.failure_reason
+    );
+    assert_eq!(
+        rec.steps, 30,
+        "the episode ends at the bad action, with what was driven"
+    );
+    let mut crash = Faulty {
+        steps: 0,
+        bad_from: 5,
+        error: true,
+    };
+    let rec = run_episode(&p, &t, &specs[1], &mut crash, &VehicleSpec::default());
+    assert!(rec.outcome == "policy-failure" && rec.failure_reason.contains("model crashed"));
+    // The parallel runner records failures and goes on with the other episodes.
+    let done = std::sync::Mutex::new(Vec::new());
+    let make = || {
+        Ok(Box::new(Faulty {
+            steps: 0,
+            bad_from: 10,
+            error: false,
+        }) as Box<dyn Policy>)
+    };
+    run_all(&p, &[t], &specs, 2, &make, &VehicleSpec::default(), &|r| {
+        done.lock().unwrap().push(r);
+        Ok(())
+    })
+    .unwrap();
+    let done = done.into_inner().unwrap();
+    assert_eq!(done.len(), specs.len());
+    assert!(done.iter().all(|r| r.policy_failed()));
+}
+
+/// Holds the wheel hard left: never settles on the lane.
+struct Circler;
+
+impl Policy for Circler {
+    fn name(&self) -> String {
+        "circler".into()
+    }
+    fn inputs(&self) -> Inputs {
+        Inputs::NONE
+    }
+    fn reset(&mut self, _slot: usize) {}
+    fn act(&mut self, batch: &[&Observation]) -> Result<Vec<Action>, PolicyError> {
+        Ok(vec![
+            Action {
+                throttle: 0.2,
+                brake: 0.0,
+                steer: -1.0
+            };
+            batch.len()
+        ])
+    }
+}
+
+#[test]
+fn recovery_success_needs_reaching_the_lane_in_time_and_holding() {
+    let p = Protocol::from_toml("r.toml", RECOVERY).unwrap();
+    let t = town(&p);
+    for spec in p.episodes(&["t".into()]) {
+        let rec = run_episode(&p, &t, &spec, &mut expert(), &VehicleSpec::default());
+        assert_eq!(
+            rec.recovered,
+            Some(true),
+            "{:?}: {}",
+            spec.offset,
+            rec.outcome
+        );
+        let ttr = rec.time_to_recover_s.unwrap();
+        assert!(ttr > 0.0 && ttr <= 5.0, "{ttr}");
+        // Success ends the episode as soon as the 1 s hold is complete.
+        assert!(
+            (rec.duration_s() - (ttr + 1.0)).abs() < 0.051,
+            "{} vs {ttr}",
+            rec.duration_s()
+        );
+        let fail = run_episode(&p, &t, &spec, &mut Circler, &VehicleSpec::default());
+        assert_eq!(fail.recovered, Some(false));
+        assert!(fail.time_to_recover_s.is_none());
+    }
+}
+
+#[test]
+fn records_survive_their_csv_row() {
+    let p = Protocol::from_toml("r.toml", RECOVERY).unwrap();
+    let spec = &p.episodes(&["t,own".into()])[1];
+    let mut rec = EpisodeRecord::new(&p, spec, 80.0);
+    rec.steps = 37;
+    rec.progress_m = 12.5;
+    rec.distance_m = 18.25;
+    rec.collisions = [1, 0, 2, 0];
+    rec.recovered = Some(false);
+    rec.outcome = "collision".into();
+    rec.failure_reason = "a, \"b\"\nc".into();
+    let back = EpisodeRecord::from_csv_row(&rec.to_csv_row(), "x").unwrap();
+    assert_eq!(back.town, "t;own", "separators are replaced, not quoted");
+    assert_eq!(back.failure_reason, "a; 'b' c");
+    assert_eq!(
+        (back.collisions, back.steps, back.recovered),
+        (rec.collisions, 37, Some(false))
+    );
+    assert!((back.km() - 0.01825).abs() < 1e-12);
+    assert!((back.driving_score() - 12.5 / 80.0 * 0.65f64.powi(3)).abs() < 1e-12);
+    let csv = episodes_csv(&[back.clone()]);
+    assert_eq!(parse_episodes_csv(&csv, "e.csv").unwrap(), vec![back]);
+    assert!(
+        parse_episodes_csv("nope\n", "e.csv")
+            .unwrap_err()
+            .contains("header")
+    );
+}

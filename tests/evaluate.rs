@@ -1,0 +1,310 @@
+//! End-to-end tests of `roadtest evaluate`, `merge` and `leaderboard`: byte-identical
+//! results across --jobs and shard/merge, resume after a kill, clear errors for bad
+//! input, and exit codes for CI thresholds.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+fn roadtest(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_roadtest"))
+        .args(args)
+        .output()
+        .expect("runs")
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn data(name: &str) -> String {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data")
+        .join(name)
+        .display()
+        .to_string()
+}
+
+fn ok(out: &Output) -> String {
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        out.status.success(),
+        "exit {:?}: {stderr}",
+        out.status.code()
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+fn evaluate(protocol: &str, out: &Path, extra: &[&str]) -> Output {
+    let mut args = vec![
+        "evaluate",
+        "--protocol",
+        protocol,
+        "--policy",
+        "expert",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    roadtest(&args)
+}
+
+fn read(dir: &Path, file: &str) -> Vec<u8> {
+    std::fs::read(dir.join(file)).unwrap_or_else(|e| panic!("{}/{file}: {e}", dir.display()))
+}
+
+const OUTPUTS: &[&str] = &["episodes.csv", "summary.csv"];
+const RECOVERY_OUTPUTS: &[&str] = &[
+    "episodes.csv",
+    "summary.csv",
+    "recovery.csv",
+    "recovery.png",
+    "recovery.svg",
+];
+
+#[test]
+fn results_are_byte_identical_across_jobs_and_shards() {
+    let root = scratch("eval-determinism");
+    for (protocol, files) in [
+        (data("mini-routes.toml"), OUTPUTS),
+        (data("mini-recovery.toml"), RECOVERY_OUTPUTS),
+    ] {
+        let (one, two) = (root.join("jobs1"), root.join("jobs2"));
+        let (s0, s1, merged) = (root.join("s0"), root.join("s1"), root.join("merged"));
+        for d in [&one, &two, &s0, &s1, &merged] {
+            let _ = std::fs::remove_dir_all(d);
+        }
+        let stdout = ok(&evaluate(&protocol, &one, &["--jobs", "1"]));
+        assert!(
+            stdout.contains("all") || stdout.contains("recovery rate"),
+            "{stdout}"
+        );
+        ok(&evaluate(&protocol, &two, &["--jobs", "2"]));
+        ok(&evaluate(&protocol, &s0, &["--shard", "0/2"]));
+        ok(&evaluate(
+            &protocol,
+            &s1,
+            &["--shard", "1/2", "--jobs", "1"],
+        ));
+        ok(&roadtest(&[
+            "merge",
+            "--out",
+            merged.to_str().unwrap(),
+            s0.to_str().unwrap(),
+            s1.to_str().unwrap(),
+        ]));
+        for f in files {
+            let reference = read(&one, f);
+            assert!(
+                reference == read(&two, f),
+                "{protocol}: {f} differs between --jobs 1 and 2"
+            );
+            assert!(
+                reference == read(&merged, f),
+                "{protocol}: {f} differs after shard + merge"
+            );
+        }
+        let shard0 = String::from_utf8(read(&s0, "episodes.csv")).unwrap();
+        assert!(
+            shard0.lines().count() > 1
+                && shard0.lines().count()
+                    < String::from_utf8(read(&one, "episodes.csv"))
+                        .unwrap()
+                        .lines()
+                        .count()
+        );
+    }
+}
+
+#[test]
+fn a_killed_run_resumes_to_the_same_files() {
+    let root = scratch("eval-resume");
+    let (full, killed) = (root.join("full"), root.join("killed"));
+    let protocol = "in-distribution";
+    ok(&evaluate(protocol, &full, &["--jobs", "2"]));
+    let mut child = Command::new(env!("CARGO_BIN_EXE_roadtest"))
+        .args([
+            "evaluate",
+            "--protocol",
+            protocol,
+            "--policy",
+            "expert",
+            "--jobs",
+            "1",
+            "--out",
+            killed.to_str().unwrap(),
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let t = Instant::now();
+    let episodes = killed.join("episodes");
+    loop {
+        let n = std::fs::read_dir(&episodes).map(|d| d.count()).unwrap_or(0);
+        if n >= 3 || t.elapsed() > Duration::from_secs(60) {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    child.kill().unwrap();
+    let status = child.wait().unwrap();
+    assert!(!status.success(), "the run was killed before it finished");
+    let left = std::fs::read_dir(&episodes).unwrap().count();
+    assert!(
+        left >= 3 && left < 48,
+        "{left} episode files after the kill"
+    );
+    assert!(!killed.join("summary.csv").exists());
+    // Without --resume the directory is refused; with it, only missing episodes run.
+    let refused = evaluate(protocol, &killed, &[]);
+    assert_eq!(refused.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&refused.stderr).contains("--resume"));
+    let resumed = roadtest(&[
+        "evaluate",
+        "--protocol",
+        protocol,
+        "--policy",
+        "expert",
+        "--resume",
+        "--out",
+        killed.to_str().unwrap(),
+    ]);
+    let stderr = String::from_utf8_lossy(&resumed.stderr).into_owned();
+    ok(&resumed);
+    assert!(
+        stderr.contains(&format!("{} to run", 48 - left)),
+        "{stderr}"
+    );
+    for f in OUTPUTS {
+        assert!(
+            read(&full, f) == read(&killed, f),
+            "{f} differs after resume"
+        );
+    }
+}
+
+#[test]
+fn bad_protocols_towns_and_policies_are_clear_errors() {
+    let root = scratch("eval-bad");
+    let write = |name: &str, text: &str| {
+        let p = root.join(name);
+        std::fs::write(&p, text).unwrap();
+        p.display().to_string()
+    };
+    let base = std::fs::read_to_string(data("mini-routes.toml")).unwrap();
+    let cases = [
+        (
+            write(
+                "unknown-key.toml",
+                &base.replace("[routes]", "speed = 3\n[routes]"),
+            ),
+            vec!["unknown-key.toml", "unknown field `speed`"],
+        ),
+        (
+            write(
+                "no-seeds.toml",
+                &base.replace("seeds = [0, 1]", "seeds = []"),
+            ),
+            vec!["no-seeds.toml", "protocol.seeds"],
+        ),
+        (
+            write("bad-town.toml", &base.replace("\"town-b\"", "\"town-z\"")),
+            vec!["town-z", "built-in: town-a"],
+        ),
+        (
+            write(
+                "bad-kind.toml",
+                &base.replace("kind = \"routes\"", "kind = \"laps\""),
+            ),
+            vec!["bad-kind.toml", "laps"],
+        ),
+        (
+            "no-such-protocol".to_string(),
+            vec![
+                "no-such-protocol.toml",
+                "built-in protocols: in-distribution",
+            ],
+        ),
+    ];
+    for (protocol, needles) in cases {
+        let out = evaluate(&protocol, &root.join("out"), &[]);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{protocol}: {stderr}");
+        for n in needles {
+            assert!(
+                stderr.contains(n),
+                "{protocol}: {n:?} missing from: {stderr}"
+            );
+        }
+        assert!(!stderr.contains("panicked"));
+    }
+    let out = roadtest(&[
+        "evaluate",
+        "--protocol",
+        &data("mini-routes.toml"),
+        "--policy",
+        "nonesuch",
+        "--out",
+        root.join("o2").to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("nonesuch"));
+}
+
+#[test]
+fn fail_under_sets_the_exit_code_and_the_leaderboard_ranks_runs() {
+    let root = scratch("eval-ci");
+    let board = root.join("leaderboard.csv");
+    let b = board.to_str().unwrap();
+    let pass = evaluate(
+        &data("mini-routes.toml"),
+        &root.join("a"),
+        &["--fail-under", "route_completion=0.9", "--leaderboard", b],
+    );
+    ok(&pass);
+    let fail = evaluate(
+        &data("mini-routes.toml"),
+        &root.join("b"),
+        &["--fail-under", "driving_score=1.5"],
+    );
+    assert_eq!(
+        fail.status.code(),
+        Some(1),
+        "{}",
+        String::from_utf8_lossy(&fail.stderr)
+    );
+    assert!(String::from_utf8_lossy(&fail.stderr).contains("driving_score"));
+    let unknown = evaluate(
+        &data("mini-routes.toml"),
+        &root.join("c"),
+        &["--fail-under", "speed=1"],
+    );
+    assert_eq!(unknown.status.code(), Some(2));
+    ok(&evaluate(
+        &data("mini-recovery.toml"),
+        &root.join("d"),
+        &["--leaderboard", b],
+    ));
+    let text = std::fs::read_to_string(&board).unwrap();
+    assert_eq!(text.lines().count(), 3, "{text}");
+    let shown = ok(&roadtest(&["leaderboard", "--file", b]));
+    assert!(
+        shown.contains("mini-routes (ranked by driving score)")
+            && shown.contains("mini-recovery (ranked by recovery rate)"),
+        "{shown}"
+    );
+    let run = std::fs::read_to_string(root.join("a/run.toml")).unwrap();
+    for key in [
+        "suite_version",
+        "git_revision",
+        "sha256",
+        "engine = \"builtin\"",
+        "seeds = [0, 1]",
+    ] {
+        assert!(run.contains(key), "run.toml lacks {key}:\n{run}");
+    }
+}
