@@ -52,6 +52,17 @@ fn evaluate(protocol: &str, out: &Path, extra: &[&str]) -> Output {
     roadtest(&args)
 }
 
+/// Finished episode files (an interrupted write leaves a hidden temporary file).
+fn finished(dir: &Path) -> usize {
+    std::fs::read_dir(dir)
+        .map(|d| {
+            d.filter_map(|e| e.ok())
+                .filter(|e| !e.file_name().to_string_lossy().starts_with('.'))
+                .count()
+        })
+        .unwrap_or(0)
+}
+
 fn read(dir: &Path, file: &str) -> Vec<u8> {
     std::fs::read(dir.join(file)).unwrap_or_else(|e| panic!("{}/{file}: {e}", dir.display()))
 }
@@ -144,7 +155,7 @@ fn a_killed_run_resumes_to_the_same_files() {
     let t = Instant::now();
     let episodes = killed.join("episodes");
     loop {
-        let n = std::fs::read_dir(&episodes).map(|d| d.count()).unwrap_or(0);
+        let n = finished(&episodes);
         if n >= 3 || t.elapsed() > Duration::from_secs(60) {
             break;
         }
@@ -153,7 +164,7 @@ fn a_killed_run_resumes_to_the_same_files() {
     child.kill().unwrap();
     let status = child.wait().unwrap();
     assert!(!status.success(), "the run was killed before it finished");
-    let left = std::fs::read_dir(&episodes).unwrap().count();
+    let left = finished(&episodes);
     assert!(
         left >= 3 && left < 48,
         "{left} episode files after the kill"
