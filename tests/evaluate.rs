@@ -319,3 +319,66 @@ fn fail_under_sets_the_exit_code_and_the_leaderboard_ranks_runs() {
         assert!(run.contains(key), "run.toml lacks {key}:\n{run}");
     }
 }
+
+fn example(name: &str) -> String {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("policies/examples")
+        .join(name)
+        .display()
+        .to_string()
+}
+
+#[test]
+fn an_onnx_policy_runs_and_a_nan_policy_fails_its_episodes_not_the_run() {
+    let root = scratch("eval-onnx");
+    let run = |policy: &str, out: &str| {
+        roadtest(&[
+            "evaluate",
+            "--protocol",
+            &data("mini-routes.toml"),
+            "--policy",
+            &example(policy),
+            "--engine",
+            "tract",
+            "--out",
+            root.join(out).to_str().unwrap(),
+        ])
+    };
+    let stdout = ok(&run("tiny.onnx", "tiny"));
+    assert!(stdout.contains("all"), "{stdout}");
+    let run_toml = std::fs::read_to_string(root.join("tiny/run.toml")).unwrap();
+    assert!(
+        run_toml.contains("engine = \"tract\"") && run_toml.contains("name = \"tiny\""),
+        "{run_toml}"
+    );
+    let episodes = String::from_utf8(read(&root.join("tiny"), "episodes.csv")).unwrap();
+    assert!(!episodes.contains("policy-failure"), "{episodes}");
+    let stdout = ok(&run("tiny_nan.onnx", "nan"));
+    assert!(
+        stdout.contains("8 episodes ended in a policy failure"),
+        "{stdout}"
+    );
+    let episodes = String::from_utf8(read(&root.join("nan"), "episodes.csv")).unwrap();
+    assert_eq!(
+        episodes.matches("non-finite action").count(),
+        8,
+        "{episodes}"
+    );
+    let bad = root.join("bad.onnx");
+    std::fs::write(&bad, b"\x08\x07garbage").unwrap();
+    let out = roadtest(&[
+        "evaluate",
+        "--protocol",
+        &data("mini-routes.toml"),
+        "--policy",
+        bad.to_str().unwrap(),
+        "--out",
+        root.join("bad").to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("bad.onnx") && !stderr.contains("panicked"),
+        "{stderr}"
+    );
+}

@@ -5,9 +5,15 @@
 //! Owns: the policy registry and the ONNX engines. Must not touch: the simulator, metrics
 //! or reporting (bench-core), training (training crate), the CLI.
 
+pub mod onnx;
+
+use std::path::Path;
+use std::sync::Arc;
+
 use bench_core::expert::{Expert, ExpertConfig};
 use bench_core::policy::Policy;
 use bench_core::sim::VehicleSpec;
+use sha2::{Digest, Sha256};
 
 pub use bench_core::policy::{Action, Inputs, Observation, PolicyError};
 
@@ -16,7 +22,7 @@ pub use bench_core::policy::{Action, Inputs, Observation, PolicyError};
 pub enum LoadError {
     #[error("{0}: no such policy file, and not a built-in policy (built-in: expert)")]
     Unknown(String),
-    #[error("{path}: {message}")]
+    #[error("{}{message}", if path.is_empty() { String::new() } else { format!("{path}: ") })]
     Invalid { path: String, message: String },
 }
 
@@ -34,8 +40,19 @@ pub struct LoadedPolicy {
     pub factory: Factory,
 }
 
-/// Load `spec`: `expert`, an `.onnx` file or a `policy.toml` manifest.
-pub fn load(spec: &str, vehicle: &VehicleSpec) -> Result<LoadedPolicy, LoadError> {
+fn sha256_hex(bytes: &[u8]) -> String {
+    Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+/// Load `spec`: `expert`, an `.onnx` file or a `policy.toml` manifest, to run on `engine`.
+pub fn load(
+    spec: &str,
+    vehicle: &VehicleSpec,
+    engine: onnx::EngineChoice,
+) -> Result<LoadedPolicy, LoadError> {
     if spec == "expert" {
         let vehicle = vehicle.clone();
         return Ok(LoadedPolicy {
@@ -47,12 +64,43 @@ pub fn load(spec: &str, vehicle: &VehicleSpec) -> Result<LoadedPolicy, LoadError
             }),
         });
     }
-    let path = std::path::Path::new(spec);
+    let path = Path::new(spec);
     if !path.exists() {
         return Err(LoadError::Unknown(spec.to_string()));
     }
-    Err(LoadError::Invalid {
+    let invalid = |message: String| LoadError::Invalid {
         path: spec.to_string(),
-        message: "ONNX policies are not supported by this build yet".into(),
+        message,
+    };
+    let manifest = if path.extension().is_some_and(|x| x == "toml") {
+        onnx::Manifest::from_file(path).map_err(|m| LoadError::Invalid {
+            path: String::new(),
+            message: m,
+        })?
+    } else {
+        onnx::Manifest::for_model(path)
+    };
+    let model_bytes = std::fs::read(&manifest.model).map_err(|e| {
+        invalid(format!(
+            "cannot read the model {}: {e}",
+            manifest.model.display()
+        ))
+    })?;
+    let mut hashed = model_bytes;
+    if let Some(src) = &manifest.source {
+        hashed.extend(std::fs::read(src).unwrap_or_default());
+    }
+    let sha256 = sha256_hex(&hashed);
+    let name = manifest.name.clone();
+    let (kind, factory) =
+        onnx::open(Arc::new(manifest), engine).map_err(|m| LoadError::Invalid {
+            path: String::new(),
+            message: m,
+        })?;
+    Ok(LoadedPolicy {
+        name,
+        sha256,
+        engine: kind.as_str().to_string(),
+        factory,
     })
 }

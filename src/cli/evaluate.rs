@@ -27,6 +27,10 @@ pub struct EvaluateArgs {
     /// `expert`, an .onnx file or a policy.toml manifest.
     #[arg(long, default_value = "expert")]
     policy: String,
+    /// ONNX engine: auto (ONNX Runtime when ORT_DYLIB_PATH names its library, else tract),
+    /// tract or onnxruntime.
+    #[arg(long, default_value = "auto")]
+    engine: policies::onnx::EngineChoice,
     /// Worker threads, one environment and one policy each (default: all cores).
     #[arg(long)]
     jobs: Option<usize>,
@@ -168,7 +172,8 @@ pub fn run(ctx: &Context, args: EvaluateArgs) -> Result<ExitCode> {
         Some(p) => VehicleSpec::from_file(p).map_err(|e| BadInput(e.to_string()))?,
         None => VehicleSpec::default(),
     };
-    let policy = policies::load(&args.policy, &vehicle).map_err(|e| BadInput(e.to_string()))?;
+    let policy =
+        policies::load(&args.policy, &vehicle, args.engine).map_err(|e| BadInput(e.to_string()))?;
     // Build one instance now: a policy that cannot load fails before any episode.
     (policy.factory)().map_err(|e| BadInput(format!("{}: {e}", args.policy)))?;
     let towns_named = town_list(&protocol, args.maps_dir.as_deref())?;

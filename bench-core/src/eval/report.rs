@@ -19,6 +19,15 @@ fn est(e: Estimate) -> [String; 3] {
     [f6(e.value), f6(e.lo), f6(e.hi)]
 }
 
+/// A t interval of a fraction, clipped to [0, 1] where it can lie.
+fn unit(e: Estimate) -> Estimate {
+    Estimate {
+        value: e.value,
+        lo: e.lo.max(0.0),
+        hi: e.hi.min(1.0),
+    }
+}
+
 /// Aggregates of a group of episodes.
 #[derive(Debug, Clone)]
 pub struct Aggregate {

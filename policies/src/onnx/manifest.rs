@@ -1,0 +1,145 @@
+//! `policy.toml`: which ONNX file, which contract, and which ONNX input and output
+//! names carry which contract tensors. A bare `.onnx` gets the default manifest: inputs
+//! named as the contract names them, the output `action` (or the only output), K = 5.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+
+pub const CONTRACT: &str = "roadtest.obs.v1";
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct File {
+    policy: PolicySection,
+    #[serde(default)]
+    inputs: BTreeMap<String, String>,
+    #[serde(default)]
+    outputs: BTreeMap<String, String>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PolicySection {
+    name: String,
+    model: String,
+    contract: String,
+    #[serde(default = "k5")]
+    history_k: usize,
+    /// Only channels-last, the contract's layout, is supported.
+    #[serde(default = "nhwc")]
+    layout: String,
+}
+
+fn k5() -> usize {
+    5
+}
+fn nhwc() -> String {
+    "channels-last".into()
+}
+
+/// A policy description, from a manifest or defaulted for a bare `.onnx` file.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Manifest {
+    pub name: String,
+    pub model: PathBuf,
+    pub history_k: usize,
+    /// Contract input -> ONNX input name.
+    pub inputs: BTreeMap<String, String>,
+    pub action_output: Option<String>,
+    /// The manifest file, if there was one.
+    pub source: Option<PathBuf>,
+}
+
+impl Manifest {
+    /// The default manifest of a bare model file.
+    pub fn for_model(model: &Path) -> Self {
+        let name = model
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "onnx".into());
+        Self {
+            name,
+            model: model.to_path_buf(),
+            history_k: 5,
+            inputs: super::CONTRACT_INPUTS
+                .iter()
+                .map(|c| (c.to_string(), c.to_string()))
+                .collect(),
+            action_output: None,
+            source: None,
+        }
+    }
+
+    pub fn from_file(path: &Path) -> Result<Self, String> {
+        let where_ = path.display().to_string();
+        let text =
+            std::fs::read_to_string(path).map_err(|e| format!("{where_}: cannot read: {e}"))?;
+        let f: File =
+            toml::from_str(&text).map_err(|e| format!("{where_}: {}", e.to_string().trim_end()))?;
+        let p = f.policy;
+        if p.contract != CONTRACT {
+            return Err(format!(
+                "{where_}: key `policy.contract`: {:?} is not supported (expected {CONTRACT:?})",
+                p.contract
+            ));
+        }
+        if p.layout != "channels-last" {
+            return Err(format!(
+                "{where_}: key `policy.layout`: {:?} is not supported (expected \"channels-last\")",
+                p.layout
+            ));
+        }
+        if !(1..=64).contains(&p.history_k) {
+            return Err(format!(
+                "{where_}: key `policy.history_k`: {} is not in 1..=64",
+                p.history_k
+            ));
+        }
+        for key in f.inputs.keys() {
+            if !super::CONTRACT_INPUTS.contains(&key.as_str()) {
+                return Err(format!(
+                    "{where_}: key `inputs.{key}`: not a contract input (rgb, lidar, telemetry, waypoints)"
+                ));
+            }
+        }
+        for key in f.outputs.keys() {
+            if key != "action" {
+                return Err(format!(
+                    "{where_}: key `outputs.{key}`: the contract has one output, `action`"
+                ));
+            }
+        }
+        let dir = path.parent().unwrap_or(Path::new("."));
+        let inputs = if f.inputs.is_empty() {
+            super::CONTRACT_INPUTS
+                .iter()
+                .map(|c| (c.to_string(), c.to_string()))
+                .collect()
+        } else {
+            f.inputs
+        };
+        Ok(Self {
+            name: p.name,
+            model: dir.join(&p.model),
+            history_k: p.history_k,
+            inputs,
+            action_output: f.outputs.get("action").cloned(),
+            source: Some(path.to_path_buf()),
+        })
+    }
+
+    /// The contract input an ONNX input name carries.
+    pub fn contract_input_for(&self, onnx_name: &str) -> Option<&'static str> {
+        let contract = self
+            .inputs
+            .iter()
+            .find(|(_, v)| v.as_str() == onnx_name)
+            .map(|(k, _)| k.as_str())?;
+        super::CONTRACT_INPUTS
+            .iter()
+            .copied()
+            .find(|c| *c == contract)
+    }
+}

@@ -1,0 +1,334 @@
+//! ONNX policies: a model (and optionally its `policy.toml` manifest) run through one of
+//! two engines behind the [`Engine`] trait — tract (pure Rust, the default) or ONNX
+//! Runtime (loaded at run time from `ORT_DYLIB_PATH`). The model's declared inputs and
+//! outputs are checked against the contract before any episode runs.
+
+mod manifest;
+mod ort_engine;
+mod tract_engine;
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use bench_core::obs::{BEV_CELLS, CAMERA_OBS_PX, WAYPOINTS};
+use bench_core::policy::{Action, Inputs, Observation, Policy, PolicyError};
+
+pub use manifest::Manifest;
+
+/// Which engine runs a model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EngineKind {
+    Tract,
+    OnnxRuntime,
+}
+
+impl EngineKind {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Tract => "tract",
+            Self::OnnxRuntime => "onnxruntime",
+        }
+    }
+}
+
+/// What `--engine` asks for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EngineChoice {
+    /// ONNX Runtime when its library is found (`ORT_DYLIB_PATH`), else tract.
+    Auto,
+    Tract,
+    OnnxRuntime,
+}
+
+impl std::str::FromStr for EngineChoice {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "auto" => Ok(Self::Auto),
+            "tract" => Ok(Self::Tract),
+            "onnxruntime" | "ort" => Ok(Self::OnnxRuntime),
+            other => Err(format!(
+                "unknown engine {other:?}: expected auto, tract or onnxruntime"
+            )),
+        }
+    }
+}
+
+/// The ONNX Runtime shared library named by `ORT_DYLIB_PATH`, if it exists.
+pub fn onnxruntime_library() -> Option<PathBuf> {
+    std::env::var_os("ORT_DYLIB_PATH")
+        .map(PathBuf::from)
+        .filter(|p| p.is_file())
+}
+
+/// A tensor a model declares: name, whether it is f32, and dims (None = symbolic).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TensorDecl {
+    pub name: String,
+    pub is_f32: bool,
+    pub dims: Option<Vec<Option<i64>>>,
+}
+
+/// A loaded model, ready to run at batch 1.
+pub trait Engine: Send {
+    fn inputs(&self) -> &[TensorDecl];
+    fn outputs(&self) -> &[TensorDecl];
+    /// Run with one f32 tensor per model input, in `inputs()` order. Returns each
+    /// output's shape and values, in `outputs()` order.
+    fn run(
+        &mut self,
+        inputs: Vec<(Vec<usize>, Vec<f32>)>,
+    ) -> Result<Vec<(Vec<usize>, Vec<f32>)>, String>;
+}
+
+/// The contract's inputs, in a fixed order.
+pub const CONTRACT_INPUTS: [&str; 4] = ["rgb", "lidar", "telemetry", "waypoints"];
+
+/// The contract shape of an input without batch: K and the per-frame dims.
+pub fn contract_dims(input: &str, k: usize) -> Vec<usize> {
+    match input {
+        "rgb" => vec![k, CAMERA_OBS_PX, CAMERA_OBS_PX, 3],
+        "lidar" => vec![k, BEV_CELLS, BEV_CELLS, 1],
+        "telemetry" => vec![k, 5],
+        "waypoints" => vec![k, WAYPOINTS, 3],
+        _ => unreachable!("contract input"),
+    }
+}
+
+fn show(dims: &Option<Vec<Option<i64>>>) -> String {
+    match dims {
+        None => "unknown".into(),
+        Some(d) => format!(
+            "[{}]",
+            d.iter()
+                .map(|x| x.map_or("?".to_string(), |v| v.to_string()))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+    }
+}
+
+/// Check a declared tensor against `[B, expected...]` (B symbolic or 1).
+fn check_decl(path: &str, what: &str, decl: &TensorDecl, expected: &[usize]) -> Result<(), String> {
+    let want = format!(
+        "[B, {}]",
+        expected
+            .iter()
+            .map(|d| d.to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    if !decl.is_f32 {
+        return Err(format!(
+            "{path}: {what} {:?} is not float32; the contract expects float32 {want}",
+            decl.name
+        ));
+    }
+    let Some(dims) = &decl.dims else {
+        return Ok(());
+    };
+    let ok = dims.len() == expected.len() + 1
+        && matches!(dims[0], None | Some(1) | Some(-1))
+        && dims[1..]
+            .iter()
+            .zip(expected)
+            .all(|(d, e)| matches!(d, None | Some(-1)) || *d == Some(*e as i64));
+    if ok {
+        Ok(())
+    } else {
+        Err(format!(
+            "{path}: {what} {:?} has shape {}; the contract expects {want}",
+            decl.name,
+            show(&decl.dims)
+        ))
+    }
+}
+
+/// A model mapped onto the contract.
+pub struct OnnxPolicy {
+    name: String,
+    engine: Box<dyn Engine>,
+    k: usize,
+    /// Per model input (in its order): the contract input it reads.
+    feeds: Vec<&'static str>,
+    action_output: usize,
+}
+
+impl OnnxPolicy {
+    /// Check a model's declared inputs and outputs against the manifest and the contract:
+    /// the contract input each model input reads, and which output is the action.
+    pub fn check_io(
+        manifest: &Manifest,
+        inputs: &[TensorDecl],
+        outputs: &[TensorDecl],
+    ) -> Result<(Vec<&'static str>, usize), String> {
+        let path = manifest.model.display().to_string();
+        let mut feeds = Vec::new();
+        for decl in inputs {
+            let Some(contract) = manifest.contract_input_for(&decl.name) else {
+                return Err(format!(
+                    "{path}: model input {:?} maps to no contract input (rgb, lidar, telemetry, waypoints); name it so, or map it in policy.toml [inputs]",
+                    decl.name
+                ));
+            };
+            check_decl(
+                &path,
+                "input",
+                decl,
+                &contract_dims(contract, manifest.history_k),
+            )?;
+            feeds.push(contract);
+        }
+        if feeds.is_empty() {
+            return Err(format!("{path}: the model has no inputs"));
+        }
+        let names = || {
+            outputs
+                .iter()
+                .map(|o| format!("{:?}", o.name))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        let action_output = match &manifest.action_output {
+            Some(name) => outputs
+                .iter()
+                .position(|o| &o.name == name)
+                .ok_or_else(|| format!("{path}: no output {name:?} (the model has {})", names()))?,
+            None if outputs.len() == 1 => 0,
+            None => outputs.iter().position(|o| o.name == "action").ok_or_else(|| {
+                format!("{path}: outputs {} and none is named \"action\"; name the action output in policy.toml [outputs]", names())
+            })?,
+        };
+        check_decl(&path, "output", &outputs[action_output], &[3])?;
+        Ok((feeds, action_output))
+    }
+
+    /// Wrap an engine after checking it against the manifest.
+    pub fn new(manifest: &Manifest, engine: Box<dyn Engine>) -> Result<Self, String> {
+        let (feeds, action_output) = Self::check_io(manifest, engine.inputs(), engine.outputs())?;
+        Ok(Self {
+            name: manifest.name.clone(),
+            engine,
+            k: manifest.history_k,
+            feeds,
+            action_output,
+        })
+    }
+}
+
+impl Policy for OnnxPolicy {
+    fn name(&self) -> String {
+        self.name.clone()
+    }
+
+    fn inputs(&self) -> Inputs {
+        let has = |n: &str| self.feeds.contains(&n);
+        Inputs {
+            rgb: has("rgb"),
+            lidar: has("lidar"),
+            telemetry: has("telemetry"),
+            waypoints: has("waypoints"),
+        }
+    }
+
+    fn history_k(&self) -> usize {
+        self.k
+    }
+
+    fn reset(&mut self, _slot: usize) {}
+
+    fn act(&mut self, batch: &[&Observation]) -> Result<Vec<Action>, PolicyError> {
+        let mut out = Vec::with_capacity(batch.len());
+        for o in batch {
+            let mut inputs = Vec::with_capacity(self.feeds.len());
+            for &feed in &self.feeds {
+                let data = match feed {
+                    "rgb" => &o.rgb,
+                    "lidar" => &o.lidar,
+                    "telemetry" => &o.telemetry,
+                    _ => &o.waypoints,
+                };
+                let mut shape = vec![1];
+                shape.extend(contract_dims(feed, self.k));
+                if data.len() != shape.iter().product::<usize>() {
+                    return Err(PolicyError::MissingInput(feed));
+                }
+                inputs.push((shape, data.clone()));
+            }
+            let outputs = self.engine.run(inputs).map_err(PolicyError::Failed)?;
+            let (shape, values) = &outputs[self.action_output];
+            if shape.as_slice() != [1, 3] {
+                return Err(PolicyError::Shape {
+                    expected: vec![1, 3],
+                    actual: shape.clone(),
+                });
+            }
+            let a = Action {
+                throttle: values[0],
+                brake: values[1],
+                steer: values[2],
+            };
+            if !a.is_finite() {
+                return Err(PolicyError::NonFinite([a.throttle, a.brake, a.steer]));
+            }
+            out.push(a);
+        }
+        Ok(out)
+    }
+}
+
+/// Load the engine for `manifest` once to check it; returns a factory for workers.
+pub fn open(
+    manifest: Arc<Manifest>,
+    choice: EngineChoice,
+) -> Result<(EngineKind, super::Factory), String> {
+    let kind = match choice {
+        EngineChoice::Tract => EngineKind::Tract,
+        EngineChoice::OnnxRuntime => {
+            if onnxruntime_library().is_none() {
+                return Err("--engine onnxruntime: set ORT_DYLIB_PATH to libonnxruntime.so (see the README)".into());
+            }
+            EngineKind::OnnxRuntime
+        }
+        EngineChoice::Auto => {
+            if onnxruntime_library().is_some() {
+                EngineKind::OnnxRuntime
+            } else {
+                EngineKind::Tract
+            }
+        }
+    };
+    let make = move |m: &Manifest| -> Result<Box<dyn Engine>, String> {
+        match kind {
+            EngineKind::Tract => {
+                tract_engine::TractEngine::load(m).map(|e| Box::new(e) as Box<dyn Engine>)
+            }
+            EngineKind::OnnxRuntime => {
+                ort_engine::OrtEngine::load(m).map(|e| Box::new(e) as Box<dyn Engine>)
+            }
+        }
+    };
+    // Load and check once, so a bad model fails before any episode.
+    OnnxPolicy::new(&manifest, make(&manifest)?)?;
+    let factory: super::Factory = Box::new(move || {
+        let engine = make(&manifest)?;
+        OnnxPolicy::new(&manifest, engine).map(|p| Box::new(p) as Box<dyn Policy>)
+    });
+    Ok((kind, factory))
+}
+
+/// Load a model directly with a given engine (tests, benchmarks).
+pub fn load_engine(manifest: &Manifest, kind: EngineKind) -> Result<Box<dyn Engine>, String> {
+    match kind {
+        EngineKind::Tract => {
+            tract_engine::TractEngine::load(manifest).map(|e| Box::new(e) as Box<dyn Engine>)
+        }
+        EngineKind::OnnxRuntime => {
+            ort_engine::OrtEngine::load(manifest).map(|e| Box::new(e) as Box<dyn Engine>)
+        }
+    }
+}
+
+pub(crate) fn path_str(p: &Path) -> String {
+    p.display().to_string()
+}

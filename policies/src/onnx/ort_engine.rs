@@ -1,0 +1,111 @@
+//! ONNX Runtime through `ort` with `load-dynamic`: the shared library comes from
+//! `ORT_DYLIB_PATH` at run time (never downloaded). One intra-op thread, no spinning:
+//! the simulator owns the other cores (notes/onnx-engines.md).
+
+use std::borrow::Cow;
+use std::sync::OnceLock;
+
+use ort::session::{Session, SessionInputValue};
+use ort::value::{Tensor, TensorElementType, ValueType};
+
+use super::{Engine, Manifest, TensorDecl, path_str};
+
+static ENV: OnceLock<Result<ort::environment::Environment, String>> = OnceLock::new();
+
+fn environment() -> Result<&'static ort::environment::Environment, String> {
+    ENV.get_or_init(|| {
+        let lib = super::onnxruntime_library()
+            .ok_or("ORT_DYLIB_PATH does not name an ONNX Runtime library")?;
+        ort::init_from(&lib)
+            .map_err(|e| format!("{}: cannot load ONNX Runtime: {e}", lib.display()))?
+            .with_name("roadtest")
+            .build()
+            .map_err(|e| format!("ONNX Runtime environment: {e}"))
+    })
+    .as_ref()
+    .map_err(Clone::clone)
+}
+
+pub struct OrtEngine {
+    inputs: Vec<TensorDecl>,
+    outputs: Vec<TensorDecl>,
+    session: Session,
+}
+
+fn decl(name: &str, ty: &ValueType) -> TensorDecl {
+    match ty {
+        ValueType::Tensor { ty, shape, .. } => TensorDecl {
+            name: name.to_string(),
+            is_f32: *ty == TensorElementType::Float32,
+            dims: Some(shape.iter().map(|&d| (d >= 0).then_some(d)).collect()),
+        },
+        _ => TensorDecl {
+            name: name.to_string(),
+            is_f32: false,
+            dims: None,
+        },
+    }
+}
+
+impl OrtEngine {
+    pub fn load(m: &Manifest) -> Result<Self, String> {
+        let path = path_str(&m.model);
+        let env = environment()?;
+        let session = Session::builder(env)
+            .and_then(|b| Ok(b.with_intra_threads(1)?))
+            .and_then(|b| Ok(b.with_inter_threads(1)?))
+            .and_then(|b| Ok(b.with_intra_op_spinning(false)?))
+            .and_then(|mut b| b.commit_from_file(&m.model))
+            .map_err(|e| format!("{path}: ONNX Runtime cannot load the model: {e}"))?;
+        let inputs = session
+            .inputs()
+            .iter()
+            .map(|o| decl(o.name(), o.dtype()))
+            .collect();
+        let outputs = session
+            .outputs()
+            .iter()
+            .map(|o| decl(o.name(), o.dtype()))
+            .collect();
+        Ok(Self {
+            inputs,
+            outputs,
+            session,
+        })
+    }
+}
+
+impl Engine for OrtEngine {
+    fn inputs(&self) -> &[TensorDecl] {
+        &self.inputs
+    }
+    fn outputs(&self) -> &[TensorDecl] {
+        &self.outputs
+    }
+    fn run(
+        &mut self,
+        inputs: Vec<(Vec<usize>, Vec<f32>)>,
+    ) -> Result<Vec<(Vec<usize>, Vec<f32>)>, String> {
+        let mut feeds: Vec<(Cow<'static, str>, SessionInputValue<'static>)> = Vec::new();
+        for (decl, (shape, data)) in self.inputs.iter().zip(inputs) {
+            let dims: Vec<i64> = shape.iter().map(|&d| d as i64).collect();
+            let t = Tensor::from_array((dims, data))
+                .map_err(|e| format!("onnxruntime input {:?}: {e}", decl.name))?;
+            feeds.push((Cow::Owned(decl.name.clone()), t.into()));
+        }
+        let names: Vec<String> = self.outputs.iter().map(|o| o.name.clone()).collect();
+        let out = self
+            .session
+            .run(feeds)
+            .map_err(|e| format!("onnxruntime: {e}"))?;
+        names
+            .iter()
+            .map(|n| {
+                let (shape, data) = out[n.as_str()]
+                    .try_extract_tensor::<f32>()
+                    .map_err(|e| format!("onnxruntime output {n:?}: {e}"))?;
+                Ok((shape.iter().map(|&d| d as usize).collect(), data.to_vec()))
+            })
+            .collect()
+    }
+}

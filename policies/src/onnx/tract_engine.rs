@@ -1,0 +1,111 @@
+//! tract-onnx: pure Rust, the default engine. The plan is built once per worker at
+//! batch 1 (the batch axis concretised, which lets tract optimise fully).
+
+use std::sync::Arc;
+
+use tract_onnx::prelude::*;
+use tract_onnx::tract_hir::infer::Factoid;
+
+use super::{Engine, Manifest, TensorDecl, path_str};
+
+pub struct TractEngine {
+    inputs: Vec<TensorDecl>,
+    outputs: Vec<TensorDecl>,
+    state: TypedSimpleState,
+}
+
+fn decl(name: String, fact: &InferenceFact) -> TensorDecl {
+    let is_f32 = fact
+        .datum_type
+        .concretize()
+        .is_none_or(|d| d == f32::datum_type());
+    // A symbolic dim (the batch axis) reads as None; an open shape (unknown rank) as no dims.
+    let dims = (!fact.shape.is_open()).then(|| {
+        fact.shape
+            .dims()
+            .map(|d| d.concretize().and_then(|t| t.to_i64().ok()))
+            .collect::<Vec<Option<i64>>>()
+    });
+    TensorDecl { name, is_f32, dims }
+}
+
+impl TractEngine {
+    pub fn load(m: &Manifest) -> Result<Self, String> {
+        let path = path_str(&m.model);
+        let mut model = tract_onnx::onnx()
+            .model_for_path(&m.model)
+            .map_err(|e| format!("{path}: not a loadable ONNX model: {e}"))?;
+        let mut inputs = Vec::new();
+        for (i, outlet) in model
+            .input_outlets()
+            .map_err(|e| e.to_string())?
+            .to_vec()
+            .iter()
+            .enumerate()
+        {
+            let name = model.node(outlet.node).name.clone();
+            inputs.push(decl(name, model.input_fact(i).map_err(|e| e.to_string())?));
+        }
+        let mut outputs = Vec::new();
+        for outlet in model.output_outlets().map_err(|e| e.to_string())?.to_vec() {
+            let name = model
+                .outlet_label(outlet)
+                .map(str::to_string)
+                .unwrap_or_else(|| model.node(outlet.node).name.clone());
+            outputs.push(decl(
+                name,
+                model.outlet_fact(outlet).map_err(|e| e.to_string())?,
+            ));
+        }
+        // Check names and shapes before asking tract to type the graph, so a mismatch
+        // reads as a contract error rather than an inference failure.
+        super::OnnxPolicy::check_io(m, &inputs, &outputs)?;
+        for (i, d) in inputs.iter().enumerate() {
+            let contract = m.contract_input_for(&d.name).expect("checked");
+            let mut shape = vec![1usize];
+            shape.extend(super::contract_dims(contract, m.history_k));
+            model
+                .set_input_fact(i, f32::fact(shape).into())
+                .map_err(|e| format!("{path}: input {:?}: {e}", d.name))?;
+        }
+        let plan = model
+            .into_optimized()
+            .and_then(|t| t.into_runnable())
+            .map_err(|e| format!("{path}: tract cannot run this model: {e}"))?;
+        let state = TypedSimpleState::new(&plan).map_err(|e| format!("{path}: {e}"))?;
+        let _: Arc<TypedSimplePlan> = plan;
+        Ok(Self {
+            inputs,
+            outputs,
+            state,
+        })
+    }
+}
+
+impl Engine for TractEngine {
+    fn inputs(&self) -> &[TensorDecl] {
+        &self.inputs
+    }
+    fn outputs(&self) -> &[TensorDecl] {
+        &self.outputs
+    }
+    fn run(
+        &mut self,
+        inputs: Vec<(Vec<usize>, Vec<f32>)>,
+    ) -> Result<Vec<(Vec<usize>, Vec<f32>)>, String> {
+        let mut values: TVec<TValue> = tvec![];
+        for (shape, data) in inputs {
+            let t = Tensor::from_shape(&shape, &data).map_err(|e| e.to_string())?;
+            values.push(t.into());
+        }
+        let out = self.state.run(values).map_err(|e| format!("tract: {e}"))?;
+        out.iter()
+            .map(|v| {
+                let view = v
+                    .to_plain_array_view::<f32>()
+                    .map_err(|e| format!("tract output: {e}"))?;
+                Ok((view.shape().to_vec(), view.iter().copied().collect()))
+            })
+            .collect()
+    }
+}
