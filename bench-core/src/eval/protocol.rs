@@ -293,10 +293,11 @@ impl Protocol {
                 ));
             }
             (Kind::Recovery, Some(r)) => {
-                if r.dy_m.is_empty() || r.dy_m.iter().any(|v| !(v.abs() <= 10.0)) {
+                if r.dy_m.is_empty() || r.dy_m.iter().any(|v| v.is_nan() || v.abs() > 10.0) {
                     return Err(bad("recovery.dy_m", "needs offsets within +-10 m".into()));
                 }
-                if r.dpsi_deg.is_empty() || r.dpsi_deg.iter().any(|v| !(v.abs() <= 90.0)) {
+                if r.dpsi_deg.is_empty() || r.dpsi_deg.iter().any(|v| v.is_nan() || v.abs() > 90.0)
+                {
                     return Err(bad(
                         "recovery.dpsi_deg",
                         "needs offsets within +-90 deg".into(),

@@ -67,12 +67,18 @@ impl Aggregate {
             episodes: records.len(),
             policy_failures: records.iter().filter(|r| r.policy_failed()).count(),
             km,
-            route_completion: metrics::t_interval(
+            route_completion: unit(metrics::t_interval(
                 &vals(EpisodeRecord::route_completion),
                 CONFIDENCE,
-            ),
-            driving_score: metrics::t_interval(&vals(EpisodeRecord::driving_score), CONFIDENCE),
-            autonomy: metrics::t_interval(&vals(EpisodeRecord::autonomy), CONFIDENCE),
+            )),
+            driving_score: unit(metrics::t_interval(
+                &vals(EpisodeRecord::driving_score),
+                CONFIDENCE,
+            )),
+            autonomy: unit(metrics::t_interval(
+                &vals(EpisodeRecord::autonomy),
+                CONFIDENCE,
+            )),
             completed: metrics::wilson(completed, records.len() as u64, CONFIDENCE),
             collisions,
             collisions_per_km: metrics::garwood(collisions, km, CONFIDENCE),

@@ -269,7 +269,7 @@ fn records_survive_their_csv_row() {
     );
     assert!((back.km() - 0.01825).abs() < 1e-12);
     assert!((back.driving_score() - 12.5 / 80.0 * 0.65f64.powi(3)).abs() < 1e-12);
-    let csv = episodes_csv(&[back.clone()]);
+    let csv = episodes_csv(std::slice::from_ref(&back));
     assert_eq!(parse_episodes_csv(&csv, "e.csv").unwrap(), vec![back]);
     assert!(
         parse_episodes_csv("nope\n", "e.csv")

@@ -69,16 +69,16 @@ pub struct TensorDecl {
     pub dims: Option<Vec<Option<i64>>>,
 }
 
+/// Shapes and values of f32 tensors.
+pub type Tensors = Vec<(Vec<usize>, Vec<f32>)>;
+
 /// A loaded model, ready to run at batch 1.
 pub trait Engine: Send {
     fn inputs(&self) -> &[TensorDecl];
     fn outputs(&self) -> &[TensorDecl];
     /// Run with one f32 tensor per model input, in `inputs()` order. Returns each
     /// output's shape and values, in `outputs()` order.
-    fn run(
-        &mut self,
-        inputs: Vec<(Vec<usize>, Vec<f32>)>,
-    ) -> Result<Vec<(Vec<usize>, Vec<f32>)>, String>;
+    fn run(&mut self, inputs: Tensors) -> Result<Tensors, String>;
 }
 
 /// The contract's inputs, in a fixed order.

@@ -82,10 +82,7 @@ impl Engine for OrtEngine {
     fn outputs(&self) -> &[TensorDecl] {
         &self.outputs
     }
-    fn run(
-        &mut self,
-        inputs: Vec<(Vec<usize>, Vec<f32>)>,
-    ) -> Result<Vec<(Vec<usize>, Vec<f32>)>, String> {
+    fn run(&mut self, inputs: super::Tensors) -> Result<super::Tensors, String> {
         let mut feeds: Vec<(Cow<'static, str>, SessionInputValue<'static>)> = Vec::new();
         for (decl, (shape, data)) in self.inputs.iter().zip(inputs) {
             let dims: Vec<i64> = shape.iter().map(|&d| d as i64).collect();

@@ -89,10 +89,7 @@ impl Engine for TractEngine {
     fn outputs(&self) -> &[TensorDecl] {
         &self.outputs
     }
-    fn run(
-        &mut self,
-        inputs: Vec<(Vec<usize>, Vec<f32>)>,
-    ) -> Result<Vec<(Vec<usize>, Vec<f32>)>, String> {
+    fn run(&mut self, inputs: super::Tensors) -> Result<super::Tensors, String> {
         let mut values: TVec<TValue> = tvec![];
         for (shape, data) in inputs {
             let t = Tensor::from_shape(&shape, &data).map_err(|e| e.to_string())?;
