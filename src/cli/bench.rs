@@ -25,6 +25,22 @@ pub enum BenchCommand {
         #[arg(long, default_value_t = 7)]
         rounds: usize,
     },
+    /// The full closed loop against the policy's pure inference on the same inputs.
+    #[command(
+        after_help = "Examples:\n  roadtest bench eval\n  roadtest bench eval --policy policies/bundled/policy.toml --engine onnxruntime"
+    )]
+    Eval {
+        /// `expert`, an .onnx file or a policy.toml manifest.
+        #[arg(long, default_value = "policies/examples/tiny.onnx")]
+        policy: String,
+        #[arg(long, default_value = "auto")]
+        engine: policies::onnx::EngineChoice,
+        /// A built-in town name or an OpenDRIVE file.
+        #[arg(long, default_value = "town-a")]
+        map: String,
+        #[arg(long, default_value_t = 200)]
+        steps: usize,
+    },
     /// Environment steps/s on one core: physics, each sensor, the full rig, the expert.
     #[command(
         after_help = "Examples:\n  roadtest bench sim\n  roadtest bench sim --map ../shared/carla-maps/Town01.xodr --steps 400"
@@ -45,6 +61,12 @@ pub enum BenchCommand {
 pub fn run(ctx: &Context, cmd: BenchCommand) -> Result<ExitCode> {
     match cmd {
         BenchCommand::Map { map, rounds } => bench_map(ctx, &map, rounds),
+        BenchCommand::Eval {
+            policy,
+            engine,
+            map,
+            steps,
+        } => super::bench_eval::bench_eval(ctx, &policy, engine, &map, steps),
         BenchCommand::Sim { map, steps, rounds } => {
             super::bench_sim::bench_sim(ctx, &map, steps, rounds)
         }

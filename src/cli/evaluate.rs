@@ -34,7 +34,8 @@ pub struct EvaluateArgs {
     /// Worker threads, one environment and one policy each (default: all cores).
     #[arg(long)]
     jobs: Option<usize>,
-    /// Run only the i-th of N deterministic slices of the episode list (e.g. 0/4).
+    /// Run only the i-th of N deterministic slices of the episode list (e.g. 0/4); `auto/N`
+    /// takes i from JOB_COMPLETION_INDEX (Kubernetes) or SLURM_ARRAY_TASK_ID (Slurm).
     #[arg(long, value_parser = parse_shard)]
     shard: Option<(usize, usize)>,
     /// Run directory (default: runs/PROTOCOL-POLICY-TIME).
@@ -49,6 +50,9 @@ pub struct EvaluateArgs {
     /// Append a row per protocol to this leaderboard CSV.
     #[arg(long)]
     leaderboard: Option<PathBuf>,
+    /// Also write the results in the CARLA Leaderboard's results-JSON shape.
+    #[arg(long)]
+    carla_json: Option<PathBuf>,
     /// Folder of OpenDRIVE maps for protocols with towns_from_maps_dir.
     #[arg(long)]
     maps_dir: Option<PathBuf>,
@@ -58,11 +62,22 @@ pub struct EvaluateArgs {
 }
 
 fn parse_shard(s: &str) -> Result<(usize, usize), String> {
-    let (i, n) = s.split_once('/').ok_or("expected i/N, e.g. 0/4")?;
-    let (i, n): (usize, usize) = (
-        i.trim().parse().map_err(|_| "i is not a number")?,
-        n.trim().parse().map_err(|_| "N is not a number")?,
-    );
+    let (i, n) = s
+        .split_once('/')
+        .ok_or("expected i/N, e.g. 0/4 (or auto/N)")?;
+    let n: usize = n.trim().parse().map_err(|_| "N is not a number")?;
+    // `auto`: the index a job array gives each task (Kubernetes Indexed Job, Slurm).
+    let i: usize = if i.trim() == "auto" {
+        let (var, v) = ["JOB_COMPLETION_INDEX", "SLURM_ARRAY_TASK_ID"]
+            .iter()
+            .find_map(|v| std::env::var(v).ok().map(|x| (*v, x)))
+            .ok_or("--shard auto/N: neither JOB_COMPLETION_INDEX nor SLURM_ARRAY_TASK_ID is set")?;
+        v.trim()
+            .parse()
+            .map_err(|_| format!("{var}={v:?} is not a shard index"))?
+    } else {
+        i.trim().parse().map_err(|_| "i is not a number")?
+    };
     if n == 0 || i >= n {
         return Err(format!("shard {i}/{n}: need 0 <= i < N"));
     }
@@ -348,6 +363,11 @@ pub fn run(ctx: &Context, args: EvaluateArgs) -> Result<ExitCode> {
         steps.load(Ordering::Relaxed) as f64 / secs.max(1e-9),
         out.display()
     );
+    if let Some(path) = &args.carla_json {
+        bench_core::fsutil::write_atomic(path, eval::carla_json(&records).as_bytes())
+            .with_context(|| format!("{}: cannot write", path.display()))?;
+        println!("CARLA-style results JSON written to {}", path.display());
+    }
     if let Some(board) = &args.leaderboard {
         append_leaderboard(board, &id, &overall, &out)?;
         println!("leaderboard row appended to {}", board.display());

@@ -1,6 +1,7 @@
 //! Subcommands and their arguments.
 
 mod bench;
+mod bench_eval;
 mod bench_sim;
 mod evaluate;
 mod render;

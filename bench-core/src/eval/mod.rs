@@ -2,6 +2,7 @@
 //! metrics with intervals, and the aggregated reports. File layout of a run directory,
 //! provenance and progress bars belong to the CLI.
 
+pub mod carla_json;
 pub mod metrics;
 pub mod protocol;
 pub mod record;
@@ -11,6 +12,7 @@ pub mod runner;
 #[cfg(test)]
 mod tests;
 
+pub use carla_json::carla_json;
 pub use protocol::{EpisodeSpec, Kind, OnFailure, Protocol, ProtocolError};
 pub use record::{EPISODE_COLUMNS, EpisodeRecord, episodes_csv, parse_episodes_csv};
 pub use report::{

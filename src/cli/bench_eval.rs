@@ -1,0 +1,94 @@
+//! `roadtest bench eval`: the full closed loop (sensors, policy, physics, monitor) against
+//! the policy's pure inference on the very observations the loop produced, in one run.
+
+use std::process::ExitCode;
+use std::sync::Arc;
+use std::time::Instant;
+
+use anyhow::Result;
+use bench_core::env::{Env, EnvConfig, EpisodeStart};
+use bench_core::monitor::RoutePath;
+use bench_core::policy::Observation;
+use bench_core::routes::route_set;
+use bench_core::sim::{Scene, VehicleSpec};
+
+use super::towns::resolve_map;
+use super::{BadInput, Context};
+
+pub fn bench_eval(
+    ctx: &Context,
+    policy: &str,
+    engine: policies::onnx::EngineChoice,
+    map: &str,
+    steps: usize,
+) -> Result<ExitCode> {
+    let loaded = policies::load(policy, &VehicleSpec::default(), engine)
+        .map_err(|e| BadInput(e.to_string()))?;
+    let mut p = (loaded.factory)().map_err(BadInput)?;
+    let scene = Arc::new(Scene::new(resolve_map(ctx, map)?));
+    scene.ground();
+    let case = route_set(&scene.map, 1, 600.0)
+        .pop()
+        .ok_or_else(|| BadInput(format!("{map}: no 600 m route")))?;
+    let start = EpisodeStart {
+        route: Arc::new(RoutePath::new(&scene.map, &case.route)),
+        pose: case.spawn.pose,
+        speed_mps: 8.0,
+        seed: 0,
+    };
+    let config = EnvConfig {
+        inputs: p.inputs(),
+        history_k: p.history_k(),
+        ..EnvConfig::default()
+    };
+    let mut env = Env::new(scene.clone(), config, &start);
+    // Warm up (first calls allocate), then the loop, keeping every observation.
+    for _ in 0..5 {
+        p.act(&[env.observation()])?;
+    }
+    let mut seen: Vec<Observation> = Vec::with_capacity(steps);
+    let (mut loop_s, mut act_in_loop_s) = (0.0, 0.0);
+    for _ in 0..steps {
+        let t = Instant::now();
+        let obs = env.observation();
+        let ta = Instant::now();
+        let action = p.act(&[obs])?[0];
+        act_in_loop_s += ta.elapsed().as_secs_f64();
+        env.step(&action);
+        loop_s += t.elapsed().as_secs_f64();
+        seen.push(env.observation().clone());
+    }
+    p.reset(0);
+    let t = Instant::now();
+    for o in &seen {
+        std::hint::black_box(p.act(&[o])?);
+    }
+    let infer_s = t.elapsed().as_secs_f64();
+    let n = steps as f64;
+    println!(
+        "bench eval: policy {} ({}), {} steps on {}, one thread, batch 1",
+        loaded.name, loaded.engine, steps, scene.map.name
+    );
+    println!(
+        "{:<40} {:>10} {:>10} {:>12}",
+        "measurement", "steps/s", "ms/step", "x inference"
+    );
+    let row = |label: &str, secs: f64| {
+        println!(
+            "{:<40} {:>10.0} {:>10.3} {:>12.2}",
+            label,
+            n / secs,
+            1e3 * secs / n,
+            secs / infer_s
+        );
+    };
+    row("pure inference (baseline)", infer_s);
+    row("full loop: sensors + policy + physics", loop_s);
+    row("  of which the policy call", act_in_loop_s);
+    row("  of which the environment", loop_s - act_in_loop_s);
+    println!(
+        "overhead ratio (full loop / pure inference): {:.2}",
+        loop_s / infer_s
+    );
+    Ok(ExitCode::SUCCESS)
+}
