@@ -4,6 +4,7 @@ mod bench;
 mod bench_eval;
 mod bench_sim;
 mod evaluate;
+mod leaderboard;
 mod render;
 mod rundir;
 mod towns;
@@ -39,9 +40,9 @@ enum Command {
     /// Run a protocol closed-loop and write episodes, summary, recovery curve, provenance.
     Evaluate(evaluate::EvaluateArgs),
     /// Join shard run directories into the files a single run would have written.
-    Merge(evaluate::MergeArgs),
+    Merge(leaderboard::MergeArgs),
     /// Print a leaderboard CSV ranked per protocol.
-    Leaderboard(evaluate::LeaderboardArgs),
+    Leaderboard(leaderboard::LeaderboardArgs),
     /// Drive the expert from a spawn point and write what a policy sees (PNG).
     Render(render::RenderArgs),
 }
@@ -80,7 +81,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Bench(cmd) => bench::run(&ctx, cmd),
         Command::Render(args) => render::run(&ctx, args),
         Command::Evaluate(args) => evaluate::run(&ctx, args),
-        Command::Merge(args) => evaluate::merge(&ctx, args),
-        Command::Leaderboard(args) => evaluate::leaderboard(args),
+        Command::Merge(args) => leaderboard::merge(&ctx, args),
+        Command::Leaderboard(args) => leaderboard::leaderboard(args),
     }
 }
