@@ -125,6 +125,7 @@ pub fn run(ctx: &Context, args: RenderArgs) -> Result<ExitCode> {
         spawn_points: &[],
         route: path.points.clone(),
         paths: vec![trajectory],
+        boxes: scene.props.iter().map(|p| p.boxes[0].corners()).collect(),
     };
     write(
         dir,

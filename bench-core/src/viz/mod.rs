@@ -19,8 +19,10 @@ pub struct Overlay<'a> {
     pub spawn_points: &'a [SpawnPoint],
     /// A route or trajectory, as points in the world frame.
     pub route: Vec<Point2>,
-    /// Extra trajectories (e.g. driven paths), drawn thinner.
+    /// Extra trajectories (e.g. driven paths), drawn thinner, on top of the route.
     pub paths: Vec<Vec<Point2>>,
+    /// Footprints (e.g. props) drawn as filled quadrilaterals under everything else.
+    pub boxes: Vec<[Point2; 4]>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -97,13 +99,26 @@ pub fn draw_map(map: &RoadMap, overlay: &Overlay, max_px: u32) -> Result<Vec<u8>
             );
         }
     };
-    for path in &overlay.paths {
-        polyline(
-            &mut pix,
-            path,
-            [255, 150, 30],
-            (0.6 * scale).max(1.5) as f32,
-        );
+    for quad in &overlay.boxes {
+        let mut pb = PathBuilder::new();
+        for (k, c) in quad.iter().enumerate() {
+            let (x, y) = to_px(c.x, c.y);
+            if k == 0 {
+                pb.move_to(x, y)
+            } else {
+                pb.line_to(x, y)
+            }
+        }
+        pb.close();
+        if let Some(path) = pb.finish() {
+            pix.fill_path(
+                &path,
+                &paint([70, 62, 58], 255),
+                FillRule::Winding,
+                Transform::identity(),
+                None,
+            );
+        }
     }
     if overlay.route.len() > 1 {
         polyline(
@@ -127,6 +142,14 @@ pub fn draw_map(map: &RoadMap, overlay: &Overlay, max_px: u32) -> Result<Vec<u8>
                 );
             }
         }
+    }
+    for path in &overlay.paths {
+        polyline(
+            &mut pix,
+            path,
+            [255, 150, 30],
+            (0.6 * scale).max(1.5) as f32,
+        );
     }
     let dot = (0.9 * scale).max(2.5) as f32;
     let glyph_px = ((0.35 * scale).round() as u32).clamp(1, 3);
