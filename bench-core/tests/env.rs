@@ -137,3 +137,45 @@ fn observations_have_the_contract_shapes_and_pad_history_after_reset() {
     );
     assert!(bare.observation().rgb.is_empty() && bare.observation().lidar.is_empty());
 }
+
+#[test]
+fn contract_steer_positive_turns_right_and_telemetry_sees_it() {
+    let scene = town_a();
+    let config = EnvConfig {
+        inputs: Inputs {
+            telemetry: true,
+            ..Inputs::NONE
+        },
+        ..EnvConfig::default()
+    };
+    let mut env = Env::new(scene.clone(), config, &start(&scene, 0, 1));
+    let h0 = env.state().pose.heading_rad;
+    for _ in 0..10 {
+        env.step(&bench_core::policy::Action {
+            throttle: 0.2,
+            brake: 0.0,
+            steer: 0.5,
+        });
+    }
+    let s = env.state();
+    assert!(
+        s.yaw_rate_rad_s < -0.2,
+        "a right turn is clockwise: {}",
+        s.yaw_rate_rad_s
+    );
+    assert!(bench_core::geom::wrap_angle_rad(s.pose.heading_rad - h0) < -0.1);
+    // At low lateral acceleration the rear axle barely slips, so the centre (ahead of it)
+    // moves towards the inside of the turn: to the right, positive in the contract frame.
+    let t = &env.observation().telemetry;
+    let v_lat = s.yaw_rate_rad_s.abs() * 0.5 * VehicleSpec::default().wheelbase_m;
+    assert!(
+        t[4 * 5 + 4] > 0.0,
+        "lateral speed positive to the right: {:?}",
+        &t[20..]
+    );
+    assert!(
+        ((t[24] as f64).atanh() * 20.0 - v_lat).abs() < 0.3 * v_lat,
+        "{} vs kinematic {v_lat}",
+        t[24]
+    );
+}
