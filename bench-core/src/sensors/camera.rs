@@ -221,6 +221,7 @@ impl Camera {
         let haze_lut: Vec<f32> = (0..HAZE_LUT)
             .map(|j| (1.0 - (-(j as f64 / lut_per_m) / light.haze_m).exp()) as f32)
             .collect();
+        let inv_f2 = 1.0 / (self.f_px * self.f_px);
         for r in 0..n {
             let b = -(r as f64 + 0.5 - half) / self.f_px;
             let row_base = fwd + up * b;
@@ -243,9 +244,11 @@ impl Camera {
                     }
                     let (x, y) = (o.x + t * d.x, o.y + t * d.y);
                     let dist = t * len;
+                    // Footprint dist / f / sqrt(graze), graze = -d.z / len, squared so that
+                    // the pixel needs one square root, not two.
                     let graze = (-d.z / len).max(0.02);
-                    let footprint = dist / self.f_px / graze.sqrt();
-                    let tex = ground.sample(x, y, footprint);
+                    let footprint2 = dist * dist * inv_f2 / graze;
+                    let tex = ground.sample_sq(x, y, footprint2);
                     let lit = [
                         tex[0] * ground_shade,
                         tex[1] * ground_shade,

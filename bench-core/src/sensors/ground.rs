@@ -33,6 +33,7 @@ const GRASS: [u8; 3] = [84, 110, 60];
 #[derive(Debug, Clone)]
 struct Level {
     texel_m: f64,
+    inv_texel_m: f64,
     cols: usize,
     rows: usize,
     rgba: Vec<[u8; 4]>,
@@ -42,6 +43,8 @@ struct Level {
 pub struct GroundTexture {
     origin: Point2,
     levels: Vec<Level>,
+    /// 1 / (level-0 texel)^2, for the mip choice from a squared footprint.
+    inv_texel2: f64,
     grass: [f32; 3],
 }
 
@@ -98,6 +101,7 @@ impl GroundTexture {
         }
         let mut levels = vec![Level {
             texel_m: texel,
+            inv_texel_m: 1.0 / texel,
             cols,
             rows,
             rgba: base,
@@ -128,14 +132,17 @@ impl GroundTexture {
             let texel_m = prev.texel_m * 2.0;
             levels.push(Level {
                 texel_m,
+                inv_texel_m: 1.0 / texel_m,
                 cols: c2,
                 rows: r2,
                 rgba,
             });
         }
+        let inv_texel2 = 1.0 / (levels[0].texel_m * levels[0].texel_m);
         Self {
             origin,
             levels,
+            inv_texel2,
             grass: GRASS.map(|v| v as f32 / 255.0),
         }
     }
@@ -148,16 +155,23 @@ impl GroundTexture {
     /// footprint of `footprint_m`.
     #[inline]
     pub fn sample(&self, x: f64, y: f64, footprint_m: f64) -> [f32; 3] {
-        let ratio = footprint_m / self.levels[0].texel_m;
-        // floor(log2(ratio)) from the float's exponent bits: this runs once per pixel.
-        let level = if ratio < 2.0 {
+        self.sample_sq(x, y, footprint_m * footprint_m)
+    }
+
+    /// As [`Self::sample`], from the squared footprint (saves the caller a square root).
+    #[inline]
+    pub fn sample_sq(&self, x: f64, y: f64, footprint2_m2: f64) -> [f32; 3] {
+        // floor(log2(footprint / texel)) = floor(log2(ratio^2) / 2), from the float's
+        // exponent bits: this runs once per pixel.
+        let ratio2 = footprint2_m2 * self.inv_texel2;
+        let level = if ratio2 < 4.0 {
             0
         } else {
-            (((ratio.to_bits() >> 52) & 0x7ff) as usize - 1023).min(self.levels.len() - 1)
+            ((((ratio2.to_bits() >> 52) & 0x7ff) as usize - 1023) / 2).min(self.levels.len() - 1)
         };
         let l = &self.levels[level];
-        let c = (x - self.origin.x) / l.texel_m;
-        let r = (y - self.origin.y) / l.texel_m;
+        let c = (x - self.origin.x) * l.inv_texel_m;
+        let r = (y - self.origin.y) * l.inv_texel_m;
         if c < 0.0 || r < 0.0 || c >= l.cols as f64 || r >= l.rows as f64 {
             return self.grass;
         }
@@ -166,7 +180,6 @@ impl GroundTexture {
         [t[0] as f32 * S, t[1] as f32 * S, t[2] as f32 * S]
     }
 
-    /// Bytes held by all levels.
     pub fn bytes(&self) -> usize {
         self.levels.iter().map(|l| l.rgba.len() * 4).sum()
     }
