@@ -92,8 +92,10 @@ impl Engine for TractEngine {
     fn run(&mut self, inputs: super::Tensors) -> Result<super::Tensors, String> {
         let mut values: TVec<TValue> = tvec![];
         for (shape, data) in inputs {
-            let t = Tensor::from_shape(&shape, &data).map_err(|e| e.to_string())?;
-            values.push(t.into());
+            // Take ownership of the buffer: no second copy of the camera frames.
+            let array = tract_ndarray::ArrayD::from_shape_vec(tract_ndarray::IxDyn(&shape), data)
+                .map_err(|e| e.to_string())?;
+            values.push(Tensor::from(array).into());
         }
         let out = self.state.run(values).map_err(|e| format!("tract: {e}"))?;
         out.iter()
