@@ -7,7 +7,9 @@
 //! encoders ([`obs`]: telemetry, waypoints, LiDAR BEV, resize, history), pictures
 //! ([`viz`]), the world ([`sim`]: rapier3d vehicle, props), the sensor rig ([`sensors`]),
 //! the closed loop ([`env`]), the episode [`monitor`], the [`policy`] interface, the
-//! [`expert`] autopilot and deterministic route sets ([`routes`]).
+//! [`expert`] autopilot, deterministic route sets ([`routes`]) and the evaluation engine
+//! ([`eval`]: protocols, the parallel runner, episode records, metrics with intervals,
+//! reports and the CARLA results JSON).
 //!
 //! Must not touch: ONNX engines and policy files (the `policies` crate), training and
 //! burn (the `training` crate), command-line parsing, progress bars and exit codes (the
