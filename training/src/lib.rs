@@ -5,4 +5,9 @@
 //! Must not touch: the evaluation engine's metrics or the CLI. burn lives here and only
 //! here, so the crates that do not train do not pay for building it.
 //!
-//! Status: empty until the trainer issue lands.
+//! Status: the seed's windowing and split ([`windows`]) and offline metrics ([`offline`])
+//! are in, with known-answer tests; the route generator, dataset, trainer and export are
+//! the rest of the trainer issue.
+
+pub mod offline;
+pub mod windows;
