@@ -5,9 +5,11 @@
 //! Must not touch: the evaluation engine's metrics or the CLI. burn lives here and only
 //! here, so the crates that do not train do not pay for building it.
 //!
-//! Status: the seed's windowing and split ([`windows`]) and offline metrics ([`offline`])
-//! are in, with known-answer tests; the route generator, dataset, trainer and export are
+//! Status: one verified demonstration capture ([`capture`]), the seed's windowing and
+//! split ([`windows`]) and offline metrics ([`offline`]) are in, with tests; the route
+//! generator's loop over spawn points, the dataset files, the trainer and the export are
 //! the rest of the trainer issue.
 
+pub mod capture;
 pub mod offline;
 pub mod windows;
