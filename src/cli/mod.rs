@@ -3,6 +3,7 @@
 mod bench;
 mod bench_eval;
 mod bench_sim;
+mod collect;
 mod evaluate;
 mod leaderboard;
 mod render;
@@ -43,6 +44,8 @@ enum Command {
     Merge(leaderboard::MergeArgs),
     /// Print a leaderboard CSV ranked per protocol.
     Leaderboard(leaderboard::LeaderboardArgs),
+    /// The seed's route generator: verified expert demonstrations as a dataset.
+    Collect(collect::CollectArgs),
     /// Drive the expert from a spawn point and write what a policy sees (PNG).
     Render(render::RenderArgs),
 }
@@ -80,6 +83,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Towns(cmd) => towns::run(&ctx, cmd),
         Command::Bench(cmd) => bench::run(&ctx, cmd),
         Command::Render(args) => render::run(&ctx, args),
+        Command::Collect(args) => collect::run(&ctx, args),
         Command::Evaluate(args) => evaluate::run(&ctx, args),
         Command::Merge(args) => leaderboard::merge(&ctx, args),
         Command::Leaderboard(args) => leaderboard::leaderboard(args),

@@ -78,7 +78,7 @@ pub fn run(ctx: &Context, cmd: TownsCommand) -> Result<ExitCode> {
     }
 }
 
-fn builtins(ctx: &Context) -> Result<Vec<BuiltinTown>> {
+pub fn builtins(ctx: &Context) -> Result<Vec<BuiltinTown>> {
     towns::builtin_towns(&ctx.towns_dir()).map_err(Into::into)
 }
 

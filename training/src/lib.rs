@@ -11,5 +11,7 @@
 //! the rest of the trainer issue.
 
 pub mod capture;
+pub mod collect;
+pub mod dataset;
 pub mod offline;
 pub mod windows;

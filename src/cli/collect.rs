@@ -1,0 +1,159 @@
+//! `roadtest collect`: the seed's route generator over towns, writing a dataset.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::Arc;
+
+use anyhow::{Context as _, Result};
+use bench_core::map::SpawnRules;
+use bench_core::sim::Scene;
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use training::collect::{CollectConfig, collect_town};
+use training::dataset::{self, ManifestRow};
+
+use super::towns::{builtins, resolve_map};
+use super::{BadInput, Context};
+
+#[derive(Args)]
+#[command(
+    after_help = "Examples:\n  roadtest collect --out data/demos\n  roadtest collect --towns town-a --frames 200 --retries 5 --out data/small\n  roadtest collect --out data/demos --resume"
+)]
+pub struct CollectArgs {
+    /// Comma-separated towns (built-in names or .xodr files); default: the training towns.
+    #[arg(long, value_delimiter = ',')]
+    towns: Vec<String>,
+    #[arg(long, default_value = "data/demos")]
+    out: PathBuf,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Frames per capture (600 = the seed's 30 s).
+    #[arg(long, default_value_t = training::capture::CAPTURE_FRAMES)]
+    frames: usize,
+    /// Attempts per spawn point before giving up on it.
+    #[arg(long, default_value_t = 20)]
+    retries: usize,
+    /// Captures per maneuver per town (default: no limit).
+    #[arg(long)]
+    quota: Option<usize>,
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// Use only the first N spawn points of each town (quick looks).
+    #[arg(long)]
+    max_spawns: Option<usize>,
+    /// Continue a collection in --out (finished recordings are kept).
+    #[arg(long)]
+    resume: bool,
+}
+
+pub fn run(ctx: &Context, args: CollectArgs) -> Result<ExitCode> {
+    let towns: Vec<String> = if args.towns.is_empty() {
+        builtins(ctx)?
+            .iter()
+            .filter(|t| t.spec.town.role == bench_core::towns::Role::Train)
+            .map(|t| t.name().to_string())
+            .collect()
+    } else {
+        args.towns.clone()
+    };
+    if !(1..=100_000).contains(&args.frames) || args.retries == 0 {
+        return Err(
+            BadInput("--frames must be in 1..=100000 and --retries at least 1".into()).into(),
+        );
+    }
+    let manifest = args.out.join("manifest.csv");
+    if manifest.exists() && !args.resume {
+        return Err(BadInput(format!(
+            "{}: holds a collection; pass --resume to continue it, or choose another --out",
+            args.out.display()
+        ))
+        .into());
+    }
+    std::fs::create_dir_all(args.out.join(dataset::RECORDINGS_DIR))
+        .with_context(|| format!("{}: cannot create", args.out.display()))?;
+    let jobs = args.jobs.unwrap_or_else(|| {
+        std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1)
+    });
+    let cfg = CollectConfig {
+        seed: args.seed,
+        frames: args.frames,
+        retries: args.retries,
+        quota: args.quota,
+        jobs,
+        max_spawns: args.max_spawns,
+    };
+    let mut scenes = Vec::new();
+    let mut total = 0u64;
+    for t in &towns {
+        let map = resolve_map(ctx, t)?;
+        let name = map.name.clone();
+        total += map
+            .spawn_points(&SpawnRules::default())
+            .len()
+            .min(args.max_spawns.unwrap_or(usize::MAX)) as u64;
+        scenes.push((name, Arc::new(Scene::new(map))));
+    }
+    let bar = ProgressBar::new(total);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{bar:32} {pos}/{len} spawn points  {elapsed_precise}  ETA {eta}  {msg}",
+        )
+        .expect("template"),
+    );
+    let mut rows: Vec<ManifestRow> = Vec::new();
+    for (name, scene) in &scenes {
+        bar.set_message(name.clone());
+        let outcomes = collect_town(scene, name, &args.out, &cfg, &|_| bar.inc(1))
+            .map_err(|e| anyhow::anyhow!(e))?;
+        rows.extend(outcomes.into_iter().filter_map(|o| o.row));
+    }
+    bar.finish_and_clear();
+    bench_core::fsutil::write_atomic(&manifest, dataset::manifest_csv(&rows).as_bytes())
+        .with_context(|| format!("{}: cannot write", manifest.display()))?;
+    print_report(&rows);
+    println!(
+        "{} recordings in {} ({} towns); manifest {}",
+        rows.len(),
+        args.out.display(),
+        scenes.len(),
+        manifest.display()
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The seed's Table "Training set": captures by verified maneuver and windows by direction.
+fn print_report(rows: &[ManifestRow]) {
+    let mut towns: Vec<&str> = rows.iter().map(|r| r.town.as_str()).collect();
+    towns.dedup();
+    println!(
+        "{:<10} {:>5} {:>8} {:>7}   {:<26} {:<34}",
+        "town", "recs", "frames", "min", "captures L / S / R", "windows L / S / R"
+    );
+    let line = |label: &str, rs: Vec<&ManifestRow>| {
+        let frames: usize = rs.iter().map(|r| r.frames).sum();
+        let m = |k: &str| rs.iter().filter(|r| r.verified.to_string() == k).count();
+        let w: [usize; 3] = [0, 1, 2].map(|i| rs.iter().map(|r| r.windows[i]).sum());
+        let wt = w.iter().sum::<usize>().max(1) as f64;
+        println!(
+            "{:<10} {:>5} {:>8} {:>7.1}   {:<26} {:<34}",
+            label,
+            rs.len(),
+            frames,
+            frames as f64 * 0.05 / 60.0,
+            format!("{} / {} / {}", m("Left"), m("Straight"), m("Right")),
+            format!(
+                "{:.1} / {:.1} / {:.1} % of {}",
+                100.0 * w[0] as f64 / wt,
+                100.0 * w[1] as f64 / wt,
+                100.0 * w[2] as f64 / wt,
+                w.iter().sum::<usize>()
+            )
+        );
+    };
+    for t in &towns {
+        line(t, rows.iter().filter(|r| r.town == *t).collect());
+    }
+    line("all", rows.iter().collect());
+}

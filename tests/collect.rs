@@ -1,0 +1,111 @@
+//! End-to-end tests of `roadtest collect`: the dataset is the same bytes for any number of
+//! workers, quotas hold, a resumed collection keeps what it had, bad input is exit 2.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn roadtest(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_roadtest"))
+        .args(args)
+        .output()
+        .expect("runs")
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+fn collect(out: &Path, extra: &[&str]) -> Output {
+    let mut args = vec![
+        "collect",
+        "--towns",
+        "town-b",
+        "--frames",
+        "60",
+        "--retries",
+        "2",
+        "--max-spawns",
+        "6",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    roadtest(&args)
+}
+
+fn files(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut v: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir.join("recordings"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .map(|p| {
+            (
+                p.file_name().unwrap().to_string_lossy().into_owned(),
+                std::fs::read(&p).unwrap(),
+            )
+        })
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn collections_are_deterministic_resumable_and_respect_quotas() {
+    let (a, b, q) = (
+        scratch("collect-a"),
+        scratch("collect-b"),
+        scratch("collect-q"),
+    );
+    let out = collect(&a, &["--jobs", "2"]);
+    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        stdout.contains("captures L / S / R") && stdout.contains("windows L / S / R"),
+        "{stdout}"
+    );
+    assert!(collect(&b, &["--jobs", "1"]).status.success());
+    let (fa, fb) = (files(&a), files(&b));
+    assert!(fa.len() >= 2, "some captures verified: {}", fa.len());
+    assert!(fa == fb, "the same dataset bytes for --jobs 1 and 2");
+    assert_eq!(
+        std::fs::read(a.join("manifest.csv")).unwrap(),
+        std::fs::read(b.join("manifest.csv")).unwrap()
+    );
+    let manifest = std::fs::read_to_string(a.join("manifest.csv")).unwrap();
+    for row in manifest.lines().skip(1) {
+        assert!(
+            row.starts_with("town-b_") && row.contains(",town-b,"),
+            "map tag on every row: {row}"
+        );
+    }
+    // Without --resume an existing collection is refused; with it, nothing is lost.
+    let refused = collect(&a, &[]);
+    assert_eq!(refused.status.code(), Some(2));
+    assert!(collect(&a, &["--resume"]).status.success());
+    assert!(files(&a) == fa);
+    // A quota of one capture per maneuver.
+    assert!(collect(&q, &["--quota", "1"]).status.success());
+    let rows = std::fs::read_to_string(q.join("manifest.csv")).unwrap();
+    for m in ["left", "straight", "right"] {
+        let n = rows
+            .lines()
+            .skip(1)
+            .filter(|r| r.split(',').nth(5) == Some(m))
+            .count();
+        assert!(n <= 1, "{m}: {n} captures with quota 1\n{rows}");
+    }
+    let bad = roadtest(&[
+        "collect",
+        "--towns",
+        "town-q",
+        "--out",
+        scratch("collect-bad").to_str().unwrap(),
+    ]);
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("town-q"));
+}

@@ -1,0 +1,194 @@
+//! The seed's route generator over a town: every spawn point, the feasible maneuvers at
+//! its next fork (straight only where no fork is near), up to `retries` attempts that each
+//! draw a maneuver and a start perturbation from the attempt's own seed, drive the expert
+//! and keep the capture only if the executed maneuver is the planned one, the drive was
+//! clean (no collision, no off-road event) and the maneuver's quota for the town is not
+//! full. Spawn points run in parallel; quotas are settled afterwards in spawn order (a
+//! spawn point turned away by a full quota tries again with that maneuver excluded), so
+//! the result is the same for any number of workers. Each kept capture is written as one
+//! safetensors file plus a one-row CSV, atomically; a spawn point whose row exists is done
+//! (resume).
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use bench_core::map::{Maneuver, SpawnPoint, SpawnRules};
+use bench_core::sim::Scene;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+
+use crate::capture::{Capture, StartPerturbation, roll_out};
+use crate::dataset;
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct CollectConfig {
+    pub seed: u64,
+    pub frames: usize,
+    pub retries: usize,
+    /// Captures per maneuver per town (None: no limit).
+    pub quota: Option<usize>,
+    pub jobs: usize,
+    /// Use only the first this many spawn points of each town (smoke tests, quick looks).
+    pub max_spawns: Option<usize>,
+}
+
+/// What happened at one spawn point.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SpawnOutcome {
+    pub town: String,
+    pub spawn_index: usize,
+    pub feasible: Vec<Maneuver>,
+    /// The kept capture's manifest row, if any.
+    pub row: Option<dataset::ManifestRow>,
+    pub attempts: usize,
+}
+
+fn attempt_seed(seed: u64, town: &str, spawn: usize, attempt: usize) -> u64 {
+    let key = format!("{seed}|{town}|{spawn}|{attempt}");
+    key.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+        (h ^ b as u64).wrapping_mul(0x0100_0000_01b3)
+    })
+}
+
+/// The feasible maneuvers at the fork ahead of `spawn` (straight where there is none).
+pub fn feasible(scene: &Scene, spawn: &SpawnPoint) -> Vec<Maneuver> {
+    scene
+        .map
+        .fork_ahead(spawn.at)
+        .map(|f| f.maneuvers())
+        .unwrap_or_else(|| vec![Maneuver::Straight])
+}
+
+/// Attempts at one spawn point with `excluded` maneuvers left out; the first verified,
+/// clean capture and how many attempts it took.
+fn try_spawn(
+    scene: &Arc<Scene>,
+    town: &str,
+    spawn: &SpawnPoint,
+    cfg: &CollectConfig,
+    excluded: &[Maneuver],
+) -> (Option<Capture>, usize) {
+    let choices: Vec<Maneuver> = feasible(scene, spawn)
+        .into_iter()
+        .filter(|m| !excluded.contains(m))
+        .collect();
+    if choices.is_empty() {
+        return (None, 0);
+    }
+    for attempt in 0..cfg.retries {
+        let mut rng = ChaCha8Rng::seed_from_u64(attempt_seed(cfg.seed, town, spawn.index, attempt));
+        let planned = choices[rng.random_range(0..choices.len())];
+        let start = StartPerturbation::draw(&mut rng);
+        let Ok(c) = roll_out(scene, spawn, planned, &start, cfg.frames, rng.random()) else {
+            continue;
+        };
+        if c.executed == Some(planned) && c.collisions == 0 && c.off_road_events == 0 {
+            return (Some(c), attempt + 1);
+        }
+    }
+    (None, cfg.retries)
+}
+
+/// Run the generator over one town, writing into `out`. `on_spawn` sees every settled
+/// spawn point (for progress).
+pub fn collect_town(
+    scene: &Arc<Scene>,
+    town: &str,
+    out: &Path,
+    cfg: &CollectConfig,
+    on_spawn: &(dyn Fn(&SpawnOutcome) + Sync),
+) -> Result<Vec<SpawnOutcome>, String> {
+    let mut spawns = scene.map.spawn_points(&SpawnRules::default());
+    spawns.truncate(cfg.max_spawns.unwrap_or(usize::MAX));
+    let mut outcomes: BTreeMap<usize, SpawnOutcome> = BTreeMap::new();
+    // Resume: rows already on disk are settled.
+    for sp in &spawns {
+        if let Some(row) = dataset::read_row(out, town, sp.index)? {
+            outcomes.insert(
+                sp.index,
+                SpawnOutcome {
+                    town: town.into(),
+                    spawn_index: sp.index,
+                    feasible: feasible(scene, sp),
+                    row: Some(row),
+                    attempts: 0,
+                },
+            );
+        }
+    }
+    let mut excluded: BTreeMap<usize, Vec<Maneuver>> = BTreeMap::new();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(cfg.jobs.max(1))
+        .build()
+        .map_err(|e| e.to_string())?;
+    loop {
+        let pending: Vec<&SpawnPoint> = spawns
+            .iter()
+            .filter(|s| !outcomes.contains_key(&s.index))
+            .collect();
+        if pending.is_empty() {
+            break;
+        }
+        // Drive in parallel; captures are written as candidates and settled below.
+        let tried: Vec<(usize, Option<PathBuf>, Option<dataset::ManifestRow>, usize)> = pool
+            .install(|| {
+                pending
+                    .par_iter()
+                    .with_max_len(1)
+                    .map(|sp| {
+                        let ex = excluded.get(&sp.index).cloned().unwrap_or_default();
+                        let (capture, attempts) = try_spawn(scene, town, sp, cfg, &ex);
+                        match capture {
+                            Some(c) => {
+                                let row = dataset::ManifestRow::of(
+                                    town,
+                                    &c,
+                                    &feasible(scene, sp),
+                                    attempts,
+                                );
+                                let path = dataset::write_candidate(out, &row, &c)?;
+                                Ok((sp.index, Some(path), Some(row), attempts))
+                            }
+                            None => Ok((sp.index, None, None, attempts)),
+                        }
+                    })
+                    .collect::<Result<Vec<_>, String>>()
+            })?;
+        let mut changed = false;
+        for (index, path, row, attempts) in tried {
+            let sp = spawns.iter().find(|s| s.index == index).expect("spawn");
+            let accept = row.as_ref().is_some_and(|r| {
+                let used = outcomes
+                    .values()
+                    .filter(|o| o.row.as_ref().is_some_and(|x| x.verified == r.verified))
+                    .count();
+                cfg.quota.is_none_or(|q| used < q)
+            });
+            if let (true, Some(path), Some(row)) = (accept, &path, &row) {
+                dataset::commit_candidate(out, path, row)?;
+            } else if let (Some(path), Some(row)) = (&path, &row) {
+                // Quota full: drop the file and try this spawn point without that maneuver.
+                let _ = std::fs::remove_file(path);
+                excluded.entry(index).or_default().push(row.verified);
+                changed = true;
+                continue;
+            }
+            let o = SpawnOutcome {
+                town: town.into(),
+                spawn_index: index,
+                feasible: feasible(scene, sp),
+                row: if accept { row } else { None },
+                attempts,
+            };
+            on_spawn(&o);
+            outcomes.insert(index, o);
+            changed = true;
+        }
+        if !changed {
+            break;
+        }
+    }
+    Ok(outcomes.into_values().collect())
+}
