@@ -14,4 +14,5 @@ pub mod capture;
 pub mod collect;
 pub mod dataset;
 pub mod offline;
+pub mod splits;
 pub mod windows;

@@ -1,0 +1,184 @@
+//! Which windows train and which validate: the seed's split per recording and per
+//! direction (first 70 % of each recording's windows of a direction train), a held-out
+//! route split the seed lacked (whole recordings validate), and subsets by duration for
+//! scaling studies. Every choice is a deterministic function of recording names.
+
+use std::path::Path;
+
+use safetensors::SafeTensors;
+
+use crate::dataset::{ManifestRow, RECORDINGS_DIR};
+use crate::windows::{Direction, Window, split, windows};
+
+/// A window of a recording.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct WindowRef {
+    pub recording: usize,
+    pub window: Window,
+}
+
+#[derive(Debug, Default, Clone, PartialEq)]
+pub struct Split {
+    pub train: Vec<WindowRef>,
+    pub val: Vec<WindowRef>,
+}
+
+fn name_hash(name: &str) -> u64 {
+    name.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+        (h ^ b as u64).wrapping_mul(0x0100_0000_01b3)
+    })
+}
+
+/// Recordings making up at least `minutes` of driving, chosen in a fixed pseudo-random
+/// order of their names (the same subset every time; a longer subset contains a shorter).
+pub fn subset_by_minutes(rows: &[ManifestRow], minutes: f64) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..rows.len()).collect();
+    order.sort_by_key(|&i| (name_hash(&rows[i].recording), i));
+    let mut out = Vec::new();
+    let mut total = 0.0;
+    for i in order {
+        if total >= minutes {
+            break;
+        }
+        total += rows[i].frames as f64 * 0.05 / 60.0;
+        out.push(i);
+    }
+    out.sort();
+    out
+}
+
+/// The seed's split over `labels[r]` (per-frame directions of recording `r`).
+pub fn per_recording_split(labels: &[Vec<Direction>], recordings: &[usize]) -> Split {
+    let mut s = Split::default();
+    for &r in recordings {
+        let (train, val) = split(&windows(&labels[r]));
+        s.train.extend(train.into_iter().map(|window| WindowRef {
+            recording: r,
+            window,
+        }));
+        s.val.extend(val.into_iter().map(|window| WindowRef {
+            recording: r,
+            window,
+        }));
+    }
+    s
+}
+
+/// Held-out routes: about `val_share` of the recordings (by name hash) validate whole.
+pub fn held_out_route_split(
+    rows: &[ManifestRow],
+    labels: &[Vec<Direction>],
+    recordings: &[usize],
+    val_share: f64,
+) -> Split {
+    let mut s = Split::default();
+    let cut = (val_share.clamp(0.0, 1.0) * u64::MAX as f64) as u64;
+    for &r in recordings {
+        let target = if name_hash(&rows[r].recording) < cut {
+            &mut s.val
+        } else {
+            &mut s.train
+        };
+        target.extend(windows(&labels[r]).into_iter().map(|window| WindowRef {
+            recording: r,
+            window,
+        }));
+    }
+    s
+}
+
+/// The per-frame directions stored in a recording file.
+pub fn read_directions(dataset: &Path, recording: &str) -> Result<Vec<Direction>, String> {
+    let path = dataset
+        .join(RECORDINGS_DIR)
+        .join(format!("{recording}.safetensors"));
+    let bytes =
+        std::fs::read(&path).map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
+    let st = SafeTensors::deserialize(&bytes)
+        .map_err(|e| format!("{}: not a safetensors file: {e}", path.display()))?;
+    let t = st
+        .tensor("direction")
+        .map_err(|e| format!("{}: tensor `direction`: {e}", path.display()))?;
+    t.data()
+        .iter()
+        .map(|&d| match d {
+            0 => Ok(Direction::Left),
+            1 => Ok(Direction::Straight),
+            2 => Ok(Direction::Right),
+            other => Err(format!(
+                "{}: tensor `direction` holds {other}, expected 0, 1 or 2",
+                path.display()
+            )),
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use Direction::{Left as L, Straight as S};
+    use bench_core::map::Maneuver;
+
+    fn row(name: &str, frames: usize) -> ManifestRow {
+        ManifestRow {
+            recording: name.into(),
+            town: "t".into(),
+            spawn_index: 0,
+            feasible: vec![Maneuver::Left],
+            planned: Maneuver::Left,
+            verified: Maneuver::Left,
+            dpsi0_deg: 0.0,
+            lateral_m: 0.0,
+            longitudinal_m: 0.0,
+            frames,
+            attempts: 1,
+            windows: [0; 3],
+        }
+    }
+
+    #[test]
+    fn duration_subsets_are_nested_and_long_enough() {
+        let rows: Vec<ManifestRow> = (0..20).map(|i| row(&format!("t_{i:04}"), 600)).collect();
+        let small = subset_by_minutes(&rows, 1.5);
+        let large = subset_by_minutes(&rows, 4.0);
+        assert_eq!(small.len(), 3, "0.5 min each: three reach 1.5 min");
+        assert_eq!(large.len(), 8);
+        assert!(
+            small.iter().all(|i| large.contains(i)),
+            "a longer subset contains a shorter"
+        );
+        assert_eq!(subset_by_minutes(&rows, 1000.0).len(), 20);
+    }
+
+    #[test]
+    fn splits_per_recording_and_by_route() {
+        let labels = vec![vec![S; 14], [vec![S; 9], vec![L; 5]].concat()];
+        let s = per_recording_split(&labels, &[0, 1]);
+        // Recording 0: 10 straight windows -> 7 train. Recording 1: windows ending 4..=10
+        // are straight (at 10: S S S L L, 60 %), 11..=13 left -> floor(4.9) = 4 and
+        // floor(2.1) = 2 train.
+        assert_eq!(s.train.iter().filter(|w| w.recording == 0).count(), 7);
+        let r1: Vec<_> = s
+            .train
+            .iter()
+            .filter(|w| w.recording == 1)
+            .map(|w| (w.window.end, w.window.direction))
+            .collect();
+        assert_eq!(r1, vec![(4, S), (5, S), (6, S), (7, S), (11, L), (12, L)]);
+        let rows: Vec<ManifestRow> = (0..40).map(|i| row(&format!("t_{i:04}"), 14)).collect();
+        let labels: Vec<Vec<Direction>> = (0..40).map(|_| vec![S; 14]).collect();
+        let all: Vec<usize> = (0..40).collect();
+        let h = held_out_route_split(&rows, &labels, &all, 0.25);
+        let val_recs: std::collections::BTreeSet<usize> =
+            h.val.iter().map(|w| w.recording).collect();
+        assert!(
+            h.train.iter().all(|w| !val_recs.contains(&w.recording)),
+            "whole recordings held out"
+        );
+        assert!(
+            (4..=16).contains(&val_recs.len()),
+            "about a quarter: {}",
+            val_recs.len()
+        );
+    }
+}
