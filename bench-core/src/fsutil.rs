@@ -1,7 +1,18 @@
-//! Atomic file writes: a reader never sees a half-written output file.
+//! Files: atomic writes (a reader never sees a half-written output file) and the content
+//! hashes that provenance records.
 
 use std::io::Write;
 use std::path::Path;
+
+use sha2::{Digest, Sha256};
+
+/// Lower-case hex SHA-256 of `bytes` (policy and protocol provenance).
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
 
 /// Write `bytes` to `path` through a temporary file in the same folder and a rename.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {

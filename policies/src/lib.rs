@@ -11,9 +11,9 @@ use std::path::Path;
 use std::sync::Arc;
 
 use bench_core::expert::{Expert, ExpertConfig};
+use bench_core::fsutil::sha256_hex;
 use bench_core::policy::Policy;
 use bench_core::sim::VehicleSpec;
-use sha2::{Digest, Sha256};
 
 pub use bench_core::policy::{Action, Inputs, Observation, PolicyError};
 
@@ -38,13 +38,6 @@ pub struct LoadedPolicy {
     /// Which engine runs it (`builtin`, `tract`, `onnxruntime`).
     pub engine: String,
     pub factory: Factory,
-}
-
-fn sha256_hex(bytes: &[u8]) -> String {
-    Sha256::digest(bytes)
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect()
 }
 
 /// Load `spec`: `expert`, an `.onnx` file or a `policy.toml` manifest, to run on `engine`.

@@ -134,7 +134,7 @@ pub fn load_protocol(ctx: &Context, name: &str) -> Result<(Protocol, PathBuf, St
     let text = String::from_utf8_lossy(&bytes);
     let protocol = Protocol::from_toml(&path.display().to_string(), &text)
         .map_err(|e| BadInput(e.to_string()))?;
-    Ok((protocol, path, rundir::sha256_hex(&bytes)))
+    Ok((protocol, path, bench_core::fsutil::sha256_hex(&bytes)))
 }
 
 /// The protocol's towns as (name, map-name-or-path) pairs.

@@ -9,16 +9,10 @@ use anyhow::{Context as _, Result, bail};
 use bench_core::eval::{self, Aggregate, EPISODE_COLUMNS, EpisodeRecord, Protocol};
 use bench_core::fsutil::write_atomic;
 use bench_core::viz;
-use sha2::{Digest, Sha256};
 
 use super::BadInput;
 
 pub const EPISODES_DIR: &str = "episodes";
-
-pub fn sha256_hex(bytes: &[u8]) -> String {
-    let digest = Sha256::digest(bytes);
-    digest.iter().map(|b| format!("{b:02x}")).collect()
-}
 
 /// What identifies a run: a resumed or merged run must agree on all of it.
 #[derive(Debug, Clone, PartialEq)]
