@@ -77,14 +77,6 @@ pub struct Env {
     last_rgb_224: Vec<f32>,
 }
 
-fn seed_mix(seed: u64, stream: u64) -> u64 {
-    // SplitMix64 of (seed, stream): independent streams per sensor from one seed.
-    let mut z = seed ^ stream.wrapping_mul(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
-
 impl Env {
     /// An environment with an episode already started at `start`.
     pub fn new(scene: Arc<Scene>, config: EnvConfig, start: &EpisodeStart) -> Self {
@@ -125,9 +117,9 @@ impl Env {
             start.speed_mps,
         );
         self.monitor = Monitor::new(start.route.clone(), &self.scene.map, &start.pose);
-        self.lidar.reseed(seed_mix(start.seed, 1));
+        self.lidar.reseed(crate::seed::stream(start.seed, 1));
         self.lighting = if self.config.vary_lighting {
-            Lighting::from_seed(seed_mix(start.seed, 2))
+            Lighting::from_seed(crate::seed::stream(start.seed, 2))
         } else {
             Lighting::default()
         };

@@ -27,6 +27,7 @@ pub mod obs;
 pub mod policy;
 pub mod report;
 pub mod routes;
+pub mod seed;
 pub mod sensors;
 pub mod sim;
 pub mod towns;

@@ -47,9 +47,7 @@ pub struct SpawnOutcome {
 
 fn attempt_seed(seed: u64, town: &str, spawn: usize, attempt: usize) -> u64 {
     let key = format!("{seed}|{town}|{spawn}|{attempt}");
-    key.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
-        (h ^ b as u64).wrapping_mul(0x0100_0000_01b3)
-    })
+    bench_core::seed::fnv1a(key.as_bytes())
 }
 
 /// The feasible maneuvers at the fork ahead of `spawn` (straight where there is none).

@@ -23,15 +23,9 @@ pub struct Split {
     pub val: Vec<WindowRef>,
 }
 
-/// FNV-1a, then SplitMix64's finaliser: FNV alone leaves the high bits of similar short
-/// names (t_0001, t_0002) nearly equal, and the held-out cut compares whole values.
+/// FNV-1a spread by SplitMix64: the held-out cut compares whole values.
 fn name_hash(name: &str) -> u64 {
-    let mut z = name.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
-        (h ^ b as u64).wrapping_mul(0x0100_0000_01b3)
-    });
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
+    bench_core::seed::splitmix(bench_core::seed::fnv1a(name.as_bytes()))
 }
 
 /// Recordings making up at least `minutes` of driving, chosen in a fixed pseudo-random

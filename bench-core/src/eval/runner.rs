@@ -61,12 +61,6 @@ impl Town {
     }
 }
 
-fn fnv1a(bytes: &[u8]) -> u64 {
-    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| {
-        (h ^ b as u64).wrapping_mul(0x0100_0000_01b3)
-    })
-}
-
 /// The episode's own seed: a hash of what identifies it, never of where it runs.
 pub fn episode_seed(spec: &EpisodeSpec) -> u64 {
     let (dy, dpsi) = spec.offset.unwrap_or((0.0, 0.0));
@@ -78,7 +72,7 @@ pub fn episode_seed(spec: &EpisodeSpec) -> u64 {
         dy.to_bits(),
         dpsi.to_bits()
     );
-    fnv1a(key.as_bytes())
+    crate::seed::fnv1a(key.as_bytes())
 }
 
 /// Where an episode starts: the route's first pose, jittered as the seed's route

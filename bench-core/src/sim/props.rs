@@ -157,10 +157,7 @@ const BUILDING_COLORS: [[f32; 3]; 6] = [
 
 /// A stable seed from the map's name, so props depend only on the map.
 fn map_seed(map: &RoadMap) -> u64 {
-    // FNV-1a: stable across platforms and Rust versions, unlike DefaultHasher.
-    map.name.bytes().fold(0xcbf29ce484222325u64, |h, b| {
-        (h ^ b as u64).wrapping_mul(0x100000001b3)
-    })
+    crate::seed::fnv1a(map.name.as_bytes())
 }
 
 /// Place props along every lane edge that borders open ground.
