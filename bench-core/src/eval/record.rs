@@ -65,7 +65,8 @@ pub const EPISODE_COLUMNS: &[&str] = &[
     "failure_reason",
 ];
 
-fn f6(v: f64) -> String {
+/// Fixed six decimals (so CSV bytes do not depend on float printing); empty if not finite.
+pub(crate) fn f6(v: f64) -> String {
     if v.is_finite() {
         format!("{v:.6}")
     } else {

@@ -5,15 +5,7 @@
 use std::collections::BTreeMap;
 
 use super::metrics::{self, CONFIDENCE, Estimate};
-use super::record::EpisodeRecord;
-
-fn f6(v: f64) -> String {
-    if v.is_finite() {
-        format!("{v:.6}")
-    } else {
-        String::new()
-    }
-}
+use super::record::{EpisodeRecord, f6};
 
 fn est(e: Estimate) -> [String; 3] {
     [f6(e.value), f6(e.lo), f6(e.hi)]
