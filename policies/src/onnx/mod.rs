@@ -298,16 +298,7 @@ pub fn open(
             }
         }
     };
-    let make = move |m: &Manifest| -> Result<Box<dyn Engine>, String> {
-        match kind {
-            EngineKind::Tract => {
-                tract_engine::TractEngine::load(m).map(|e| Box::new(e) as Box<dyn Engine>)
-            }
-            EngineKind::OnnxRuntime => {
-                ort_engine::OrtEngine::load(m).map(|e| Box::new(e) as Box<dyn Engine>)
-            }
-        }
-    };
+    let make = move |m: &Manifest| load_engine(m, kind);
     // Load and check once, so a bad model fails before any episode.
     OnnxPolicy::new(&manifest, make(&manifest)?)?;
     let factory: super::Factory = Box::new(move || {
