@@ -104,7 +104,7 @@ impl Env {
             waypoints_world: Vec::new(),
             last_rgb_224: Vec::new(),
         };
-        env.reset(start);
+        env.begin(start);
         env
     }
 
@@ -117,6 +117,11 @@ impl Env {
             start.speed_mps,
         );
         self.monitor = Monitor::new(start.route.clone(), &self.scene.map, &start.pose);
+        self.begin(start);
+    }
+
+    /// Everything of a reset but the world and monitor, which the caller has just built.
+    fn begin(&mut self, start: &EpisodeStart) {
         self.lidar.reseed(crate::seed::stream(start.seed, 1));
         self.lighting = if self.config.vary_lighting {
             Lighting::from_seed(crate::seed::stream(start.seed, 2))
