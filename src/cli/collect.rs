@@ -71,11 +71,7 @@ pub fn run(ctx: &Context, args: CollectArgs) -> Result<ExitCode> {
     }
     std::fs::create_dir_all(args.out.join(dataset::RECORDINGS_DIR))
         .with_context(|| format!("{}: cannot create", args.out.display()))?;
-    let jobs = args.jobs.unwrap_or_else(|| {
-        std::thread::available_parallelism()
-            .map(|n| n.get())
-            .unwrap_or(1)
-    });
+    let jobs = super::jobs_or_all_cores(args.jobs);
     let cfg = CollectConfig {
         seed: args.seed,
         frames: args.frames,

@@ -8,7 +8,6 @@ use std::time::Instant;
 
 use anyhow::{Context as _, Result, bail};
 use bench_core::eval::{self, Aggregate, EpisodeRecord, Protocol, Town};
-use bench_core::sim::VehicleSpec;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 
@@ -183,10 +182,7 @@ fn town_list(protocol: &Protocol, maps_dir: Option<&Path>) -> Result<Vec<(String
 
 pub fn run(ctx: &Context, args: EvaluateArgs) -> Result<ExitCode> {
     let (protocol, protocol_file, protocol_sha) = load_protocol(ctx, &args.protocol)?;
-    let vehicle = match &args.vehicle {
-        Some(p) => VehicleSpec::from_file(p).map_err(|e| BadInput(e.to_string()))?,
-        None => VehicleSpec::default(),
-    };
+    let vehicle = super::load_vehicle(args.vehicle.as_deref())?;
     let policy =
         policies::load(&args.policy, &vehicle, args.engine).map_err(|e| BadInput(e.to_string()))?;
     // Build one instance now: a policy that cannot load fails before any episode.
@@ -253,14 +249,7 @@ pub fn run(ctx: &Context, args: EvaluateArgs) -> Result<ExitCode> {
     }
     std::fs::create_dir_all(out.join(rundir::EPISODES_DIR))
         .with_context(|| format!("{}: cannot create", out.display()))?;
-    let jobs = args
-        .jobs
-        .unwrap_or_else(|| {
-            std::thread::available_parallelism()
-                .map(|n| n.get())
-                .unwrap_or(1)
-        })
-        .max(1);
+    let jobs = super::jobs_or_all_cores(args.jobs).max(1);
     rundir::write_run_toml(
         &out,
         &Provenance {

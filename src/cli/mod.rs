@@ -63,6 +63,27 @@ pub fn is_bad_input(err: &anyhow::Error) -> bool {
     })
 }
 
+/// The vehicle of `--vehicle FILE`, or the built-in sedan.
+pub fn load_vehicle(
+    path: Option<&std::path::Path>,
+) -> anyhow::Result<bench_core::sim::VehicleSpec> {
+    match path {
+        Some(p) => {
+            Ok(bench_core::sim::VehicleSpec::from_file(p).map_err(|e| BadInput(e.to_string()))?)
+        }
+        None => Ok(bench_core::sim::VehicleSpec::default()),
+    }
+}
+
+/// `--jobs`, or every core.
+pub fn jobs_or_all_cores(jobs: Option<usize>) -> usize {
+    jobs.unwrap_or_else(|| {
+        std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1)
+    })
+}
+
 pub struct Context {
     pub scenarios: PathBuf,
 }

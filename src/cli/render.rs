@@ -13,7 +13,7 @@ use bench_core::monitor::RoutePath;
 use bench_core::obs::{BEV_CELLS, CAMERA_OBS_PX, CAMERA_RENDER_PX, WAYPOINTS};
 use bench_core::policy::{Inputs, Policy};
 use bench_core::routes::rotated_route;
-use bench_core::sim::{Scene, VehicleSpec};
+use bench_core::sim::Scene;
 use bench_core::viz;
 use clap::Args;
 
@@ -75,10 +75,7 @@ pub fn run(ctx: &Context, args: RenderArgs) -> Result<ExitCode> {
                 args.spawn
             ))
         })?;
-    let vehicle = match &args.vehicle {
-        Some(p) => VehicleSpec::from_file(p).map_err(|e| BadInput(e.to_string()))?,
-        None => VehicleSpec::default(),
-    };
+    let vehicle = super::load_vehicle(args.vehicle.as_deref())?;
     let scene = Arc::new(Scene::new(map));
     let path = Arc::new(RoutePath::new(&scene.map, &route));
     let config = EnvConfig {
