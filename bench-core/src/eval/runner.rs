@@ -230,6 +230,11 @@ pub fn run_episode(
                 }
                 OnFailure::Intervene => {
                     rec.interventions += 1;
+                    let cause = ["collision", "off-road", "stuck", "deviation"]
+                        .iter()
+                        .position(|c| *c == kind)
+                        .expect("a failure kind");
+                    rec.interventions_by_cause[cause] += 1;
                     let back = path.pose_at(env.monitor().progress_m);
                     env.intervene(&back, 0.0);
                     policy.reset(0);
