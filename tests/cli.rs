@@ -1,28 +1,16 @@
 //! End-to-end tests of the `roadtest` binary: what a user types, what they get back,
 //! and the exit codes CI relies on (0 ok, 1 failed check, 2 bad input).
 
-use std::path::PathBuf;
-use std::process::{Command, Output};
+mod common;
 
-fn roadtest(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_roadtest"))
-        .args(args)
-        .output()
-        .expect("runs")
-}
+use common::{roadtest, scratch};
+use std::process::{Command, Output};
 
 fn text(out: &Output) -> (String, String) {
     (
         String::from_utf8_lossy(&out.stdout).into_owned(),
         String::from_utf8_lossy(&out.stderr).into_owned(),
     )
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
 }
 
 #[test]

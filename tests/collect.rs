@@ -1,21 +1,11 @@
 //! End-to-end tests of `roadtest collect`: the dataset is the same bytes for any number of
 //! workers, quotas hold, a resumed collection keeps what it had, bad input is exit 2.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
 
-fn roadtest(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_roadtest"))
-        .args(args)
-        .output()
-        .expect("runs")
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
-}
+use common::{roadtest, scratch};
+use std::path::Path;
+use std::process::Output;
 
 fn collect(out: &Path, extra: &[&str]) -> Output {
     let mut args = vec![

@@ -2,23 +2,12 @@
 //! results across --jobs and shard/merge, resume after a kill, clear errors for bad
 //! input, and exit codes for CI thresholds.
 
+mod common;
+
+use common::{roadtest, scratch};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
-
-fn roadtest(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_roadtest"))
-        .args(args)
-        .output()
-        .expect("runs")
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
 
 fn data(name: &str) -> String {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))

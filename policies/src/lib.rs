@@ -17,10 +17,14 @@ use bench_core::sim::VehicleSpec;
 
 pub use bench_core::policy::{Action, Inputs, Observation, PolicyError};
 
+/// The bundled behavioural-cloning policy's manifest (`--policy bundled`), trained by
+/// `roadtest train --config training/configs/compact.toml`; its model card is beside it.
+pub const BUNDLED: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/bundled/policy.toml");
+
 /// Why a policy could not be loaded.
 #[derive(Debug, thiserror::Error)]
 pub enum LoadError {
-    #[error("{0}: no such policy file, and not a built-in policy (built-in: expert)")]
+    #[error("{0}: no such policy file, and not a built-in policy (built-in: expert, bundled)")]
     Unknown(String),
     #[error("{}{message}", if path.is_empty() { String::new() } else { format!("{path}: ") })]
     Invalid { path: String, message: String },
@@ -57,7 +61,7 @@ pub fn load(
             }),
         });
     }
-    let path = Path::new(spec);
+    let path = Path::new(if spec == "bundled" { BUNDLED } else { spec });
     if !path.exists() {
         return Err(LoadError::Unknown(spec.to_string()));
     }

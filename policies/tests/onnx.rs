@@ -196,28 +196,48 @@ fn tract_and_onnxruntime_agree_within_1e4() {
         );
         return;
     };
-    let m = Manifest::for_model(&example("tiny.onnx"));
-    let mut ort = OnnxPolicy::new(
-        &m,
-        policies::onnx::load_engine(&m, EngineKind::OnnxRuntime).unwrap(),
-    )
-    .unwrap();
-    let mut tract = tract_policy(&m).unwrap();
-    let mut worst = 0.0f32;
-    for (right, speed) in [(0.0, 0.0), (1.5, 4.0), (-3.0, 7.5), (0.3, 11.0)] {
-        let o = observation(right, speed);
-        let (a, b) = (ort.act(&[&o]).unwrap()[0], tract.act(&[&o]).unwrap()[0]);
-        for (x, y) in [
-            (a.throttle, b.throttle),
-            (a.brake, b.brake),
-            (a.steer, b.steer),
-        ] {
-            worst = worst.max((x - y).abs());
+    // The PyTorch export and the bundled policy (written by roadtest's own exporter).
+    for m in [
+        Manifest::for_model(&example("tiny.onnx")),
+        Manifest::from_file(Path::new(policies::BUNDLED)).unwrap(),
+    ] {
+        let mut ort = OnnxPolicy::new(
+            &m,
+            policies::onnx::load_engine(&m, EngineKind::OnnxRuntime).unwrap(),
+        )
+        .unwrap();
+        let mut tract = tract_policy(&m).unwrap();
+        let mut worst = 0.0f32;
+        for (right, speed) in [(0.0, 0.0), (1.5, 4.0), (-3.0, 7.5), (0.3, 11.0)] {
+            let o = observation(right, speed);
+            let (a, b) = (ort.act(&[&o]).unwrap()[0], tract.act(&[&o]).unwrap()[0]);
+            for (x, y) in [
+                (a.throttle, b.throttle),
+                (a.brake, b.brake),
+                (a.steer, b.steer),
+            ] {
+                worst = worst.max((x - y).abs());
+            }
         }
+        eprintln!(
+            "{}: tract vs onnxruntime ({}): max abs difference {worst:e}",
+            m.name,
+            Path::new(&lib).display()
+        );
+        assert!(worst < 1e-4, "{}: {worst}", m.name);
     }
-    eprintln!(
-        "tract vs onnxruntime ({}): max abs difference {worst:e}",
-        Path::new(&lib).display()
+}
+
+#[test]
+fn the_bundled_policy_meets_the_contract_and_steers_toward_its_waypoints() {
+    let m = Manifest::from_file(Path::new(policies::BUNDLED)).unwrap();
+    let mut p = tract_policy(&m).unwrap();
+    let i = p.inputs();
+    assert!(i.rgb && i.lidar && i.telemetry && i.waypoints);
+    let right = p.act(&[&observation(2.0, 8.0)]).unwrap()[0];
+    let left = p.act(&[&observation(-2.0, 8.0)]).unwrap()[0];
+    assert!(
+        right.steer > left.steer,
+        "lane to the right steers further right: {right:?} {left:?}"
     );
-    assert!(worst < 1e-4, "{worst}");
 }

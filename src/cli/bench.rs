@@ -56,6 +56,22 @@ pub enum BenchCommand {
         #[arg(long, default_value_t = 3)]
         rounds: usize,
     },
+    /// Training windows/s of the committed configurations (synthetic data, no dataset needed).
+    #[command(
+        after_help = "Examples:\n  roadtest bench train\n  roadtest bench train --config training/configs/seed.toml --batch 64 --steps 5"
+    )]
+    Train {
+        /// Training configurations to measure (default: seed and compact).
+        #[arg(long = "config")]
+        configs: Vec<String>,
+        #[arg(long, default_value_t = 128)]
+        batch: usize,
+        #[arg(long, default_value_t = 5)]
+        steps: usize,
+        /// Consecutive windows per run (default: each config's train.run).
+        #[arg(long)]
+        run: Option<usize>,
+    },
 }
 
 pub fn run(ctx: &Context, cmd: BenchCommand) -> Result<ExitCode> {
@@ -69,6 +85,19 @@ pub fn run(ctx: &Context, cmd: BenchCommand) -> Result<ExitCode> {
         } => super::bench_eval::bench_eval(ctx, &policy, engine, &map, steps),
         BenchCommand::Sim { map, steps, rounds } => {
             super::bench_sim::bench_sim(ctx, &map, steps, rounds)
+        }
+        BenchCommand::Train {
+            mut configs,
+            batch,
+            steps,
+            run,
+        } => {
+            if configs.is_empty() {
+                configs = ["seed", "compact"]
+                    .map(|n| format!("{}/training/configs/{n}.toml", env!("CARGO_MANIFEST_DIR")))
+                    .to_vec();
+            }
+            super::bench_train::bench_train(&configs, batch.max(1), steps.max(1), run)
         }
     }
 }

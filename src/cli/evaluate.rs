@@ -17,14 +17,15 @@ use super::{BadInput, Context};
 
 #[derive(Args)]
 #[command(
-    after_help = "Examples:\n  roadtest evaluate --protocol recovery --policy expert\n  roadtest evaluate --protocol in-distribution --policy my.onnx --jobs 2 --fail-under route_completion=0.9\n  roadtest evaluate --protocol unseen-town-maps --maps-dir ../shared/carla-maps --policy expert\n  roadtest evaluate --protocol recovery --shard 0/4 --out runs/rec-0   (then: roadtest merge --out runs/rec runs/rec-*)"
+    after_help = "Examples:\n  roadtest evaluate --protocol recovery\n  roadtest evaluate --protocol recovery --policy expert\n  roadtest evaluate --protocol in-distribution --policy my.onnx --jobs 2 --fail-under route_completion=0.9\n  roadtest evaluate --protocol unseen-town-maps --maps-dir ../shared/carla-maps --policy expert\n  roadtest evaluate --protocol recovery --shard 0/4 --out runs/rec-0   (then: roadtest merge --out runs/rec runs/rec-*)"
 )]
 pub struct EvaluateArgs {
     /// A protocol name (scenarios/protocols/NAME.toml) or a protocol file.
     #[arg(long, default_value = "recovery")]
     protocol: String,
-    /// `expert`, an .onnx file or a policy.toml manifest.
-    #[arg(long, default_value = "expert")]
+    /// `bundled` (the trained policy in policies/bundled/), `expert`, an .onnx file or a
+    /// policy.toml manifest.
+    #[arg(long, default_value = "bundled")]
     policy: String,
     /// ONNX engine: auto (ONNX Runtime when ORT_DYLIB_PATH names its library, else tract),
     /// tract or onnxruntime.

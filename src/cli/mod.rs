@@ -3,12 +3,15 @@
 mod bench;
 mod bench_eval;
 mod bench_sim;
+mod bench_train;
 mod collect;
 mod evaluate;
 mod leaderboard;
 mod render;
 mod rundir;
 mod towns;
+mod train;
+mod train_report;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -20,7 +23,7 @@ use clap::{Parser, Subcommand};
     name = "roadtest",
     version,
     about = "Closed-loop benchmark and evaluation suite for learned driving policies",
-    after_help = "Examples:\n  roadtest evaluate --protocol recovery --policy expert\n  roadtest evaluate --protocol in-distribution --policy my.onnx --fail-under route_completion=0.9\n  roadtest towns list\n  roadtest towns check ../shared/carla-maps/Town03.xodr\n  roadtest towns show town-a --png town-a.png\n  roadtest bench map\n  roadtest render --town town-a --spawn 3 --out render/\n  roadtest bench sim"
+    after_help = "Examples:\n  roadtest evaluate --protocol recovery --policy expert\n  roadtest evaluate --protocol in-distribution --policy my.onnx --fail-under route_completion=0.9\n  roadtest towns list\n  roadtest towns check ../shared/carla-maps/Town03.xodr\n  roadtest towns show town-a --png town-a.png\n  roadtest bench map\n  roadtest render --town town-a --spawn 3 --out render/\n  roadtest bench sim\n  roadtest collect --out data/demos\n  roadtest train --config training/configs/compact.toml --export policies/bundled"
 )]
 pub struct Cli {
     /// Folder holding protocols/ and towns/ (default: the repository's scenarios/).
@@ -48,6 +51,8 @@ enum Command {
     Collect(collect::CollectArgs),
     /// Drive the expert from a spawn point and write what a policy sees (PNG).
     Render(render::RenderArgs),
+    /// Behavioural cloning from a collected dataset; exports a checked ONNX policy.
+    Train(train::TrainArgs),
 }
 
 /// A failure caused by what the user gave us (exit code 2).
@@ -108,5 +113,6 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Evaluate(args) => evaluate::run(&ctx, args),
         Command::Merge(args) => leaderboard::merge(&ctx, args),
         Command::Leaderboard(args) => leaderboard::leaderboard(args),
+        Command::Train(args) => train::run(args),
     }
 }

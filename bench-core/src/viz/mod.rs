@@ -1,7 +1,7 @@
 //! Top-down pictures of a map: lanes coloured by type, lane markings, junction lanes,
 //! numbered spawn points and an optional route. Drawn with tiny-skia, written as PNG.
 
-mod digits;
+pub mod digits;
 mod heatmap;
 mod image;
 

@@ -1,0 +1,152 @@
+//! `roadtest bench train`: training throughput (windows/s, forward + backward + Adam) of
+//! the committed configurations on synthetic recordings, each against the same model fed
+//! independent windows (run 1: every window encodes its five frames) in the same run.
+
+use std::path::Path;
+use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::Result;
+use training::batch::{self, Dataset, Images, Recording, Sampler};
+use training::burn::optim::{AdamConfig, GradientsParams};
+use training::burn::tensor::{Device, Tensor, TensorData};
+use training::model::{BEV_PX, Model, RGB_PX, seed_loss};
+use training::splits::WindowRef;
+use training::train::TrainConfig;
+use training::windows::{Direction, Window};
+
+use super::BadInput;
+
+fn synthetic(recordings: usize, frames: usize) -> Dataset {
+    let mut state = 0x9E37_79B9u32;
+    let mut next = || {
+        state ^= state << 13;
+        state ^= state >> 17;
+        state ^= state << 5;
+        state
+    };
+    let recs = (0..recordings)
+        .map(|_| Recording {
+            frames,
+            rgb: (0..frames * RGB_PX * RGB_PX * 3)
+                .map(|_| next() as u8)
+                .collect(),
+            lidar: (0..frames * BEV_PX * BEV_PX)
+                .map(|_| (next() % 100) as f32 / 100.0)
+                .collect(),
+            telemetry: (0..frames * 5)
+                .map(|_| (next() % 100) as f32 / 100.0)
+                .collect(),
+            waypoints: (0..frames * 75)
+                .map(|_| (next() % 100) as f32 / 100.0)
+                .collect(),
+            actions: (0..frames * 3)
+                .map(|_| (next() % 100) as f32 / 100.0)
+                .collect(),
+            directions: vec![Direction::Straight; frames],
+        })
+        .collect();
+    Dataset {
+        dir: "synthetic".into(),
+        rows: vec![],
+        recordings: recs,
+    }
+}
+
+/// Median windows/s over `steps` timed steps (after one warm-up step).
+fn windows_per_s(
+    c: &TrainConfig,
+    ds: &Dataset,
+    windows: &[WindowRef],
+    batch_n: usize,
+    run: usize,
+    steps: usize,
+) -> f64 {
+    let device = Device::flex().autodiff();
+    device.seed(1);
+    let mut model = Model::new(&c.model, &device);
+    let mut optim = AdamConfig::new().init();
+    let mut sampler = Sampler::new(windows, run, 1);
+    let images = Images {
+        rgb: c.model.rgb,
+        lidar: c.model.lidar,
+    };
+    let mut rates = Vec::new();
+    for i in 0..=steps {
+        let t = Instant::now();
+        let ws = sampler.next_batch(batch_n);
+        let b = batch::build(ds, &ws, images);
+        let target =
+            Tensor::<2>::from_data(TensorData::new(b.target.clone(), [b.windows, 3]), &device);
+        let loss = seed_loss(model.forward(&b, &device), target);
+        let grads = GradientsParams::from_grads(loss.backward(), &model);
+        model = optim.step(c.train.learning_rate, model, grads);
+        let _: f32 = loss.into_scalar();
+        if i > 0 {
+            rates.push(batch_n as f64 / t.elapsed().as_secs_f64());
+        }
+    }
+    rates.sort_by(f64::total_cmp);
+    rates[rates.len() / 2]
+}
+
+pub fn bench_train(
+    configs: &[String],
+    batch_n: usize,
+    steps: usize,
+    run: Option<usize>,
+) -> Result<ExitCode> {
+    let ds = synthetic(4, 300);
+    let windows: Vec<WindowRef> = (0..4)
+        .flat_map(|r| {
+            (4..300).map(move |end| WindowRef {
+                recording: r,
+                window: Window {
+                    end,
+                    direction: Direction::Straight,
+                },
+            })
+        })
+        .collect();
+    println!(
+        "training throughput, batch {batch_n}, median of {steps} steps, {} threads (synthetic recordings)",
+        rayon_threads()
+    );
+    println!(
+        "{:<22} {:>10} {:>16} {:>14} {:>10}",
+        "config", "params", "run 1 windows/s", "run windows/s", "x run 1"
+    );
+    for path in configs {
+        let mut c = TrainConfig::from_file(Path::new(path)).map_err(BadInput)?;
+        if let Some(r) = run {
+            c.train.run = r.max(1);
+        }
+        let params = {
+            use training::burn::module::Module;
+            Model::new(&c.model, &Device::flex()).num_params()
+        };
+        let base = windows_per_s(&c, &ds, &windows, batch_n, 1, steps);
+        let shared = windows_per_s(&c, &ds, &windows, batch_n, c.train.run, steps);
+        println!(
+            "{:<22} {:>10} {:>16.1} {:>14.1} {:>10.2}",
+            format!(
+                "{} (run {})",
+                Path::new(path)
+                    .file_name()
+                    .map_or(path.clone(), |f| f.to_string_lossy().into_owned()),
+                c.train.run
+            ),
+            params,
+            base,
+            shared,
+            shared / base
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn rayon_threads() -> usize {
+    std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1)
+}

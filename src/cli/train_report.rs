@@ -1,0 +1,250 @@
+//! What `roadtest train` reports: the seed's offline metrics over the validation split and
+//! the model card.
+
+use std::path::Path;
+
+use training::batch::Dataset;
+use training::offline::{self, Act};
+use training::splits::WindowRef;
+use training::train::{Outcome, Prepared, TrainConfig};
+use training::windows::Direction;
+
+/// The seed's offline metrics. Set-level ones (MAE, turn P/R/F1, per-direction MSE, R^2)
+/// pool every validation window; sequence ones (onset delay, lagged error, smoothness) are
+/// computed per recording on its validation windows in time order, then averaged.
+pub struct OfflineReport {
+    pub windows: usize,
+    pub mae: [f64; 3],
+    pub turn: (f64, f64, f64),
+    pub onset_delay_frames: f64,
+    pub lagged: [[f64; 3]; 3],
+    pub smoothness: [f64; 3],
+    pub expert_smoothness: [f64; 3],
+    pub per_direction_mse: [f64; 3],
+    pub r2: [f64; 3],
+}
+
+fn mean_of(v: impl Iterator<Item = f64>) -> f64 {
+    let v: Vec<f64> = v.filter(|x| x.is_finite()).collect();
+    if v.is_empty() {
+        f64::NAN
+    } else {
+        v.iter().sum::<f64>() / v.len() as f64
+    }
+}
+
+pub fn offline_report(ds: &Dataset, val: &[WindowRef], pred: &[Act]) -> OfflineReport {
+    let target: Vec<Act> = val.iter().map(|w| ds.target(w)).collect();
+    let mut seqs: Vec<(Vec<Act>, Vec<Act>)> = Vec::new();
+    for (i, w) in val.iter().enumerate() {
+        if i == 0 || val[i - 1].recording != w.recording {
+            seqs.push((vec![], vec![]));
+        }
+        let s = seqs.last_mut().expect("pushed");
+        s.0.push(pred[i]);
+        s.1.push(target[i]);
+    }
+    let per_seq = |f: &dyn Fn(&[Act], &[Act]) -> [f64; 3]| -> [f64; 3] {
+        let v: Vec<[f64; 3]> = seqs.iter().map(|(p, t)| f(p, t)).collect();
+        [0, 1, 2].map(|c| mean_of(v.iter().map(|x| x[c])))
+    };
+    OfflineReport {
+        windows: val.len(),
+        mae: offline::mae(pred, &target),
+        turn: offline::turn_detection(pred, &target),
+        onset_delay_frames: mean_of(
+            seqs.iter()
+                .filter_map(|(p, t)| offline::turn_onset_delay(p, t))
+                .map(|d| d as f64),
+        ),
+        lagged: [1, 2, 3].map(|k| per_seq(&|p, t| offline::lagged_error(p, t, k))),
+        smoothness: per_seq(&|p, _| offline::smoothness(p)),
+        expert_smoothness: per_seq(&|_, t| offline::smoothness(t)),
+        per_direction_mse: offline::per_direction_mse(pred, &target),
+        r2: offline::r2(pred, &target),
+    }
+}
+
+impl OfflineReport {
+    /// Per-control rows: (metric, [throttle, brake, steer]).
+    pub fn per_control(&self) -> Vec<(String, [f64; 3])> {
+        let mut rows = vec![("mae".to_string(), self.mae)];
+        for (k, l) in self.lagged.iter().enumerate() {
+            rows.push((format!("lagged_error_k{}", k + 1), *l));
+        }
+        rows.push(("smoothness".into(), self.smoothness));
+        rows.push(("expert_smoothness".into(), self.expert_smoothness));
+        rows.push(("r2_dataset".into(), self.r2));
+        rows
+    }
+
+    /// Every value as (metric, component, value).
+    pub fn long(&self) -> Vec<(String, &'static str, f64)> {
+        let mut out = Vec::new();
+        for (name, v) in self.per_control() {
+            for (c, x) in ["throttle", "brake", "steer"].into_iter().zip(v) {
+                out.push((name.clone(), c, x));
+            }
+        }
+        let (p, r, f1) = self.turn;
+        out.push(("turn_detection".into(), "precision", p));
+        out.push(("turn_detection".into(), "recall", r));
+        out.push(("turn_detection".into(), "f1", f1));
+        out.push((
+            "turn_onset_delay_frames".into(),
+            "mean",
+            self.onset_delay_frames,
+        ));
+        for (d, x) in ["left", "straight", "right"]
+            .into_iter()
+            .zip(self.per_direction_mse)
+        {
+            out.push(("mse_by_direction".into(), d, x));
+        }
+        out
+    }
+
+    /// `metric,component,value`, one value a row (pandas: `pivot`).
+    pub fn csv(&self) -> String {
+        let mut s = format!(
+            "# {} validation windows\nmetric,component,value\n",
+            self.windows
+        );
+        for (m, c, v) in self.long() {
+            s.push_str(&format!("{m},{c},{v:.6}\n"));
+        }
+        s
+    }
+}
+
+fn f4(x: f64) -> String {
+    if x.is_finite() {
+        format!("{x:.4}")
+    } else {
+        "-".into()
+    }
+}
+pub struct CardInputs<'a> {
+    pub name: &'a str,
+    pub config_path: &'a Path,
+    pub config_text: &'a str,
+    pub cfg: &'a TrainConfig,
+    pub prepared: &'a Prepared,
+    pub params: usize,
+    pub outcome: &'a Outcome,
+    pub report: &'a OfflineReport,
+    pub onnx_sha256: &'a str,
+    pub parity_max_abs: f64,
+    pub parity_windows: usize,
+    pub revision: &'a str,
+    pub created_utc: &'a str,
+}
+
+fn direction_mix(ws: &[WindowRef]) -> String {
+    let n = ws.len().max(1) as f64;
+    let share =
+        |d: Direction| 100.0 * ws.iter().filter(|w| w.window.direction == d).count() as f64 / n;
+    format!(
+        "{} windows: left {:.1} %, straight {:.1} %, right {:.1} %",
+        ws.len(),
+        share(Direction::Left),
+        share(Direction::Straight),
+        share(Direction::Right)
+    )
+}
+
+pub fn model_card(c: &CardInputs) -> String {
+    let p = c.prepared;
+    let rows: Vec<_> = p.recordings.iter().map(|&i| &p.dataset.rows[i]).collect();
+    let mut towns: Vec<&str> = rows.iter().map(|r| r.town.as_str()).collect();
+    towns.sort();
+    towns.dedup();
+    let frames: usize = rows.iter().map(|r| r.frames).sum();
+    let maneuvers = |m: &str| rows.iter().filter(|r| r.verified.to_string() == m).count();
+    let last = c.outcome.history.last();
+    let mut s = format!(
+        "# Model card: `{name}`\n\n\
+         A behavioural-cloning driving policy for roadtest's observation contract\n\
+         `roadtest.obs.v1`, trained by `roadtest train --config {cfg}`. Every number below\n\
+         was written by that command (closed-loop results: by `roadtest evaluate`).\n\n\
+         ## Provenance\n\n\
+         | | |\n|---|---|\n\
+         | git revision | `{rev}` |\n| created (UTC) | {created} |\n| config | `{cfg}` (seed {seed}) |\n\
+         | parameters | {params} |\n| policy.onnx sha256 | `{sha}` |\n\n\
+         ## Data\n\n\
+         - Dataset `{dataset}`: {nrec} recordings from {towns}, {frames} frames ({minutes:.1} min at 20 Hz).\n\
+         - Verified maneuvers of the recordings: left {l}, straight {st}, right {r}.\n\
+         - Split `{split:?}`: train {train}; validation {val}.\n\n\
+         ## Training\n\n\
+         - {steps} steps of batch {batch} (runs of {run} consecutive windows), Adam lr {lr}, the seed's loss\n  \
+         (Huber on throttle and brake, squared error on steer); {epochs} epochs.\n\
+         - Training time {secs:.0} s on this machine ({wps:.1} windows/s); final train loss {tl:.5},\n  \
+         validation loss {vl:.5} (on {evalw} fixed validation windows). Curve: `curve.png`, history: `metrics.csv`.\n\n\
+         ## Offline metrics (whole validation split, {vw} windows)\n\n\
+         | metric | throttle | brake | steer |\n|---|---|---|---|\n",
+        name = c.name,
+        cfg = c.config_path.display(),
+        rev = c.revision,
+        created = c.created_utc,
+        seed = c.cfg.train.seed,
+        params = c.params,
+        sha = c.onnx_sha256,
+        dataset = p.dataset.dir.display(),
+        nrec = rows.len(),
+        towns = towns.join(", "),
+        frames = frames,
+        minutes = frames as f64 * 0.05 / 60.0,
+        l = maneuvers("Left"),
+        st = maneuvers("Straight"),
+        r = maneuvers("Right"),
+        split = c.cfg.data.split,
+        train = direction_mix(&p.split.train),
+        val = direction_mix(&p.split.val),
+        steps = c.cfg.train.steps,
+        batch = c.cfg.train.batch,
+        run = c.cfg.train.run,
+        lr = c.cfg.train.learning_rate,
+        epochs = last.map_or(0, |r| r.epoch),
+        secs = c.outcome.train_seconds,
+        wps = c.outcome.windows_per_s,
+        tl = last.map_or(f64::NAN, |r| r.train_loss),
+        vl = last.map_or(f64::NAN, |r| r.val_loss),
+        evalw = (c.cfg.train.eval_batches * c.cfg.train.batch).min(p.split.val.len()),
+        vw = c.report.windows,
+    );
+    for (name, v) in c.report.per_control() {
+        s.push_str(&format!(
+            "| {name} | {} | {} | {} |\n",
+            f4(v[0]),
+            f4(v[1]),
+            f4(v[2])
+        ));
+    }
+    let r = c.report;
+    s.push_str(&format!(
+        "\nTurn detection (|steer| > 0.1): precision {}, recall {}, F1 {}; mean turn-onset delay\n\
+         {} frames. MSE over all controls by target direction: left {}, straight {}, right {}.\n\
+         Lagged error, smoothness and onset delay are per recording (its validation windows in\n\
+         time order), then averaged; the rest pool all windows. `expert_smoothness` is the same\n\
+         measure on the expert's actions.\n\n",
+        f4(r.turn.0),
+        f4(r.turn.1),
+        f4(r.turn.2),
+        f4(r.onset_delay_frames),
+        f4(r.per_direction_mse[0]),
+        f4(r.per_direction_mse[1]),
+        f4(r.per_direction_mse[2]),
+    ));
+    s.push_str(&format!(
+        "## Export\n\n\
+         ONNX opset 17 written node by node by `training::export`, inputs `rgb`, `lidar`, `telemetry`,\n\
+         `waypoints` (channels-last, batch axis `batch`), output `action` [batch, 3]. Run in the\n\
+         evaluation engine (tract) on {} real validation windows at batch 1: max |trainer - engine| =\n\
+         {:.2e} (limit 1e-5).\n\n\
+         ## Configuration\n\n```toml\n{}```\n",
+        c.parity_windows,
+        c.parity_max_abs,
+        c.config_text
+    ));
+    s
+}

@@ -1,0 +1,29 @@
+//! Helpers the end-to-end tests share: run the binary, get a clean scratch folder.
+
+#![allow(dead_code)]
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+pub fn roadtest(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_roadtest"))
+        .args(args)
+        .output()
+        .expect("runs")
+}
+
+/// An empty folder of this name under the test target directory.
+pub fn scratch(name: &str) -> PathBuf {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+pub fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+pub fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}

@@ -1,0 +1,182 @@
+//! End-to-end tests of `roadtest train`: a tiny model trains on a small real collection,
+//! exports an ONNX file that the evaluation engine runs with the trainer's outputs (the
+//! parity check fails the command above 1e-5), and writes its metrics, curve and model
+//! card; bad configurations, a missing dataset and an empty split are clear errors.
+
+mod common;
+
+use common::{roadtest, scratch, stderr, stdout};
+
+#[test]
+fn a_tiny_model_trains_exports_with_parity_and_drives_an_episode() {
+    let data = scratch("train-data");
+    let out = scratch("train-out");
+    let bundle = scratch("train-bundle");
+    let o = roadtest(&[
+        "collect",
+        "--towns",
+        "town-a",
+        "--frames",
+        "80",
+        "--retries",
+        "2",
+        "--max-spawns",
+        "4",
+        "--out",
+        data.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = roadtest(&[
+        "train",
+        "--config",
+        "tests/data/tiny-train.toml",
+        "--dataset",
+        data.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--export",
+        bundle.to_str().unwrap(),
+        "--parity-windows",
+        "8",
+    ]);
+    assert!(o.status.success(), "{}\n{}", stdout(&o), stderr(&o));
+    let text = stdout(&o);
+    assert!(text.contains("export parity max |diff|"), "{text}");
+    let metrics = std::fs::read_to_string(out.join("metrics.csv")).unwrap();
+    let lines: Vec<&str> = metrics.lines().collect();
+    assert_eq!(lines[0], training::train::HISTORY_COLUMNS);
+    assert_eq!(lines.len(), 3, "evaluated at steps 2 and 4: {metrics}");
+    for f in [
+        "policy.onnx",
+        "policy.toml",
+        "model_card.md",
+        "offline.csv",
+        "curve.png",
+        "curve.svg",
+    ] {
+        assert!(bundle.join(f).is_file(), "{f} exported");
+    }
+    assert!(out.join("checkpoints/step_000002.bpk").is_file());
+    let card = std::fs::read_to_string(bundle.join("model_card.md")).unwrap();
+    assert!(card.contains("max |trainer - engine|"), "{card}");
+    let offline = std::fs::read_to_string(bundle.join("offline.csv")).unwrap();
+    assert!(offline.contains("\nr2_dataset,"), "{offline}");
+
+    // The exported policy runs closed-loop through the evaluation engine.
+    let run = scratch("train-eval");
+    let o = roadtest(&[
+        "evaluate",
+        "--protocol",
+        "tests/data/mini-routes.toml",
+        "--policy",
+        bundle.join("policy.toml").to_str().unwrap(),
+        "--engine",
+        "tract",
+        "--out",
+        run.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let episodes = std::fs::read_to_string(run.join("episodes.csv")).unwrap();
+    assert!(episodes.lines().count() > 1, "{episodes}");
+    assert!(!episodes.contains("policy-failure"), "{episodes}");
+
+    // The same config and data give the same weights: the exported files are equal.
+    let again = scratch("train-out-again");
+    let o = roadtest(&[
+        "train",
+        "--config",
+        "tests/data/tiny-train.toml",
+        "--dataset",
+        data.to_str().unwrap(),
+        "--out",
+        again.to_str().unwrap(),
+        "--parity-windows",
+        "2",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let losses = |dir: &std::path::Path| -> Vec<String> {
+        let text = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+        // Drop the two timing columns.
+        text.lines()
+            .map(|l| l.rsplitn(3, ',').nth(2).unwrap().to_string())
+            .collect()
+    };
+    assert_eq!(losses(&out), losses(&again), "same seed, same losses");
+    // Checkpoints carry burn's random parameter ids; the exported weights must match.
+    assert_eq!(
+        std::fs::read(out.join("policy.onnx")).unwrap(),
+        std::fs::read(again.join("policy.onnx")).unwrap(),
+        "same seed, same weights"
+    );
+
+    // A missing dataset and an empty split are errors that say what to do.
+    let o = roadtest(&[
+        "train",
+        "--config",
+        "tests/data/tiny-train.toml",
+        "--dataset",
+        "/nonexistent/dataset",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("manifest.csv") && stderr(&o).contains("roadtest collect"),
+        "{}",
+        stderr(&o)
+    );
+    let cfg = scratch("train-empty-split");
+    std::fs::create_dir_all(&cfg).unwrap();
+    let text = std::fs::read_to_string("tests/data/tiny-train.toml")
+        .unwrap()
+        .replace(
+            "split = \"per-recording\"",
+            "split = \"held-out-route\"\nval_share = 0.0001",
+        );
+    std::fs::write(cfg.join("held-out.toml"), text).unwrap();
+    let o = roadtest(&[
+        "train",
+        "--config",
+        cfg.join("held-out.toml").to_str().unwrap(),
+        "--dataset",
+        data.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("no validation windows"),
+        "{}",
+        stderr(&o)
+    );
+}
+
+#[test]
+fn bad_configs_name_the_file_and_key() {
+    let dir = scratch("train-bad-config");
+    std::fs::create_dir_all(&dir).unwrap();
+    let good = std::fs::read_to_string("tests/data/tiny-train.toml").unwrap();
+    for (name, text, want) in [
+        (
+            "unknown-key.toml",
+            good.replace("run = 8", "run = 8\nmomentum = 0.9"),
+            "momentum",
+        ),
+        (
+            "zero-steps.toml",
+            good.replace("steps = 4", "steps = 0"),
+            "train.steps",
+        ),
+        (
+            "no-inputs.toml",
+            good.replace(
+                "rgb = true\nlidar = true\nwaypoints = true\ntelemetry = true",
+                "rgb = false\nlidar = false\nwaypoints = false\ntelemetry = false",
+            ),
+            "every input",
+        ),
+    ] {
+        let path = dir.join(name);
+        std::fs::write(&path, text).unwrap();
+        let o = roadtest(&["train", "--config", path.to_str().unwrap()]);
+        assert_eq!(o.status.code(), Some(2), "{name}: {}", stderr(&o));
+        let e = stderr(&o);
+        assert!(e.contains(name) && e.contains(want), "{name}: {e}");
+    }
+}

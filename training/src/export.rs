@@ -1,0 +1,364 @@
+//! ONNX export of a trained [`Model`], written node by node (burn-onnx 0.22's exporter
+//! cannot lower global average pooling, LayerNorm or the attention's transposes; see
+//! ../shared/notes/training.md). Inputs and output carry the contract's names and shapes,
+//! channels-last, with a symbolic batch axis `batch`:
+//! `rgb [batch,5,96,96,3]`, `lidar [batch,5,64,64,1]`, `telemetry [batch,5,5]`,
+//! `waypoints [batch,5,25,3]` -> `action [batch,3]` (an input the model does not read is
+//! left out). Opset 17 (LayerNormalization).
+
+use burn::module::Param;
+use burn::nn::conv::Conv2d;
+use burn::nn::{LayerNorm, Linear};
+use burn::tensor::Tensor;
+use prost::Message;
+
+use crate::model::{BEV_PX, Block, Encoder, K, Model, RGB_PX, positional_code};
+use crate::onnx_proto::*;
+
+pub const OPSET: i64 = 17;
+/// burn's LayerNorm epsilon (the default; the trainer does not change it).
+pub const LAYER_NORM_EPSILON: f32 = 1e-5;
+
+fn values<const D: usize>(p: &Param<Tensor<D>>) -> (Vec<i64>, Vec<f32>) {
+    let t = p.val();
+    let dims = t.dims().iter().map(|&d| d as i64).collect();
+    let v = t
+        .into_data()
+        .convert::<f32>()
+        .try_to_vec::<f32>()
+        .expect("f32 parameters");
+    (dims, v)
+}
+
+fn attr_int(name: &str, i: i64) -> AttributeProto {
+    AttributeProto {
+        name: name.into(),
+        i,
+        r#type: ATTR_INT,
+        ..Default::default()
+    }
+}
+
+fn attr_ints(name: &str, ints: &[i64]) -> AttributeProto {
+    AttributeProto {
+        name: name.into(),
+        ints: ints.to_vec(),
+        r#type: ATTR_INTS,
+        ..Default::default()
+    }
+}
+
+fn attr_float(name: &str, f: f32) -> AttributeProto {
+    AttributeProto {
+        name: name.into(),
+        f,
+        r#type: ATTR_FLOAT,
+        ..Default::default()
+    }
+}
+
+#[derive(Default)]
+struct Graph {
+    nodes: Vec<NodeProto>,
+    inits: Vec<TensorProto>,
+}
+
+impl Graph {
+    fn init(&mut self, name: &str, dims: Vec<i64>, data: &[f32]) -> String {
+        self.inits.push(TensorProto {
+            dims,
+            data_type: FLOAT,
+            name: name.into(),
+            raw_data: data.iter().flat_map(|x| x.to_le_bytes()).collect(),
+        });
+        name.into()
+    }
+
+    fn ints(&mut self, name: &str, data: &[i64]) -> String {
+        self.inits.push(TensorProto {
+            dims: vec![data.len() as i64],
+            data_type: INT64,
+            name: name.into(),
+            raw_data: data.iter().flat_map(|x| x.to_le_bytes()).collect(),
+        });
+        name.into()
+    }
+
+    fn param<const D: usize>(&mut self, name: &str, p: &Param<Tensor<D>>) -> String {
+        let (dims, v) = values(p);
+        self.init(name, dims, &v)
+    }
+
+    fn node(
+        &mut self,
+        op: &str,
+        name: &str,
+        inputs: &[&str],
+        attrs: Vec<AttributeProto>,
+    ) -> String {
+        let out = format!("{name}_out");
+        self.nodes.push(NodeProto {
+            input: inputs.iter().map(|s| s.to_string()).collect(),
+            output: vec![out.clone()],
+            name: name.into(),
+            op_type: op.into(),
+            attribute: attrs,
+        });
+        out
+    }
+
+    fn reshape(&mut self, name: &str, x: &str, shape: &[i64]) -> String {
+        let s = self.ints(&format!("{name}_shape"), shape);
+        self.node("Reshape", name, &[x, &s], vec![])
+    }
+
+    /// x @ W + b (burn's Linear weight is [in, out]: MatMul takes it as it is).
+    fn linear(&mut self, name: &str, x: &str, l: &Linear) -> String {
+        let w = self.param(&format!("{name}.weight"), &l.weight);
+        let y = self.node("MatMul", &format!("{name}_matmul"), &[x, &w], vec![]);
+        match &l.bias {
+            Some(b) => {
+                let b = self.param(&format!("{name}.bias"), b);
+                self.node("Add", &format!("{name}_add"), &[&y, &b], vec![])
+            }
+            None => y,
+        }
+    }
+
+    fn relu(&mut self, name: &str, x: &str) -> String {
+        self.node("Relu", name, &[x], vec![])
+    }
+
+    fn conv(&mut self, name: &str, x: &str, c: &Conv2d) -> String {
+        let w = self.param(&format!("{name}.weight"), &c.weight);
+        let mut inputs = vec![x.to_string(), w];
+        if let Some(b) = &c.bias {
+            inputs.push(self.param(&format!("{name}.bias"), b));
+        }
+        let refs: Vec<&str> = inputs.iter().map(|s| s.as_str()).collect();
+        self.node(
+            "Conv",
+            name,
+            &refs,
+            vec![
+                attr_ints("kernel_shape", &[3, 3]),
+                attr_ints("strides", &[2, 2]),
+                attr_ints("pads", &[1, 1, 1, 1]),
+            ],
+        )
+    }
+
+    fn layer_norm(&mut self, name: &str, x: &str, n: &LayerNorm) -> String {
+        let g = self.param(&format!("{name}.gamma"), &n.gamma);
+        let mut inputs = vec![x.to_string(), g];
+        if let Some(b) = &n.beta {
+            inputs.push(self.param(&format!("{name}.beta"), b));
+        }
+        let refs: Vec<&str> = inputs.iter().map(|s| s.as_str()).collect();
+        self.node(
+            "LayerNormalization",
+            name,
+            &refs,
+            vec![
+                attr_int("axis", -1),
+                attr_float("epsilon", LAYER_NORM_EPSILON),
+            ],
+        )
+    }
+
+    /// Contract input [batch, K, px, px, c] -> [batch, K, channels].
+    fn encoder(&mut self, name: &str, input: &str, e: &Encoder, px: i64, c: i64) -> String {
+        let x = self.reshape(&format!("{name}_frames"), input, &[-1, px, px, c]);
+        let mut x = self.node(
+            "Transpose",
+            &format!("{name}_nchw"),
+            &[&x],
+            vec![attr_ints("perm", &[0, 3, 1, 2])],
+        );
+        for (i, conv) in e.convs.iter().enumerate() {
+            let y = self.conv(&format!("{name}.conv{i}"), &x, conv);
+            x = self.relu(&format!("{name}.relu{i}"), &y);
+        }
+        let p = self.node("GlobalAveragePool", &format!("{name}_gap"), &[&x], vec![]);
+        let width = e.convs.last().map_or(0, |c| c.weight.val().dims()[0]) as i64;
+        self.reshape(&format!("{name}_windows"), &p, &[-1, K as i64, width])
+    }
+
+    fn block(&mut self, name: &str, x: &str, b: &Block, d: i64) -> String {
+        let (h, dk) = (b.heads as i64, d / b.heads as i64);
+        let k = K as i64;
+        let heads = |g: &mut Graph, which: &str, l: &Linear, perm: &[i64]| {
+            let y = g.linear(&format!("{name}.{which}"), x, l);
+            let y = g.reshape(&format!("{name}.{which}_heads"), &y, &[-1, k, h, dk]);
+            g.node(
+                "Transpose",
+                &format!("{name}.{which}_t"),
+                &[&y],
+                vec![attr_ints("perm", perm)],
+            )
+        };
+        let q = heads(self, "query", &b.query, &[0, 2, 1, 3]);
+        let kt = heads(self, "key", &b.key, &[0, 2, 3, 1]);
+        let v = heads(self, "value", &b.value, &[0, 2, 1, 3]);
+        let s = self.node("MatMul", &format!("{name}.scores"), &[&q, &kt], vec![]);
+        let scale = self.init(
+            &format!("{name}.scale"),
+            vec![],
+            &[1.0 / (dk as f32).sqrt()],
+        );
+        let s = self.node("Mul", &format!("{name}.scaled"), &[&s, &scale], vec![]);
+        let a = self.node(
+            "Softmax",
+            &format!("{name}.softmax"),
+            &[&s],
+            vec![attr_int("axis", -1)],
+        );
+        let a = self.node("MatMul", &format!("{name}.attend"), &[&a, &v], vec![]);
+        let a = self.node(
+            "Transpose",
+            &format!("{name}.merge_t"),
+            &[&a],
+            vec![attr_ints("perm", &[0, 2, 1, 3])],
+        );
+        let a = self.reshape(&format!("{name}.merge"), &a, &[-1, k, d]);
+        let a = self.linear(&format!("{name}.output"), &a, &b.output);
+        let x1 = self.node("Add", &format!("{name}.residual1"), &[x, &a], vec![]);
+        let x1 = self.layer_norm(&format!("{name}.norm1"), &x1, &b.norm1);
+        let f = self.linear(&format!("{name}.ff1"), &x1, &b.ff1);
+        let f = self.relu(&format!("{name}.ff_relu"), &f);
+        let f = self.linear(&format!("{name}.ff2"), &f, &b.ff2);
+        let x2 = self.node("Add", &format!("{name}.residual2"), &[&x1, &f], vec![]);
+        self.layer_norm(&format!("{name}.norm2"), &x2, &b.norm2)
+    }
+}
+
+fn value_info(name: &str, dims: &[Option<i64>]) -> ValueInfoProto {
+    ValueInfoProto {
+        name: name.into(),
+        r#type: Some(TypeProto {
+            tensor_type: Some(TensorTypeProto {
+                elem_type: FLOAT,
+                shape: Some(TensorShapeProto {
+                    dim: dims
+                        .iter()
+                        .map(|d| match d {
+                            Some(v) => Dimension {
+                                dim_value: Some(*v),
+                                dim_param: None,
+                            },
+                            None => Dimension {
+                                dim_value: None,
+                                dim_param: Some("batch".into()),
+                            },
+                        })
+                        .collect(),
+                }),
+            }),
+        }),
+    }
+}
+
+/// The ONNX file's bytes. `metadata` lands in the model's metadata_props (provenance).
+pub fn onnx_bytes(model: &Model, metadata: &[(String, String)]) -> Vec<u8> {
+    let mut g = Graph::default();
+    let (k, d) = (K as i64, model.d_model as i64);
+    let mut inputs = Vec::new();
+    let mut parts = Vec::new();
+    if let Some(e) = &model.rgb {
+        inputs.push(value_info(
+            "rgb",
+            &[
+                None,
+                Some(k),
+                Some(RGB_PX as i64),
+                Some(RGB_PX as i64),
+                Some(3),
+            ],
+        ));
+        parts.push(g.encoder("rgb", "rgb", e, RGB_PX as i64, 3));
+    }
+    if let Some(e) = &model.lidar {
+        inputs.push(value_info(
+            "lidar",
+            &[
+                None,
+                Some(k),
+                Some(BEV_PX as i64),
+                Some(BEV_PX as i64),
+                Some(1),
+            ],
+        ));
+        parts.push(g.encoder("lidar", "lidar", e, BEV_PX as i64, 1));
+    }
+    if let Some(l) = &model.waypoints {
+        inputs.push(value_info("waypoints", &[None, Some(k), Some(25), Some(3)]));
+        let x = g.reshape("waypoints_flat", "waypoints", &[-1, k, 75]);
+        let y = g.linear("waypoints.dense", &x, l);
+        parts.push(g.relu("waypoints.relu", &y));
+    }
+    if let Some(l) = &model.telemetry {
+        inputs.push(value_info("telemetry", &[None, Some(k), Some(5)]));
+        let y = g.linear("telemetry.dense", "telemetry", l);
+        parts.push(g.relu("telemetry.relu", &y));
+    }
+    let refs: Vec<&str> = parts.iter().map(|s| s.as_str()).collect();
+    let x = g.node("Concat", "features", &refs, vec![attr_int("axis", 2)]);
+    let x = g.linear("proj", &x, &model.proj);
+    let pos = g.init(
+        "positional_code",
+        vec![k, d],
+        &positional_code(K, model.d_model),
+    );
+    let mut x = g.node("Add", "positioned", &[&x, &pos], vec![]);
+    for (i, b) in model.blocks.iter().enumerate() {
+        x = g.block(&format!("block{i}"), &x, b, d);
+    }
+    let last = g.ints("last_frame", &[K as i64 - 1]);
+    let x = g.node("Gather", "last", &[&x, &last], vec![attr_int("axis", 1)]);
+    let x = g.reshape("last_flat", &x, &[-1, d]);
+    let x = g.linear("head1", &x, &model.head1);
+    let x = g.relu("head_relu", &x);
+    let a = g.linear("head2", &x, &model.head2);
+    let (s0, s2, s3, ax) = (
+        g.ints("s0", &[0]),
+        g.ints("s2", &[2]),
+        g.ints("s3", &[3]),
+        g.ints("ax1", &[1]),
+    );
+    let pedals = g.node("Slice", "pedals", &[&a, &s0, &s2, &ax], vec![]);
+    let steer = g.node("Slice", "steer", &[&a, &s2, &s3, &ax], vec![]);
+    let pedals = g.node("Sigmoid", "pedals_sigmoid", &[&pedals], vec![]);
+    let steer = g.node("Tanh", "steer_tanh", &[&steer], vec![]);
+    g.nodes.push(NodeProto {
+        input: vec![pedals, steer],
+        output: vec!["action".into()],
+        name: "action".into(),
+        op_type: "Concat".into(),
+        attribute: vec![attr_int("axis", 1)],
+    });
+    let model_proto = ModelProto {
+        ir_version: 8,
+        producer_name: "roadtest".into(),
+        producer_version: env!("CARGO_PKG_VERSION").into(),
+        doc_string: "roadtest behavioural-cloning policy (contract roadtest.obs.v1)".into(),
+        graph: Some(GraphProto {
+            node: g.nodes,
+            name: "policy".into(),
+            initializer: g.inits,
+            input: inputs,
+            output: vec![value_info("action", &[None, Some(3)])],
+        }),
+        opset_import: vec![OperatorSetIdProto {
+            domain: String::new(),
+            version: OPSET,
+        }],
+        metadata_props: metadata
+            .iter()
+            .map(|(key, value)| StringStringEntryProto {
+                key: key.clone(),
+                value: value.clone(),
+            })
+            .collect(),
+    };
+    model_proto.encode_to_vec()
+}

@@ -1,0 +1,349 @@
+//! The seed's policy network in burn, sized by a [`ModelConfig`]: per-frame RGB and LiDAR
+//! encoders (three stride-2 3x3 convolutions + global average pooling), dense layers on
+//! waypoints and telemetry, a projection to `d_model` plus a fixed sinusoidal code, post-norm
+//! Transformer blocks over the K frames, and a head on the last frame giving
+//! (sigmoid throttle, sigmoid brake, tanh steer).
+//!
+//! The attention is written out (query/key/value/output projections, scaled dot product,
+//! softmax) rather than taken from burn's `MultiHeadAttention`: the ONNX exporter
+//! ([`crate::export`]) writes the same operations node by node, and burn's module defaults
+//! to dropout 0.1, which the seed's model does not have.
+
+use burn::module::Module;
+use burn::nn::conv::{Conv2d, Conv2dConfig};
+use burn::nn::{LayerNorm, LayerNormConfig, Linear, LinearConfig, PaddingConfig2d};
+use burn::tensor::activation::{relu, sigmoid, softmax};
+use burn::tensor::{Device, Int, Tensor, TensorData};
+use serde::{Deserialize, Serialize};
+
+use crate::batch::Batch;
+
+pub const K: usize = bench_core::obs::HISTORY_K;
+pub const RGB_PX: usize = bench_core::obs::CAMERA_OBS_PX;
+pub const BEV_PX: usize = bench_core::obs::BEV_CELLS;
+pub const WAYPOINT_FEATURES: usize = bench_core::obs::WAYPOINTS * 3;
+pub const TELEMETRY_FEATURES: usize = 5;
+
+/// The network's size and which contract inputs it reads (the rest are switched off, for
+/// ablations; at least one must stay on).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelConfig {
+    pub rgb: bool,
+    pub lidar: bool,
+    pub waypoints: bool,
+    pub telemetry: bool,
+    /// Output channels of the three convolutions of each image encoder.
+    pub conv_channels: [usize; 3],
+    /// Units of the dense layers on waypoints and on telemetry.
+    pub dense_units: usize,
+    pub d_model: usize,
+    pub heads: usize,
+    pub feed_forward: usize,
+    pub blocks: usize,
+    pub head_hidden: usize,
+}
+
+impl ModelConfig {
+    /// The per-frame feature width entering the projection.
+    pub fn frame_features(&self) -> usize {
+        let c = self.conv_channels[2];
+        (self.rgb as usize + self.lidar as usize) * c
+            + (self.waypoints as usize + self.telemetry as usize) * self.dense_units
+    }
+
+    /// What is wrong with this configuration, naming the key.
+    pub fn check(&self) -> Result<(), String> {
+        if !(self.rgb || self.lidar || self.waypoints || self.telemetry) {
+            return Err(
+                "model: every input is switched off (rgb, lidar, waypoints, telemetry)".into(),
+            );
+        }
+        let positive = [
+            ("conv_channels[0]", self.conv_channels[0]),
+            ("conv_channels[1]", self.conv_channels[1]),
+            ("conv_channels[2]", self.conv_channels[2]),
+            ("dense_units", self.dense_units),
+            ("d_model", self.d_model),
+            ("heads", self.heads),
+            ("feed_forward", self.feed_forward),
+            ("head_hidden", self.head_hidden),
+        ];
+        for (key, v) in positive {
+            if v == 0 {
+                return Err(format!("model.{key}: must be at least 1"));
+            }
+        }
+        if self.d_model % self.heads != 0 {
+            return Err(format!(
+                "model.heads: {} does not divide model.d_model {}",
+                self.heads, self.d_model
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The fixed positional code: `sin(t / 10000^(i/d))` at even i, `cos` of the same at i + 1.
+pub fn positional_code(k: usize, d: usize) -> Vec<f32> {
+    let mut pos = vec![0f32; k * d];
+    for t in 0..k {
+        for i in (0..d).step_by(2) {
+            let a = t as f64 / 10000f64.powf(i as f64 / d as f64);
+            pos[t * d + i] = a.sin() as f32;
+            if i + 1 < d {
+                pos[t * d + i + 1] = a.cos() as f32;
+            }
+        }
+    }
+    pos
+}
+
+#[derive(Module, Debug)]
+pub struct Encoder {
+    pub convs: Vec<Conv2d>,
+}
+
+impl Encoder {
+    fn new(in_channels: usize, channels: [usize; 3], device: &Device) -> Self {
+        let mut convs = Vec::new();
+        let mut c_in = in_channels;
+        for c in channels {
+            convs.push(
+                Conv2dConfig::new([c_in, c], [3, 3])
+                    .with_stride([2, 2])
+                    .with_padding(PaddingConfig2d::Explicit(1, 1, 1, 1))
+                    .init(device),
+            );
+            c_in = c;
+        }
+        Self { convs }
+    }
+
+    /// [N, C, H, W] -> [N, channels[2]].
+    fn forward(&self, mut x: Tensor<4>) -> Tensor<2> {
+        for conv in &self.convs {
+            x = relu(conv.forward(x));
+        }
+        let [n, c, h, w] = x.dims();
+        x.reshape([n, c, h * w]).mean_dim(2).reshape([n, c])
+    }
+}
+
+#[derive(Module, Debug)]
+pub struct Block {
+    pub query: Linear,
+    pub key: Linear,
+    pub value: Linear,
+    pub output: Linear,
+    pub norm1: LayerNorm,
+    pub ff1: Linear,
+    pub ff2: Linear,
+    pub norm2: LayerNorm,
+    pub heads: usize,
+}
+
+impl Block {
+    fn new(c: &ModelConfig, device: &Device) -> Self {
+        let d = c.d_model;
+        Self {
+            query: LinearConfig::new(d, d).init(device),
+            key: LinearConfig::new(d, d).init(device),
+            value: LinearConfig::new(d, d).init(device),
+            output: LinearConfig::new(d, d).init(device),
+            norm1: LayerNormConfig::new(d).init(device),
+            ff1: LinearConfig::new(d, c.feed_forward).init(device),
+            ff2: LinearConfig::new(c.feed_forward, d).init(device),
+            norm2: LayerNormConfig::new(d).init(device),
+            heads: c.heads,
+        }
+    }
+
+    /// Post-norm: x = LN(x + MHA(x)); x = LN(x + FF(x)). x: [B, K, D].
+    fn forward(&self, x: Tensor<3>) -> Tensor<3> {
+        let [b, k, d] = x.dims();
+        let (h, dk) = (self.heads, d / self.heads);
+        let split = |t: Tensor<3>| t.reshape([b, k, h, dk]).swap_dims(1, 2);
+        let q = split(self.query.forward(x.clone()));
+        let kk = split(self.key.forward(x.clone()));
+        let v = split(self.value.forward(x.clone()));
+        let scores = q
+            .matmul(kk.transpose())
+            .mul_scalar(1.0 / (dk as f64).sqrt());
+        let att = softmax(scores, 3)
+            .matmul(v)
+            .swap_dims(1, 2)
+            .reshape([b, k, d]);
+        let x = self.norm1.forward(x + self.output.forward(att));
+        let ff = self.ff2.forward(relu(self.ff1.forward(x.clone())));
+        self.norm2.forward(x + ff)
+    }
+}
+
+#[derive(Module, Debug)]
+pub struct Model {
+    pub rgb: Option<Encoder>,
+    pub lidar: Option<Encoder>,
+    pub waypoints: Option<Linear>,
+    pub telemetry: Option<Linear>,
+    pub proj: Linear,
+    pub blocks: Vec<Block>,
+    pub head1: Linear,
+    pub head2: Linear,
+    pub d_model: usize,
+}
+
+impl Model {
+    /// A freshly initialised model (burn's default initialisers; seed the device first for
+    /// a reproducible start).
+    pub fn new(c: &ModelConfig, device: &Device) -> Self {
+        Self {
+            rgb: c.rgb.then(|| Encoder::new(3, c.conv_channels, device)),
+            lidar: c.lidar.then(|| Encoder::new(1, c.conv_channels, device)),
+            waypoints: c
+                .waypoints
+                .then(|| LinearConfig::new(WAYPOINT_FEATURES, c.dense_units).init(device)),
+            telemetry: c
+                .telemetry
+                .then(|| LinearConfig::new(TELEMETRY_FEATURES, c.dense_units).init(device)),
+            proj: LinearConfig::new(c.frame_features(), c.d_model).init(device),
+            blocks: (0..c.blocks).map(|_| Block::new(c, device)).collect(),
+            head1: LinearConfig::new(c.d_model, c.head_hidden).init(device),
+            head2: LinearConfig::new(c.head_hidden, 3).init(device),
+            d_model: c.d_model,
+        }
+    }
+
+    /// Actions [B, 3] for a batch. Each distinct frame is encoded once and gathered into
+    /// its windows, so overlapping windows share the encoders' work.
+    pub fn forward(&self, batch: &Batch, device: &Device) -> Tensor<2> {
+        let (b, u) = (batch.windows, batch.frames);
+        let gather =
+            Tensor::<1, Int>::from_data(TensorData::new(batch.gather.clone(), [b * K]), device);
+        let mut parts: Vec<Tensor<3>> = Vec::new();
+        let image = |enc: &Encoder, data: &[f32], c: usize, px: usize| {
+            let x = Tensor::<4>::from_data(TensorData::new(data.to_vec(), [u, c, px, px]), device);
+            let f = enc.forward(x);
+            let width = f.dims()[1];
+            f.select(0, gather.clone()).reshape([b, K, width])
+        };
+        if let Some(enc) = &self.rgb {
+            parts.push(image(enc, &batch.rgb, 3, RGB_PX));
+        }
+        if let Some(enc) = &self.lidar {
+            parts.push(image(enc, &batch.lidar, 1, BEV_PX));
+        }
+        let dense = |l: &Linear, data: &[f32], n: usize| {
+            let x = Tensor::<3>::from_data(TensorData::new(data.to_vec(), [b, K, n]), device);
+            relu(l.forward(x))
+        };
+        if let Some(l) = &self.waypoints {
+            parts.push(dense(l, &batch.waypoints, WAYPOINT_FEATURES));
+        }
+        if let Some(l) = &self.telemetry {
+            parts.push(dense(l, &batch.telemetry, TELEMETRY_FEATURES));
+        }
+        let pos = Tensor::<3>::from_data(
+            TensorData::new(positional_code(K, self.d_model), [1, K, self.d_model]),
+            device,
+        );
+        let mut x = self.proj.forward(Tensor::cat(parts, 2)) + pos;
+        for block in &self.blocks {
+            x = block.forward(x);
+        }
+        let last = x.narrow(1, K - 1, 1).reshape([b, self.d_model]);
+        let a = self.head2.forward(relu(self.head1.forward(last)));
+        Tensor::cat(
+            vec![sigmoid(a.clone().narrow(1, 0, 2)), a.narrow(1, 2, 1).tanh()],
+            1,
+        )
+    }
+}
+
+/// The seed's loss: Huber (delta 1) on throttle and brake plus squared error on steer,
+/// each averaged over the batch. `pred` and `target` are [B, 3].
+pub fn seed_loss(pred: Tensor<2>, target: Tensor<2>) -> Tensor<1> {
+    let e = pred - target;
+    let pedals = e.clone().narrow(1, 0, 2);
+    let a = pedals.abs();
+    let q = a.clone().clamp_max(1.0);
+    let huber = q.clone().mul(q.clone()).mul_scalar(0.5) + (a - q);
+    let steer = e.narrow(1, 2, 1);
+    let b = huber.dims()[0] as f64;
+    huber.sum().div_scalar(b) + steer.clone().mul(steer).mean()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn seed_config() -> ModelConfig {
+        ModelConfig {
+            rgb: true,
+            lidar: true,
+            waypoints: true,
+            telemetry: true,
+            conv_channels: [32, 64, 128],
+            dense_units: 32,
+            d_model: 256,
+            heads: 4,
+            feed_forward: 512,
+            blocks: 2,
+            head_hidden: 128,
+        }
+    }
+
+    #[test]
+    fn the_seed_config_counts_1_358_211_parameters() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/seed.toml");
+        let c = crate::train::TrainConfig::from_file(std::path::Path::new(path)).unwrap();
+        assert_eq!(c.model, seed_config());
+        let m = Model::new(&c.model, &Device::flex());
+        assert_eq!(m.num_params(), 1_358_211);
+        // The breakdown of ../shared/notes/training.md: per-modality encoders and a block.
+        assert_eq!(m.rgb.as_ref().unwrap().num_params(), 93_248);
+        assert_eq!(m.lidar.as_ref().unwrap().num_params(), 92_672);
+        assert_eq!(m.blocks[0].num_params(), 527_104);
+    }
+
+    #[test]
+    fn positional_code_has_known_values() {
+        let p = positional_code(5, 4);
+        // t = 0: sin 0, cos 0; t = 1, i = 2: 1 / 10000^(1/2) = 0.01.
+        assert_eq!(&p[0..4], &[0.0, 1.0, 0.0, 1.0]);
+        assert!((p[4] - 1f32.sin()).abs() < 1e-7);
+        assert!((p[6] - 0.01f32.sin()).abs() < 1e-7);
+        assert!((p[7] - 0.01f32.cos()).abs() < 1e-7);
+    }
+
+    #[test]
+    fn seed_loss_is_huber_on_pedals_and_squared_error_on_steer() {
+        let d = Device::flex();
+        let pred = Tensor::<2>::from_data(
+            TensorData::new(vec![0.5f32, 0.0, 0.3, 1.0, 3.0, -0.2], [2, 3]),
+            &d,
+        );
+        let target = Tensor::<2>::from_data(
+            TensorData::new(vec![0.0f32, 0.0, 0.0, 0.0, 0.0, 0.0], [2, 3]),
+            &d,
+        );
+        // Pedals: 0.5 * 0.25 + 0 + 0.5 * 1 + (3 - 0.5) = 3.125, / 2 = 1.5625.
+        // Steer: (0.09 + 0.04) / 2 = 0.065.
+        let loss: f32 = seed_loss(pred, target).into_scalar();
+        assert!((loss - 1.6275).abs() < 1e-6, "{loss}");
+    }
+
+    #[test]
+    fn switched_off_inputs_shrink_the_projection_and_a_config_with_none_is_refused() {
+        let mut c = seed_config();
+        c.rgb = false;
+        c.lidar = false;
+        assert_eq!(c.frame_features(), 64);
+        c.waypoints = false;
+        c.telemetry = false;
+        assert!(c.check().unwrap_err().contains("every input"));
+        let mut c = seed_config();
+        c.heads = 3;
+        assert!(c.check().unwrap_err().contains("model.heads"));
+    }
+}

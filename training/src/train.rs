@@ -1,0 +1,394 @@
+//! Behavioural cloning: a TOML configuration (data, model, optimisation), the loop (the
+//! seed's loss, Adam, evaluation every N steps on M validation batches, checkpoints), the
+//! metric history, and predictions for the offline metrics.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use burn::module::Module;
+use burn::optim::{AdamConfig, GradientsParams};
+use burn::tensor::{Device, Tensor, TensorData};
+use serde::{Deserialize, Serialize};
+
+use crate::batch::{self, Dataset, Images, Sampler};
+use crate::model::{Model, ModelConfig, seed_loss};
+use crate::splits::{
+    Split, WindowRef, held_out_route_split, per_recording_split, subset_by_minutes,
+};
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrainConfig {
+    pub data: DataConfig,
+    pub model: ModelConfig,
+    pub train: OptimConfig,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub enum SplitKind {
+    /// The seed's: per recording and direction, the first 70 % of windows train.
+    PerRecording,
+    /// Whole recordings validate (about `val_share` of them, chosen by name).
+    HeldOutRoute,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DataConfig {
+    /// The `roadtest collect --out` folder (relative to the working directory).
+    pub dataset: PathBuf,
+    pub split: SplitKind,
+    #[serde(default = "default_val_share")]
+    pub val_share: f64,
+    /// Train on a subset of about this many minutes of driving (all if absent).
+    #[serde(default)]
+    pub minutes: Option<f64>,
+}
+
+fn default_val_share() -> f64 {
+    0.2
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OptimConfig {
+    pub seed: u64,
+    pub steps: usize,
+    /// Windows per step (the seed: 409).
+    pub batch: usize,
+    pub learning_rate: f64,
+    /// Consecutive windows drawn together; they share frames (1 = independent windows).
+    pub run: usize,
+    pub eval_every: usize,
+    pub eval_batches: usize,
+    pub checkpoint_every: usize,
+}
+
+impl TrainConfig {
+    pub fn parse(text: &str, source: &str) -> Result<Self, String> {
+        let c: Self =
+            toml::from_str(text).map_err(|e| format!("{source}: {}", e.to_string().trim_end()))?;
+        c.model.check().map_err(|e| format!("{source}: {e}"))?;
+        let t = &c.train;
+        for (key, v) in [
+            ("steps", t.steps),
+            ("batch", t.batch),
+            ("run", t.run),
+            ("eval_every", t.eval_every),
+            ("eval_batches", t.eval_batches),
+            ("checkpoint_every", t.checkpoint_every),
+        ] {
+            if v == 0 {
+                return Err(format!("{source}: train.{key}: must be at least 1"));
+            }
+        }
+        if !(t.learning_rate > 0.0 && t.learning_rate.is_finite()) {
+            return Err(format!(
+                "{source}: train.learning_rate: must be a positive number"
+            ));
+        }
+        if !(0.0..1.0).contains(&c.data.val_share) || c.data.val_share == 0.0 {
+            return Err(format!("{source}: data.val_share: must be in (0, 1)"));
+        }
+        if let Some(m) = c.data.minutes
+            && !(m > 0.0 && m.is_finite())
+        {
+            return Err(format!("{source}: data.minutes: must be a positive number"));
+        }
+        Ok(c)
+    }
+
+    pub fn from_file(path: &Path) -> Result<Self, String> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
+        Self::parse(&text, &path.display().to_string())
+    }
+
+    pub fn images(&self) -> Images {
+        Images {
+            rgb: self.model.rgb,
+            lidar: self.model.lidar,
+        }
+    }
+}
+
+/// The loaded dataset and its split.
+pub struct Prepared {
+    pub dataset: Dataset,
+    pub split: Split,
+    /// Recordings used (indices into the manifest).
+    pub recordings: Vec<usize>,
+}
+
+pub fn prepare(c: &TrainConfig, dataset_dir: &Path) -> Result<Prepared, String> {
+    let rows = batch::read_manifest(dataset_dir)?;
+    let recordings = match c.data.minutes {
+        Some(m) => subset_by_minutes(&rows, m),
+        None => (0..rows.len()).collect(),
+    };
+    let dataset = Dataset::open(dataset_dir, rows, &recordings)?;
+    let labels = dataset.labels();
+    let split = match c.data.split {
+        SplitKind::PerRecording => per_recording_split(&labels, &recordings),
+        SplitKind::HeldOutRoute => {
+            held_out_route_split(&dataset.rows, &labels, &recordings, c.data.val_share)
+        }
+    };
+    let manifest = dataset_dir.join("manifest.csv");
+    if split.train.is_empty() {
+        return Err(format!(
+            "{}: the {:?} split has no training windows ({} recordings chosen)",
+            manifest.display(),
+            c.data.split,
+            recordings.len()
+        ));
+    }
+    if split.val.is_empty() {
+        return Err(format!(
+            "{}: the {:?} split has no validation windows ({} recordings chosen); use more recordings or another split",
+            manifest.display(),
+            c.data.split,
+            recordings.len()
+        ));
+    }
+    Ok(Prepared {
+        dataset,
+        split,
+        recordings,
+    })
+}
+
+/// One row of `metrics.csv`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HistoryRow {
+    pub step: usize,
+    pub epoch: u64,
+    pub train_loss: f64,
+    pub val_loss: f64,
+    pub val_mae: [f64; 3],
+    pub elapsed_s: f64,
+    pub windows_per_s: f64,
+}
+
+pub const HISTORY_COLUMNS: &str = "step,epoch,train_loss,val_loss,val_mae_throttle,val_mae_brake,val_mae_steer,elapsed_s,windows_per_s";
+
+pub fn history_csv(rows: &[HistoryRow]) -> String {
+    let mut s = format!("{HISTORY_COLUMNS}\n");
+    for r in rows {
+        s.push_str(&format!(
+            "{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.1},{:.1}\n",
+            r.step,
+            r.epoch,
+            r.train_loss,
+            r.val_loss,
+            r.val_mae[0],
+            r.val_mae[1],
+            r.val_mae[2],
+            r.elapsed_s,
+            r.windows_per_s
+        ));
+    }
+    s
+}
+
+/// What the loop reports to its caller after every step.
+pub struct Progress<'a> {
+    pub step: usize,
+    pub steps: usize,
+    pub train_loss: f64,
+    pub evaluated: Option<&'a HistoryRow>,
+}
+
+pub struct Outcome {
+    pub model: Model,
+    pub history: Vec<HistoryRow>,
+    /// Wall time of the training steps alone (evaluation excluded).
+    pub train_seconds: f64,
+    pub windows_per_s: f64,
+}
+
+fn target_tensor(b: &batch::Batch, device: &Device) -> Tensor<2> {
+    Tensor::<2>::from_data(TensorData::new(b.target.clone(), [b.windows, 3]), device)
+}
+
+/// Predictions for `windows`, in order, from a model in validation mode.
+pub fn predict(
+    model: &Model,
+    ds: &Dataset,
+    windows: &[WindowRef],
+    images: Images,
+    batch: usize,
+) -> Vec<[f32; 3]> {
+    let m = model.valid();
+    let device = m.head2.weight.val().device();
+    let mut out = Vec::with_capacity(windows.len());
+    for chunk in windows.chunks(batch.max(1)) {
+        let b = batch::build(ds, chunk, images);
+        let v = m
+            .forward(&b, &device)
+            .into_data()
+            .try_to_vec::<f32>()
+            .expect("f32 actions");
+        out.extend(v.chunks_exact(3).map(|a| [a[0], a[1], a[2]]));
+    }
+    out
+}
+
+/// The validation subset evaluated during training: the same windows every time.
+fn eval_windows(c: &TrainConfig, val: &[WindowRef]) -> Vec<WindowRef> {
+    let n = (c.train.eval_batches * c.train.batch).min(val.len());
+    Sampler::new(val, c.train.run, c.train.seed ^ 0x5EED).next_batch(n)
+}
+
+fn evaluate(
+    model: &Model,
+    ds: &Dataset,
+    windows: &[WindowRef],
+    c: &TrainConfig,
+) -> (f64, [f64; 3]) {
+    let pred = predict(model, ds, windows, c.images(), c.train.batch);
+    let target: Vec<[f32; 3]> = windows.iter().map(|w| ds.target(w)).collect();
+    let device = Device::flex();
+    let flat =
+        |v: &[[f32; 3]]| Tensor::<2>::from_data(TensorData::new(v.concat(), [v.len(), 3]), &device);
+    let loss: f32 = seed_loss(flat(&pred), flat(&target)).into_scalar();
+    (loss as f64, crate::offline::mae(&pred, &target))
+}
+
+/// Train from scratch. Checkpoints go to `out/checkpoints/step_NNNNNN.bpk`.
+pub fn train(
+    c: &TrainConfig,
+    p: &Prepared,
+    device: &Device,
+    out: &Path,
+    on_step: &mut dyn FnMut(&Progress),
+) -> Result<Outcome, String> {
+    device.seed(c.train.seed);
+    let mut model = Model::new(&c.model, device);
+    let mut optim = AdamConfig::new().init();
+    let mut sampler = Sampler::new(&p.split.train, c.train.run, c.train.seed);
+    let eval_set = eval_windows(c, &p.split.val);
+    let checkpoints = out.join("checkpoints");
+    std::fs::create_dir_all(&checkpoints)
+        .map_err(|e| format!("{}: cannot create: {e}", checkpoints.display()))?;
+    let mut history = Vec::new();
+    let (mut train_seconds, mut windows_done) = (0.0f64, 0usize);
+    let (mut loss_sum, mut loss_n) = (0.0f64, 0usize);
+    for step in 1..=c.train.steps {
+        let t0 = Instant::now();
+        let ws = sampler.next_batch(c.train.batch);
+        let b = batch::build(&p.dataset, &ws, c.images());
+        let loss = seed_loss(model.forward(&b, device), target_tensor(&b, device));
+        let grads = GradientsParams::from_grads(loss.backward(), &model);
+        model = optim.step(c.train.learning_rate, model, grads);
+        let loss_value = loss.into_scalar::<f32>() as f64;
+        train_seconds += t0.elapsed().as_secs_f64();
+        windows_done += ws.len();
+        if !loss_value.is_finite() {
+            return Err(format!(
+                "training diverged at step {step}: the loss is {loss_value}; lower train.learning_rate"
+            ));
+        }
+        loss_sum += loss_value;
+        loss_n += 1;
+        let mut evaluated = None;
+        if step % c.train.eval_every == 0 || step == c.train.steps {
+            let (val_loss, val_mae) = evaluate(&model, &p.dataset, &eval_set, c);
+            history.push(HistoryRow {
+                step,
+                epoch: sampler.epoch,
+                train_loss: loss_sum / loss_n as f64,
+                val_loss,
+                val_mae,
+                elapsed_s: train_seconds,
+                windows_per_s: windows_done as f64 / train_seconds,
+            });
+            (loss_sum, loss_n) = (0.0, 0);
+            evaluated = history.last();
+        }
+        if step % c.train.checkpoint_every == 0 || step == c.train.steps {
+            let path = checkpoints.join(format!("step_{step:06}.bpk"));
+            model
+                .clone()
+                .save_file(&path)
+                .map_err(|e| format!("{}: cannot write checkpoint: {e:?}", path.display()))?;
+        }
+        on_step(&Progress {
+            step,
+            steps: c.train.steps,
+            train_loss: loss_value,
+            evaluated,
+        });
+    }
+    Ok(Outcome {
+        model,
+        history,
+        train_seconds,
+        windows_per_s: windows_done as f64 / train_seconds.max(1e-9),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const GOOD: &str = r#"
+[data]
+dataset = "data/demos"
+split = "per-recording"
+
+[model]
+rgb = true
+lidar = true
+waypoints = true
+telemetry = true
+conv_channels = [8, 8, 8]
+dense_units = 8
+d_model = 16
+heads = 2
+feed_forward = 16
+blocks = 1
+head_hidden = 8
+
+[train]
+seed = 1
+steps = 10
+batch = 4
+learning_rate = 3e-3
+run = 4
+eval_every = 5
+eval_batches = 1
+checkpoint_every = 10
+"#;
+
+    #[test]
+    fn a_good_config_parses_and_bad_keys_and_values_are_named() {
+        let c = TrainConfig::parse(GOOD, "good.toml").unwrap();
+        assert_eq!(c.model.d_model, 16);
+        assert_eq!(c.data.val_share, 0.2);
+        let e = TrainConfig::parse(&GOOD.replace("run = 4", "run = 4\nlr = 1"), "bad.toml")
+            .unwrap_err();
+        assert!(e.contains("bad.toml") && e.contains("lr"), "{e}");
+        let e =
+            TrainConfig::parse(&GOOD.replace("steps = 10", "steps = 0"), "bad.toml").unwrap_err();
+        assert!(e.contains("train.steps"), "{e}");
+        let e =
+            TrainConfig::parse(&GOOD.replace("per-recording", "random"), "bad.toml").unwrap_err();
+        assert!(e.contains("random"), "{e}");
+        let e =
+            TrainConfig::parse(&GOOD.replace("heads = 2", "heads = 3"), "bad.toml").unwrap_err();
+        assert!(e.contains("model.heads"), "{e}");
+    }
+
+    #[test]
+    fn a_missing_dataset_is_a_clear_error() {
+        let c = TrainConfig::parse(GOOD, "good.toml").unwrap();
+        let dir = std::env::temp_dir().join("roadtest-no-such-dataset");
+        let e = prepare(&c, &dir).err().unwrap();
+        assert!(
+            e.contains("manifest.csv") && e.contains("roadtest collect"),
+            "{e}"
+        );
+    }
+}
