@@ -62,7 +62,7 @@ fn windows_per_s(
     run: usize,
     steps: usize,
 ) -> f64 {
-    let device = Device::flex().autodiff();
+    let device = Device::default().autodiff();
     device.seed(1);
     let mut model = Model::new(&c.model, &device);
     let mut optim = AdamConfig::new().init();

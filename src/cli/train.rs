@@ -104,10 +104,12 @@ pub fn run(args: TrainArgs) -> Result<ExitCode> {
     std::fs::create_dir_all(&out).with_context(|| format!("{}: cannot create", out.display()))?;
     let t_load = Instant::now();
     let prepared: Prepared = train::prepare(&cfg, &dataset_dir).map_err(BadInput)?;
-    let device = Device::flex().autodiff();
+    // burn's default device: a GPU backend when the training crate is built with `cuda` or
+    // `wgpu` (or BURN_DEVICE names one), else the flex CPU backend.
+    let device = Device::default().autodiff();
     let params = training::model::Model::new(&cfg.model, &Device::flex()).num_params();
     println!(
-        "{name}: {params} parameters; {} recordings loaded in {:.1} s; {} train / {} validation windows",
+        "{name}: {params} parameters on {device:?}; {} recordings loaded in {:.1} s; {} train / {} validation windows",
         prepared.recordings.len(),
         t_load.elapsed().as_secs_f64(),
         prepared.split.train.len(),
