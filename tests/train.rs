@@ -26,19 +26,28 @@ fn a_tiny_model_trains_exports_with_parity_and_drives_an_episode() {
         data.to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let o = roadtest(&[
-        "train",
-        "--config",
-        "tests/data/tiny-train.toml",
-        "--dataset",
-        data.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--export",
-        bundle.to_str().unwrap(),
-        "--parity-windows",
-        "8",
-    ]);
+    let train = |out: &std::path::Path, extra: &[&str]| {
+        let mut args = vec![
+            "train",
+            "--config",
+            "tests/data/tiny-train.toml",
+            "--dataset",
+            data.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        roadtest(&args)
+    };
+    let o = train(
+        &out,
+        &[
+            "--export",
+            bundle.to_str().unwrap(),
+            "--parity-windows",
+            "8",
+        ],
+    );
     assert!(o.status.success(), "{}\n{}", stdout(&o), stderr(&o));
     let text = stdout(&o);
     assert!(text.contains("export parity max |diff|"), "{text}");
@@ -82,17 +91,7 @@ fn a_tiny_model_trains_exports_with_parity_and_drives_an_episode() {
 
     // The same config and data give the same weights: the exported files are equal.
     let again = scratch("train-out-again");
-    let o = roadtest(&[
-        "train",
-        "--config",
-        "tests/data/tiny-train.toml",
-        "--dataset",
-        data.to_str().unwrap(),
-        "--out",
-        again.to_str().unwrap(),
-        "--parity-windows",
-        "2",
-    ]);
+    let o = train(&again, &["--parity-windows", "2"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let losses = |dir: &std::path::Path| -> Vec<String> {
         let text = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();

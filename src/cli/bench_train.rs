@@ -7,12 +7,12 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use anyhow::Result;
-use training::batch::{self, Dataset, Images, Recording, Sampler};
-use training::burn::optim::{AdamConfig, GradientsParams};
-use training::burn::tensor::{Device, Tensor, TensorData};
-use training::model::{BEV_PX, Model, RGB_PX, seed_loss};
+use training::batch::{self, Dataset, Recording, Sampler};
+use training::burn::optim::AdamConfig;
+use training::burn::tensor::Device;
+use training::model::{BEV_PX, Model, RGB_PX};
 use training::splits::WindowRef;
-use training::train::TrainConfig;
+use training::train::{self, TrainConfig};
 use training::windows::{Direction, Window};
 
 use super::BadInput;
@@ -67,21 +67,12 @@ fn windows_per_s(
     let mut model = Model::new(&c.model, &device);
     let mut optim = AdamConfig::new().init();
     let mut sampler = Sampler::new(windows, run, 1);
-    let images = Images {
-        rgb: c.model.rgb,
-        lidar: c.model.lidar,
-    };
     let mut rates = Vec::new();
     for i in 0..=steps {
         let t = Instant::now();
         let ws = sampler.next_batch(batch_n);
-        let b = batch::build(ds, &ws, images);
-        let target =
-            Tensor::<2>::from_data(TensorData::new(b.target.clone(), [b.windows, 3]), &device);
-        let loss = seed_loss(model.forward(&b, &device), target);
-        let grads = GradientsParams::from_grads(loss.backward(), &model);
-        model = optim.step(c.train.learning_rate, model, grads);
-        let _: f32 = loss.into_scalar();
+        let b = batch::build(ds, &ws, c.images());
+        (model, _) = train::step(model, &mut optim, &b, c.train.learning_rate, &device);
         if i > 0 {
             rates.push(batch_n as f64 / t.elapsed().as_secs_f64());
         }
@@ -110,7 +101,7 @@ pub fn bench_train(
         .collect();
     println!(
         "training throughput, batch {batch_n}, median of {steps} steps, {} threads (synthetic recordings)",
-        rayon_threads()
+        super::jobs_or_all_cores(None)
     );
     println!(
         "{:<22} {:>10} {:>16} {:>14} {:>10}",
@@ -143,10 +134,4 @@ pub fn bench_train(
         );
     }
     Ok(ExitCode::SUCCESS)
-}
-
-fn rayon_threads() -> usize {
-    std::thread::available_parallelism()
-        .map(|n| n.get())
-        .unwrap_or(1)
 }

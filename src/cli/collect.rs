@@ -61,7 +61,7 @@ pub fn run(ctx: &Context, args: CollectArgs) -> Result<ExitCode> {
             BadInput("--frames must be in 1..=100000 and --retries at least 1".into()).into(),
         );
     }
-    let manifest = args.out.join("manifest.csv");
+    let manifest = args.out.join(dataset::MANIFEST_FILE);
     if manifest.exists() && !args.resume {
         return Err(BadInput(format!(
             "{}: holds a collection; pass --resume to continue it, or choose another --out",

@@ -187,16 +187,12 @@ pub fn run(args: TrainArgs) -> Result<ExitCode> {
     let onnx_path = out.join("policy.onnx");
     write(&onnx_path, &onnx)?;
     let step = (val.len() / args.parity_windows.max(1)).max(1);
-    let sample: Vec<WindowRef> = val
-        .iter()
+    let picked: Vec<usize> = (0..val.len())
         .step_by(step)
         .take(args.parity_windows)
-        .copied()
         .collect();
-    let sample_pred: Vec<[f32; 3]> = sample
-        .iter()
-        .map(|w| pred[val.iter().position(|v| v == w).expect("sampled from val")])
-        .collect();
+    let sample: Vec<WindowRef> = picked.iter().map(|&i| val[i]).collect();
+    let sample_pred: Vec<[f32; 3]> = picked.iter().map(|&i| pred[i]).collect();
     let max_diff = parity(&onnx_path, &prepared.dataset, &sample, &sample_pred)?;
     let manifest = format!(
         "# The policy `roadtest train --config {}` exported.\n[policy]\nname = \"{name}\"\nmodel = \"policy.onnx\"\ncontract = \"roadtest.obs.v1\"\nhistory_k = 5\n",

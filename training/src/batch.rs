@@ -15,13 +15,13 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use safetensors::{Dtype, SafeTensors};
 
-use crate::dataset::{MANIFEST_COLUMNS, ManifestRow, RECORDINGS_DIR};
+use crate::dataset::{MANIFEST_COLUMNS, MANIFEST_FILE, ManifestRow, RECORDINGS_DIR};
 use crate::model::{BEV_PX, K, RGB_PX, TELEMETRY_FEATURES, WAYPOINT_FEATURES};
-use crate::splits::WindowRef;
+use crate::splits::{WindowRef, decode_directions};
 use crate::windows::Direction;
 
 /// One recording's frames, as stored.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub struct Recording {
     pub frames: usize,
     pub rgb: Vec<u8>,
@@ -42,7 +42,7 @@ pub struct Dataset {
 
 /// The rows of `DIR/manifest.csv`.
 pub fn read_manifest(dir: &Path) -> Result<Vec<ManifestRow>, String> {
-    let path = dir.join("manifest.csv");
+    let path = dir.join(MANIFEST_FILE);
     let text = std::fs::read_to_string(&path).map_err(|e| {
         format!(
             "{}: cannot read the dataset manifest ({e}); make one with `roadtest collect --out {}`",
@@ -106,18 +106,7 @@ pub fn load_recording(dir: &Path, row: &ManifestRow) -> Result<Recording, String
     let st = SafeTensors::deserialize(&bytes)
         .map_err(|e| format!("{}: not a safetensors file: {e}", path.display()))?;
     let n = row.frames;
-    let directions = tensor(&st, &path, "direction", Dtype::U8, &[n])?
-        .iter()
-        .map(|&d| match d {
-            0 => Ok(Direction::Left),
-            1 => Ok(Direction::Straight),
-            2 => Ok(Direction::Right),
-            other => Err(format!(
-                "{}: tensor `direction` holds {other}; expected 0, 1 or 2",
-                path.display()
-            )),
-        })
-        .collect::<Result<Vec<_>, _>>()?;
+    let directions = decode_directions(tensor(&st, &path, "direction", Dtype::U8, &[n])?, &path)?;
     Ok(Recording {
         frames: n,
         rgb: tensor(&st, &path, "rgb", Dtype::U8, &[n, RGB_PX, RGB_PX, 3])?.to_vec(),
@@ -143,16 +132,7 @@ impl Dataset {
             .par_iter()
             .map(|&i| load_recording(dir, &rows[i]).map(|r| (i, r)))
             .collect::<Result<_, _>>()?;
-        let empty = Recording {
-            frames: 0,
-            rgb: vec![],
-            lidar: vec![],
-            telemetry: vec![],
-            waypoints: vec![],
-            actions: vec![],
-            directions: vec![],
-        };
-        let mut recordings = vec![empty; rows.len()];
+        let mut recordings = vec![Recording::default(); rows.len()];
         for (i, r) in loaded {
             recordings[i] = r;
         }

@@ -26,6 +26,7 @@ use crate::capture::Capture;
 use crate::windows::{Direction, windows};
 
 pub const RECORDINGS_DIR: &str = "recordings";
+pub const MANIFEST_FILE: &str = "manifest.csv";
 pub const MANIFEST_COLUMNS: &str = "recording,town,spawn_index,feasible,planned,verified,dpsi0_deg,lateral_m,longitudinal_m,frames,minutes,attempts,windows_left,windows_straight,windows_right";
 
 /// One recording's manifest row.

@@ -98,8 +98,12 @@ pub fn read_directions(dataset: &Path, recording: &str) -> Result<Vec<Direction>
     let t = st
         .tensor("direction")
         .map_err(|e| format!("{}: tensor `direction`: {e}", path.display()))?;
-    t.data()
-        .iter()
+    decode_directions(t.data(), &path)
+}
+
+/// A recording's `direction` tensor (0 left, 1 straight, 2 right) as directions.
+pub fn decode_directions(data: &[u8], path: &Path) -> Result<Vec<Direction>, String> {
+    data.iter()
         .map(|&d| match d {
             0 => Ok(Direction::Left),
             1 => Ok(Direction::Straight),

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use burn::module::Module;
-use burn::optim::{AdamConfig, GradientsParams};
+use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::tensor::{Device, Tensor, TensorData};
 use serde::{Deserialize, Serialize};
 
@@ -135,7 +135,7 @@ pub fn prepare(c: &TrainConfig, dataset_dir: &Path) -> Result<Prepared, String> 
             held_out_route_split(&dataset.rows, &labels, &recordings, c.data.val_share)
         }
     };
-    let manifest = dataset_dir.join("manifest.csv");
+    let manifest = dataset_dir.join(crate::dataset::MANIFEST_FILE);
     if split.train.is_empty() {
         return Err(format!(
             "{}: the {:?} split has no training windows ({} recordings chosen)",
@@ -212,6 +212,21 @@ fn target_tensor(b: &batch::Batch, device: &Device) -> Tensor<2> {
     Tensor::<2>::from_data(TensorData::new(b.target.clone(), [b.windows, 3]), device)
 }
 
+/// One optimisation step on a batch: the seed's loss, backward, Adam. Returns the updated
+/// model and the batch's loss.
+pub fn step(
+    model: Model,
+    optim: &mut ModuleOptimizer,
+    b: &batch::Batch,
+    learning_rate: f64,
+    device: &Device,
+) -> (Model, f64) {
+    let loss = seed_loss(model.forward(b, device), target_tensor(b, device));
+    let grads = GradientsParams::from_grads(loss.backward(), &model);
+    let model = optim.step(learning_rate, model, grads);
+    (model, loss.into_scalar::<f32>() as f64)
+}
+
 /// Predictions for `windows`, in order, from a model in validation mode.
 pub fn predict(
     model: &Model,
@@ -279,10 +294,8 @@ pub fn train(
         let t0 = Instant::now();
         let ws = sampler.next_batch(c.train.batch);
         let b = batch::build(&p.dataset, &ws, c.images());
-        let loss = seed_loss(model.forward(&b, device), target_tensor(&b, device));
-        let grads = GradientsParams::from_grads(loss.backward(), &model);
-        model = optim.step(c.train.learning_rate, model, grads);
-        let loss_value = loss.into_scalar::<f32>() as f64;
+        let loss_value;
+        (model, loss_value) = self::step(model, &mut optim, &b, c.train.learning_rate, device);
         train_seconds += t0.elapsed().as_secs_f64();
         windows_done += ws.len();
         if !loss_value.is_finite() {
