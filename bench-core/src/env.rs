@@ -9,7 +9,8 @@ use crate::contract;
 use crate::geom::{Point2, Pose2, Vector3};
 use crate::map::LaneTracker;
 use crate::monitor::{Monitor, MonitorStep, RoutePath};
-use crate::obs::{self, CAMERA_OBS_PX, HISTORY_K, History, WAYPOINT_SPACING_M, WAYPOINTS};
+use crate::contract::encode::{self as obs, History};
+use crate::contract::{CAMERA_OBS_PX, HISTORY_K, TELEMETRY_FEATURES, WAYPOINT_SPACING_M, WAYPOINTS};
 use crate::policy::{Action, Inputs, Observation, Privileged};
 use crate::sensors::{CAMERA_MOUNT_M, Camera, LIDAR_MOUNT_M, Lidar, Lighting};
 use crate::sim::{Control, Scene, VehicleSpec, VehicleState, World};
@@ -52,12 +53,60 @@ pub struct EpisodeStart {
     pub seed: u64,
 }
 
+/// The paper's randomised start (its route generator's, used by the route protocols
+/// too): heading, lateral (positive to the left, internal frame) and longitudinal offsets
+/// from a start pose.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StartPerturbation {
+    /// Heading offset, degrees, counter-clockwise.
+    pub dpsi_deg: f64,
+    /// Lateral offset, metres, positive to the left.
+    pub lateral_m: f64,
+    /// Longitudinal offset, metres, positive forward.
+    pub longitudinal_m: f64,
+}
+
+impl StartPerturbation {
+    /// The paper's half-ranges: dpsi ~ U(-3, 3) deg, lateral ~ U(-0.25, 0.25) m,
+    /// longitudinal ~ U(-0.5, 0.5) m.
+    pub const HALF_RANGE: Self = Self {
+        dpsi_deg: 3.0,
+        lateral_m: 0.25,
+        longitudinal_m: 0.5,
+    };
+
+    /// No perturbation.
+    pub const NONE: Self = Self {
+        dpsi_deg: 0.0,
+        lateral_m: 0.0,
+        longitudinal_m: 0.0,
+    };
+
+    /// Draw the paper's perturbation (heading, then lateral, then longitudinal).
+    pub fn draw(rng: &mut impl rand::Rng) -> Self {
+        let h = Self::HALF_RANGE;
+        Self {
+            dpsi_deg: rng.random_range(-h.dpsi_deg..=h.dpsi_deg),
+            lateral_m: rng.random_range(-h.lateral_m..=h.lateral_m),
+            longitudinal_m: rng.random_range(-h.longitudinal_m..=h.longitudinal_m),
+        }
+    }
+
+    /// The perturbed start pose.
+    pub fn apply(&self, pose: &Pose2) -> Pose2 {
+        Pose2 {
+            position_m: pose.from_local(self.longitudinal_m, self.lateral_m),
+            heading_rad: pose.heading_rad + self.dpsi_deg.to_radians(),
+        }
+    }
+}
+
 /// One frame of every computed input.
 #[derive(Debug, Clone, Default)]
 struct Frame {
     rgb: Vec<f32>,
     lidar: Vec<f32>,
-    telemetry: [f32; 5],
+    telemetry: [f32; TELEMETRY_FEATURES],
     waypoints: Vec<[f32; 3]>,
 }
 
@@ -131,6 +180,13 @@ impl Env {
         self.tracker = LaneTracker::acquire(&self.scene.map, &start.pose);
         self.history.reset();
         self.capture();
+    }
+
+    /// A safety driver's intervention: the car is put back on its route where it had
+    /// progressed to, at rest, facing along the route.
+    pub fn intervene_on_route(&mut self) {
+        let back = self.monitor.path().pose_at(self.monitor.progress_m);
+        self.intervene(&back, 0.0);
     }
 
     /// A safety driver's intervention: the car is put back at `pose` (at `speed_mps`),

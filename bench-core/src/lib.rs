@@ -23,7 +23,6 @@ pub mod fsutil;
 pub mod geom;
 pub mod map;
 pub mod monitor;
-pub mod obs;
 pub mod policy;
 pub mod report;
 pub mod routes;

@@ -1,9 +1,10 @@
-//! The interface between the suite and a driving policy (DESIGN.md §4): observations in
-//! the contract `roadtest.obs.v1`, actions in the contract's convention, and the batched
+//! The interface between the suite and a driving policy: observations in the contract
+//! ([`crate::contract`]), actions in the contract's convention, and the batched
 //! [`Policy`] trait that the expert, ONNX models and baselines implement.
 
 use std::sync::Arc;
 
+use crate::contract::Input;
 use crate::geom::{Pose2, Vector2};
 use crate::monitor::RoutePath;
 
@@ -57,12 +58,14 @@ impl Inputs {
         waypoints: false,
     };
 
-    pub fn union(self, other: Self) -> Self {
+    /// Exactly the inputs listed.
+    pub fn of(inputs: &[Input]) -> Self {
+        let has = |i: Input| inputs.contains(&i);
         Self {
-            rgb: self.rgb || other.rgb,
-            lidar: self.lidar || other.lidar,
-            telemetry: self.telemetry || other.telemetry,
-            waypoints: self.waypoints || other.waypoints,
+            rgb: has(Input::Rgb),
+            lidar: has(Input::Lidar),
+            telemetry: has(Input::Telemetry),
+            waypoints: has(Input::Waypoints),
         }
     }
 }
@@ -96,6 +99,25 @@ pub struct Observation {
     pub privileged: Privileged,
 }
 
+impl Observation {
+    /// All K frames of `input`, oldest first (empty if the input was not computed).
+    pub fn input(&self, input: Input) -> &[f32] {
+        match input {
+            Input::Rgb => &self.rgb,
+            Input::Lidar => &self.lidar,
+            Input::Telemetry => &self.telemetry,
+            Input::Waypoints => &self.waypoints,
+        }
+    }
+
+    /// The newest frame of `input` (empty if the input was not computed).
+    pub fn newest(&self, input: Input) -> &[f32] {
+        let all = self.input(input);
+        let n = input.frame_len();
+        if all.len() < n { &[] } else { &all[all.len() - n..] }
+    }
+}
+
 /// Why a policy could not produce actions.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum PolicyError {
@@ -121,7 +143,7 @@ pub trait Policy: Send {
     fn inputs(&self) -> Inputs;
     /// Frames of history the policy expects.
     fn history_k(&self) -> usize {
-        crate::obs::HISTORY_K
+        crate::contract::HISTORY_K
     }
     /// Forget any state kept for `slot` (a new episode starts there).
     fn reset(&mut self, slot: usize);

@@ -1,17 +1,19 @@
-//! `roadtest evaluate`, `roadtest merge` and `roadtest leaderboard`.
+//! `roadtest evaluate`: arguments, the run directory's set-up, progress and the summary;
+//! the run itself, its files and its report are bench-core's (`eval`).
 
+use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::sync::Mutex;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
-use anyhow::{Context as _, Result, bail};
-use bench_core::eval::{self, Aggregate, EpisodeRecord, Protocol, Town};
+use anyhow::{Result, bail};
+use bench_core::eval::leaderboard::{self, LeaderboardRow};
+use bench_core::eval::rundir::{self, Provenance, RunIdentity};
+use bench_core::eval::{self, Aggregate, EpisodeRecord, EpisodeSpec, Protocol, Town};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 
-use super::rundir::{self, Provenance, RunIdentity};
 use super::towns::resolve_map;
 use super::{BadInput, Context};
 
@@ -89,10 +91,11 @@ fn parse_threshold(s: &str) -> Result<(String, f64), String> {
         .split_once('=')
         .ok_or("expected metric=value, e.g. route_completion=0.9")?;
     let k = k.trim().to_string();
-    if !eval::report::HEADLINE_METRICS.contains(&k.as_str()) {
+    let known = eval::summary::threshold_metrics();
+    if !known.contains(&k.as_str()) {
         return Err(format!(
             "unknown metric {k:?}: expected one of {}",
-            eval::report::HEADLINE_METRICS.join(", ")
+            known.join(", ")
         ));
     }
     let v: f64 = v
@@ -181,20 +184,34 @@ fn town_list(protocol: &Protocol, maps_dir: Option<&Path>) -> Result<Vec<(String
     Ok(out)
 }
 
-pub fn run(ctx: &Context, args: EvaluateArgs) -> Result<ExitCode> {
+/// What a run is about to do: its protocol, policy, episodes and directory.
+struct Plan {
+    protocol: Protocol,
+    policy: policies::LoadedPolicy,
+    vehicle: bench_core::sim::VehicleSpec,
+    towns: Vec<(String, String)>,
+    all_specs: Vec<EpisodeSpec>,
+    specs: Vec<EpisodeSpec>,
+    shard: (usize, usize),
+    id: RunIdentity,
+    out: PathBuf,
+    jobs: usize,
+}
+
+fn plan(ctx: &Context, args: &EvaluateArgs) -> Result<Plan> {
     let (protocol, protocol_file, protocol_sha) = load_protocol(ctx, &args.protocol)?;
     let vehicle = super::load_vehicle(args.vehicle.as_deref())?;
     let policy =
         policies::load(&args.policy, &vehicle, args.engine).map_err(|e| BadInput(e.to_string()))?;
     // Build one instance now: a policy that cannot load fails before any episode.
     (policy.factory)().map_err(|e| BadInput(format!("{}: {e}", args.policy)))?;
-    let towns_named = town_list(&protocol, args.maps_dir.as_deref())?;
-    let names: Vec<String> = towns_named.iter().map(|(n, _)| n.clone()).collect();
+    let towns = town_list(&protocol, args.maps_dir.as_deref())?;
+    let names: Vec<String> = towns.iter().map(|(n, _)| n.clone()).collect();
     let all_specs = protocol.episodes(&names);
-    let (shard_i, shard_n) = args.shard.unwrap_or((0, 1));
-    let specs: Vec<_> = all_specs
+    let shard = args.shard.unwrap_or((0, 1));
+    let specs: Vec<EpisodeSpec> = all_specs
         .iter()
-        .filter(|s| s.index % shard_n == shard_i)
+        .filter(|s| s.index % shard.1 == shard.0)
         .cloned()
         .collect();
     let id = RunIdentity {
@@ -211,89 +228,149 @@ pub fn run(ctx: &Context, args: EvaluateArgs) -> Result<ExitCode> {
             .chars()
             .filter(|c| c.is_ascii_digit())
             .collect();
-        PathBuf::from("runs").join(format!(
-            "{}-{}-{}",
-            protocol.protocol.name,
-            policy.name,
-            &stamp[..14]
-        ))
+        let name = format!("{}-{}-{}", protocol.protocol.name, policy.name, &stamp[..14]);
+        PathBuf::from("runs").join(name)
     });
-    let has_run = out.join("run.toml").exists();
-    if has_run && !args.resume {
+    let jobs = super::jobs_or_all_cores(args.jobs).max(1);
+    Ok(Plan {
+        protocol,
+        policy,
+        vehicle,
+        towns,
+        all_specs,
+        specs,
+        shard,
+        id,
+        out,
+        jobs,
+    })
+}
+
+/// Refuse to overwrite a run, and refuse to resume a run of another protocol, policy
+/// or shard.
+fn check_resume(plan: &Plan, resume: bool) -> Result<()> {
+    let out = &plan.out;
+    let has_run = out.join(rundir::RUN_FILE).exists();
+    if has_run && !resume {
         bail!(BadInput(format!(
             "{}: holds a run already; pass --resume to continue it, or choose another --out",
             out.display()
         )));
     }
-    if args.resume {
-        if !has_run {
-            bail!(BadInput(format!(
-                "--resume: {} holds no run (no run.toml)",
-                out.display()
-            )));
-        }
-        let (old, old_shard) = rundir::read_run_toml(&out)?;
-        let shard = format!("{shard_i}/{shard_n}");
-        let same = old.protocol_sha256 == id.protocol_sha256
-            && old.policy_sha256 == id.policy_sha256
-            && old_shard == shard;
-        if !same {
-            bail!(BadInput(format!(
-                "--resume: {} was run with protocol {} ({}), policy {} ({}), shard {old_shard}; this command differs",
-                out.display(),
-                old.protocol_name,
-                &old.protocol_sha256[..12.min(old.protocol_sha256.len())],
-                old.policy_name,
-                old.policy_sha256,
-            )));
-        }
+    if !resume {
+        return Ok(());
     }
-    std::fs::create_dir_all(out.join(rundir::EPISODES_DIR))
-        .with_context(|| format!("{}: cannot create", out.display()))?;
-    let jobs = super::jobs_or_all_cores(args.jobs).max(1);
+    if !has_run {
+        bail!(BadInput(format!(
+            "--resume: {} holds no run (no run.toml)",
+            out.display()
+        )));
+    }
+    let (old, old_shard) = rundir::read_run_toml(out)?;
+    let same = old.protocol_sha256 == plan.id.protocol_sha256
+        && old.policy_sha256 == plan.id.policy_sha256
+        && old_shard == format!("{}/{}", plan.shard.0, plan.shard.1);
+    if !same {
+        bail!(BadInput(format!(
+            "--resume: {} was run with protocol {} ({}), policy {} ({}), shard {old_shard}; this command differs",
+            out.display(),
+            old.protocol_name,
+            &old.protocol_sha256[..12.min(old.protocol_sha256.len())],
+            old.policy_name,
+            old.policy_sha256,
+        )));
+    }
+    Ok(())
+}
+
+pub fn run(ctx: &Context, args: EvaluateArgs) -> Result<ExitCode> {
+    let plan = plan(ctx, &args)?;
+    check_resume(&plan, args.resume)?;
+    rundir::create(&plan.out)?;
+    let names: Vec<String> = plan.towns.iter().map(|(n, _)| n.clone()).collect();
     rundir::write_run_toml(
-        &out,
+        &plan.out,
         &Provenance {
-            id: &id,
-            shard: (shard_i, shard_n),
-            episodes_in_shard: specs.len(),
-            jobs,
-            seeds: &protocol.protocol.seeds,
+            id: &plan.id,
+            shard: plan.shard,
+            episodes_in_shard: plan.specs.len(),
+            jobs: plan.jobs,
+            seeds: &plan.protocol.protocol.seeds,
             towns: &names,
             policy_spec: &args.policy,
+            contract: bench_core::contract::NAME,
+            git_revision: &super::git_revision(),
         },
     )?;
-    let done: std::collections::BTreeSet<usize> = rundir::read_episodes(&out)?
+    let started = Instant::now();
+    let steps = run_pending(ctx, &plan)?;
+    let wanted: BTreeSet<usize> = plan.specs.iter().map(|s| s.index).collect();
+    let records: Vec<EpisodeRecord> = rundir::read_episodes(&plan.out)?
+        .into_iter()
+        .filter(|r| wanted.contains(&r.index))
+        .collect();
+    if records.len() != plan.specs.len() {
+        bail!(
+            "{}: {} of {} episodes finished",
+            plan.out.display(),
+            records.len(),
+            plan.specs.len()
+        );
+    }
+    let report = rundir::write_outputs(&plan.out, &plan.protocol, &records)?;
+    let secs = started.elapsed().as_secs_f64();
+    print!("{}", report.table());
+    println!(
+        "{} episodes, {} steps in {secs:.1} s ({:.0} steps/s); results in {}",
+        steps.episodes,
+        steps.steps,
+        steps.steps as f64 / secs.max(1e-9),
+        plan.out.display()
+    );
+    write_extras(&args, &plan, &report)?;
+    Ok(check_thresholds(report.overall(), &args.fail_under))
+}
+
+/// What this invocation ran.
+struct Ran {
+    episodes: usize,
+    steps: u64,
+}
+
+/// Run the episodes of the plan that have no file yet, with a progress bar.
+fn run_pending(ctx: &Context, plan: &Plan) -> Result<Ran> {
+    let done: BTreeSet<usize> = rundir::read_episodes(&plan.out)?
         .iter()
         .map(|r| r.index)
         .collect();
-    let pending: Vec<_> = specs
+    let pending: Vec<EpisodeSpec> = plan
+        .specs
         .iter()
         .filter(|s| !done.contains(&s.index))
         .cloned()
         .collect();
-    let needed: std::collections::BTreeSet<&str> =
-        pending.iter().map(|s| s.town.as_str()).collect();
+    let names: Vec<&str> = plan.towns.iter().map(|(n, _)| n.as_str()).collect();
     eprintln!(
         "{}: {} episodes ({} in this shard, {} to run) on {} with {} ({}), {} jobs -> {}",
-        protocol.protocol.name,
-        all_specs.len(),
-        specs.len(),
+        plan.protocol.protocol.name,
+        plan.all_specs.len(),
+        plan.specs.len(),
         pending.len(),
         names.join(", "),
-        policy.name,
-        policy.engine,
-        jobs,
-        out.display()
+        plan.policy.name,
+        plan.policy.engine,
+        plan.jobs,
+        plan.out.display()
     );
+    let needed: BTreeSet<&str> = pending.iter().map(|s| s.town.as_str()).collect();
     let mut towns = Vec::new();
-    for (name, source) in &towns_named {
+    for (name, source) in &plan.towns {
         if needed.contains(name.as_str()) {
             let map = resolve_map(ctx, source)?;
-            towns.push(Town::new(name, map, &protocol).map_err(BadInput)?);
+            towns.push(Town::new(name, map, &plan.protocol).map_err(BadInput)?);
         }
     }
-    let bar = ProgressBar::new(specs.len() as u64).with_position(done.len() as u64);
+    let bar = ProgressBar::new(plan.specs.len() as u64).with_position(done.len() as u64);
     bar.set_style(
         ProgressStyle::with_template(
             "{bar:32} {pos}/{len} episodes  {elapsed_precise}  ETA {eta}  {msg}",
@@ -302,147 +379,54 @@ pub fn run(ctx: &Context, args: EvaluateArgs) -> Result<ExitCode> {
     );
     let steps = AtomicU64::new(0);
     let started = Instant::now();
-    let write_err: Mutex<Option<String>> = Mutex::new(None);
-    let factory = |/* per worker */| (policy.factory)();
+    let factory = || (plan.policy.factory)();
     let result = eval::run_all(
-        &protocol,
+        &plan.protocol,
         &towns,
         &pending,
-        jobs,
+        plan.jobs,
         &factory,
-        &vehicle,
+        &plan.vehicle,
         &|rec: EpisodeRecord| {
             let total = steps.fetch_add(rec.steps, Ordering::Relaxed) + rec.steps;
-            rundir::write_episode(&out, &rec).map_err(|e| {
-                let msg = format!("{}: cannot write episode {}: {e}", out.display(), rec.index);
-                *write_err.lock().expect("lock") = Some(msg.clone());
-                msg
-            })?;
+            rundir::write_episode(&plan.out, &rec).map_err(|e| e.to_string())?;
             bar.inc(1);
-            bar.set_message(format!(
-                "{:.0} steps/s",
-                total as f64 / started.elapsed().as_secs_f64().max(1e-9)
-            ));
+            let rate = total as f64 / started.elapsed().as_secs_f64().max(1e-9);
+            bar.set_message(format!("{rate:.0} steps/s"));
             Ok(())
         },
     );
     bar.finish_and_clear();
     result.map_err(|e| anyhow::anyhow!(e))?;
-    let records = rundir::read_episodes(&out)?;
-    let wanted: std::collections::BTreeSet<usize> = specs.iter().map(|s| s.index).collect();
-    let records: Vec<EpisodeRecord> = records
-        .into_iter()
-        .filter(|r| wanted.contains(&r.index))
-        .collect();
-    if records.len() != specs.len() {
-        bail!(
-            "{}: {} of {} episodes finished",
-            out.display(),
-            records.len(),
-            specs.len()
-        );
-    }
-    let overall = rundir::write_outputs(&out, &protocol, &records)?;
-    let secs = started.elapsed().as_secs_f64();
-    print_summary(&protocol, &records, &overall);
-    println!(
-        "{} episodes, {} steps in {:.1} s ({:.0} steps/s); results in {}",
-        pending.len(),
-        steps.load(Ordering::Relaxed),
-        secs,
-        steps.load(Ordering::Relaxed) as f64 / secs.max(1e-9),
-        out.display()
-    );
+    Ok(Ran {
+        episodes: pending.len(),
+        steps: steps.load(Ordering::Relaxed),
+    })
+}
+
+/// The CARLA JSON and the leaderboard row, where asked for.
+fn write_extras(args: &EvaluateArgs, plan: &Plan, report: &eval::RunReport) -> Result<()> {
     if let Some(path) = &args.carla_json {
-        bench_core::fsutil::write_atomic(path, eval::carla_json(&records).as_bytes())
-            .with_context(|| format!("{}: cannot write", path.display()))?;
+        rundir::write_file(path, eval::carla_json(&report.records).as_bytes())?;
         println!("CARLA-style results JSON written to {}", path.display());
     }
     if let Some(board) = &args.leaderboard {
-        super::leaderboard::append_leaderboard(board, &id, &overall, &out)?;
+        let row = LeaderboardRow::new(
+            &plan.id,
+            report.overall(),
+            &super::git_revision(),
+            &plan.out,
+        );
+        leaderboard::append(board, &row)?;
         println!("leaderboard row appended to {}", board.display());
     }
-    Ok(check_thresholds(&overall, &args.fail_under))
-}
-
-fn fmt_est(e: &eval::metrics::Estimate, digits: usize) -> String {
-    if !e.value.is_finite() {
-        return "-".into();
-    }
-    if e.lo.is_finite() {
-        format!("{:.d$} [{:.d$}, {:.d$}]", e.value, e.lo, e.hi, d = digits)
-    } else {
-        format!("{:.d$}", e.value, d = digits)
-    }
-}
-
-pub fn print_summary(protocol: &Protocol, records: &[EpisodeRecord], overall: &Aggregate) {
-    if protocol.recovery.is_some() {
-        let cells = eval::recovery_cells(records);
-        let (dys, dpsis) = eval::report::axes(&cells);
-        println!("recovery rate (successes/trials) by offset; dy, dpsi positive to the right");
-        print!("{:>12}", "dpsi \\ dy");
-        for dy in &dys {
-            print!("{:>12}", format!("{dy:+} m"));
-        }
-        println!();
-        for dpsi in &dpsis {
-            print!("{:>12}", format!("{dpsi:+} deg"));
-            for dy in &dys {
-                let c = cells
-                    .iter()
-                    .find(|c| c.dy_m == *dy && c.dpsi_deg == *dpsi)
-                    .expect("grid");
-                print!("{:>12}", format!("{}/{}", c.successes, c.trials));
-            }
-            println!();
-        }
-        println!(
-            "overall recovery rate {} over {} trials; median time-to-recover {:.2} s; {} policy failures",
-            fmt_est(&overall.recovery, 3),
-            overall.recovery_trials,
-            overall.time_to_recover_median_s,
-            overall.policy_failures
-        );
-        return;
-    }
-    println!(
-        "{:<14} {:>5} {:>7}  {:<24} {:<22} {:<22} {:<22} {:<24}",
-        "condition",
-        "eps",
-        "km",
-        "route completion",
-        "collisions/km",
-        "off-road/km",
-        "interventions/km",
-        "driving score"
-    );
-    for (condition, group) in eval::report::by_condition(records) {
-        let a = Aggregate::of(&group);
-        println!(
-            "{:<14} {:>5} {:>7.2}  {:<24} {:<22} {:<22} {:<22} {:<24}",
-            condition,
-            a.episodes,
-            a.km,
-            fmt_est(&a.route_completion, 3),
-            fmt_est(&a.collisions_per_km, 2),
-            fmt_est(&a.off_road_per_km, 2),
-            fmt_est(&a.interventions_per_km, 2),
-            fmt_est(&a.driving_score, 3)
-        );
-    }
-    if overall.policy_failures > 0 {
-        println!(
-            "{} episodes ended in a policy failure (see failure_reason in episodes.csv)",
-            overall.policy_failures
-        );
-    }
+    Ok(())
 }
 
 fn check_thresholds(overall: &Aggregate, thresholds: &[(String, f64)]) -> ExitCode {
     let mut failed = false;
     for (metric, min) in thresholds {
-        let v = overall.metric(metric).unwrap_or(f64::NAN);
+        let v = overall.estimate(metric).value;
         if v.is_nan() || v < *min {
             eprintln!("fail-under: {metric} = {v:.4} is below {min}");
             failed = true;

@@ -8,10 +8,8 @@ mod collect;
 mod evaluate;
 mod leaderboard;
 mod render;
-mod rundir;
 mod towns;
 mod train;
-mod train_report;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -61,11 +59,44 @@ enum Command {
 pub struct BadInput(pub String);
 
 pub fn is_bad_input(err: &anyhow::Error) -> bool {
+    use bench_core::eval::RunError;
     err.chain().any(|e| {
         e.is::<BadInput>()
             || e.is::<bench_core::map::MapError>()
             || e.is::<bench_core::towns::SpecError>()
+            || e.downcast_ref::<RunError>()
+                .is_some_and(|r| matches!(r, RunError::Invalid(_) | RunError::Record(_)))
     })
+}
+
+/// The source revision this binary was built from, `-dirty` if the working tree had
+/// changes outside `results/` (outputs do not make the code dirty); `unknown` without git.
+pub fn git_revision() -> String {
+    let dir = env!("CARGO_MANIFEST_DIR");
+    let run = |args: &[&str]| {
+        std::process::Command::new("git")
+            .args(args)
+            .current_dir(dir)
+            .output()
+            .ok()
+            .filter(|o| o.status.success())
+            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+    };
+    match run(&["rev-parse", "HEAD"]) {
+        Some(rev) => {
+            let dirty = run(&[
+                "status",
+                "--porcelain",
+                "--untracked-files=no",
+                "--",
+                ".",
+                ":(exclude)results",
+            ])
+            .is_some_and(|s| !s.is_empty());
+            if dirty { format!("{rev}-dirty") } else { rev }
+        }
+        None => "unknown".into(),
+    }
 }
 
 /// The vehicle of `--vehicle FILE`, or the built-in sedan.

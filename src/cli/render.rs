@@ -10,7 +10,7 @@ use bench_core::expert::{Expert, ExpertConfig};
 use bench_core::fsutil::write_atomic;
 use bench_core::map::SpawnRules;
 use bench_core::monitor::RoutePath;
-use bench_core::obs::{BEV_CELLS, CAMERA_OBS_PX, CAMERA_RENDER_PX, WAYPOINTS};
+use bench_core::contract::{BEV_CELLS, CAMERA_OBS_PX, CAMERA_RENDER_PX, Input};
 use bench_core::policy::{Inputs, Policy};
 use bench_core::routes::rotated_route;
 use bench_core::sim::Scene;
@@ -101,19 +101,18 @@ pub fn run(ctx: &Context, args: RenderArgs) -> Result<ExitCode> {
     }
     let dir = &args.out;
     let obs = env.observation();
-    let k = obs.k;
-    let last = |v: &[f32], n: usize| v[(k - 1) * n..k * n].to_vec();
-    let rgb96 = last(&obs.rgb, CAMERA_OBS_PX * CAMERA_OBS_PX * 3);
-    write(dir, "rgb.png", &viz::rgb_png(&rgb96, CAMERA_OBS_PX, 1)?)?;
-    write(dir, "rgb_x4.png", &viz::rgb_png(&rgb96, CAMERA_OBS_PX, 4)?)?;
+    let rgb96 = obs.newest(Input::Rgb);
+    write(dir, "rgb.png", &viz::rgb_png(rgb96, CAMERA_OBS_PX, 1)?)?;
+    write(dir, "rgb_x4.png", &viz::rgb_png(rgb96, CAMERA_OBS_PX, 4)?)?;
     write(
         dir,
         "rgb_224.png",
         &viz::rgb_png(env.rgb_224(), CAMERA_RENDER_PX, 1)?,
     )?;
-    let bev = last(&obs.lidar, BEV_CELLS * BEV_CELLS);
-    write(dir, "lidar_bev.png", &viz::bev_png(&bev, BEV_CELLS, 4)?)?;
-    let wp: Vec<[f32; 3]> = last(&obs.waypoints, WAYPOINTS * 3)
+    let bev = obs.newest(Input::Lidar);
+    write(dir, "lidar_bev.png", &viz::bev_png(bev, BEV_CELLS, 4)?)?;
+    let wp: Vec<[f32; 3]> = obs
+        .newest(Input::Waypoints)
         .chunks(3)
         .map(|c| [c[0], c[1], c[2]])
         .collect();

@@ -8,51 +8,16 @@
 
 use std::sync::Arc;
 
-use bench_core::env::{Env, EnvConfig, EpisodeStart};
+use bench_core::env::{Env, EnvConfig, EpisodeStart, StartPerturbation};
 use bench_core::expert::{Expert, ExpertConfig, TARGET_SPEED_MPS};
-use bench_core::geom::Pose2;
 use bench_core::map::{Maneuver, SpawnPoint};
 use bench_core::monitor::RoutePath;
-use bench_core::obs::{BEV_CELLS, CAMERA_OBS_PX, WAYPOINTS};
+use bench_core::contract::{BEV_CELLS, CAMERA_OBS_PX, WAYPOINTS};
 use bench_core::policy::{Inputs, Policy};
 use bench_core::sim::{Scene, VehicleSpec};
-use rand::Rng;
 
 /// The seed's capture length: 30 s at 20 Hz.
 pub const CAPTURE_FRAMES: usize = 600;
-
-/// The randomised start of a capture.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct StartPerturbation {
-    pub dpsi_deg: f64,
-    pub lateral_m: f64,
-    pub longitudinal_m: f64,
-}
-
-impl StartPerturbation {
-    pub const NONE: Self = Self {
-        dpsi_deg: 0.0,
-        lateral_m: 0.0,
-        longitudinal_m: 0.0,
-    };
-
-    /// Draw the seed's perturbation.
-    pub fn draw(rng: &mut impl Rng) -> Self {
-        Self {
-            dpsi_deg: rng.random_range(-3.0..=3.0),
-            lateral_m: rng.random_range(-0.25..=0.25),
-            longitudinal_m: rng.random_range(-0.5..=0.5),
-        }
-    }
-
-    /// The perturbed start pose (lateral positive to the left, internal frame).
-    pub fn apply(&self, pose: &Pose2) -> Pose2 {
-        Pose2 {
-            position_m: pose.from_local(self.longitudinal_m, self.lateral_m),
-            heading_rad: pose.heading_rad + self.dpsi_deg.to_radians(),
-        }
-    }
-}
 
 /// A recorded capture: per frame, the observation the expert saw (one frame each; the
 /// trainer builds K-frame windows from consecutive frames) and the action it took.

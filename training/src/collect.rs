@@ -19,7 +19,8 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
-use crate::capture::{Capture, StartPerturbation, roll_out};
+use crate::capture::{Capture, roll_out};
+use bench_core::env::StartPerturbation;
 use crate::dataset;
 
 #[derive(Debug, Clone, PartialEq)]

@@ -1,5 +1,5 @@
 //! roadtest's trainer: route generator, dataset, windows and splits, behavioural
-//! cloning, offline metrics, ONNX export and scaling studies.
+//! cloning, offline metrics, ONNX export and packaging as a policy folder.
 //!
 //! Owns: everything between the expert's demonstrations and an exported policy.
 //! Must not touch: the evaluation engine's metrics or the CLI. burn lives here and only
@@ -8,7 +8,10 @@
 //! The path of data: [`collect`] (the seed's route generator, over [`capture`]) writes a
 //! [`dataset`]; [`windows`] and [`splits`] choose what trains and validates; [`batch`]
 //! loads it and builds batches; [`model`] is the network, [`train`] the loop, [`offline`]
-//! the seed's offline metrics, [`export`] the ONNX file ([`onnx_proto`] its messages).
+//! the paper's offline metrics ([`report`]: with the model card), [`export`] the ONNX file
+//! ([`onnx_proto`] its messages), [`package`] the policy folder (export checked in the
+//! evaluation engine, manifest, card). The CLI calls [`collect::collect_town`],
+//! [`train::prepare`] and [`train::train`], then [`package::package`].
 
 /// The CLI drives the trainer through this re-export, so burn is declared in one crate.
 pub use burn;
@@ -22,6 +25,14 @@ pub mod export;
 pub mod model;
 pub mod offline;
 pub mod onnx_proto;
+pub mod package;
+pub mod report;
 pub mod splits;
 pub mod train;
 pub mod windows;
+
+/// burn's default autodiff device: a GPU backend when this crate is built with `cuda` or
+/// `wgpu` (or `BURN_DEVICE` names one), else the flex CPU backend.
+pub fn default_device() -> burn::tensor::Device {
+    burn::tensor::Device::default().autodiff()
+}

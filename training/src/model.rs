@@ -18,10 +18,10 @@ use serde::{Deserialize, Serialize};
 
 use crate::batch::Batch;
 
-pub const K: usize = bench_core::obs::HISTORY_K;
-pub const RGB_PX: usize = bench_core::obs::CAMERA_OBS_PX;
-pub const BEV_PX: usize = bench_core::obs::BEV_CELLS;
-pub const WAYPOINT_FEATURES: usize = bench_core::obs::WAYPOINTS * 3;
+pub const K: usize = bench_core::contract::HISTORY_K;
+pub const RGB_PX: usize = bench_core::contract::CAMERA_OBS_PX;
+pub const BEV_PX: usize = bench_core::contract::BEV_CELLS;
+pub const WAYPOINT_FEATURES: usize = bench_core::contract::WAYPOINTS * 3;
 pub const TELEMETRY_FEATURES: usize = 5;
 
 /// The network's size and which contract inputs it reads (the rest are switched off, for

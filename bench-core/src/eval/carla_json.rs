@@ -6,6 +6,7 @@
 //! traffic lights, stop signs) are 0. Interventions have no CARLA field.
 
 use super::metrics;
+use super::outcome::{FailureCause, Outcome};
 use super::record::EpisodeRecord;
 
 fn s(v: &str) -> String {
@@ -46,13 +47,14 @@ const INFRACTIONS: [&str; 12] = [
 ];
 
 fn status(r: &EpisodeRecord) -> &'static str {
-    match r.outcome.as_str() {
-        "completed" | "recovered" => "Completed",
-        "stuck" => "Failed - Agent got blocked",
-        "deviation" => "Failed - Agent deviated from the route",
-        "timeout" => "Failed - Agent timed out",
-        "policy-failure" => "Failed - Agent crashed",
-        _ => "Failed",
+    match r.outcome {
+        Outcome::Completed | Outcome::Recovered => "Completed",
+        Outcome::Failed(FailureCause::Stuck) => "Failed - Agent got blocked",
+        Outcome::Failed(FailureCause::Deviation) => "Failed - Agent deviated from the route",
+        Outcome::Timeout => "Failed - Agent timed out",
+        Outcome::PolicyFailure => "Failed - Agent crashed",
+        Outcome::NotRecovered
+        | Outcome::Failed(FailureCause::Collision | FailureCause::OffRoad) => "Failed",
     }
 }
 
@@ -73,19 +75,19 @@ fn mean_std(v: &[f64]) -> (f64, f64) {
 pub fn carla_json(records: &[EpisodeRecord]) -> String {
     let mut rs: Vec<&EpisodeRecord> = records.iter().collect();
     rs.sort_by_key(|r| r.index);
-    let km: f64 = rs.iter().map(|r| r.km()).sum();
-    let collisions: u64 = rs.iter().map(|r| r.total_collisions()).sum();
+    let km: f64 = rs.iter().map(|r| r.distance_km).sum();
+    let collisions: u64 = rs.iter().map(|r| r.collisions).sum();
     let off_road: u64 = rs.iter().map(|r| r.off_road_events).sum();
-    let composed: Vec<f64> = rs.iter().map(|r| 100.0 * r.driving_score()).collect();
-    let route: Vec<f64> = rs.iter().map(|r| 100.0 * r.route_completion()).collect();
+    let composed: Vec<f64> = rs.iter().map(|r| 100.0 * r.driving_score).collect();
+    let route: Vec<f64> = rs.iter().map(|r| 100.0 * r.route_completion).collect();
     let penalty: Vec<f64> = rs
         .iter()
-        .map(|r| metrics::driving_score(1.0, r.total_collisions()))
+        .map(|r| metrics::driving_score(1.0, r.collisions))
         .collect();
     let (cm, cs) = mean_std(&composed);
     let (rm, rsd) = mean_std(&route);
     let (pm, ps) = mean_std(&penalty);
-    let game_s: f64 = rs.iter().map(|r| r.duration_s()).sum();
+    let game_s: f64 = rs.iter().map(|r| r.duration_s).sum();
     let global_inf: Vec<String> = INFRACTIONS
         .iter()
         .map(|k| {
@@ -103,7 +105,7 @@ pub fn carla_json(records: &[EpisodeRecord]) -> String {
             .iter()
             .map(|k| {
                 let items: Vec<String> = match *k {
-                    "collisions_layout" => (0..r.total_collisions())
+                    "collisions_layout" => (0..r.collisions)
                         .map(|_| s("Agent collided against a static object"))
                         .collect(),
                     "outside_route_lanes" => (0..r.off_road_events)
@@ -119,13 +121,13 @@ pub fn carla_json(records: &[EpisodeRecord]) -> String {
             r.index,
             s(&format!("RouteScenario_{}", r.index)),
             s(status(r)),
-            r.total_collisions() + r.off_road_events,
+            r.collisions + r.off_road_events,
             inf.join(", "),
-            n(100.0 * r.route_completion()),
-            n(metrics::driving_score(1.0, r.total_collisions())),
-            n(100.0 * r.driving_score()),
+            n(100.0 * r.route_completion),
+            n(metrics::driving_score(1.0, r.collisions)),
+            n(100.0 * r.driving_score),
             n(r.route_length_m),
-            n(r.duration_s()),
+            n(r.duration_s),
             s(&r.town),
             s(&r.condition),
             r.seed
@@ -180,13 +182,15 @@ mod tests {
         let specs = p.episodes(&["t".into()]);
         let mut a = EpisodeRecord::new(&p, &specs[0], 100.0);
         a.progress_m = 100.0;
-        a.distance_m = 1000.0;
-        a.outcome = "completed".into();
+        a.distance_km = 1.0;
+        a.outcome = Outcome::Completed;
+        a.finish();
         let mut b = EpisodeRecord::new(&p, &specs[1], 100.0);
         b.progress_m = 50.0;
-        b.distance_m = 1000.0;
-        b.collisions = [0, 1, 0, 0];
-        b.outcome = "collision".into();
+        b.distance_km = 1.0;
+        b.collisions_wall = 1;
+        b.outcome = Outcome::Failed(FailureCause::Collision);
+        b.finish();
         let j = carla_json(&[b, a]);
         // Composed: (100 + 50 x 0.65) / 2 = 66.25; route: 75; penalty (1 + 0.65) / 2.
         assert!(j.contains("\"scores_mean\": {\"score_composed\": 66.250000, \"score_route\": 75.000000, \"score_penalty\": 0.825000}"), "{j}");

@@ -1,21 +1,32 @@
-//! The evaluation engine: protocol files, episodes run closed-loop in parallel, records,
-//! metrics with intervals, and the aggregated reports. File layout of a run directory,
-//! provenance and progress bars belong to the CLI.
+//! The evaluation engine, from a protocol file to the files of a run: protocols, the
+//! parallel runner and its judge, episode records, metrics with intervals, the run's
+//! report with its sinks (`summary.csv`, the recovery grid, the terminal table, the
+//! leaderboard row, the CARLA results JSON) and the run directory (atomic episode files,
+//! resume, merge). Progress bars and exit codes belong to the CLI.
 
 pub mod carla_json;
+pub mod judge;
+pub mod leaderboard;
 pub mod metrics;
+pub mod outcome;
 pub mod protocol;
 pub mod record;
+pub mod recovery;
 pub mod report;
+pub mod rundir;
 pub mod runner;
+pub mod summary;
 
 #[cfg(test)]
 mod tests;
 
 pub use carla_json::carla_json;
-pub use protocol::{EpisodeSpec, Kind, OnFailure, Protocol, ProtocolError};
-pub use record::{EPISODE_COLUMNS, EpisodeRecord, episodes_csv, parse_episodes_csv};
-pub use report::{
-    Aggregate, RecoveryCell, recovery_cells, recovery_csv, recovery_svg, summary_csv,
-};
+pub use judge::{Judge, Verdict};
+pub use outcome::{CollisionKind, FailureCause, Outcome};
+pub use protocol::{Design, EpisodeSpec, Kind, OnFailure, Protocol, ProtocolError};
+pub use record::{EpisodeRecord, episodes_csv, parse_episodes_csv};
+pub use recovery::{RecoveryCell, RecoveryGrid};
+pub use report::RunReport;
+pub use rundir::{RunError, RunIdentity};
 pub use runner::{PolicyFactory, Town, run_all, run_episode};
+pub use summary::{Aggregate, METRICS, Metric};

@@ -3,32 +3,32 @@
 //! Unknown keys and bad values are errors naming the file and the key. The episode list
 //! a protocol expands to is deterministic and numbered; shards are slices of it.
 
-use std::path::Path;
-
 use serde::Deserialize;
 
-/// The seed's route-generator start jitter: heading, lateral and longitudinal half-ranges.
-pub const JITTER_HEADING_DEG: f64 = 3.0;
-pub const JITTER_LATERAL_M: f64 = 0.25;
-pub const JITTER_LONGITUDINAL_M: f64 = 0.5;
-
+/// Why a protocol file cannot be used; each names the file, and the key where one is at fault.
 #[derive(Debug, thiserror::Error)]
 pub enum ProtocolError {
-    #[error("{path}: cannot read the protocol file: {source}")]
-    Read {
-        path: String,
-        source: std::io::Error,
-    },
+    /// The text is not TOML of the protocol's shape (unknown key, wrong type, missing table).
     #[error("{path}: {message}")]
-    Parse { path: String, message: String },
+    Parse {
+        /// The file.
+        path: String,
+        /// What the TOML parser said.
+        message: String,
+    },
+    /// A key holds a value the suite cannot run.
     #[error("{path}: key `{key}`: {message}")]
     Value {
+        /// The file.
         path: String,
+        /// The dotted key, e.g. `recovery.dy_m`.
         key: String,
+        /// What was expected.
         message: String,
     },
 }
 
+/// The protocol file's `kind` key.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Kind {
@@ -65,14 +65,6 @@ pub struct ProtocolSection {
     /// Speed the car starts at, m/s.
     pub initial_speed_mps: f64,
     pub on_failure: OnFailure,
-    /// Environments per policy call. Only 1: batching measured no gain for seed-size
-    /// models on CPUs (notes/onnx-engines.md).
-    #[serde(default = "one")]
-    pub batch_size: usize,
-}
-
-fn one() -> usize {
-    1
 }
 
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -161,11 +153,25 @@ struct ProtocolFile {
 /// A validated protocol.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Protocol {
+    /// The `[protocol]` table.
     pub protocol: ProtocolSection,
+    /// The `[routes]` table.
     pub routes: RoutesSection,
+    /// The `[perturb]` table.
     pub perturb: PerturbSection,
+    /// The `[failure]` table.
     pub failure: FailureSection,
-    pub recovery: Option<RecoverySection>,
+    /// The kind, with its own table.
+    pub design: Design,
+}
+
+/// What a protocol's episodes are: the kind with the table that only that kind has.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Design {
+    /// Drive each route from its start.
+    Routes,
+    /// Start at each controlled offset of the grid and judge the recovery.
+    Recovery(RecoverySection),
 }
 
 /// One episode of a protocol.
@@ -191,15 +197,7 @@ impl EpisodeSpec {
 }
 
 impl Protocol {
-    pub fn from_file(path: &Path) -> Result<Self, ProtocolError> {
-        let name = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| ProtocolError::Read {
-            path: name.clone(),
-            source,
-        })?;
-        Self::from_toml(&name, &text)
-    }
-
+    /// Parse and validate a protocol's TOML text; `path` names it in errors.
     pub fn from_toml(path: &str, text: &str) -> Result<Self, ProtocolError> {
         let file: ProtocolFile = toml::from_str(text).map_err(|e| ProtocolError::Parse {
             path: path.to_string(),
@@ -241,15 +239,6 @@ impl Protocol {
                 format!("{} is not in [0, 30] m/s", p.initial_speed_mps),
             ));
         }
-        if p.batch_size != 1 {
-            return Err(bad(
-                "protocol.batch_size",
-                format!(
-                    "{} is not supported: only 1 (batching measured no gain on CPUs)",
-                    p.batch_size
-                ),
-            ));
-        }
         if file.routes.per_town == 0 || file.routes.per_town > 1000 {
             return Err(bad(
                 "routes.per_town",
@@ -279,7 +268,7 @@ impl Protocol {
                 return Err(bad(key, format!("{v} must be positive")));
             }
         }
-        match (p.kind, &file.recovery) {
+        let design = match (p.kind, file.recovery) {
             (Kind::Recovery, None) => {
                 return Err(bad(
                     "recovery",
@@ -293,52 +282,32 @@ impl Protocol {
                 ));
             }
             (Kind::Recovery, Some(r)) => {
-                if r.dy_m.is_empty() || r.dy_m.iter().any(|v| v.is_nan() || v.abs() > 10.0) {
-                    return Err(bad("recovery.dy_m", "needs offsets within +-10 m".into()));
-                }
-                if r.dpsi_deg.is_empty() || r.dpsi_deg.iter().any(|v| v.is_nan() || v.abs() > 90.0)
-                {
-                    return Err(bad(
-                        "recovery.dpsi_deg",
-                        "needs offsets within +-90 deg".into(),
-                    ));
-                }
-                for (key, v) in [
-                    ("recovery.window_s", r.window_s),
-                    ("recovery.hold_s", r.hold_s),
-                    ("recovery.e_y_tol_m", r.e_y_tol_m),
-                    ("recovery.e_psi_tol_deg", r.e_psi_tol_deg),
-                ] {
-                    if !(v > 0.0 && v.is_finite()) {
-                        return Err(bad(key, format!("{v} must be positive")));
-                    }
-                }
-                if r.window_s + r.hold_s > p.episode_s + 1e-9 {
-                    return Err(bad(
-                        "protocol.episode_s",
-                        format!(
-                            "{} s is shorter than recovery.window_s + hold_s = {} s",
-                            p.episode_s,
-                            r.window_s + r.hold_s
-                        ),
-                    ));
-                }
+                validate_recovery(&r, p.episode_s, &bad)?;
+                Design::Recovery(r)
             }
-            (Kind::Routes, None) => {}
-        }
+            (Kind::Routes, None) => Design::Routes,
+        };
         Ok(Self {
             protocol: file.protocol,
             routes: file.routes,
             perturb: file.perturb,
             failure: file.failure,
-            recovery: file.recovery,
+            design,
         })
+    }
+
+    /// The recovery grid and its success rule, for a recovery protocol.
+    pub fn recovery(&self) -> Option<&RecoverySection> {
+        match &self.design {
+            Design::Recovery(r) => Some(r),
+            Design::Routes => None,
+        }
     }
 
     /// Every episode over `towns` (the resolved town names, in order): town, route,
     /// recovery condition, seed — nested in that order.
     pub fn episodes(&self, towns: &[String]) -> Vec<EpisodeSpec> {
-        let offsets: Vec<Option<(f64, f64)>> = match &self.recovery {
+        let offsets: Vec<Option<(f64, f64)>> = match self.recovery() {
             Some(r) => r
                 .dy_m
                 .iter()
@@ -368,4 +337,43 @@ impl Protocol {
     pub fn steps(&self) -> usize {
         (self.protocol.episode_s / crate::sim::STEP_S).round() as usize
     }
+}
+
+/// The `[recovery]` table's ranges, and a window that fits the episode.
+fn validate_recovery(
+    r: &RecoverySection,
+    episode_s: f64,
+    bad: &dyn Fn(&str, String) -> ProtocolError,
+) -> Result<(), ProtocolError> {
+        if r.dy_m.is_empty() || r.dy_m.iter().any(|v| v.is_nan() || v.abs() > 10.0) {
+            return Err(bad("recovery.dy_m", "needs offsets within +-10 m".into()));
+        }
+        if r.dpsi_deg.is_empty() || r.dpsi_deg.iter().any(|v| v.is_nan() || v.abs() > 90.0)
+        {
+            return Err(bad(
+                "recovery.dpsi_deg",
+                "needs offsets within +-90 deg".into(),
+            ));
+        }
+        for (key, v) in [
+            ("recovery.window_s", r.window_s),
+            ("recovery.hold_s", r.hold_s),
+            ("recovery.e_y_tol_m", r.e_y_tol_m),
+            ("recovery.e_psi_tol_deg", r.e_psi_tol_deg),
+        ] {
+            if !(v > 0.0 && v.is_finite()) {
+                return Err(bad(key, format!("{v} must be positive")));
+            }
+        }
+        if r.window_s + r.hold_s > episode_s + 1e-9 {
+            return Err(bad(
+                "protocol.episode_s",
+                format!(
+                    "{} s is shorter than recovery.window_s + hold_s = {} s",
+                    episode_s,
+                    r.window_s + r.hold_s
+                ),
+            ));
+        }
+    Ok(())
 }

@@ -1,78 +1,22 @@
-//! One episode's record: raw counts and its per-episode metrics, as one CSV row.
-//! Records are always aggregated from their CSV text, so a single run, a resumed run
-//! and merged shards give byte-identical summaries.
+//! One episode's record: what identifies it, its raw counts and its per-episode metrics,
+//! as one `episodes.csv` row. The struct *is* the row: its fields, in order, are the
+//! columns (serde through the `csv` crate). A per-episode metric is one field here and its
+//! computation (in [`EpisodeRecord::finish`] for derived values, in the runner for
+//! counts); reading and writing follow from the declaration.
+//!
+//! Derived columns are written but never read: reading recomputes them from the raw
+//! columns, so a single run, a resumed run and merged shards aggregate the same numbers.
+//! Floats are written with six fixed decimals (bytes independent of float printing); a
+//! value that is not finite is written empty.
+
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
 use super::metrics;
+use super::outcome::{CollisionKind, FailureCause, Outcome};
 use super::protocol::{EpisodeSpec, Protocol};
 
-#[derive(Debug, Clone, PartialEq)]
-pub struct EpisodeRecord {
-    pub index: usize,
-    pub protocol: String,
-    pub town: String,
-    pub condition: String,
-    pub route: usize,
-    pub seed: u64,
-    pub dy_m: Option<f64>,
-    pub dpsi_deg: Option<f64>,
-    pub steps: u64,
-    pub route_length_m: f64,
-    pub progress_m: f64,
-    pub distance_m: f64,
-    /// Contact starts by prop kind: building, wall, pole, tree.
-    pub collisions: [u64; 4],
-    pub off_road_events: u64,
-    pub interventions: u64,
-    /// Interventions by what triggered them: collision, off-road, stuck, deviation.
-    pub interventions_by_cause: [u64; 4],
-    pub recovered: Option<bool>,
-    pub time_to_recover_s: Option<f64>,
-    /// completed, timeout, collision, off-road, stuck, deviation, recovered,
-    /// not-recovered, policy-failure.
-    pub outcome: String,
-    pub failure_reason: String,
-}
-
-/// The columns of `episodes.csv`, in order.
-pub const EPISODE_COLUMNS: &[&str] = &[
-    "episode",
-    "protocol",
-    "town",
-    "condition",
-    "route",
-    "seed",
-    "dy_m",
-    "dpsi_deg",
-    "steps",
-    "duration_s",
-    "route_length_m",
-    "progress_m",
-    "route_completion",
-    "distance_km",
-    "collisions",
-    "collisions_building",
-    "collisions_wall",
-    "collisions_pole",
-    "collisions_tree",
-    "off_road_events",
-    "interventions",
-    "interventions_collision",
-    "interventions_off_road",
-    "interventions_stuck",
-    "interventions_deviation",
-    "collisions_per_km",
-    "off_road_events_per_km",
-    "interventions_per_km",
-    "autonomy",
-    "driving_score",
-    "recovered",
-    "time_to_recover_s",
-    "outcome",
-    "failure_reason",
-];
-
 /// Fixed six decimals (so CSV bytes do not depend on float printing); empty if not finite.
-pub(crate) fn f6(v: f64) -> String {
+pub fn f6(v: f64) -> String {
     if v.is_finite() {
         format!("{v:.6}")
     } else {
@@ -80,25 +24,127 @@ pub(crate) fn f6(v: f64) -> String {
     }
 }
 
-fn opt(v: Option<f64>) -> String {
-    v.map(f6).unwrap_or_default()
+pub(crate) fn ser_f6<S: Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
+    s.serialize_str(&f6(*v))
 }
 
-/// A field safe for our unquoted CSV: no separators, quotes or line breaks.
-fn clean(s: &str) -> String {
-    s.chars()
-        .map(|c| match c {
-            ',' => ';',
-            '"' => '\'',
-            '\n' | '\r' => ' ',
-            c => c,
-        })
-        .collect()
+pub(crate) fn ser_opt_f6<S: Serializer>(v: &Option<f64>, s: S) -> Result<S::Ok, S::Error> {
+    s.serialize_str(&v.map(f6).unwrap_or_default())
+}
+
+fn ser_opt_bit<S: Serializer>(v: &Option<bool>, s: S) -> Result<S::Ok, S::Error> {
+    s.serialize_str(match v {
+        Some(true) => "1",
+        Some(false) => "0",
+        None => "",
+    })
+}
+
+fn de_opt_bit<'de, D: Deserializer<'de>>(d: D) -> Result<Option<bool>, D::Error> {
+    match String::deserialize(d)?.as_str() {
+        "" => Ok(None),
+        "1" => Ok(Some(true)),
+        "0" => Ok(Some(false)),
+        other => Err(serde::de::Error::custom(format!(
+            "expected 1, 0 or empty, found {other:?}"
+        ))),
+    }
+}
+
+/// One episode: identity, raw measurements, derived metrics, outcome.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct EpisodeRecord {
+    /// Position in the protocol's episode list.
+    #[serde(rename = "episode")]
+    pub index: usize,
+    /// The protocol's name.
+    pub protocol: String,
+    /// The town (built-in name or map file stem).
+    pub town: String,
+    /// The summary group: the town, or the recovery offset.
+    pub condition: String,
+    /// Route index within the town's route set.
+    pub route: usize,
+    /// The protocol seed.
+    pub seed: u64,
+    /// Recovery lateral offset, m, positive to the right.
+    #[serde(serialize_with = "ser_opt_f6")]
+    pub dy_m: Option<f64>,
+    /// Recovery heading offset, deg, positive to the right.
+    #[serde(serialize_with = "ser_opt_f6")]
+    pub dpsi_deg: Option<f64>,
+    /// Simulation steps driven (50 ms each).
+    pub steps: u64,
+    /// Derived: steps x 50 ms.
+    #[serde(serialize_with = "ser_f6", skip_deserializing)]
+    pub duration_s: f64,
+    /// The route's length.
+    #[serde(serialize_with = "ser_f6")]
+    pub route_length_m: f64,
+    /// Arc length of the route progressed (the whole route when completed).
+    #[serde(serialize_with = "ser_f6")]
+    pub progress_m: f64,
+    /// Derived: progress / route length, in [0, 1].
+    #[serde(serialize_with = "ser_f6", skip_deserializing)]
+    pub route_completion: f64,
+    /// Distance the vehicle centre travelled.
+    #[serde(serialize_with = "ser_f6")]
+    pub distance_km: f64,
+    /// Derived: contact starts with any prop.
+    #[serde(skip_deserializing)]
+    pub collisions: u64,
+    /// Contact starts with buildings.
+    pub collisions_building: u64,
+    /// Contact starts with walls.
+    pub collisions_wall: u64,
+    /// Contact starts with poles.
+    pub collisions_pole: u64,
+    /// Contact starts with trees.
+    pub collisions_tree: u64,
+    /// Transitions of the vehicle centre out of the driving lanes.
+    pub off_road_events: u64,
+    /// Derived: safety-driver interventions of any cause.
+    #[serde(skip_deserializing)]
+    pub interventions: u64,
+    /// Interventions after a collision.
+    pub interventions_collision: u64,
+    /// Interventions after too long off the road.
+    pub interventions_off_road: u64,
+    /// Interventions after standing still too long.
+    pub interventions_stuck: u64,
+    /// Interventions after leaving the route.
+    pub interventions_deviation: u64,
+    /// Derived: collisions per km driven.
+    #[serde(serialize_with = "ser_f6", skip_deserializing)]
+    pub collisions_per_km: f64,
+    /// Derived: off-road events per km driven.
+    #[serde(serialize_with = "ser_f6", skip_deserializing)]
+    pub off_road_events_per_km: f64,
+    /// Derived: interventions per km driven.
+    #[serde(serialize_with = "ser_f6", skip_deserializing)]
+    pub interventions_per_km: f64,
+    /// Derived: PilotNet's autonomy, 1 - interventions x 6 s / elapsed.
+    #[serde(serialize_with = "ser_f6", skip_deserializing)]
+    pub autonomy: f64,
+    /// Derived: route completion x 0.65^collisions.
+    #[serde(serialize_with = "ser_f6", skip_deserializing)]
+    pub driving_score: f64,
+    /// Recovery trials: whether the car recovered (empty for route episodes).
+    #[serde(serialize_with = "ser_opt_bit", deserialize_with = "de_opt_bit")]
+    pub recovered: Option<bool>,
+    /// Recovery trials: when the held stretch began, s.
+    #[serde(serialize_with = "ser_opt_f6")]
+    pub time_to_recover_s: Option<f64>,
+    /// How the episode ended.
+    pub outcome: Outcome,
+    /// Why a policy failed (empty otherwise).
+    pub failure_reason: String,
 }
 
 impl EpisodeRecord {
+    /// A record of `spec` with nothing measured yet (outcome: timeout).
     pub fn new(protocol: &Protocol, spec: &EpisodeSpec, route_length_m: f64) -> Self {
-        Self {
+        let mut r = Self {
             index: spec.index,
             protocol: protocol.protocol.name.clone(),
             town: spec.town.clone(),
@@ -107,184 +153,135 @@ impl EpisodeRecord {
             seed: spec.seed,
             dy_m: spec.offset.map(|o| o.0),
             dpsi_deg: spec.offset.map(|o| o.1),
-            steps: 0,
             route_length_m,
-            progress_m: 0.0,
-            distance_m: 0.0,
-            collisions: [0; 4],
-            off_road_events: 0,
-            interventions: 0,
-            interventions_by_cause: [0; 4],
-            recovered: None,
-            time_to_recover_s: None,
-            outcome: String::new(),
-            failure_reason: String::new(),
+            ..Self::default()
+        };
+        r.finish();
+        r
+    }
+
+    /// The count of contact starts with `kind`.
+    pub fn collisions_with(&mut self, kind: CollisionKind) -> &mut u64 {
+        match kind {
+            CollisionKind::Building => &mut self.collisions_building,
+            CollisionKind::Wall => &mut self.collisions_wall,
+            CollisionKind::Pole => &mut self.collisions_pole,
+            CollisionKind::Tree => &mut self.collisions_tree,
         }
     }
 
-    pub fn duration_s(&self) -> f64 {
-        self.steps as f64 * crate::sim::STEP_S
+    /// The count of interventions after `cause`.
+    pub fn interventions_after(&mut self, cause: FailureCause) -> &mut u64 {
+        match cause {
+            FailureCause::Collision => &mut self.interventions_collision,
+            FailureCause::OffRoad => &mut self.interventions_off_road,
+            FailureCause::Stuck => &mut self.interventions_stuck,
+            FailureCause::Deviation => &mut self.interventions_deviation,
+        }
     }
-    pub fn km(&self) -> f64 {
-        self.distance_m / 1000.0
-    }
-    pub fn total_collisions(&self) -> u64 {
-        self.collisions.iter().sum()
-    }
-    pub fn route_completion(&self) -> f64 {
-        if self.route_length_m > 0.0 {
+
+    /// Compute the derived columns from the raw ones.
+    pub fn finish(&mut self) {
+        self.duration_s = self.steps as f64 * crate::sim::STEP_S;
+        self.route_completion = if self.route_length_m > 0.0 {
             (self.progress_m / self.route_length_m).clamp(0.0, 1.0)
         } else {
             1.0
-        }
+        };
+        self.collisions = self.collisions_building
+            + self.collisions_wall
+            + self.collisions_pole
+            + self.collisions_tree;
+        self.interventions = self.interventions_collision
+            + self.interventions_off_road
+            + self.interventions_stuck
+            + self.interventions_deviation;
+        let km = self.distance_km;
+        self.collisions_per_km = metrics::per_km(self.collisions, km);
+        self.off_road_events_per_km = metrics::per_km(self.off_road_events, km);
+        self.interventions_per_km = metrics::per_km(self.interventions, km);
+        self.autonomy = metrics::autonomy(self.interventions, self.duration_s);
+        self.driving_score = metrics::driving_score(self.route_completion, self.collisions);
     }
-    pub fn autonomy(&self) -> f64 {
-        metrics::autonomy(self.interventions, self.duration_s())
-    }
-    pub fn driving_score(&self) -> f64 {
-        metrics::driving_score(self.route_completion(), self.total_collisions())
-    }
+
+    /// Whether the policy, not the driving, ended the episode.
     pub fn policy_failed(&self) -> bool {
-        self.outcome == "policy-failure"
+        self.outcome == Outcome::PolicyFailure
     }
+}
 
-    /// The record's `episodes.csv` row (no line break).
-    pub fn to_csv_row(&self) -> String {
-        let km = self.km();
-        let c = self.collisions;
-        let fields = [
-            self.index.to_string(),
-            clean(&self.protocol),
-            clean(&self.town),
-            clean(&self.condition),
-            self.route.to_string(),
-            self.seed.to_string(),
-            opt(self.dy_m),
-            opt(self.dpsi_deg),
-            self.steps.to_string(),
-            f6(self.duration_s()),
-            f6(self.route_length_m),
-            f6(self.progress_m),
-            f6(self.route_completion()),
-            f6(km),
-            self.total_collisions().to_string(),
-            c[0].to_string(),
-            c[1].to_string(),
-            c[2].to_string(),
-            c[3].to_string(),
-            self.off_road_events.to_string(),
-            self.interventions.to_string(),
-            self.interventions_by_cause[0].to_string(),
-            self.interventions_by_cause[1].to_string(),
-            self.interventions_by_cause[2].to_string(),
-            self.interventions_by_cause[3].to_string(),
-            f6(metrics::per_km(self.total_collisions(), km)),
-            f6(metrics::per_km(self.off_road_events, km)),
-            f6(metrics::per_km(self.interventions, km)),
-            f6(self.autonomy()),
-            f6(self.driving_score()),
-            self.recovered
-                .map(|r| u8::from(r).to_string())
-                .unwrap_or_default(),
-            opt(self.time_to_recover_s),
-            clean(&self.outcome),
-            clean(&self.failure_reason),
-        ];
-        fields.join(",")
-    }
+/// Why episode rows cannot be read.
+#[derive(Debug, thiserror::Error)]
+#[error("{source_name}: {message}")]
+pub struct RecordError {
+    /// The file (and line) at fault.
+    pub source_name: String,
+    /// What was wrong.
+    pub message: String,
+}
 
-    /// Parse a row written by [`Self::to_csv_row`]; `source` names it in errors.
-    pub fn from_csv_row(row: &str, source: &str) -> Result<Self, String> {
-        let f: Vec<&str> = row.split(',').collect();
-        if f.len() != EPISODE_COLUMNS.len() {
-            return Err(format!(
-                "{source}: {} fields, expected {}",
-                f.len(),
-                EPISODE_COLUMNS.len()
-            ));
-        }
-        let col = |name: &str| {
-            f[EPISODE_COLUMNS
-                .iter()
-                .position(|c| *c == name)
-                .expect("known column")]
-        };
-        let err = |name: &str| format!("{source}: column {name}: cannot read {:?}", col(name));
-        let int = |name: &str| col(name).parse::<u64>().map_err(|_| err(name));
-        let float = |name: &str| col(name).parse::<f64>().map_err(|_| err(name));
-        let opt_float = |name: &str| -> Result<Option<f64>, String> {
-            let v = col(name);
-            if v.is_empty() {
-                Ok(None)
-            } else {
-                v.parse::<f64>().map(Some).map_err(|_| err(name))
-            }
-        };
-        Ok(Self {
-            index: int("episode")? as usize,
-            protocol: col("protocol").to_string(),
-            town: col("town").to_string(),
-            condition: col("condition").to_string(),
-            route: int("route")? as usize,
-            seed: int("seed")?,
-            dy_m: opt_float("dy_m")?,
-            dpsi_deg: opt_float("dpsi_deg")?,
-            steps: int("steps")?,
-            route_length_m: float("route_length_m")?,
-            progress_m: float("progress_m")?,
-            distance_m: float("distance_km")? * 1000.0,
-            collisions: [
-                int("collisions_building")?,
-                int("collisions_wall")?,
-                int("collisions_pole")?,
-                int("collisions_tree")?,
-            ],
-            off_road_events: int("off_road_events")?,
-            interventions: int("interventions")?,
-            interventions_by_cause: [
-                int("interventions_collision")?,
-                int("interventions_off_road")?,
-                int("interventions_stuck")?,
-                int("interventions_deviation")?,
-            ],
-            recovered: match col("recovered") {
-                "" => None,
-                "1" => Some(true),
-                "0" => Some(false),
-                _ => return Err(err("recovered")),
-            },
-            time_to_recover_s: opt_float("time_to_recover_s")?,
-            outcome: col("outcome").to_string(),
-            failure_reason: col("failure_reason").to_string(),
-        })
-    }
+/// The `episodes.csv` header line, as the record's fields declare it.
+pub fn episode_header() -> String {
+    let mut w = csv::WriterBuilder::new().from_writer(Vec::new());
+    w.serialize(EpisodeRecord::default())
+        .expect("a record serialises to memory");
+    let text = String::from_utf8(w.into_inner().expect("in memory")).expect("utf-8");
+    text.lines().next().unwrap_or_default().to_string()
 }
 
 /// `episodes.csv` text: the header and one row per record, sorted by episode index.
 pub fn episodes_csv(records: &[EpisodeRecord]) -> String {
     let mut sorted: Vec<&EpisodeRecord> = records.iter().collect();
     sorted.sort_by_key(|r| r.index);
-    let mut out = EPISODE_COLUMNS.join(",");
-    out.push('\n');
+    let mut w = csv::WriterBuilder::new().from_writer(Vec::new());
     for r in sorted {
-        out.push_str(&r.to_csv_row());
-        out.push('\n');
+        w.serialize(r).expect("a record serialises to memory");
     }
-    out
+    if records.is_empty() {
+        return format!("{}\n", episode_header());
+    }
+    String::from_utf8(w.into_inner().expect("in memory")).expect("utf-8")
 }
 
-/// Records from `episodes.csv`-shaped text (the header must match).
-pub fn parse_episodes_csv(text: &str, source: &str) -> Result<Vec<EpisodeRecord>, String> {
-    let mut lines = text.lines();
-    let header = lines.next().unwrap_or_default();
-    if header != EPISODE_COLUMNS.join(",") {
-        return Err(format!(
-            "{source}: not an episodes file of this roadtest version (header differs)"
+/// Records from `episodes.csv`-shaped text (the header must match); `source` names the
+/// text in errors, with the line at fault.
+pub fn parse_episodes_csv(text: &str, source: &str) -> Result<Vec<EpisodeRecord>, RecordError> {
+    let err = |message: String| RecordError {
+        source_name: source.to_string(),
+        message,
+    };
+    let header = text.lines().next().unwrap_or_default();
+    if header != episode_header() {
+        return Err(err(
+            "not an episodes file of this roadtest version (header differs)".into(),
         ));
     }
-    lines
-        .filter(|l| !l.is_empty())
-        .enumerate()
-        .map(|(i, l)| EpisodeRecord::from_csv_row(l, &format!("{source} line {}", i + 2)))
-        .collect()
+    let mut reader = csv::ReaderBuilder::new().from_reader(text.as_bytes());
+    let mut out = Vec::new();
+    for row in reader.deserialize::<EpisodeRecord>() {
+        let mut r = row.map_err(|e| match e.position() {
+            Some(p) => RecordError {
+                source_name: format!("{source} line {}", p.line()),
+                message: csv_error_text(&e),
+            },
+            None => err(csv_error_text(&e)),
+        })?;
+        r.finish();
+        out.push(r);
+    }
+    Ok(out)
+}
+
+/// The csv crate's message without its own position prefix (we name the line).
+pub(crate) fn csv_error_text(e: &csv::Error) -> String {
+    match e.kind() {
+        csv::ErrorKind::Deserialize { err, .. } => match err.field() {
+            Some(f) => format!("field {}: {}", f + 1, err.kind()),
+            None => err.kind().to_string(),
+        },
+        csv::ErrorKind::UnequalLengths {
+            expected_len, len, ..
+        } => format!("{len} fields, expected {expected_len}"),
+        _ => e.to_string(),
+    }
 }

@@ -1,31 +1,26 @@
 //! Running episodes: one environment and one policy per worker, episodes in parallel
 //! (rayon), each episode a pure function of (protocol, town, episode spec, policy), so
-//! results are identical for any number of workers and any sharding.
-//!
-//! Recovery success (the seed's protocol): within `window_s` of the start and without a
-//! collision, the vehicle reaches |e_y| < `e_y_tol_m` and |e_psi| < `e_psi_tol_deg`
-//! relative to the route's lane and holds both for `hold_s`; time-to-recover is when that
-//! held stretch began. Errors are measured against the lane the car was offset from.
+//! results are identical for any number of workers and any sharding. The rules that end
+//! an episode are the [`Judge`]'s.
 
 use std::sync::Arc;
 
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
-use super::protocol::{EpisodeSpec, Kind, OnFailure, Protocol};
+use super::judge::{Judge, Verdict};
+use super::outcome::{CollisionKind, Outcome};
+use super::protocol::{EpisodeSpec, Protocol};
 use super::record::EpisodeRecord;
 use crate::contract;
-use crate::env::{Env, EnvConfig, EpisodeStart};
+use crate::env::{Env, EnvConfig, EpisodeStart, StartPerturbation};
 use crate::geom::Pose2;
 use crate::map::RoadMap;
-use crate::monitor::RoutePath;
-use crate::policy::Policy;
+use crate::monitor::{Monitor, RoutePath};
+use crate::policy::{Action, Observation, Policy};
 use crate::routes::{RouteCase, route_set};
-use crate::sim::{PropKind, STEP_S, Scene, VehicleSpec};
-
-/// Below this speed, a car on an unfinished route counts towards "stuck".
-const STUCK_MPS: f64 = 0.5;
+use crate::sim::{Scene, VehicleSpec};
 
 /// A town prepared for a protocol: its scene and route set.
 pub struct Town {
@@ -75,7 +70,7 @@ pub fn episode_seed(spec: &EpisodeSpec) -> u64 {
     crate::seed::fnv1a(key.as_bytes())
 }
 
-/// Where an episode starts: the route's first pose, jittered as the seed's route
+/// Where an episode starts: the route's first pose, jittered as the paper's route
 /// generator does (if the protocol says so), or offset for recovery.
 pub fn start_pose(protocol: &Protocol, path: &RoutePath, spec: &EpisodeSpec) -> Pose2 {
     let base = path.pose_at(0.0);
@@ -85,27 +80,37 @@ pub fn start_pose(protocol: &Protocol, path: &RoutePath, spec: &EpisodeSpec) -> 
     if !protocol.perturb.start_jitter {
         return base;
     }
-    use super::protocol::{JITTER_HEADING_DEG, JITTER_LATERAL_M, JITTER_LONGITUDINAL_M};
     let mut rng = ChaCha8Rng::seed_from_u64(episode_seed(spec) ^ 0x6a17);
-    let dpsi = rng
-        .random_range(-JITTER_HEADING_DEG..=JITTER_HEADING_DEG)
-        .to_radians();
-    let lateral = rng.random_range(-JITTER_LATERAL_M..=JITTER_LATERAL_M);
-    let longitudinal = rng.random_range(-JITTER_LONGITUDINAL_M..=JITTER_LONGITUDINAL_M);
-    Pose2 {
-        position_m: base.from_local(longitudinal, lateral),
-        heading_rad: base.heading_rad + dpsi,
-    }
+    StartPerturbation::draw(&mut rng).apply(&base)
 }
 
-/// Run one episode to its end and record it.
-pub fn run_episode(
+/// The policy's action for `observation`, or why it has none: an error, the wrong
+/// number of actions, or a value that is not finite.
+fn next_action(policy: &mut dyn Policy, observation: &Observation) -> Result<Action, String> {
+    let actions = policy.act(&[observation]).map_err(|e| e.to_string())?;
+    let [action] = actions[..] else {
+        return Err(format!(
+            "the policy returned {} actions for a batch of 1",
+            actions.len()
+        ));
+    };
+    if !action.is_finite() {
+        return Err(format!(
+            "the policy returned a non-finite action (throttle {}, brake {}, steer {})",
+            action.throttle, action.brake, action.steer
+        ));
+    }
+    Ok(action)
+}
+
+/// The environment of one episode, started where the protocol says.
+fn episode_env(
     protocol: &Protocol,
     town: &Town,
     spec: &EpisodeSpec,
-    policy: &mut dyn Policy,
+    policy: &dyn Policy,
     vehicle: &VehicleSpec,
-) -> EpisodeRecord {
+) -> Env {
     let path = town.paths[spec.route].clone();
     let config = EnvConfig {
         inputs: policy.inputs(),
@@ -116,165 +121,75 @@ pub fn run_episode(
         vehicle: vehicle.clone(),
     };
     let start = EpisodeStart {
-        route: path.clone(),
         pose: start_pose(protocol, &path, spec),
+        route: path,
         speed_mps: protocol.protocol.initial_speed_mps,
         seed: episode_seed(spec),
     };
-    let mut env = Env::new(town.scene.clone(), config, &start);
+    Env::new(town.scene.clone(), config, &start)
+}
+
+/// Run one episode to its end and record it.
+pub fn run_episode(
+    protocol: &Protocol,
+    town: &Town,
+    spec: &EpisodeSpec,
+    policy: &mut dyn Policy,
+    vehicle: &VehicleSpec,
+) -> EpisodeRecord {
+    let mut env = episode_env(protocol, town, spec, policy, vehicle);
     policy.reset(0);
-    let mut rec = EpisodeRecord::new(protocol, spec, path.length_m());
-    let steps = protocol.steps();
-    let per_s = 1.0 / STEP_S;
-    let fail = &protocol.failure;
-    let (mut off_road_run, mut stuck_run) = (0usize, 0usize);
-    let mut hold = 0usize;
-    let mut hold_start_s = 0.0;
-    let recovery = protocol
-        .recovery
-        .as_ref()
-        .filter(|_| protocol.protocol.kind == Kind::Recovery);
-    let mut outcome: Option<&'static str> = None;
-    let mut collisions_by_kind = [0u64; 4];
-    for t in 0..steps {
-        let actions = match policy.act(&[env.observation()]) {
+    let mut rec = EpisodeRecord::new(protocol, spec, env.monitor().path().length_m());
+    let mut judge = Judge::new(protocol);
+    let mut outcome = None;
+    for t in 0..protocol.steps() {
+        let action = match next_action(policy, env.observation()) {
             Ok(a) => a,
-            Err(e) => {
-                rec.failure_reason = e.to_string();
-                outcome = Some("policy-failure");
+            Err(reason) => {
+                rec.failure_reason = reason;
+                outcome = Some(Outcome::PolicyFailure);
                 break;
             }
         };
-        let Some(action) = actions.first().copied().filter(|_| actions.len() == 1) else {
-            rec.failure_reason = format!(
-                "the policy returned {} actions for a batch of 1",
-                actions.len()
-            );
-            outcome = Some("policy-failure");
-            break;
-        };
-        if !action.is_finite() {
-            rec.failure_reason = format!(
-                "the policy returned a non-finite action (throttle {}, brake {}, steer {})",
-                action.throttle, action.brake, action.steer
-            );
-            outcome = Some("policy-failure");
-            break;
-        }
         let step = env.step(&action);
         for &(_, kind) in &step.collisions {
-            collisions_by_kind[kind_slot(kind)] += 1;
+            *rec.collisions_with(CollisionKind::from(kind)) += 1;
         }
-        let elapsed_s = (t + 1) as f64 * STEP_S;
-        if let Some(r) = recovery {
-            if !step.collisions.is_empty() {
-                outcome = Some("collision");
+        match judge.judge(t, &step, env.monitor().route_done()) {
+            Verdict::Continue => {}
+            Verdict::End(o) => {
+                outcome = Some(o);
                 break;
             }
-            let ok = step.route_e_y_m.abs() < r.e_y_tol_m
-                && step.route_e_psi_rad.abs() < r.e_psi_tol_deg.to_radians();
-            if ok {
-                if hold == 0 {
-                    hold_start_s = t as f64 * STEP_S;
-                    if hold_start_s > r.window_s + 1e-9 {
-                        outcome = Some("not-recovered");
-                        break;
-                    }
-                }
-                hold += 1;
-                if hold as f64 >= r.hold_s * per_s - 1e-9 {
-                    rec.recovered = Some(true);
-                    rec.time_to_recover_s = Some(hold_start_s);
-                    outcome = Some("recovered");
-                    break;
-                }
-            } else {
-                hold = 0;
-                if elapsed_s > r.window_s + 1e-9 {
-                    outcome = Some("not-recovered");
-                    break;
-                }
-            }
-            continue;
-        }
-        if env.monitor().route_done() {
-            outcome = Some("completed");
-            break;
-        }
-        off_road_run = if step.on_driving_lane {
-            0
-        } else {
-            off_road_run + 1
-        };
-        stuck_run = if step.speed_mps < STUCK_MPS {
-            stuck_run + 1
-        } else {
-            0
-        };
-        let failure = if !step.collisions.is_empty() {
-            Some("collision")
-        } else if off_road_run as f64 > fail.off_road_s * per_s {
-            Some("off-road")
-        } else if stuck_run as f64 > fail.stuck_s * per_s {
-            Some("stuck")
-        } else if step.route_e_y_m.abs() > fail.deviation_m {
-            Some("deviation")
-        } else {
-            None
-        };
-        if let Some(kind) = failure {
-            match protocol.protocol.on_failure {
-                OnFailure::Terminate => {
-                    outcome = Some(kind);
-                    break;
-                }
-                OnFailure::Intervene => {
-                    rec.interventions += 1;
-                    let cause = ["collision", "off-road", "stuck", "deviation"]
-                        .iter()
-                        .position(|c| *c == kind)
-                        .expect("a failure kind");
-                    rec.interventions_by_cause[cause] += 1;
-                    let back = path.pose_at(env.monitor().progress_m);
-                    env.intervene(&back, 0.0);
-                    policy.reset(0);
-                    off_road_run = 0;
-                    stuck_run = 0;
-                }
+            Verdict::Intervene(cause) => {
+                *rec.interventions_after(cause) += 1;
+                env.intervene_on_route();
+                policy.reset(0);
             }
         }
     }
-    if recovery.is_some() && rec.recovered.is_none() {
-        rec.recovered = Some(false);
-    }
-    let m = env.monitor();
-    rec.outcome = outcome
-        .unwrap_or(if recovery.is_some() {
-            "not-recovered"
-        } else {
-            "timeout"
-        })
-        .to_string();
-    rec.steps = m.steps;
-    // A completed route counts whole: "done" is declared ROUTE_DONE_M before its end.
-    rec.progress_m = if rec.outcome == "completed" {
-        path.length_m()
-    } else {
-        m.progress_m.min(path.length_m())
-    };
-    rec.distance_m = m.distance_m;
-    rec.collisions = collisions_by_kind;
-    rec.off_road_events = m.off_road_events as u64;
+    rec.outcome = outcome.unwrap_or(judge.at_time_limit());
+    record_measurements(&mut rec, &judge, env.monitor());
     rec
 }
 
-fn kind_slot(kind: PropKind) -> usize {
-    match kind {
-        PropKind::Building => 0,
-        PropKind::Wall => 1,
-        PropKind::Pole => 2,
-        PropKind::Tree => 3,
-    }
+/// Fill in what the monitor and the judge measured over the episode.
+fn record_measurements(rec: &mut EpisodeRecord, judge: &Judge, m: &Monitor) {
+    let length_m = m.path().length_m();
+    rec.steps = m.steps;
+    // A completed route counts whole: "done" is declared ROUTE_DONE_M before its end.
+    rec.progress_m = if rec.outcome == Outcome::Completed {
+        length_m
+    } else {
+        m.progress_m.min(length_m)
+    };
+    rec.distance_km = m.distance_m / 1000.0;
+    rec.off_road_events = m.off_road_events as u64;
+    rec.recovered = judge
+        .is_recovery()
+        .then_some(rec.outcome == Outcome::Recovered);
+    rec.time_to_recover_s = judge.time_to_recover_s();
+    rec.finish();
 }
 
 /// Makes one policy per worker; an error message if it cannot.

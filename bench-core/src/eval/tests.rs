@@ -144,25 +144,29 @@ fn the_expert_completes_routes_and_faulty_policies_fail_with_a_reason() {
     let t = town(&p);
     let specs = p.episodes(&["t".into()]);
     let rec = run_episode(&p, &t, &specs[0], &mut expert(), &VehicleSpec::default());
-    assert_eq!(rec.outcome, "completed");
-    assert_eq!(rec.route_completion(), 1.0);
+    assert_eq!(rec.outcome, Outcome::Completed);
+    assert_eq!(rec.route_completion, 1.0);
     assert_eq!(
         (
-            rec.total_collisions(),
+            rec.collisions,
             rec.off_road_events,
             rec.interventions
         ),
         (0, 0, 0)
     );
     // Done 2 m before the end of the 100 m route (ROUTE_DONE_M).
-    assert!(rec.km() > 0.097 && rec.km() < 0.101, "{}", rec.km());
+    assert!(
+        rec.distance_km > 0.097 && rec.distance_km < 0.101,
+        "{}",
+        rec.distance_km
+    );
     let mut nan = Faulty {
         steps: 0,
         bad_from: 30,
         error: false,
     };
     let rec = run_episode(&p, &t, &specs[1], &mut nan, &VehicleSpec::default());
-    assert_eq!(rec.outcome, "policy-failure");
+    assert_eq!(rec.outcome, Outcome::PolicyFailure);
     assert!(
         rec.failure_reason.contains("non-finite"),
         "{}",
@@ -178,7 +182,7 @@ fn the_expert_completes_routes_and_faulty_policies_fail_with_a_reason() {
         error: true,
     };
     let rec = run_episode(&p, &t, &specs[1], &mut crash, &VehicleSpec::default());
-    assert!(rec.outcome == "policy-failure" && rec.failure_reason.contains("model crashed"));
+    assert!(rec.outcome == Outcome::PolicyFailure && rec.failure_reason.contains("model crashed"));
     // The parallel runner records failures and goes on with the other episodes.
     let done = std::sync::Mutex::new(Vec::new());
     let make = || {
@@ -238,9 +242,9 @@ fn recovery_success_needs_reaching_the_lane_in_time_and_holding() {
         assert!(ttr > 0.0 && ttr <= 5.0, "{ttr}");
         // Success ends the episode as soon as the 1 s hold is complete.
         assert!(
-            (rec.duration_s() - (ttr + 1.0)).abs() < 0.051,
+            (rec.duration_s - (ttr + 1.0)).abs() < 0.051,
             "{} vs {ttr}",
-            rec.duration_s()
+            rec.duration_s
         );
         let fail = run_episode(&p, &t, &spec, &mut Circler, &VehicleSpec::default());
         assert_eq!(fail.recovered, Some(false));
@@ -255,25 +259,43 @@ fn records_survive_their_csv_row() {
     let mut rec = EpisodeRecord::new(&p, spec, 80.0);
     rec.steps = 37;
     rec.progress_m = 12.5;
-    rec.distance_m = 18.25;
-    rec.collisions = [1, 0, 2, 0];
+    rec.distance_km = 0.01825;
+    rec.collisions_building = 1;
+    rec.collisions_pole = 2;
+    rec.interventions_stuck = 4;
     rec.recovered = Some(false);
-    rec.outcome = "collision".into();
+    rec.outcome = Outcome::Failed(FailureCause::Collision);
     rec.failure_reason = "a, \"b\"\nc".into();
-    let back = EpisodeRecord::from_csv_row(&rec.to_csv_row(), "x").unwrap();
-    assert_eq!(back.town, "t;own", "separators are replaced, not quoted");
-    assert_eq!(back.failure_reason, "a; 'b' c");
-    assert_eq!(
-        (back.collisions, back.steps, back.recovered),
-        (rec.collisions, 37, Some(false))
-    );
-    assert!((back.km() - 0.01825).abs() < 1e-12);
-    assert!((back.driving_score() - 12.5 / 80.0 * 0.65f64.powi(3)).abs() < 1e-12);
-    let csv = episodes_csv(std::slice::from_ref(&back));
-    assert_eq!(parse_episodes_csv(&csv, "e.csv").unwrap(), vec![back]);
+    rec.finish();
+    let csv = episodes_csv(std::slice::from_ref(&rec));
+    let back = parse_episodes_csv(&csv, "e.csv").unwrap();
+    assert_eq!(back, vec![rec.clone()], "every field reads back, quoted where needed");
+    assert_eq!(back[0].town, "t,own");
+    assert_eq!((back[0].collisions, back[0].interventions), (3, 4));
+    assert!((back[0].driving_score - 12.5 / 80.0 * 0.65f64.powi(3)).abs() < 1e-12);
+    assert!((back[0].interventions_per_km - 4.0 / 0.01825).abs() < 1e-9);
     assert!(
         parse_episodes_csv("nope\n", "e.csv")
             .unwrap_err()
+            .to_string()
             .contains("header")
+    );
+    // A bad value names the file, the line and the field.
+    let bad = csv.replacen(",collision,", ",crashed,", 1);
+    let e = parse_episodes_csv(&bad, "e.csv").unwrap_err().to_string();
+    assert!(e.contains("e.csv line 2") && e.contains("unknown outcome"), "{e}");
+    let short = format!("{}1,2\n", csv.lines().next().unwrap().to_string() + "\n");
+    let e = parse_episodes_csv(&short, "e.csv").unwrap_err().to_string();
+    assert!(e.contains("line 2") && e.contains("fields"), "{e}");
+}
+
+/// Adding a per-episode metric is one field of [`EpisodeRecord`] and its computation:
+/// the header, the row and the reader follow from the declaration.
+#[test]
+fn the_episode_columns_are_the_record_fields() {
+    let header = record::episode_header();
+    assert_eq!(
+        header,
+        "episode,protocol,town,condition,route,seed,dy_m,dpsi_deg,steps,duration_s,route_length_m,progress_m,route_completion,distance_km,collisions,collisions_building,collisions_wall,collisions_pole,collisions_tree,off_road_events,interventions,interventions_collision,interventions_off_road,interventions_stuck,interventions_deviation,collisions_per_km,off_road_events_per_km,interventions_per_km,autonomy,driving_score,recovered,time_to_recover_s,outcome,failure_reason"
     );
 }

@@ -2,7 +2,7 @@
 //! 20 Hz frame (one revolution per tick), mounted at (0, 0, 2.4) m. The flat ground is
 //! hit analytically; props are ray-cast with parry3d, each ray only against the boxes
 //! whose azimuth span contains it. Points come back in the contract's sensor frame
-//! (x forward, y right, z up), ready for [`crate::obs::lidar_bev`].
+//! (x forward, y right, z up), ready for [`crate::contract::encode::lidar_bev`].
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -226,7 +226,7 @@ mod tests {
             (p[0] - 10.0).abs() < 1e-3 && p[1].abs() < 1e-4 && (p[2] as f64 - z).abs() < 1e-3,
             "{p:?}"
         );
-        let bev = crate::obs::lidar_bev(&pts);
+        let bev = crate::contract::encode::lidar_bev(&pts);
         // The wall's column of returns lands in the x = 10 m row (row 21 of 64 over 30 m).
         let row = (10.0 / (30.0 / 64.0)) as usize;
         assert!(bev[row * 64 + 32] > 0.0);

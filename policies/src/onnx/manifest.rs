@@ -5,9 +5,8 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+use bench_core::contract::{self, Input};
 use serde::Deserialize;
-
-pub const CONTRACT: &str = "roadtest.obs.v1";
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -33,7 +32,7 @@ struct PolicySection {
 }
 
 fn k5() -> usize {
-    5
+    contract::HISTORY_K
 }
 fn nhwc() -> String {
     "channels-last".into()
@@ -62,11 +61,8 @@ impl Manifest {
         Self {
             name,
             model: model.to_path_buf(),
-            history_k: 5,
-            inputs: super::CONTRACT_INPUTS
-                .iter()
-                .map(|c| (c.to_string(), c.to_string()))
-                .collect(),
+            history_k: contract::HISTORY_K,
+            inputs: default_inputs(),
             action_output: None,
             source: None,
         }
@@ -79,10 +75,11 @@ impl Manifest {
         let f: File =
             toml::from_str(&text).map_err(|e| format!("{where_}: {}", e.to_string().trim_end()))?;
         let p = f.policy;
-        if p.contract != CONTRACT {
+        if p.contract != contract::NAME {
             return Err(format!(
-                "{where_}: key `policy.contract`: {:?} is not supported (expected {CONTRACT:?})",
-                p.contract
+                "{where_}: key `policy.contract`: {:?} is not supported (expected {:?})",
+                p.contract,
+                contract::NAME
             ));
         }
         if p.layout != "channels-last" {
@@ -98,25 +95,24 @@ impl Manifest {
             ));
         }
         for key in f.inputs.keys() {
-            if !super::CONTRACT_INPUTS.contains(&key.as_str()) {
+            if Input::parse(key).is_none() {
                 return Err(format!(
-                    "{where_}: key `inputs.{key}`: not a contract input (rgb, lidar, telemetry, waypoints)"
+                    "{where_}: key `inputs.{key}`: not a contract input ({})",
+                    input_names()
                 ));
             }
         }
         for key in f.outputs.keys() {
-            if key != "action" {
+            if key != contract::ACTION {
                 return Err(format!(
-                    "{where_}: key `outputs.{key}`: the contract has one output, `action`"
+                    "{where_}: key `outputs.{key}`: the contract has one output, `{}`",
+                    contract::ACTION
                 ));
             }
         }
         let dir = path.parent().unwrap_or(Path::new("."));
         let inputs = if f.inputs.is_empty() {
-            super::CONTRACT_INPUTS
-                .iter()
-                .map(|c| (c.to_string(), c.to_string()))
-                .collect()
+            default_inputs()
         } else {
             f.inputs
         };
@@ -125,21 +121,29 @@ impl Manifest {
             model: dir.join(&p.model),
             history_k: p.history_k,
             inputs,
-            action_output: f.outputs.get("action").cloned(),
+            action_output: f.outputs.get(contract::ACTION).cloned(),
             source: Some(path.to_path_buf()),
         })
     }
 
     /// The contract input an ONNX input name carries.
-    pub fn contract_input_for(&self, onnx_name: &str) -> Option<&'static str> {
-        let contract = self
-            .inputs
+    pub fn contract_input_for(&self, onnx_name: &str) -> Option<Input> {
+        self.inputs
             .iter()
             .find(|(_, v)| v.as_str() == onnx_name)
-            .map(|(k, _)| k.as_str())?;
-        super::CONTRACT_INPUTS
-            .iter()
-            .copied()
-            .find(|c| *c == contract)
+            .and_then(|(k, _)| Input::parse(k))
     }
+}
+
+/// Each contract input read from the ONNX input of its own name.
+fn default_inputs() -> BTreeMap<String, String> {
+    Input::ALL
+        .iter()
+        .map(|i| (i.name().to_string(), i.name().to_string()))
+        .collect()
+}
+
+/// The contract's input names, for messages.
+pub(super) fn input_names() -> String {
+    Input::ALL.map(|i| i.name()).join(", ")
 }

@@ -10,7 +10,8 @@ mod tract_engine;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use bench_core::obs::{BEV_CELLS, CAMERA_OBS_PX, WAYPOINTS};
+
+use bench_core::contract::{self, Input};
 use bench_core::policy::{Action, Inputs, Observation, Policy, PolicyError};
 
 pub use manifest::Manifest;
@@ -81,19 +82,6 @@ pub trait Engine: Send {
     fn run(&mut self, inputs: Tensors) -> Result<Tensors, String>;
 }
 
-/// The contract's inputs, in a fixed order.
-pub const CONTRACT_INPUTS: [&str; 4] = ["rgb", "lidar", "telemetry", "waypoints"];
-
-/// The contract shape of an input without batch: K and the per-frame dims.
-pub fn contract_dims(input: &str, k: usize) -> Vec<usize> {
-    match input {
-        "rgb" => vec![k, CAMERA_OBS_PX, CAMERA_OBS_PX, 3],
-        "lidar" => vec![k, BEV_CELLS, BEV_CELLS, 1],
-        "telemetry" => vec![k, 5],
-        "waypoints" => vec![k, WAYPOINTS, 3],
-        _ => unreachable!("contract input"),
-    }
-}
 
 fn show(dims: &Option<Vec<Option<i64>>>) -> String {
     match dims {
@@ -150,7 +138,7 @@ pub struct OnnxPolicy {
     engine: Box<dyn Engine>,
     k: usize,
     /// Per model input (in its order): the contract input it reads.
-    feeds: Vec<&'static str>,
+    feeds: Vec<Input>,
     action_output: usize,
 }
 
@@ -161,21 +149,22 @@ impl OnnxPolicy {
         manifest: &Manifest,
         inputs: &[TensorDecl],
         outputs: &[TensorDecl],
-    ) -> Result<(Vec<&'static str>, usize), String> {
+    ) -> Result<(Vec<Input>, usize), String> {
         let path = manifest.model.display().to_string();
         let mut feeds = Vec::new();
         for decl in inputs {
             let Some(contract) = manifest.contract_input_for(&decl.name) else {
                 return Err(format!(
-                    "{path}: model input {:?} maps to no contract input (rgb, lidar, telemetry, waypoints); name it so, or map it in policy.toml [inputs]",
-                    decl.name
+                    "{path}: model input {:?} maps to no contract input ({}); name it so, or map it in policy.toml [inputs]",
+                    decl.name,
+                    manifest::input_names()
                 ));
             };
             check_decl(
                 &path,
                 "input",
                 decl,
-                &contract_dims(contract, manifest.history_k),
+                &contract.dims(manifest.history_k),
             )?;
             feeds.push(contract);
         }
@@ -199,7 +188,12 @@ impl OnnxPolicy {
                 format!("{path}: outputs {} and none is named \"action\"; name the action output in policy.toml [outputs]", names())
             })?,
         };
-        check_decl(&path, "output", &outputs[action_output], &[3])?;
+        check_decl(
+            &path,
+            "output",
+            &outputs[action_output],
+            &[contract::ACTION_WIDTH],
+        )?;
         Ok((feeds, action_output))
     }
 
@@ -222,13 +216,7 @@ impl Policy for OnnxPolicy {
     }
 
     fn inputs(&self) -> Inputs {
-        let has = |n: &str| self.feeds.contains(&n);
-        Inputs {
-            rgb: has("rgb"),
-            lidar: has("lidar"),
-            telemetry: has("telemetry"),
-            waypoints: has("waypoints"),
-        }
+        Inputs::of(&self.feeds)
     }
 
     fn history_k(&self) -> usize {
@@ -242,24 +230,19 @@ impl Policy for OnnxPolicy {
         for o in batch {
             let mut inputs = Vec::with_capacity(self.feeds.len());
             for &feed in &self.feeds {
-                let data = match feed {
-                    "rgb" => &o.rgb,
-                    "lidar" => &o.lidar,
-                    "telemetry" => &o.telemetry,
-                    _ => &o.waypoints,
-                };
+                let data = o.input(feed);
                 let mut shape = vec![1];
-                shape.extend(contract_dims(feed, self.k));
+                shape.extend(feed.dims(self.k));
                 if data.len() != shape.iter().product::<usize>() {
-                    return Err(PolicyError::MissingInput(feed));
+                    return Err(PolicyError::MissingInput(feed.name()));
                 }
-                inputs.push((shape, data.clone()));
+                inputs.push((shape, data.to_vec()));
             }
             let outputs = self.engine.run(inputs).map_err(PolicyError::Failed)?;
             let (shape, values) = &outputs[self.action_output];
-            if shape.as_slice() != [1, 3] {
+            if shape.as_slice() != [1, contract::ACTION_WIDTH] {
                 return Err(PolicyError::Shape {
-                    expected: vec![1, 3],
+                    expected: vec![1, contract::ACTION_WIDTH],
                     actual: shape.clone(),
                 });
             }

@@ -63,7 +63,7 @@ impl TractEngine {
         for (i, d) in inputs.iter().enumerate() {
             let contract = m.contract_input_for(&d.name).expect("checked");
             let mut shape = vec![1usize];
-            shape.extend(super::contract_dims(contract, m.history_k));
+            shape.extend(contract.dims(m.history_k));
             model
                 .set_input_fact(i, f32::fact(shape).into())
                 .map_err(|e| format!("{path}: input {:?}: {e}", d.name))?;

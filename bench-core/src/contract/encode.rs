@@ -1,24 +1,12 @@
-//! Encoders of the observation contract `roadtest.obs.v1` (the seed's, exactly). Pure
-//! functions from simulator quantities to the arrays a policy receives; every sign
-//! conversion goes through [`crate::contract`].
+//! The contract's encoders (the paper's, exactly): pure functions from simulator
+//! quantities to the arrays a policy receives; every sign conversion goes through
+//! [`super::frame`].
 
 use std::collections::VecDeque;
 
-use crate::contract;
+use super::frame as contract;
+use super::{BEV_CELLS, BEV_X_MAX_M, BEV_Y_HALF_M, TELEMETRY_FEATURES};
 use crate::geom::{Point2, Pose2, Vector2};
-
-/// Frames of history a policy sees (0.25 s at 20 Hz).
-pub const HISTORY_K: usize = 5;
-/// Lane waypoints per frame, and their spacing.
-pub const WAYPOINTS: usize = 25;
-pub const WAYPOINT_SPACING_M: f64 = 2.0;
-/// LiDAR bird's-eye-view histogram size and extent (sensor frame, x forward, y right).
-pub const BEV_CELLS: usize = 64;
-pub const BEV_X_MAX_M: f64 = 30.0;
-pub const BEV_Y_HALF_M: f64 = 10.0;
-/// Camera: rendered at 224x224, resized to 96x96.
-pub const CAMERA_RENDER_PX: usize = 224;
-pub const CAMERA_OBS_PX: usize = 96;
 
 /// The seed's telemetry: (tanh(|v|/20), tanh(3.6|v|/72), tanh(|a|/5), tanh(v_f/20),
 /// tanh(v_l/20)) with v_l positive to the RIGHT (the contract's frame).
@@ -26,7 +14,7 @@ pub fn telemetry(
     velocity_mps: &Vector2,
     acceleration_mps2: &Vector2,
     heading_rad: f64,
-) -> [f32; 5] {
+) -> [f32; TELEMETRY_FEATURES] {
     let speed = velocity_mps.norm();
     let (c, s) = (heading_rad.cos(), heading_rad.sin());
     let v_forward = velocity_mps.x * c + velocity_mps.y * s;
@@ -124,6 +112,7 @@ pub struct History<T> {
 }
 
 impl<T: Clone> History<T> {
+    /// An empty history of `k` frames.
     pub fn new(k: usize) -> Self {
         assert!(k > 0, "history needs at least one frame");
         Self {
@@ -132,6 +121,7 @@ impl<T: Clone> History<T> {
         }
     }
 
+    /// Forget every frame (a new episode or an intervention).
     pub fn reset(&mut self) {
         self.frames.clear();
     }
@@ -154,6 +144,7 @@ impl<T: Clone> History<T> {
 
 #[cfg(test)]
 mod tests {
+    use super::super::HISTORY_K;
     use super::*;
     use std::f64::consts::FRAC_PI_2;
 

@@ -1,6 +1,6 @@
-//! The boundary between the internal frame and the observation contract
-//! `roadtest.obs.v1`, whose ego frame follows CARLA (where the seed policy was
-//! trained): x forward, y to the RIGHT, z up; steering positive = right.
+//! The boundary between the internal frame and the observation contract, whose ego
+//! frame follows CARLA (where the paper's policy was trained): x forward, y to the
+//! RIGHT, z up; steering positive = right.
 //!
 //! Internally everything is OpenDRIVE's right-handed frame (y to the left, headings
 //! counter-clockwise, a left turn is a positive heading change). This module is the only
@@ -15,6 +15,7 @@ pub fn world_to_ego(ego: &Pose2, point: &Point2) -> [f64; 2] {
 }
 
 /// A contract-frame ego point (x forward, y right) back in the world frame.
+#[cfg(test)]
 pub fn ego_to_world(ego: &Pose2, ego_point: [f64; 2]) -> Point2 {
     ego.from_local(ego_point[0], -ego_point[1])
 }

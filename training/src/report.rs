@@ -1,26 +1,35 @@
-//! What `roadtest train` reports: the seed's offline metrics over the validation split and
-//! the model card.
+//! What a training run reports: the paper's offline metrics over the validation split
+//! and the model card.
 
 use std::path::Path;
 
-use training::batch::Dataset;
-use training::offline::{self, Act};
-use training::splits::WindowRef;
-use training::train::{Outcome, Prepared, TrainConfig};
-use training::windows::Direction;
+use crate::batch::Dataset;
+use crate::offline::{self, Act};
+use crate::splits::WindowRef;
+use crate::train::{Outcome, Prepared, TrainConfig};
+use crate::windows::Direction;
 
-/// The seed's offline metrics. Set-level ones (MAE, turn P/R/F1, per-direction MSE, R^2)
+/// The paper's offline metrics. Set-level ones (MAE, turn P/R/F1, per-direction MSE, R^2)
 /// pool every validation window; sequence ones (onset delay, lagged error, smoothness) are
 /// computed per recording on its validation windows in time order, then averaged.
 pub struct OfflineReport {
+    /// Validation windows measured.
     pub windows: usize,
+    /// Mean absolute error of throttle, brake, steer.
     pub mae: [f64; 3],
+    /// Turn detection (|steer| > 0.1): precision, recall, F1.
     pub turn: (f64, f64, f64),
+    /// Mean frames between the expert's and the policy's turn onsets.
     pub onset_delay_frames: f64,
+    /// Error against the expert's action 1, 2 and 3 frames later, per control.
     pub lagged: [[f64; 3]; 3],
+    /// Mean absolute frame-to-frame change of the policy's actions, per control.
     pub smoothness: [f64; 3],
+    /// The same of the expert's actions.
     pub expert_smoothness: [f64; 3],
+    /// MSE over all controls by target direction: left, straight, right.
     pub per_direction_mse: [f64; 3],
+    /// Dataset-level R^2 per control.
     pub r2: [f64; 3],
 }
 
@@ -33,6 +42,7 @@ fn mean_of(v: impl Iterator<Item = f64>) -> f64 {
     }
 }
 
+/// The offline metrics of predictions `pred` on validation windows `val`.
 pub fn offline_report(ds: &Dataset, val: &[WindowRef], pred: &[Act]) -> OfflineReport {
     let target: Vec<Act> = val.iter().map(|w| ds.target(w)).collect();
     let mut seqs: Vec<(Vec<Act>, Vec<Act>)> = Vec::new();
@@ -124,19 +134,33 @@ fn f4(x: f64) -> String {
         "-".into()
     }
 }
+/// Everything a model card says.
 pub struct CardInputs<'a> {
+    /// The policy's name.
     pub name: &'a str,
+    /// The training config file.
     pub config_path: &'a Path,
+    /// Its text (quoted in the card).
     pub config_text: &'a str,
+    /// The parsed config.
     pub cfg: &'a TrainConfig,
+    /// The data it trained on.
     pub prepared: &'a Prepared,
+    /// Trainable parameters.
     pub params: usize,
+    /// The training run.
     pub outcome: &'a Outcome,
+    /// The offline metrics.
     pub report: &'a OfflineReport,
+    /// SHA-256 of the exported `policy.onnx`.
     pub onnx_sha256: &'a str,
+    /// Max |trainer - engine| of the export check.
     pub parity_max_abs: f64,
+    /// Windows the export check ran.
     pub parity_windows: usize,
+    /// The program's source revision.
     pub revision: &'a str,
+    /// When the card was written.
     pub created_utc: &'a str,
 }
 
@@ -153,6 +177,7 @@ fn direction_mix(ws: &[WindowRef]) -> String {
     )
 }
 
+/// The model card (Markdown).
 pub fn model_card(c: &CardInputs) -> String {
     let p = c.prepared;
     let rows: Vec<_> = p.recordings.iter().map(|&i| &p.dataset.rows[i]).collect();
@@ -165,7 +190,7 @@ pub fn model_card(c: &CardInputs) -> String {
     let mut s = format!(
         "# Model card: `{name}`\n\n\
          A behavioural-cloning driving policy for roadtest's observation contract\n\
-         `roadtest.obs.v1`, trained by `roadtest train --config {cfg}`. Every number below\n\
+         `{contract}`, trained by `roadtest train --config {cfg}`. Every number below\n\
          was written by that command (closed-loop results: by `roadtest evaluate`).\n\n\
          ## Provenance\n\n\
          | | |\n|---|---|\n\
@@ -176,13 +201,14 @@ pub fn model_card(c: &CardInputs) -> String {
          - Verified maneuvers of the recordings: left {l}, straight {st}, right {r}.\n\
          - Split `{split:?}`: train {train}; validation {val}.\n\n\
          ## Training\n\n\
-         - {steps} steps of batch {batch} (runs of {run} consecutive windows), Adam lr {lr}, the seed's loss\n  \
+         - {steps} steps of batch {batch} (runs of {run} consecutive windows), Adam lr {lr}, the paper's loss\n  \
          (Huber on throttle and brake, squared error on steer); {epochs} epochs.\n\
          - Training time {secs:.0} s on this machine ({wps:.1} windows/s); final train loss {tl:.5},\n  \
          validation loss {vl:.5} (on {evalw} fixed validation windows). Curve: `curve.png`, history: `metrics.csv`.\n\n\
          ## Offline metrics (whole validation split, {vw} windows)\n\n\
          | metric | throttle | brake | steer |\n|---|---|---|---|\n",
         name = c.name,
+        contract = bench_core::contract::NAME,
         cfg = c.config_path.display(),
         rev = c.revision,
         created = c.created_utc,

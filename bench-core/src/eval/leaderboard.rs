@@ -1,0 +1,266 @@
+//! The leaderboard CSV: one row per evaluated run (`evaluate --leaderboard FILE`), read
+//! back and ranked per protocol. Rows are serde records through the `csv` crate; a file
+//! that does not parse is refused, never rewritten.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use super::rundir::{RunError, RunIdentity, write_file};
+use super::summary::Aggregate;
+
+/// One run on the leaderboard.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LeaderboardRow {
+    /// The protocol's name.
+    pub protocol: String,
+    /// The policy's name.
+    pub policy: String,
+    /// SHA-256 of the policy's files.
+    pub policy_sha256: String,
+    /// The engine that ran it.
+    pub engine: String,
+    /// Episodes in the run.
+    pub episodes: usize,
+    /// km driven.
+    #[serde(with = "opt6")]
+    pub km: Option<f64>,
+    /// Mean route completion.
+    #[serde(with = "opt6")]
+    pub route_completion: Option<f64>,
+    /// Mean driving score.
+    #[serde(with = "opt6")]
+    pub driving_score: Option<f64>,
+    /// Collisions per km.
+    #[serde(with = "opt6")]
+    pub collisions_per_km: Option<f64>,
+    /// Off-road events per km.
+    #[serde(with = "opt6")]
+    pub off_road_events_per_km: Option<f64>,
+    /// Interventions per km.
+    #[serde(with = "opt6")]
+    pub interventions_per_km: Option<f64>,
+    /// Recovery rate (recovery protocols).
+    #[serde(with = "opt6")]
+    pub recovery_rate: Option<f64>,
+    /// Episodes ended by a policy failure.
+    pub policy_failures: usize,
+    /// The program's source revision.
+    pub git_revision: String,
+    /// When the row was written.
+    pub created_utc: String,
+    /// Where the run's files are.
+    pub run_dir: String,
+}
+
+/// Six fixed decimals, empty for a value that is not there (or not finite).
+mod opt6 {
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(v: &Option<f64>, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(&v.map(super::super::record::f6).unwrap_or_default())
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Option<f64>, D::Error> {
+        let text = String::deserialize(d)?;
+        if text.is_empty() {
+            return Ok(None);
+        }
+        text.parse()
+            .map(Some)
+            .map_err(|_| serde::de::Error::custom(format!("{text:?} is not a number")))
+    }
+}
+
+impl LeaderboardRow {
+    /// The row of a finished run.
+    pub fn new(
+        id: &RunIdentity,
+        overall: &Aggregate,
+        git_revision: &str,
+        run_dir: &Path,
+    ) -> Self {
+        let v = |name: &str| Some(overall.estimate(name).value).filter(|x| x.is_finite());
+        Self {
+            protocol: id.protocol_name.clone(),
+            policy: id.policy_name.clone(),
+            policy_sha256: id.policy_sha256.clone(),
+            engine: id.engine.clone(),
+            episodes: overall.episodes,
+            km: Some(overall.km).filter(|x| x.is_finite()),
+            route_completion: v("route_completion"),
+            driving_score: v("driving_score"),
+            collisions_per_km: v("collisions_per_km"),
+            off_road_events_per_km: v("off_road_events_per_km"),
+            interventions_per_km: v("interventions_per_km"),
+            recovery_rate: v("recovery_rate"),
+            policy_failures: overall.policy_failures,
+            git_revision: git_revision.to_string(),
+            created_utc: super::rundir::utc_now(),
+            run_dir: run_dir.display().to_string(),
+        }
+    }
+}
+
+fn header() -> String {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.serialize(LeaderboardRow {
+        protocol: String::new(),
+        policy: String::new(),
+        policy_sha256: String::new(),
+        engine: String::new(),
+        episodes: 0,
+        km: None,
+        route_completion: None,
+        driving_score: None,
+        collisions_per_km: None,
+        off_road_events_per_km: None,
+        interventions_per_km: None,
+        recovery_rate: None,
+        policy_failures: 0,
+        git_revision: String::new(),
+        created_utc: String::new(),
+        run_dir: String::new(),
+    })
+    .expect("a row serialises to memory");
+    let text = String::from_utf8(w.into_inner().expect("in memory")).expect("utf-8");
+    text.lines().next().unwrap_or_default().to_string()
+}
+
+/// Every row of leaderboard `path`; an error names the line that does not parse.
+pub fn read(path: &Path) -> Result<Vec<LeaderboardRow>, RunError> {
+    let shown = path.display().to_string();
+    let bytes = std::fs::read(path).map_err(|source| RunError::Io {
+        path: shown.clone(),
+        action: "read",
+        source,
+    })?;
+    parse(&bytes, &shown)
+}
+
+fn parse(bytes: &[u8], shown: &str) -> Result<Vec<LeaderboardRow>, RunError> {
+    let text = std::str::from_utf8(bytes)
+        .map_err(|e| RunError::Invalid(format!("{shown}: not UTF-8 text ({e})")))?;
+    if text.lines().next() != Some(header().as_str()) {
+        return Err(RunError::Invalid(format!(
+            "{shown}: not a roadtest leaderboard (header differs)"
+        )));
+    }
+    let mut reader = csv::Reader::from_reader(text.as_bytes());
+    reader
+        .deserialize::<LeaderboardRow>()
+        .map(|row| {
+            row.map_err(|e| {
+                let line = e.position().map_or(0, |p| p.line());
+                RunError::Invalid(format!(
+                    "{shown} line {line}: {}",
+                    super::record::csv_error_text(&e)
+                ))
+            })
+        })
+        .collect()
+}
+
+/// Append `row` to leaderboard `path` (created with its header if missing). A file that
+/// does not parse is refused and left as it is.
+pub fn append(path: &Path, row: &LeaderboardRow) -> Result<(), RunError> {
+    let shown = path.display().to_string();
+    let mut bytes = match std::fs::read(path) {
+        Ok(b) => b,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Vec::new(),
+        Err(source) => {
+            return Err(RunError::Io {
+                path: shown,
+                action: "read",
+                source,
+            });
+        }
+    };
+    let mut w = csv::WriterBuilder::new()
+        .has_headers(bytes.is_empty())
+        .from_writer(Vec::new());
+    if !bytes.is_empty() {
+        parse(&bytes, &shown)?;
+        if !bytes.ends_with(b"\n") {
+            bytes.push(b'\n');
+        }
+    }
+    w.serialize(row).expect("a row serialises to memory");
+    bytes.extend(w.into_inner().expect("in memory"));
+    write_file(path, &bytes)
+}
+
+/// The rows ranked per protocol (by recovery rate for recovery protocols, else by
+/// driving score), as a readable table.
+pub fn ranked_table(rows: &[LeaderboardRow]) -> String {
+    let mut protocols: Vec<&str> = rows.iter().map(|r| r.protocol.as_str()).collect();
+    protocols.sort();
+    protocols.dedup();
+    let short = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.3}"));
+    let mut s = String::new();
+    for p in protocols {
+        let mut ranked: Vec<&LeaderboardRow> = rows.iter().filter(|r| r.protocol == p).collect();
+        let recovery = ranked.iter().any(|r| r.recovery_rate.is_some());
+        let key = |r: &LeaderboardRow| {
+            if recovery {
+                r.recovery_rate
+            } else {
+                r.driving_score
+            }
+            .unwrap_or(f64::NEG_INFINITY)
+        };
+        ranked.sort_by(|a, b| key(b).total_cmp(&key(a)));
+        let by = if recovery {
+            "recovery rate"
+        } else {
+            "driving score"
+        };
+        s.push_str(&format!("{p} (ranked by {by})\n"));
+        s.push_str(&format!(
+            "  {:<4} {:<20} {:<12} {:>6} {:>8} {:>8} {:>8} {:>10}  created\n",
+            "rank", "policy", "engine", "eps", "score", "compl.", "coll/km", "offrd/km"
+        ));
+        for (k, r) in ranked.iter().enumerate() {
+            let score = if recovery {
+                r.recovery_rate
+            } else {
+                r.driving_score
+            };
+            s.push_str(&format!(
+                "  {:<4} {:<20} {:<12} {:>6} {:>8} {:>8} {:>8} {:>10}  {}\n",
+                k + 1,
+                r.policy,
+                r.engine,
+                r.episodes,
+                short(score),
+                short(r.route_completion),
+                short(r.collisions_per_km),
+                short(r.off_road_events_per_km),
+                r.created_utc
+            ));
+        }
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn header_keeps_its_published_order_and_bad_files_are_refused() {
+        assert_eq!(
+            header(),
+            "protocol,policy,policy_sha256,engine,episodes,km,route_completion,driving_score,collisions_per_km,off_road_events_per_km,interventions_per_km,recovery_rate,policy_failures,git_revision,created_utc,run_dir"
+        );
+        let good = format!("{}\np,x,ab,tract,3,1.000000,0.5,,,,,,0,r,t,d\n", header());
+        let rows = parse(good.as_bytes(), "lb.csv").unwrap();
+        assert_eq!(rows[0].route_completion, Some(0.5));
+        assert_eq!(rows[0].driving_score, None);
+        let short = format!("{}\np,x\n", header());
+        let e = parse(short.as_bytes(), "lb.csv").unwrap_err().to_string();
+        assert!(e.contains("lb.csv line 2"), "{e}");
+        let e = parse(b"\xff\xfe", "lb.csv").unwrap_err().to_string();
+        assert!(e.contains("not UTF-8"), "{e}");
+    }
+}

@@ -1,0 +1,314 @@
+//! A run directory on disk: `run.toml` (provenance), `episodes/` (one file per finished
+//! episode, written atomically: what a resumed run and a merge read), and the outputs
+//! (`episodes.csv`, `summary.csv`, `recovery.csv`, `recovery.png`, `recovery.svg`)
+//! written from the episode files, so single, resumed and merged runs write the same bytes.
+
+use std::path::{Path, PathBuf};
+
+use super::protocol::Protocol;
+use super::record::{EpisodeRecord, RecordError, episode_header, parse_episodes_csv};
+use super::report::RunReport;
+use crate::fsutil::write_atomic;
+
+/// The folder of per-episode files inside a run directory.
+pub const EPISODES_DIR: &str = "episodes";
+/// The provenance file of a run directory.
+pub const RUN_FILE: &str = "run.toml";
+
+/// Why a run directory cannot be used.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// A file could not be read or written.
+    #[error("{path}: cannot {action}: {source}")]
+    Io {
+        /// The file or folder.
+        path: String,
+        /// `read`, `write`, `create`.
+        action: &'static str,
+        /// The system's reason.
+        source: std::io::Error,
+    },
+    /// What is on disk does not fit together (the user's input, exit code 2).
+    #[error("{0}")]
+    Invalid(String),
+    /// An episode file is not one this version wrote.
+    #[error(transparent)]
+    Record(#[from] RecordError),
+}
+
+fn io(path: &Path, action: &'static str) -> impl FnOnce(std::io::Error) -> RunError {
+    let path = path.display().to_string();
+    move |source| RunError::Io {
+        path,
+        action,
+        source,
+    }
+}
+
+/// Write `bytes` to `path` atomically, naming the file on failure.
+pub fn write_file(path: &Path, bytes: &[u8]) -> Result<(), RunError> {
+    write_atomic(path, bytes).map_err(io(path, "write"))
+}
+
+/// What identifies a run: a resumed or merged run must agree on all of it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunIdentity {
+    /// The protocol's name.
+    pub protocol_name: String,
+    /// The protocol file as given.
+    pub protocol_file: String,
+    /// SHA-256 of the protocol file's bytes.
+    pub protocol_sha256: String,
+    /// The policy's name.
+    pub policy_name: String,
+    /// SHA-256 of the policy's files.
+    pub policy_sha256: String,
+    /// The engine that ran it (`tract`, `onnxruntime`, `builtin`).
+    pub engine: String,
+    /// Episodes in the whole protocol (all shards).
+    pub episodes_total: usize,
+}
+
+/// Provenance written to `run.toml`.
+pub struct Provenance<'a> {
+    /// The run's identity.
+    pub id: &'a RunIdentity,
+    /// (i, N): this directory holds the i-th of N slices.
+    pub shard: (usize, usize),
+    /// Episodes in this slice.
+    pub episodes_in_shard: usize,
+    /// Worker threads.
+    pub jobs: usize,
+    /// The protocol's seeds.
+    pub seeds: &'a [u64],
+    /// The towns, in order.
+    pub towns: &'a [String],
+    /// The policy as the user named it.
+    pub policy_spec: &'a str,
+    /// The observation contract the run fed the policy.
+    pub contract: &'a str,
+    /// The source revision of the program that ran (the caller knows it).
+    pub git_revision: &'a str,
+}
+
+fn q(s: &str) -> String {
+    // TOML basic strings share Rust's escapes for what we write (quotes, backslashes).
+    format!("{s:?}")
+}
+
+fn host() -> String {
+    std::fs::read_to_string("/etc/hostname")
+        .map(|s| s.trim().to_string())
+        .ok()
+        .filter(|s| !s.is_empty())
+        .or_else(|| std::env::var("HOSTNAME").ok())
+        .unwrap_or_else(|| "unknown".into())
+}
+
+/// Now as an RFC 3339 UTC timestamp (civil-from-days, Howard Hinnant's algorithm).
+pub fn utc_now() -> String {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs() as i64)
+        .unwrap_or(0);
+    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!(
+        "{y:04}-{m:02}-{d:02}T{:02}:{:02}:{:02}Z",
+        rem / 3600,
+        rem % 3600 / 60,
+        rem % 60
+    )
+}
+
+/// Write `dir/run.toml`.
+pub fn write_run_toml(dir: &Path, p: &Provenance) -> Result<(), RunError> {
+    let id = p.id;
+    let seeds: Vec<String> = p.seeds.iter().map(|s| s.to_string()).collect();
+    let towns: Vec<String> = p.towns.iter().map(|t| q(t)).collect();
+    let text = format!(
+        "# Provenance of this run (written by roadtest evaluate).\n[run]\nsuite_version = {}\ngit_revision = {}\ncreated_utc = {}\nhost = {}\njobs = {}\nshard = {}\nepisodes_in_shard = {}\n\n[protocol]\nname = {}\nfile = {}\nsha256 = {}\nepisodes_total = {}\nseeds = [{}]\ntowns = [{}]\nobservation_contract = {}\n\n[policy]\nname = {}\nspec = {}\nsha256 = {}\nengine = {}\n",
+        q(env!("CARGO_PKG_VERSION")),
+        q(p.git_revision),
+        q(&utc_now()),
+        q(&host()),
+        p.jobs,
+        q(&format!("{}/{}", p.shard.0, p.shard.1)),
+        p.episodes_in_shard,
+        q(&id.protocol_name),
+        q(&id.protocol_file),
+        q(&id.protocol_sha256),
+        id.episodes_total,
+        seeds.join(", "),
+        towns.join(", "),
+        q(p.contract),
+        q(&id.policy_name),
+        q(p.policy_spec),
+        q(&id.policy_sha256),
+        q(&id.engine),
+    );
+    write_file(&dir.join(RUN_FILE), text.as_bytes())
+}
+
+/// The identity and shard (`i/N`) recorded in a run directory's `run.toml`.
+pub fn read_run_toml(dir: &Path) -> Result<(RunIdentity, String), RunError> {
+    let path = dir.join(RUN_FILE);
+    let shown = path.display().to_string();
+    let text = std::fs::read_to_string(&path).map_err(io(&path, "read"))?;
+    let t: toml::Table = text
+        .parse()
+        .map_err(|e| RunError::Invalid(format!("{shown}: not a run file: {e}")))?;
+    let get = |table: &str, key: &str| -> Result<String, RunError> {
+        let v = t
+            .get(table)
+            .and_then(|s| s.get(key))
+            .ok_or_else(|| RunError::Invalid(format!("{shown}: missing {table}.{key}")))?;
+        Ok(match v {
+            toml::Value::String(s) => s.clone(),
+            toml::Value::Integer(i) => i.to_string(),
+            _ => {
+                return Err(RunError::Invalid(format!(
+                    "{shown}: {table}.{key} is not a string or an integer"
+                )));
+            }
+        })
+    };
+    let total: usize = get("protocol", "episodes_total")?.parse().map_err(|_| {
+        RunError::Invalid(format!("{shown}: protocol.episodes_total is not a count"))
+    })?;
+    Ok((
+        RunIdentity {
+            protocol_name: get("protocol", "name")?,
+            protocol_file: get("protocol", "file")?,
+            protocol_sha256: get("protocol", "sha256")?,
+            policy_name: get("policy", "name")?,
+            policy_sha256: get("policy", "sha256")?,
+            engine: get("policy", "engine")?,
+            episodes_total: total,
+        },
+        get("run", "shard")?,
+    ))
+}
+
+/// The file of episode `index` in run directory `dir`.
+pub fn episode_path(dir: &Path, index: usize) -> PathBuf {
+    dir.join(EPISODES_DIR).join(format!("{index:06}.csv"))
+}
+
+/// Write one finished episode's file (header and row), atomically.
+pub fn write_episode(dir: &Path, rec: &EpisodeRecord) -> Result<(), RunError> {
+    let text = super::record::episodes_csv(std::slice::from_ref(rec));
+    debug_assert!(text.starts_with(&episode_header()));
+    write_file(&episode_path(dir, rec.index), text.as_bytes())
+}
+
+/// Every finished episode in `dir/episodes/` (temporary files of an interrupted write
+/// are ignored).
+pub fn read_episodes(dir: &Path) -> Result<Vec<EpisodeRecord>, RunError> {
+    let ep_dir = dir.join(EPISODES_DIR);
+    let mut out = Vec::new();
+    let Ok(entries) = std::fs::read_dir(&ep_dir) else {
+        return Ok(out);
+    };
+    let mut paths: Vec<PathBuf> = entries
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.extension().is_some_and(|x| x == "csv")
+                && !p
+                    .file_name()
+                    .is_some_and(|n| n.to_string_lossy().starts_with('.'))
+        })
+        .collect();
+    paths.sort();
+    for p in paths {
+        let text = std::fs::read_to_string(&p).map_err(io(&p, "read"))?;
+        out.extend(parse_episodes_csv(&text, &p.display().to_string())?);
+    }
+    Ok(out)
+}
+
+/// Write every output of `records` into `dir`; returns the report they came from.
+pub fn write_outputs(
+    dir: &Path,
+    protocol: &Protocol,
+    records: &[EpisodeRecord],
+) -> Result<RunReport, RunError> {
+    let mut seen = std::collections::BTreeSet::new();
+    for r in records {
+        if !seen.insert(r.index) {
+            return Err(RunError::Invalid(format!(
+                "episode {} appears twice",
+                r.index
+            )));
+        }
+    }
+    let report = RunReport::new(protocol, records);
+    write_file(&dir.join("episodes.csv"), report.episodes_csv().as_bytes())?;
+    write_file(&dir.join("summary.csv"), report.summary_csv().as_bytes())?;
+    if let Some(grid) = &report.recovery {
+        write_file(&dir.join("recovery.csv"), grid.csv().as_bytes())?;
+        let title = format!(
+            "{}: recovery rate by offset ({} trials)",
+            report.protocol,
+            records.len()
+        );
+        write_file(&dir.join("recovery.svg"), grid.svg(&title).as_bytes())?;
+        let png = grid
+            .png()
+            .map_err(|e| RunError::Invalid(format!("recovery.png: {e}")))?;
+        write_file(&dir.join("recovery.png"), &png)?;
+    }
+    Ok(report)
+}
+
+/// The episodes of shard directories `dirs` joined: one protocol and policy, every
+/// episode of the protocol exactly once. Returns the first shard's identity.
+pub fn join_shards(dirs: &[PathBuf]) -> Result<(RunIdentity, Vec<EpisodeRecord>), RunError> {
+    let Some(first_dir) = dirs.first() else {
+        return Err(RunError::Invalid("no shard directories to merge".into()));
+    };
+    let (first, _) = read_run_toml(first_dir)?;
+    let mut records = Vec::new();
+    for dir in dirs {
+        let (id, shard) = read_run_toml(dir)?;
+        if id.protocol_sha256 != first.protocol_sha256 || id.policy_sha256 != first.policy_sha256 {
+            return Err(RunError::Invalid(format!(
+                "{}: shard {shard} is of another protocol or policy than {}",
+                dir.display(),
+                first_dir.display()
+            )));
+        }
+        records.extend(read_episodes(dir)?);
+    }
+    records.sort_by_key(|r: &EpisodeRecord| r.index);
+    let before = records.len();
+    records.dedup_by_key(|r| r.index);
+    if records.len() != before {
+        return Err(RunError::Invalid(format!(
+            "{} episodes appear in more than one shard",
+            before - records.len()
+        )));
+    }
+    if records.len() != first.episodes_total {
+        return Err(RunError::Invalid(format!(
+            "the shards hold {} of the protocol's {} episodes",
+            records.len(),
+            first.episodes_total
+        )));
+    }
+    Ok((first, records))
+}
+
+/// Create `dir/episodes/`.
+pub fn create(dir: &Path) -> Result<(), RunError> {
+    let eps = dir.join(EPISODES_DIR);
+    std::fs::create_dir_all(&eps).map_err(io(&eps, "create"))
+}

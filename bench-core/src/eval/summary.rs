@@ -1,0 +1,344 @@
+//! Aggregation: the metrics a run reports, declared once in [`METRICS`], and the
+//! [`Aggregate`] of a group of episodes that every output reads (`summary.csv`, the
+//! terminal table, the leaderboard row, `--fail-under`). Fractions and rates are in
+//! [0, 1]; names carry their units.
+
+use super::metrics::{self, CONFIDENCE, Estimate};
+use super::outcome::Outcome;
+use super::record::{EpisodeRecord, f6};
+
+/// How a metric aggregates its episodes.
+#[derive(Clone, Copy)]
+pub enum Statistic {
+    /// The mean of a per-episode fraction with a Student t interval clipped to [0, 1].
+    MeanFraction(fn(&EpisodeRecord) -> f64),
+    /// The share of episodes where a predicate holds, over those where it is defined,
+    /// with a Wilson interval; `trials` names a column counting those episodes.
+    Proportion {
+        /// The per-episode success (None: not a trial).
+        of: fn(&EpisodeRecord) -> Option<bool>,
+        /// A column counting the trials, written before the rate.
+        trials: Option<&'static str>,
+    },
+    /// Events per km driven with Garwood's exact Poisson interval; `count` names a column
+    /// holding the total, written before the rate.
+    PerKm {
+        /// The per-episode count.
+        of: fn(&EpisodeRecord) -> u64,
+        /// The column of the total count.
+        count: &'static str,
+    },
+    /// The median of the defined per-episode values; no interval.
+    Median(fn(&EpisodeRecord) -> Option<f64>),
+}
+
+/// A reported metric.
+#[derive(Clone, Copy)]
+pub struct Metric {
+    /// Its column name (and `_lo`, `_hi` for its interval).
+    pub name: &'static str,
+    /// How it aggregates.
+    pub statistic: Statistic,
+    /// Whether more is better (these may be `--fail-under` thresholds).
+    pub higher_is_better: bool,
+}
+
+/// Every metric of `summary.csv`, in column order.
+pub const METRICS: &[Metric] = &[
+    Metric {
+        name: "route_completion",
+        statistic: Statistic::MeanFraction(|r| r.route_completion),
+        higher_is_better: true,
+    },
+    Metric {
+        name: "driving_score",
+        statistic: Statistic::MeanFraction(|r| r.driving_score),
+        higher_is_better: true,
+    },
+    Metric {
+        name: "autonomy",
+        statistic: Statistic::MeanFraction(|r| r.autonomy),
+        higher_is_better: true,
+    },
+    Metric {
+        name: "completed_rate",
+        statistic: Statistic::Proportion {
+            of: |r| Some(r.outcome == Outcome::Completed),
+            trials: None,
+        },
+        higher_is_better: true,
+    },
+    Metric {
+        name: "collisions_per_km",
+        statistic: Statistic::PerKm {
+            of: |r| r.collisions,
+            count: "collisions",
+        },
+        higher_is_better: false,
+    },
+    Metric {
+        name: "off_road_events_per_km",
+        statistic: Statistic::PerKm {
+            of: |r| r.off_road_events,
+            count: "off_road_events",
+        },
+        higher_is_better: false,
+    },
+    Metric {
+        name: "interventions_per_km",
+        statistic: Statistic::PerKm {
+            of: |r| r.interventions,
+            count: "interventions",
+        },
+        higher_is_better: false,
+    },
+    Metric {
+        name: "recovery_rate",
+        statistic: Statistic::Proportion {
+            of: |r| r.recovered,
+            trials: Some("recovery_trials"),
+        },
+        higher_is_better: true,
+    },
+    Metric {
+        name: "time_to_recover_median_s",
+        statistic: Statistic::Median(|r| r.time_to_recover_s),
+        higher_is_better: false,
+    },
+];
+
+/// The metric called `name`.
+pub fn metric(name: &str) -> Option<&'static Metric> {
+    METRICS.iter().find(|m| m.name == name)
+}
+
+/// Names of the metrics that may be `--fail-under` thresholds.
+pub fn threshold_metrics() -> Vec<&'static str> {
+    METRICS
+        .iter()
+        .filter(|m| m.higher_is_better)
+        .map(|m| m.name)
+        .collect()
+}
+
+/// One metric's value over a group.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Value {
+    /// The estimate (an interval of NaN where the statistic has none).
+    pub estimate: Estimate,
+    /// The count column's value (trials or events), where the metric has one.
+    pub count: Option<u64>,
+}
+
+/// Aggregates of a group of episodes.
+#[derive(Debug, Clone)]
+pub struct Aggregate {
+    /// Episodes in the group.
+    pub episodes: usize,
+    /// Episodes a policy failure ended.
+    pub policy_failures: usize,
+    /// km driven in all.
+    pub km: f64,
+    /// One value per entry of [`METRICS`], in order.
+    pub values: Vec<Value>,
+}
+
+/// A t interval of a fraction, clipped to [0, 1] where it can lie.
+fn unit(e: Estimate) -> Estimate {
+    Estimate {
+        value: e.value,
+        lo: e.lo.max(0.0),
+        hi: e.hi.min(1.0),
+    }
+}
+
+fn aggregate(statistic: Statistic, records: &[&EpisodeRecord], km: f64) -> Value {
+    match statistic {
+        Statistic::MeanFraction(f) => {
+            let v: Vec<f64> = records.iter().map(|r| f(r)).collect();
+            Value {
+                estimate: unit(metrics::t_interval(&v, CONFIDENCE)),
+                count: None,
+            }
+        }
+        Statistic::Proportion { of, trials } => {
+            let outcomes: Vec<bool> = records.iter().filter_map(|r| of(r)).collect();
+            let n = outcomes.len() as u64;
+            let k = outcomes.iter().filter(|&&b| b).count() as u64;
+            Value {
+                estimate: metrics::wilson(k, n, CONFIDENCE),
+                count: trials.map(|_| n),
+            }
+        }
+        Statistic::PerKm { of, .. } => {
+            let total: u64 = records.iter().map(|r| of(r)).sum();
+            Value {
+                estimate: metrics::garwood(total, km, CONFIDENCE),
+                count: Some(total),
+            }
+        }
+        Statistic::Median(f) => {
+            let v: Vec<f64> = records.iter().filter_map(|r| f(r)).collect();
+            let m = metrics::median(&v);
+            Value {
+                estimate: Estimate {
+                    value: m,
+                    lo: f64::NAN,
+                    hi: f64::NAN,
+                },
+                count: None,
+            }
+        }
+    }
+}
+
+impl Aggregate {
+    /// Aggregate `records`.
+    pub fn of(records: &[&EpisodeRecord]) -> Self {
+        let km: f64 = records.iter().map(|r| r.distance_km).sum();
+        Self {
+            episodes: records.len(),
+            policy_failures: records.iter().filter(|r| r.policy_failed()).count(),
+            km,
+            values: METRICS
+                .iter()
+                .map(|m| aggregate(m.statistic, records, km))
+                .collect(),
+        }
+    }
+
+    /// A metric's estimate by name.
+    pub fn get(&self, name: &str) -> Option<Estimate> {
+        let i = METRICS.iter().position(|m| m.name == name)?;
+        Some(self.values[i].estimate)
+    }
+
+    /// A metric's estimate by name; NaN for a name [`METRICS`] does not declare.
+    pub fn estimate(&self, name: &str) -> Estimate {
+        self.get(name).unwrap_or(Estimate {
+            value: f64::NAN,
+            lo: f64::NAN,
+            hi: f64::NAN,
+        })
+    }
+}
+
+/// Records grouped by condition, in order of their first episode; then "all".
+pub fn by_condition(records: &[EpisodeRecord]) -> Vec<(String, Vec<&EpisodeRecord>)> {
+    let mut sorted: Vec<&EpisodeRecord> = records.iter().collect();
+    sorted.sort_by_key(|r| r.index);
+    let mut groups: Vec<(String, Vec<&EpisodeRecord>)> = Vec::new();
+    for r in &sorted {
+        match groups.iter_mut().find(|(c, _)| *c == r.condition) {
+            Some((_, g)) => g.push(r),
+            None => groups.push((r.condition.clone(), vec![r])),
+        }
+    }
+    groups.push(("all".to_string(), sorted));
+    groups
+}
+
+/// The columns of `summary.csv`: the group's identity, then each metric's.
+pub fn summary_columns() -> Vec<String> {
+    let mut cols: Vec<String> = ["protocol", "condition", "episodes", "policy_failures", "km"]
+        .map(String::from)
+        .to_vec();
+    for m in METRICS {
+        match m.statistic {
+            Statistic::Proportion {
+                trials: Some(c), ..
+            }
+            | Statistic::PerKm { count: c, .. } => cols.push(c.to_string()),
+            _ => {}
+        }
+        cols.push(m.name.to_string());
+        if !matches!(m.statistic, Statistic::Median(_)) {
+            cols.push(format!("{}_lo", m.name));
+            cols.push(format!("{}_hi", m.name));
+        }
+    }
+    cols
+}
+
+/// One `summary.csv` row of a group, in [`summary_columns`] order.
+pub fn summary_row(protocol: &str, condition: &str, a: &Aggregate) -> Vec<String> {
+    let mut row = vec![
+        protocol.to_string(),
+        condition.to_string(),
+        a.episodes.to_string(),
+        a.policy_failures.to_string(),
+        f6(a.km),
+    ];
+    for (m, v) in METRICS.iter().zip(&a.values) {
+        if let Some(c) = v.count {
+            row.push(c.to_string());
+        }
+        row.push(f6(v.estimate.value));
+        if !matches!(m.statistic, Statistic::Median(_)) {
+            row.push(f6(v.estimate.lo));
+            row.push(f6(v.estimate.hi));
+        }
+    }
+    row
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rec(index: usize, completion: f64, collisions: u64, km: f64) -> EpisodeRecord {
+        let mut r = EpisodeRecord {
+            index,
+            condition: "c".into(),
+            route_length_m: 100.0,
+            progress_m: 100.0 * completion,
+            distance_km: km,
+            collisions_pole: collisions,
+            steps: 200,
+            outcome: if completion == 1.0 {
+                Outcome::Completed
+            } else {
+                Outcome::Timeout
+            },
+            ..EpisodeRecord::default()
+        };
+        r.finish();
+        r
+    }
+
+    #[test]
+    fn aggregates_of_hand_built_episodes() {
+        let rs = [rec(0, 1.0, 0, 0.5), rec(1, 0.5, 2, 1.5)];
+        let refs: Vec<&EpisodeRecord> = rs.iter().collect();
+        let a = Aggregate::of(&refs);
+        assert_eq!((a.episodes, a.km), (2, 2.0));
+        assert!((a.estimate("route_completion").value - 0.75).abs() < 1e-12);
+        // Driving scores 1 and 0.5 x 0.65^2.
+        let ds = (1.0 + 0.5 * 0.65 * 0.65) / 2.0;
+        assert!((a.estimate("driving_score").value - ds).abs() < 1e-12);
+        assert_eq!(a.estimate("collisions_per_km").value, 1.0, "2 over 2 km");
+        assert_eq!(a.estimate("completed_rate").value, 0.5);
+        assert!(a.estimate("recovery_rate").value.is_nan(), "no trials");
+        assert!(a.get("no_such_metric").is_none());
+        let row = summary_row("p", "all", &a);
+        assert_eq!(row.len(), summary_columns().len());
+    }
+
+    #[test]
+    fn summary_columns_keep_their_published_order() {
+        assert_eq!(
+            summary_columns().join(","),
+            "protocol,condition,episodes,policy_failures,km,route_completion,route_completion_lo,route_completion_hi,driving_score,driving_score_lo,driving_score_hi,autonomy,autonomy_lo,autonomy_hi,completed_rate,completed_rate_lo,completed_rate_hi,collisions,collisions_per_km,collisions_per_km_lo,collisions_per_km_hi,off_road_events,off_road_events_per_km,off_road_events_per_km_lo,off_road_events_per_km_hi,interventions,interventions_per_km,interventions_per_km_lo,interventions_per_km_hi,recovery_trials,recovery_rate,recovery_rate_lo,recovery_rate_hi,time_to_recover_median_s"
+        );
+        assert_eq!(
+            threshold_metrics(),
+            [
+                "route_completion",
+                "driving_score",
+                "autonomy",
+                "completed_rate",
+                "recovery_rate"
+            ]
+        );
+    }
+}

@@ -1,0 +1,220 @@
+//! Packaging a trained model as a policy folder: the training history and curves, the
+//! checkpoint, the offline metrics, the ONNX export with its parity check (the file run
+//! in the evaluation engine on real validation windows), `policy.toml` and the model card.
+
+use std::path::{Path, PathBuf};
+
+use burn::module::Module;
+use policies::onnx::{EngineKind, Manifest, load_engine};
+
+use crate::batch::{Dataset, contract_inputs};
+use crate::report::{CardInputs, OfflineReport, model_card, offline_report};
+use crate::splits::WindowRef;
+use crate::train::{self, Outcome, Prepared, TrainConfig};
+
+/// The largest |trainer - engine| an export may show.
+pub const PARITY_LIMIT: f64 = 1e-5;
+
+/// The files a policy folder holds, as `--export` copies them.
+pub const POLICY_FILES: [&str; 7] = [
+    "policy.onnx",
+    "policy.toml",
+    "model_card.md",
+    "metrics.csv",
+    "offline.csv",
+    "curve.svg",
+    "curve.png",
+];
+
+/// Why a trained model could not be packaged.
+#[derive(Debug, thiserror::Error)]
+pub enum PackageError {
+    /// A file could not be written or read.
+    #[error("{path}: cannot {action}: {source}")]
+    Io {
+        /// The file.
+        path: String,
+        /// `read`, `write` or `create`.
+        action: &'static str,
+        /// The system's reason.
+        source: std::io::Error,
+    },
+    /// The checkpoint, a picture or the engine failed.
+    #[error("{0}")]
+    Failed(String),
+}
+
+fn write(path: &Path, bytes: &[u8]) -> Result<(), PackageError> {
+    bench_core::fsutil::write_atomic(path, bytes).map_err(|source| PackageError::Io {
+        path: path.display().to_string(),
+        action: "write",
+        source,
+    })
+}
+
+/// What packaging needs besides the trained model.
+pub struct PackageInputs<'a> {
+    /// The policy's name.
+    pub name: &'a str,
+    /// The training config file and its text.
+    pub config_path: &'a Path,
+    /// The config file's text.
+    pub config_text: &'a str,
+    /// The parsed config.
+    pub cfg: &'a TrainConfig,
+    /// The data it trained on.
+    pub prepared: &'a Prepared,
+    /// The training run.
+    pub outcome: &'a Outcome,
+    /// Validation windows for the parity check.
+    pub parity_windows: usize,
+    /// The program's source revision (model metadata and card).
+    pub revision: &'a str,
+}
+
+/// What packaging measured.
+pub struct Packaged {
+    /// The exported model.
+    pub onnx_path: PathBuf,
+    /// The offline metrics on the whole validation split.
+    pub report: OfflineReport,
+    /// Max |trainer - engine| over the parity windows.
+    pub parity_max_abs: f64,
+    /// Windows the parity check ran.
+    pub parity_windows: usize,
+    /// The model card.
+    pub card_path: PathBuf,
+}
+
+/// Write the policy folder into `out`.
+pub fn package(out: &Path, p: &PackageInputs) -> Result<Packaged, PackageError> {
+    let history = &p.outcome.history;
+    write(&out.join("metrics.csv"), train::history_csv(history).as_bytes())?;
+    let title = format!("{}: the paper's loss", p.name);
+    write(
+        &out.join("curve.svg"),
+        crate::curve::svg(&title, history).as_bytes(),
+    )?;
+    let png = crate::curve::png(history).map_err(PackageError::Failed)?;
+    write(&out.join("curve.png"), &png)?;
+    let checkpoint = out.join("model.bpk");
+    p.outcome
+        .model
+        .clone()
+        .save_file(&checkpoint)
+        .map_err(|e| PackageError::Failed(format!("{}: cannot write: {e:?}", checkpoint.display())))?;
+
+    let val = &p.prepared.split.val;
+    let pred = train::predict(
+        &p.outcome.model,
+        &p.prepared.dataset,
+        val,
+        p.cfg.images(),
+        p.cfg.train.batch,
+    );
+    let report = offline_report(&p.prepared.dataset, val, &pred);
+    write(&out.join("offline.csv"), report.csv().as_bytes())?;
+
+    let metadata = vec![
+        ("roadtest.config".to_string(), p.config_text.to_string()),
+        ("roadtest.git_revision".to_string(), p.revision.to_string()),
+        ("roadtest.seed".to_string(), p.cfg.train.seed.to_string()),
+    ];
+    let onnx = crate::export::onnx_bytes(&p.outcome.model, &metadata);
+    let onnx_path = out.join("policy.onnx");
+    write(&onnx_path, &onnx)?;
+    let step = (val.len() / p.parity_windows.max(1)).max(1);
+    let picked: Vec<usize> = (0..val.len())
+        .step_by(step)
+        .take(p.parity_windows)
+        .collect();
+    let sample: Vec<WindowRef> = picked.iter().map(|&i| val[i]).collect();
+    let sample_pred: Vec<[f32; 3]> = picked.iter().map(|&i| pred[i]).collect();
+    let parity_max_abs = parity(&onnx_path, &p.prepared.dataset, &sample, &sample_pred)?;
+    write(&out.join("policy.toml"), manifest(p).as_bytes())?;
+    let card = model_card(&CardInputs {
+        name: p.name,
+        config_path: p.config_path,
+        config_text: p.config_text,
+        cfg: p.cfg,
+        prepared: p.prepared,
+        params: p.outcome.model.num_params(),
+        outcome: p.outcome,
+        report: &report,
+        onnx_sha256: &bench_core::fsutil::sha256_hex(&onnx),
+        parity_max_abs,
+        parity_windows: sample.len(),
+        revision: p.revision,
+        created_utc: &bench_core::eval::rundir::utc_now(),
+    });
+    let card_path = out.join("model_card.md");
+    write(&card_path, card.as_bytes())?;
+    Ok(Packaged {
+        onnx_path,
+        report,
+        parity_max_abs,
+        parity_windows: sample.len(),
+        card_path,
+    })
+}
+
+/// The exported policy's `policy.toml`.
+fn manifest(p: &PackageInputs) -> String {
+    format!(
+        "# The policy `roadtest train --config {}` exported.\n[policy]\nname = \"{}\"\nmodel = \"policy.onnx\"\ncontract = \"{}\"\nhistory_k = {}\n",
+        p.config_path.display(),
+        p.name,
+        bench_core::contract::NAME,
+        crate::model::K,
+    )
+}
+
+/// Copy the policy folder's files from `out` to `dir`.
+pub fn export(out: &Path, dir: &Path) -> Result<(), PackageError> {
+    std::fs::create_dir_all(dir).map_err(|source| PackageError::Io {
+        path: dir.display().to_string(),
+        action: "create",
+        source,
+    })?;
+    for f in POLICY_FILES {
+        let from = out.join(f);
+        let bytes = std::fs::read(&from).map_err(|source| PackageError::Io {
+            path: from.display().to_string(),
+            action: "read",
+            source,
+        })?;
+        write(&dir.join(f), &bytes)?;
+    }
+    Ok(())
+}
+
+/// Max |trainer - engine| over `windows`, each run at batch 1 through tract.
+fn parity(
+    model_path: &Path,
+    ds: &Dataset,
+    windows: &[WindowRef],
+    reference: &[[f32; 3]],
+) -> Result<f64, PackageError> {
+    let manifest = Manifest::for_model(model_path);
+    let mut engine = load_engine(&manifest, EngineKind::Tract).map_err(PackageError::Failed)?;
+    let names: Vec<String> = engine.inputs().iter().map(|d| d.name.clone()).collect();
+    let mut max_diff = 0f64;
+    for (w, want) in windows.iter().zip(reference) {
+        let inputs = contract_inputs(ds, w);
+        let mut feed = Vec::with_capacity(names.len());
+        for n in &names {
+            let Some((_, shape, v)) = inputs.iter().find(|(name, _, _)| name == n) else {
+                return Err(PackageError::Failed(format!(
+                    "{}: model input {n:?} is no contract input",
+                    model_path.display()
+                )));
+            };
+            feed.push((shape.clone(), v.clone()));
+        }
+        let out = engine.run(feed).map_err(PackageError::Failed)?;
+        for (a, b) in out[0].1.iter().zip(want) {
+            max_diff = max_diff.max((*a as f64 - *b as f64).abs());
+        }
+    }
+    Ok(max_diff)
+}
