@@ -1,35 +1,35 @@
-//! bench-core: roadtest's simulator and evaluation engine.
+//! bench-core: roadtest's simulator and evaluation engine, as a pipeline.
 //!
-//! Owns the map layer ([`map`]: OpenDRIVE through `xodr`, repaired, with travel-ordered
-//! lane queries, spawn points, maneuvers and routes), the built-in procedural towns
-//! ([`towns`]), planar geometry in the internal frame ([`geom`]), the one conversion to
-//! the observation contract's CARLA-style ego frame ([`contract`]), the contract's
-//! encoders ([`obs`]: telemetry, waypoints, LiDAR BEV, resize, history), pictures
-//! ([`viz`]), the world ([`sim`]: rapier3d vehicle, props), the sensor rig ([`sensors`]),
-//! the closed loop ([`env`]), the episode [`monitor`], the [`policy`] interface, the
-//! [`expert`] autopilot, deterministic route sets ([`routes`]) and the evaluation engine
-//! ([`eval`]: protocols, the parallel runner, episode records, metrics with intervals,
-//! reports and the CARLA results JSON).
+//! 1. [`world`] — what a policy drives in, built once per town: the map (OpenDRIVE through
+//!    `xodr`), the built-in towns, route sets, the static scene (props, ground texture),
+//!    the rapier3d vehicle and the sensor rig.
+//! 2. [`contract`] — what a policy sees and returns: the observation contract's inputs,
+//!    frames and encoders (the one boundary between the internal and the CARLA frame).
+//! 3. [`episode`] — one episode in the loop: the environment, the monitor, the policy
+//!    interface and the privileged expert.
+//! 4. [`eval`] — protocols, the parallel runner and its judge, records, metrics with
+//!    intervals, the run's report and every file a run writes.
+//!
+//! Beside them: planar geometry in the internal frame ([`geom`]), stable hashes and
+//! random streams ([`seed`]), atomic files ([`fsutil`]) and pictures ([`viz`]).
 //!
 //! Must not touch: ONNX engines and policy files (the `policies` crate), training and
 //! burn (the `training` crate), command-line parsing, progress bars and exit codes (the
 //! `roadtest` binary). Nothing here prints.
 
+#![warn(missing_docs)]
+
+pub mod world;
+
 pub mod contract;
-pub mod env;
+
+pub mod episode;
+
 pub mod eval;
-pub mod expert;
+
 pub mod fsutil;
 pub mod geom;
-pub mod map;
-pub mod monitor;
-pub mod policy;
-pub mod report;
-pub mod routes;
 pub mod seed;
-pub mod sensors;
-pub mod sim;
-pub mod towns;
 pub mod viz;
 
 #[cfg(test)]

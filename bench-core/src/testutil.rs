@@ -1,7 +1,7 @@
 //! Shared fixtures of the unit tests: a small hand-computable town.
 
-use crate::map::RoadMap;
-use crate::towns::{TownSpec, generate};
+use crate::world::map::RoadMap;
+use crate::world::towns::{TownSpec, generate};
 
 /// A 3x2 grid town: nodes at (0,0), (100,0), (200,0), (0,100), (100,100), (200,100);
 /// junction radius 12; one 3.5 m lane each way plus 2 m sidewalks. Road 1 runs east
@@ -31,7 +31,7 @@ edge = "solid"
 edge_color = "white"
 "#;
 
-pub fn grid_town() -> (RoadMap, crate::towns::Generated) {
+pub fn grid_town() -> (RoadMap, crate::world::towns::Generated) {
     let spec = TownSpec::from_toml("t.toml", GRID_SPEC).unwrap();
     let generated = generate(&spec, "t.toml").unwrap();
     let map = RoadMap::from_xml("t", "t.xodr", &generated.xodr).unwrap();

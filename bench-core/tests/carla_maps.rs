@@ -5,8 +5,8 @@
 
 use std::path::PathBuf;
 
-use bench_core::map::RoadMap;
-use bench_core::report::{CHECK_ROUTES, MapReport};
+use bench_core::world::map::RoadMap;
+use bench_core::world::report::{CHECK_ROUTES, MapReport};
 
 fn maps_dir() -> Option<PathBuf> {
     let dir = std::env::var_os("ROADTEST_CARLA_MAPS")

@@ -5,13 +5,14 @@
 use std::path::PathBuf;
 use std::sync::Arc;
 
-use bench_core::env::{Env, EnvConfig, EpisodeStart};
-use bench_core::expert::{Expert, ExpertConfig};
-use bench_core::map::RoadMap;
-use bench_core::monitor::RoutePath;
-use bench_core::policy::{Inputs, Observation, Policy};
-use bench_core::routes::route_set;
-use bench_core::sim::{Scene, VehicleSpec};
+use bench_core::episode::env::{Env, EnvConfig, EpisodeStart};
+use bench_core::episode::expert::{Expert, ExpertConfig};
+use bench_core::world::map::RoadMap;
+use bench_core::world::map::RoutePath;
+use bench_core::episode::policy::{Inputs, Observation, Policy};
+use bench_core::world::routes::route_set;
+use bench_core::world::sim::VehicleSpec;
+use bench_core::world::scene::Scene;
 
 fn town_a() -> Arc<Scene> {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenarios/towns/town-a.xodr");
@@ -114,7 +115,7 @@ fn observations_have_the_contract_shapes_and_pad_history_after_reset() {
         "{:?}",
         &o.telemetry[..5]
     );
-    env.step(&bench_core::policy::Action {
+    env.step(&bench_core::episode::policy::Action {
         throttle: 0.3,
         brake: 0.0,
         steer: 0.0,
@@ -151,7 +152,7 @@ fn contract_steer_positive_turns_right_and_telemetry_sees_it() {
     let mut env = Env::new(scene.clone(), config, &start(&scene, 0, 1));
     let h0 = env.state().pose.heading_rad;
     for _ in 0..10 {
-        env.step(&bench_core::policy::Action {
+        env.step(&bench_core::episode::policy::Action {
             throttle: 0.2,
             brake: 0.0,
             steer: 0.5,

@@ -6,13 +6,14 @@
 use std::path::PathBuf;
 use std::sync::Arc;
 
-use bench_core::env::{Env, EnvConfig, EpisodeStart};
-use bench_core::expert::{Expert, ExpertConfig};
-use bench_core::map::RoadMap;
-use bench_core::monitor::RoutePath;
-use bench_core::policy::{Inputs, Policy};
-use bench_core::routes::route_set;
-use bench_core::sim::{Scene, VehicleSpec};
+use bench_core::episode::env::{Env, EnvConfig, EpisodeStart};
+use bench_core::episode::expert::{Expert, ExpertConfig};
+use bench_core::world::map::RoadMap;
+use bench_core::world::map::RoutePath;
+use bench_core::episode::policy::{Inputs, Policy};
+use bench_core::world::routes::route_set;
+use bench_core::world::sim::VehicleSpec;
+use bench_core::world::scene::Scene;
 
 const STEPS_60_S: usize = 1200;
 

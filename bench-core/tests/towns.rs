@@ -4,9 +4,9 @@
 
 use std::path::PathBuf;
 
-use bench_core::map::{RoadMap, SpawnRules};
-use bench_core::report::{MapReport, random_routes};
-use bench_core::towns::{self, Role};
+use bench_core::world::map::{RoadMap, SpawnRules};
+use bench_core::world::report::{MapReport, random_routes};
+use bench_core::world::towns::{self, Role};
 
 fn towns_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenarios/towns")

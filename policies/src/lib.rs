@@ -5,17 +5,19 @@
 //! Owns: the policy registry and the ONNX engines. Must not touch: the simulator, metrics
 //! or reporting (bench-core), training (training crate), the CLI.
 
+#![warn(missing_docs)]
+
 pub mod onnx;
 
 use std::path::Path;
 use std::sync::Arc;
 
-use bench_core::expert::{Expert, ExpertConfig};
+use bench_core::episode::expert::{Expert, ExpertConfig};
 use bench_core::fsutil::sha256_hex;
-use bench_core::policy::Policy;
-use bench_core::sim::VehicleSpec;
+use bench_core::episode::policy::Policy;
+use bench_core::world::sim::VehicleSpec;
 
-pub use bench_core::policy::{Action, Inputs, Observation, PolicyError};
+pub use bench_core::episode::policy::{Action, Inputs, Observation, PolicyError};
 
 /// The bundled behavioural-cloning policy's manifest (`--policy bundled`), trained by
 /// `roadtest train --config training/configs/compact.toml`; its model card is beside it.

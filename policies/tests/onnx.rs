@@ -6,8 +6,8 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use bench_core::geom::Pose2;
-use bench_core::monitor::RoutePath;
-use bench_core::policy::{Observation, Policy, PolicyError, Privileged};
+use bench_core::world::map::RoutePath;
+use bench_core::episode::policy::{Observation, Policy, PolicyError, Privileged};
 use policies::onnx::{EngineChoice, EngineKind, Manifest, OnnxPolicy};
 
 fn example(name: &str) -> PathBuf {
@@ -36,7 +36,7 @@ fn observation(right_m: f32, speed_mps: f32) -> Observation {
     }
     let t = (speed_mps / 20.0).tanh();
     let telemetry: Vec<f32> = (0..k).flat_map(|_| [t, t, 0.0, t, 0.0]).collect();
-    let map = bench_core::map::RoadMap::from_file(
+    let map = bench_core::world::map::RoadMap::from_file(
         PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenarios/towns/town-b.xodr"),
     )
     .unwrap();

@@ -7,7 +7,7 @@ use std::time::Instant;
 
 use anyhow::Result;
 use bench_core::geom::Pose2;
-use bench_core::map::{LaneTracker, SpawnRules};
+use bench_core::world::map::{LaneTracker, SpawnRules};
 use clap::Subcommand;
 
 use super::Context;

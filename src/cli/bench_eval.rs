@@ -6,11 +6,12 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::Result;
-use bench_core::env::{Env, EnvConfig, EpisodeStart};
-use bench_core::monitor::RoutePath;
-use bench_core::policy::Observation;
-use bench_core::routes::route_set;
-use bench_core::sim::{Scene, VehicleSpec};
+use bench_core::episode::env::{Env, EnvConfig, EpisodeStart};
+use bench_core::world::map::RoutePath;
+use bench_core::episode::policy::Observation;
+use bench_core::world::routes::route_set;
+use bench_core::world::sim::VehicleSpec;
+use bench_core::world::scene::Scene;
 
 use super::towns::resolve_map;
 use super::{BadInput, Context};

@@ -5,8 +5,8 @@ use std::process::ExitCode;
 use std::sync::Arc;
 
 use anyhow::{Context as _, Result};
-use bench_core::map::SpawnRules;
-use bench_core::sim::Scene;
+use bench_core::world::map::SpawnRules;
+use bench_core::world::scene::Scene;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use training::collect::{CollectConfig, collect_town};
@@ -50,7 +50,7 @@ pub fn run(ctx: &Context, args: CollectArgs) -> Result<ExitCode> {
     let towns: Vec<String> = if args.towns.is_empty() {
         builtins(ctx)?
             .iter()
-            .filter(|t| t.spec.town.role == bench_core::towns::Role::Train)
+            .filter(|t| t.spec.town.role == bench_core::world::towns::Role::Train)
             .map(|t| t.name().to_string())
             .collect()
     } else {

@@ -188,7 +188,7 @@ fn town_list(protocol: &Protocol, maps_dir: Option<&Path>) -> Result<Vec<(String
 struct Plan {
     protocol: Protocol,
     policy: policies::LoadedPolicy,
-    vehicle: bench_core::sim::VehicleSpec,
+    vehicle: bench_core::world::sim::VehicleSpec,
     towns: Vec<(String, String)>,
     all_specs: Vec<EpisodeSpec>,
     specs: Vec<EpisodeSpec>,

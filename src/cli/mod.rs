@@ -62,8 +62,8 @@ pub fn is_bad_input(err: &anyhow::Error) -> bool {
     use bench_core::eval::RunError;
     err.chain().any(|e| {
         e.is::<BadInput>()
-            || e.is::<bench_core::map::MapError>()
-            || e.is::<bench_core::towns::SpecError>()
+            || e.is::<bench_core::world::map::MapError>()
+            || e.is::<bench_core::world::towns::SpecError>()
             || e.downcast_ref::<RunError>()
                 .is_some_and(|r| matches!(r, RunError::Invalid(_) | RunError::Record(_)))
     })
@@ -102,12 +102,12 @@ pub fn git_revision() -> String {
 /// The vehicle of `--vehicle FILE`, or the built-in sedan.
 pub fn load_vehicle(
     path: Option<&std::path::Path>,
-) -> anyhow::Result<bench_core::sim::VehicleSpec> {
+) -> anyhow::Result<bench_core::world::sim::VehicleSpec> {
     match path {
         Some(p) => {
-            Ok(bench_core::sim::VehicleSpec::from_file(p).map_err(|e| BadInput(e.to_string()))?)
+            Ok(bench_core::world::sim::VehicleSpec::from_file(p).map_err(|e| BadInput(e.to_string()))?)
         }
-        None => Ok(bench_core::sim::VehicleSpec::default()),
+        None => Ok(bench_core::world::sim::VehicleSpec::default()),
     }
 }
 

@@ -5,15 +5,15 @@ use std::process::ExitCode;
 use std::sync::Arc;
 
 use anyhow::{Context as _, Result};
-use bench_core::env::{Env, EnvConfig, EpisodeStart};
-use bench_core::expert::{Expert, ExpertConfig};
+use bench_core::episode::env::{Env, EnvConfig, EpisodeStart};
+use bench_core::episode::expert::{Expert, ExpertConfig};
 use bench_core::fsutil::write_atomic;
-use bench_core::map::SpawnRules;
-use bench_core::monitor::RoutePath;
+use bench_core::world::map::SpawnRules;
+use bench_core::world::map::RoutePath;
 use bench_core::contract::{BEV_CELLS, CAMERA_OBS_PX, CAMERA_RENDER_PX, Input};
-use bench_core::policy::{Inputs, Policy};
-use bench_core::routes::rotated_route;
-use bench_core::sim::Scene;
+use bench_core::episode::policy::{Inputs, Policy};
+use bench_core::world::routes::rotated_route;
+use bench_core::world::scene::Scene;
 use bench_core::viz;
 use clap::Args;
 

@@ -5,9 +5,9 @@ use std::process::ExitCode;
 
 use anyhow::{Context as _, Result};
 use bench_core::fsutil::write_atomic;
-use bench_core::map::{Maneuver, RoadMap, SpawnRules};
-use bench_core::report::MapReport;
-use bench_core::towns::{self, BuiltinTown};
+use bench_core::world::map::{Maneuver, RoadMap, SpawnRules};
+use bench_core::world::report::MapReport;
+use bench_core::world::towns::{self, BuiltinTown};
 use bench_core::viz::{self, Overlay};
 use clap::Subcommand;
 
@@ -171,7 +171,7 @@ fn print_report(r: &MapReport) {
     println!(
         "  random routes found: {}/{}",
         r.routes_found,
-        bench_core::report::CHECK_ROUTES
+        bench_core::world::report::CHECK_ROUTES
     );
     println!(
         "  spawn points {}  (without a fork within 80 m: {})",

@@ -16,7 +16,17 @@ use rayon::prelude::*;
 use safetensors::{Dtype, SafeTensors};
 
 use crate::dataset::{MANIFEST_COLUMNS, MANIFEST_FILE, ManifestRow, RECORDINGS_DIR};
-use crate::model::{BEV_PX, K, RGB_PX, TELEMETRY_FEATURES, WAYPOINT_FEATURES};
+
+/// Frames per window: the contract's history.
+pub const K: usize = bench_core::contract::HISTORY_K;
+/// Camera pixels per side.
+pub const RGB_PX: usize = bench_core::contract::CAMERA_OBS_PX;
+/// BEV cells per side.
+pub const BEV_PX: usize = bench_core::contract::BEV_CELLS;
+/// Waypoint values per frame (25 x 3).
+pub const WAYPOINT_FEATURES: usize = bench_core::contract::WAYPOINTS * 3;
+/// Telemetry values per frame.
+pub const TELEMETRY_FEATURES: usize = bench_core::contract::TELEMETRY_FEATURES;
 use crate::splits::{WindowRef, decode_directions};
 use crate::windows::Direction;
 

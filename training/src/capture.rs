@@ -8,13 +8,14 @@
 
 use std::sync::Arc;
 
-use bench_core::env::{Env, EnvConfig, EpisodeStart, StartPerturbation};
-use bench_core::expert::{Expert, ExpertConfig, TARGET_SPEED_MPS};
-use bench_core::map::{Maneuver, SpawnPoint};
-use bench_core::monitor::RoutePath;
+use bench_core::episode::env::{Env, EnvConfig, EpisodeStart, StartPerturbation};
+use bench_core::episode::expert::{Expert, ExpertConfig, TARGET_SPEED_MPS};
+use bench_core::world::map::{Maneuver, SpawnPoint};
+use bench_core::world::map::RoutePath;
 use bench_core::contract::{BEV_CELLS, CAMERA_OBS_PX, WAYPOINTS};
-use bench_core::policy::{Inputs, Policy};
-use bench_core::sim::{Scene, VehicleSpec};
+use bench_core::episode::policy::{Inputs, Policy};
+use bench_core::world::sim::VehicleSpec;
+use bench_core::world::scene::Scene;
 
 /// The seed's capture length: 30 s at 20 Hz.
 pub const CAPTURE_FRAMES: usize = 600;
@@ -119,7 +120,7 @@ mod tests {
         let path =
             std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/towns/town-a.xodr");
         Arc::new(Scene::new(
-            bench_core::map::RoadMap::from_file(path).unwrap(),
+            bench_core::world::map::RoadMap::from_file(path).unwrap(),
         ))
     }
 

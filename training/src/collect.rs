@@ -13,14 +13,14 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use bench_core::map::{Maneuver, SpawnPoint, SpawnRules};
-use bench_core::sim::Scene;
+use bench_core::world::map::{Maneuver, SpawnPoint, SpawnRules};
+use bench_core::world::scene::Scene;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
 use crate::capture::{Capture, roll_out};
-use bench_core::env::StartPerturbation;
+use bench_core::episode::env::StartPerturbation;
 use crate::dataset;
 
 #[derive(Debug, Clone, PartialEq)]

@@ -18,7 +18,7 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 use bench_core::fsutil::write_atomic;
-use bench_core::map::Maneuver;
+use bench_core::world::map::Maneuver;
 use safetensors::tensor::TensorView;
 use safetensors::{Dtype, serialize};
 

@@ -12,7 +12,8 @@ use burn::nn::{LayerNorm, Linear};
 use burn::tensor::Tensor;
 use prost::Message;
 
-use crate::model::{BEV_PX, Block, Encoder, K, Model, RGB_PX, positional_code};
+use crate::batch::{BEV_PX, K, RGB_PX};
+use crate::model::{Block, Encoder, Model, positional_code};
 use crate::onnx_proto::*;
 
 pub const OPSET: i64 = 17;

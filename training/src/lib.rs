@@ -13,6 +13,8 @@
 //! evaluation engine, manifest, card). The CLI calls [`collect::collect_town`],
 //! [`train::prepare`] and [`train::train`], then [`package::package`].
 
+#![warn(missing_docs)]
+
 /// The CLI drives the trainer through this re-export, so burn is declared in one crate.
 pub use burn;
 

@@ -16,13 +16,7 @@ use burn::tensor::activation::{relu, sigmoid, softmax};
 use burn::tensor::{Device, Int, Tensor, TensorData};
 use serde::{Deserialize, Serialize};
 
-use crate::batch::Batch;
-
-pub const K: usize = bench_core::contract::HISTORY_K;
-pub const RGB_PX: usize = bench_core::contract::CAMERA_OBS_PX;
-pub const BEV_PX: usize = bench_core::contract::BEV_CELLS;
-pub const WAYPOINT_FEATURES: usize = bench_core::contract::WAYPOINTS * 3;
-pub const TELEMETRY_FEATURES: usize = 5;
+use crate::batch::{BEV_PX, Batch, K, RGB_PX, TELEMETRY_FEATURES, WAYPOINT_FEATURES};
 
 /// The network's size and which contract inputs it reads (the rest are switched off, for
 /// ablations; at least one must stay on).

@@ -165,7 +165,7 @@ fn manifest(p: &PackageInputs) -> String {
         p.config_path.display(),
         p.name,
         bench_core::contract::NAME,
-        crate::model::K,
+        crate::batch::K,
     )
 }
 

@@ -5,9 +5,8 @@
 
 use std::path::Path;
 
-use safetensors::SafeTensors;
 
-use crate::dataset::{ManifestRow, RECORDINGS_DIR};
+use crate::dataset::ManifestRow;
 use crate::windows::{Direction, Window, split, windows};
 
 /// A window of a recording.
@@ -86,21 +85,6 @@ pub fn held_out_route_split(
     s
 }
 
-/// The per-frame directions stored in a recording file.
-pub fn read_directions(dataset: &Path, recording: &str) -> Result<Vec<Direction>, String> {
-    let path = dataset
-        .join(RECORDINGS_DIR)
-        .join(format!("{recording}.safetensors"));
-    let bytes =
-        std::fs::read(&path).map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
-    let st = SafeTensors::deserialize(&bytes)
-        .map_err(|e| format!("{}: not a safetensors file: {e}", path.display()))?;
-    let t = st
-        .tensor("direction")
-        .map_err(|e| format!("{}: tensor `direction`: {e}", path.display()))?;
-    decode_directions(t.data(), &path)
-}
-
 /// A recording's `direction` tensor (0 left, 1 straight, 2 right) as directions.
 pub fn decode_directions(data: &[u8], path: &Path) -> Result<Vec<Direction>, String> {
     data.iter()
@@ -120,7 +104,7 @@ pub fn decode_directions(data: &[u8], path: &Path) -> Result<Vec<Direction>, Str
 mod tests {
     use super::*;
     use Direction::{Left as L, Straight as S};
-    use bench_core::map::Maneuver;
+    use bench_core::world::map::Maneuver;
 
     fn row(name: &str, frames: usize) -> ManifestRow {
         ManifestRow {

@@ -14,8 +14,8 @@
 
 use super::outcome::{FailureCause, Outcome};
 use super::protocol::{Design, FailureSection, OnFailure, Protocol, RecoverySection};
-use crate::monitor::MonitorStep;
-use crate::sim::STEP_S;
+use crate::episode::monitor::MonitorStep;
+use crate::world::sim::STEP_S;
 
 /// Below this speed, a car on an unfinished route counts towards "stuck".
 pub const STUCK_MPS: f64 = 0.5;
@@ -222,7 +222,7 @@ mod tests {
             Verdict::Intervene(FailureCause::Deviation)
         );
         let mut hit = step(0.0, true, 5.0);
-        hit.collisions.push((0, crate::sim::PropKind::Pole));
+        hit.collisions.push((0, crate::world::scene::PropKind::Pole));
         assert_eq!(
             j.judge(10, &hit, false),
             Verdict::Intervene(FailureCause::Collision)

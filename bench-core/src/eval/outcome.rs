@@ -4,7 +4,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::sim::PropKind;
+use crate::world::scene::PropKind;
 
 /// What ended a failure-detection rule: the car hit something, left the road, stood
 /// still, or drove away from its route.

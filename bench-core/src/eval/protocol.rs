@@ -335,7 +335,7 @@ impl Protocol {
     }
 
     pub fn steps(&self) -> usize {
-        (self.protocol.episode_s / crate::sim::STEP_S).round() as usize
+        (self.protocol.episode_s / crate::world::sim::STEP_S).round() as usize
     }
 }
 

@@ -182,7 +182,7 @@ impl EpisodeRecord {
 
     /// Compute the derived columns from the raw ones.
     pub fn finish(&mut self) {
-        self.duration_s = self.steps as f64 * crate::sim::STEP_S;
+        self.duration_s = self.steps as f64 * crate::world::sim::STEP_S;
         self.route_completion = if self.route_length_m > 0.0 {
             (self.progress_m / self.route_length_m).clamp(0.0, 1.0)
         } else {

@@ -14,13 +14,15 @@ use super::outcome::{CollisionKind, Outcome};
 use super::protocol::{EpisodeSpec, Protocol};
 use super::record::EpisodeRecord;
 use crate::contract;
-use crate::env::{Env, EnvConfig, EpisodeStart, StartPerturbation};
+use crate::episode::env::{Env, EnvConfig, EpisodeStart, StartPerturbation};
 use crate::geom::Pose2;
-use crate::map::RoadMap;
-use crate::monitor::{Monitor, RoutePath};
-use crate::policy::{Action, Observation, Policy};
-use crate::routes::{RouteCase, route_set};
-use crate::sim::{Scene, VehicleSpec};
+use crate::world::map::RoadMap;
+use crate::episode::monitor::Monitor;
+use crate::world::map::RoutePath;
+use crate::episode::policy::{Action, Observation, Policy};
+use crate::world::routes::{RouteCase, route_set};
+use crate::world::sim::VehicleSpec;
+use crate::world::scene::Scene;
 
 /// A town prepared for a protocol: its scene and route set.
 pub struct Town {

@@ -1,8 +1,8 @@
 //! Protocol validation and the runner's episode logic on the hand-computable grid town.
 
 use super::*;
-use crate::policy::{Action, Inputs, Observation, Policy, PolicyError};
-use crate::sim::VehicleSpec;
+use crate::episode::policy::{Action, Inputs, Observation, Policy, PolicyError};
+use crate::world::sim::VehicleSpec;
 
 const ROUTES: &str = r#"
 [protocol]
@@ -85,9 +85,9 @@ fn town(protocol: &Protocol) -> Town {
     Town::new("t", crate::testutil::grid_town().0, protocol).unwrap()
 }
 
-fn expert() -> crate::expert::Expert {
-    crate::expert::Expert::new(
-        crate::expert::ExpertConfig::default(),
+fn expert() -> crate::episode::expert::Expert {
+    crate::episode::expert::Expert::new(
+        crate::episode::expert::ExpertConfig::default(),
         &VehicleSpec::default(),
     )
 }

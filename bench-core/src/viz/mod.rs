@@ -11,7 +11,7 @@ pub use image::{bev_png, rgb_png, waypoints_png};
 use tiny_skia::{FillRule, Paint, PathBuilder, Pixmap, Stroke, Transform};
 
 use crate::geom::Point2;
-use crate::map::{LanePoint, RoadMap, SpawnPoint};
+use crate::world::map::{LanePoint, RoadMap, SpawnPoint};
 
 /// What to draw on top of the road network.
 #[derive(Debug, Default, Clone)]

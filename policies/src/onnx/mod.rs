@@ -12,7 +12,7 @@ use std::sync::Arc;
 
 
 use bench_core::contract::{self, Input};
-use bench_core::policy::{Action, Inputs, Observation, Policy, PolicyError};
+use bench_core::episode::policy::{Action, Inputs, Observation, Policy, PolicyError};
 
 pub use manifest::Manifest;
 

@@ -10,7 +10,8 @@ use std::sync::Arc;
 use rapier3d::control::{DynamicRayCastVehicleController, WheelTuning};
 use rapier3d::prelude::*;
 
-use super::{PropKind, Scene, VehicleSpec};
+use super::VehicleSpec;
+use crate::world::scene::{PropKind, Scene};
 use crate::geom::{Frame3, Matrix3, Point2, Pose2, Vector2, Vector3};
 
 /// The simulation step (20 Hz, synchronous), and physics substeps per step.

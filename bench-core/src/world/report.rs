@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::map::{LaneIx, LanePoint, RoadMap, SpawnRules};
+use crate::world::map::{LaneIx, LanePoint, RoadMap, SpawnRules};
 
 /// Below this share of driving length in one strongly connected component, most routes
 /// are impossible and the map is refused.

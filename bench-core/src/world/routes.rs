@@ -4,7 +4,7 @@
 //! straight, with the rotation offset by the route's index) among those offered, so a
 //! set includes turns of both kinds wherever the map has them.
 
-use crate::map::{LaneIx, Maneuver, RoadMap, Route, SpawnPoint, SpawnRules};
+use crate::world::map::{LaneIx, Maneuver, RoadMap, Route, SpawnPoint, SpawnRules};
 
 /// One route of a set.
 #[derive(Debug, Clone, PartialEq)]

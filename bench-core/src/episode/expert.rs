@@ -6,9 +6,9 @@
 //! [`Observation::privileged`].
 
 use crate::geom::{Point2, Pose2};
-use crate::monitor::RoutePath;
-use crate::policy::{Action, Inputs, Observation, Policy, PolicyError};
-use crate::sim::{STEP_S, VehicleSpec};
+use crate::world::map::RoutePath;
+use crate::episode::policy::{Action, Inputs, Observation, Policy, PolicyError};
+use crate::world::sim::{STEP_S, VehicleSpec};
 
 /// The seed's target speed: 18 mph.
 pub const TARGET_SPEED_MPS: f64 = 18.0 * 0.44704;

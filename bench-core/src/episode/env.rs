@@ -7,13 +7,15 @@ use std::sync::Arc;
 
 use crate::contract;
 use crate::geom::{Point2, Pose2, Vector3};
-use crate::map::LaneTracker;
-use crate::monitor::{Monitor, MonitorStep, RoutePath};
+use crate::world::map::LaneTracker;
+use crate::episode::monitor::{Monitor, MonitorStep};
+use crate::world::map::RoutePath;
 use crate::contract::encode::{self as obs, History};
 use crate::contract::{CAMERA_OBS_PX, HISTORY_K, TELEMETRY_FEATURES, WAYPOINT_SPACING_M, WAYPOINTS};
-use crate::policy::{Action, Inputs, Observation, Privileged};
-use crate::sensors::{CAMERA_MOUNT_M, Camera, LIDAR_MOUNT_M, Lidar, Lighting};
-use crate::sim::{Control, Scene, VehicleSpec, VehicleState, World};
+use crate::episode::policy::{Action, Inputs, Observation, Privileged};
+use crate::world::sensors::{CAMERA_MOUNT_M, Camera, LIDAR_MOUNT_M, Lidar, Lighting};
+use crate::world::sim::{Control, VehicleSpec, VehicleState, World};
+use crate::world::scene::Scene;
 
 /// How an environment senses.
 #[derive(Debug, Clone, PartialEq)]

@@ -12,7 +12,7 @@ use std::fmt::Write;
 use super::layout::{Arm, Layout};
 use super::spec::TownSpec;
 use crate::geom::{Point2, wrap_angle_rad};
-use crate::map::Maneuver;
+use crate::world::map::Maneuver;
 
 /// A generated town: the OpenDRIVE text and, for each connecting road, the turn it was
 /// built to be (used to check the maneuver labels of the map layer).

@@ -10,7 +10,7 @@ use rand_chacha::ChaCha8Rng;
 use super::raster::{NEAR_M, Target};
 use crate::geom::{Frame3, Point2, Vector3};
 use crate::contract::CAMERA_RENDER_PX;
-use crate::sim::Scene;
+use crate::world::scene::Scene;
 
 /// Camera mount in the vehicle frame (x forward, y left, z up from the ground below the
 /// vehicle centre), metres.
@@ -318,7 +318,7 @@ impl Camera {
 mod tests {
     use super::*;
     use crate::geom::Pose2;
-    use crate::sim::{Prop, PropBox, PropKind};
+    use crate::world::scene::{Prop, PropBox, PropKind};
 
     fn eye() -> Frame3 {
         Frame3::level(&Pose2::new(0.0, 0.0, 0.0), 1.6)

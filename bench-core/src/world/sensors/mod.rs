@@ -1,14 +1,12 @@
-//! The seed's sensor rig, rendered from a [`crate::sim::Scene`] and a vehicle frame:
+//! The seed's sensor rig, rendered from a [`crate::world::scene::Scene`] and a vehicle frame:
 //! the RGB camera (CPU rasteriser + ray-cast ground), the 32-channel LiDAR, and the
 //! ground texture they share. Encoding into the contract's arrays is [`crate::obs`]'s job.
 
 mod camera;
-mod ground;
 mod lidar;
 mod raster;
 
 pub use camera::{CAMERA_FOV_DEG, CAMERA_MOUNT_M, Camera, Lighting};
-pub use ground::{GroundTexture, TEXEL_M};
 pub use lidar::{
     LIDAR_CHANNELS, LIDAR_LOWER_DEG, LIDAR_MOUNT_M, LIDAR_POINTS, LIDAR_RANGE_M, LIDAR_UPPER_DEG,
     Lidar,

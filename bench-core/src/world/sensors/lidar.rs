@@ -12,7 +12,7 @@ use rapier3d::parry::shape::Cuboid;
 
 use crate::contract;
 use crate::geom::{Frame3, Point2, Vector3, wrap_angle_rad};
-use crate::sim::Scene;
+use crate::world::scene::Scene;
 
 pub const LIDAR_MOUNT_M: [f64; 3] = [0.0, 0.0, 2.4];
 pub const LIDAR_CHANNELS: usize = 32;
@@ -176,7 +176,7 @@ impl Lidar {
 mod tests {
     use super::*;
     use crate::geom::Pose2;
-    use crate::sim::{Prop, PropBox, PropKind};
+    use crate::world::scene::{Prop, PropBox, PropKind};
 
     fn sensor() -> Frame3 {
         Frame3::level(&Pose2::new(50.0, -1.75, 0.0), 2.4)

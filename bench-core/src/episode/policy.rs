@@ -6,7 +6,7 @@ use std::sync::Arc;
 
 use crate::contract::Input;
 use crate::geom::{Pose2, Vector2};
-use crate::monitor::RoutePath;
+use crate::world::map::RoutePath;
 
 /// A policy's command in the contract's convention: throttle and brake in [0, 1], steer
 /// in [-1, 1] with positive = RIGHT. The suite clips before actuating.

@@ -5,7 +5,7 @@
 use tiny_skia::Pixmap;
 
 use crate::geom::Point2;
-use crate::map::RoadMap;
+use crate::world::map::RoadMap;
 use crate::viz;
 
 /// Texel size of the finest level. Markings are 0.12–0.15 m wide.

@@ -8,7 +8,7 @@ use std::f64::consts::{FRAC_PI_4, PI};
 use super::*;
 use crate::geom::{Pose2, wrap_angle_rad};
 
-fn town() -> (RoadMap, crate::towns::Generated) {
+fn town() -> (RoadMap, crate::world::towns::Generated) {
     crate::testutil::grid_town()
 }
 

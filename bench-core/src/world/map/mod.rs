@@ -11,6 +11,7 @@ pub mod repair;
 mod graph;
 mod index;
 mod lanes;
+mod route_path;
 mod spawn;
 
 use std::collections::{BTreeMap, HashMap};
@@ -19,6 +20,7 @@ use std::path::Path;
 pub use graph::{LANE_CHANGE_PENALTY_M, Route, RouteError};
 pub use lanes::{LaneErrors, LaneProjection, LaneTracker, Surface};
 pub use repair::RepairAction;
+pub use route_path::{ROUTE_STEP_M, RouteProjection, RoutePath};
 pub use spawn::{Branch, Fork, Maneuver, SpawnPoint, SpawnRules};
 
 use crate::geom::{Point2, Vector2};
@@ -309,9 +311,6 @@ impl RoadMap {
     /// The underlying `xodr` network, for the mesh, road marks and lane types.
     pub fn network(&self) -> &xodr::RoadNetwork {
         &self.net
-    }
-    pub fn lane_ix(&self, id: xodr::LaneId) -> Option<LaneIx> {
-        self.ix_of.get(&id).copied()
     }
     pub fn road_count(&self) -> usize {
         self.net.roads().len()

@@ -1,34 +1,32 @@
-//! The world a policy drives in: a town's [`Scene`] (map, props, ground texture), shared
-//! read-only by every environment, and the per-episode physics [`World`] (rapier3d
-//! ray-cast vehicle on flat ground among static props).
+//! What is static about a town: the map, the props placed beside its roads and the
+//! ground texture painted from its lanes — one [`Scene`] per town, shared read-only
+//! (`Arc`) by every environment, the physics world and the sensors.
 
+mod ground;
 mod props;
-mod vehicle;
-mod world;
-
-#[cfg(test)]
-mod tests;
 
 use std::sync::OnceLock;
 
+pub use ground::{GroundTexture, TEXEL_M};
 pub use props::{Prop, PropBox, PropGrid, PropKind, place_props};
-pub use vehicle::{VehicleSpec, VehicleSpecError};
-pub use world::{Control, PHYSICS_SUBSTEPS, STEP_S, StepEvents, VehicleState, World};
 
-use crate::map::RoadMap;
-use crate::sensors::GroundTexture;
+use crate::world::map::RoadMap;
 
 /// Everything static about a town. Built once per town and shared (`Arc`) by all
 /// environments; the ground texture is painted on first use, since only the camera
 /// needs it.
 pub struct Scene {
+    /// The road network.
     pub map: RoadMap,
+    /// Buildings, walls, poles and trees beside the roads.
     pub props: Vec<Prop>,
+    /// The props binned for fast queries.
     pub grid: PropGrid,
     ground: OnceLock<GroundTexture>,
 }
 
 impl Scene {
+    /// The scene of `map` with its props placed deterministically.
     pub fn new(map: RoadMap) -> Self {
         let props = place_props(&map);
         Self::with_props(map, props)
@@ -45,16 +43,9 @@ impl Scene {
         }
     }
 
+    /// The ground texture the camera samples, painted on first use.
     pub fn ground(&self) -> &GroundTexture {
         self.ground.get_or_init(|| GroundTexture::build(&self.map))
     }
 
-    /// Props per kind, for reports.
-    pub fn prop_counts(&self) -> std::collections::BTreeMap<PropKind, usize> {
-        let mut out = std::collections::BTreeMap::new();
-        for p in &self.props {
-            *out.entry(p.kind).or_insert(0) += 1;
-        }
-        out
-    }
 }

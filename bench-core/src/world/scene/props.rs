@@ -9,7 +9,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::geom::{Point2, Pose2, Vector2};
-use crate::map::{RoadMap, Surface};
+use crate::world::map::{RoadMap, Surface};
 
 /// What a prop is; recorded with every collision.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]

@@ -1,0 +1,8 @@
+//! One episode in the loop: the closed-loop environment ([`env`]: world, sensor rig,
+//! observation history), the episode [`monitor`] (route progress and errors, off-road
+//! events, collisions), the [`policy`] interface and the privileged [`expert`].
+
+pub mod env;
+pub mod expert;
+pub mod monitor;
+pub mod policy;
