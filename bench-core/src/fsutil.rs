@@ -14,6 +14,24 @@ pub fn sha256_hex(bytes: &[u8]) -> String {
         .collect()
 }
 
+/// A file that could not be written, with its path.
+#[derive(Debug, thiserror::Error)]
+#[error("{path}: cannot write: {source}")]
+pub struct WriteError {
+    /// The file.
+    pub path: String,
+    /// The system's reason.
+    pub source: std::io::Error,
+}
+
+/// [`write_atomic`], naming the file in the error.
+pub fn write(path: &Path, bytes: &[u8]) -> Result<(), WriteError> {
+    write_atomic(path, bytes).map_err(|source| WriteError {
+        path: path.display().to_string(),
+        source,
+    })
+}
+
 /// Write `bytes` to `path` through a temporary file in the same folder and a rename.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     let dir = path

@@ -27,6 +27,7 @@ pub mod episode;
 
 pub mod eval;
 
+pub mod config;
 pub mod fsutil;
 pub mod geom;
 pub mod seed;

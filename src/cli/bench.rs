@@ -7,7 +7,7 @@ use std::time::Instant;
 
 use anyhow::Result;
 use bench_core::geom::Pose2;
-use bench_core::world::map::{LaneTracker, SpawnRules};
+use bench_core::world::map::{LaneTracker, RoadMap, SpawnRules};
 use clap::Subcommand;
 
 use super::Context;
@@ -117,24 +117,28 @@ fn median_ns(rounds: usize, calls: usize, mut f: impl FnMut(usize)) -> f64 {
     per_call[per_call.len() / 2]
 }
 
-fn bench_map(ctx: &Context, name: &str, rounds: usize) -> Result<ExitCode> {
-    let map = resolve_map(ctx, name)?;
-    // A realistic query stream: poses every 0.5 m (10 m/s at 20 Hz) along planned routes
-    // from the first spawn points, 0.3 m off centre and 2 degrees off heading.
+/// A realistic query stream: poses every 0.5 m (10 m/s at 20 Hz) along planned routes
+/// from the first spawn points, 0.3 m off centre and 2 degrees off heading.
+fn query_poses(map: &RoadMap) -> Vec<Pose2> {
     let spawns = map.spawn_points(&SpawnRules::default());
     let mut poses: Vec<Pose2> = Vec::new();
     for sp in spawns.iter().take(20) {
         if let Ok(route) = map.plan_route(sp.at, &[], 300.0) {
-            for p in route.sample(&map, 0.5) {
+            for p in route.sample(map, 0.5) {
                 let lane = map.pose_at(p);
-                let pos = lane.from_local(0.0, 0.3);
                 poses.push(Pose2 {
-                    position_m: pos,
+                    position_m: lane.from_local(0.0, 0.3),
                     heading_rad: lane.heading_rad + 2f64.to_radians(),
                 });
             }
         }
     }
+    poses
+}
+
+fn bench_map(ctx: &Context, name: &str, rounds: usize) -> Result<ExitCode> {
+    let map = resolve_map(ctx, name)?;
+    let poses = query_poses(&map);
     anyhow::ensure!(
         !poses.is_empty(),
         "{}: no routes to benchmark along",

@@ -18,6 +18,88 @@ use bench_core::world::scene::Scene;
 use super::Context;
 use super::towns::resolve_map;
 
+/// The expert's actions along each start (it drives once per route; every
+/// configuration then replays them, so all step through the same trajectories), and the
+/// seconds its `act` took in all.
+fn expert_actions(
+    scene: &Arc<Scene>,
+    starts: &[EpisodeStart],
+    steps: usize,
+) -> Result<(Vec<Vec<Action>>, f64)> {
+    let mut expert = Expert::new(ExpertConfig::default(), &VehicleSpec::default());
+    let mut actions: Vec<Vec<Action>> = Vec::new();
+    let mut expert_s = 0.0;
+    for start in starts {
+        let config = EnvConfig {
+            inputs: Inputs::NONE,
+            ..EnvConfig::default()
+        };
+        let mut env = Env::new(scene.clone(), config, start);
+        expert.reset(0);
+        let mut seq = Vec::with_capacity(steps);
+        for _ in 0..steps {
+            let t = Instant::now();
+            let a = expert.act(&[env.observation()])?[0];
+            expert_s += t.elapsed().as_secs_f64();
+            env.step(&a);
+            seq.push(a);
+        }
+        actions.push(seq);
+    }
+    Ok((actions, expert_s))
+}
+
+/// The configurations measured, baseline first.
+fn configurations() -> [(&'static str, Inputs); 5] {
+    let only = |f: fn(&mut Inputs)| {
+        let mut i = Inputs::NONE;
+        f(&mut i);
+        i
+    };
+    [
+        ("physics + monitor (baseline)", Inputs::NONE),
+        (
+            "+ telemetry + waypoints",
+            only(|i| {
+                i.telemetry = true;
+                i.waypoints = true;
+            }),
+        ),
+        ("+ LiDAR (2,500 rays, BEV)", only(|i| i.lidar = true)),
+        ("+ camera (224 px, resize)", only(|i| i.rgb = true)),
+        ("full rig", Inputs::ALL),
+    ]
+}
+
+/// Median seconds over `rounds` of replaying `actions` from `starts` with `inputs` on.
+fn replay_s(
+    scene: &Arc<Scene>,
+    starts: &[EpisodeStart],
+    actions: &[Vec<Action>],
+    inputs: Inputs,
+    rounds: usize,
+) -> f64 {
+    let mut per_round: Vec<f64> = (0..rounds.max(1))
+        .map(|_| {
+            let t = Instant::now();
+            for (start, seq) in starts.iter().zip(actions) {
+                let config = EnvConfig {
+                    inputs,
+                    ..EnvConfig::default()
+                };
+                let mut env = Env::new(scene.clone(), config, start);
+                for a in seq {
+                    black_box(env.step(a));
+                }
+                black_box(env.observation());
+            }
+            t.elapsed().as_secs_f64()
+        })
+        .collect();
+    per_round.sort_by(f64::total_cmp);
+    per_round[per_round.len() / 2]
+}
+
 pub fn bench_sim(ctx: &Context, name: &str, steps: usize, rounds: usize) -> Result<ExitCode> {
     let map = resolve_map(ctx, name)?;
     let scene = Arc::new(Scene::new(map));
@@ -39,55 +121,8 @@ pub fn bench_sim(ctx: &Context, name: &str, steps: usize, rounds: usize) -> Resu
             seed: c.index as u64,
         })
         .collect();
-    // The expert drives once per route; every configuration then replays its actions,
-    // so all of them step through the same trajectories.
-    let mut expert = Expert::new(ExpertConfig::default(), &VehicleSpec::default());
-    let mut actions: Vec<Vec<Action>> = Vec::new();
-    let mut expert_s = 0.0;
-    for start in &starts {
-        let config = EnvConfig {
-            inputs: Inputs::NONE,
-            ..EnvConfig::default()
-        };
-        let mut env = Env::new(scene.clone(), config, start);
-        expert.reset(0);
-        let mut seq = Vec::with_capacity(steps);
-        for _ in 0..steps {
-            let t = Instant::now();
-            let a = expert.act(&[env.observation()])?[0];
-            expert_s += t.elapsed().as_secs_f64();
-            env.step(&a);
-            seq.push(a);
-        }
-        actions.push(seq);
-    }
+    let (actions, expert_s) = expert_actions(&scene, &starts, steps)?;
     let total_steps = (steps * starts.len()) as f64;
-    let configs: [(&str, Inputs); 5] = [
-        ("physics + monitor (baseline)", Inputs::NONE),
-        (
-            "+ telemetry + waypoints",
-            Inputs {
-                telemetry: true,
-                waypoints: true,
-                ..Inputs::NONE
-            },
-        ),
-        (
-            "+ LiDAR (2,500 rays, BEV)",
-            Inputs {
-                lidar: true,
-                ..Inputs::NONE
-            },
-        ),
-        (
-            "+ camera (224 px, resize)",
-            Inputs {
-                rgb: true,
-                ..Inputs::NONE
-            },
-        ),
-        ("full rig", Inputs::ALL),
-    ];
     println!(
         "bench sim: {} ({} props), {} routes x {} steps, median of {} rounds, one thread; ground texture built in {:.2} s",
         scene.map.name,
@@ -102,30 +137,7 @@ pub fn bench_sim(ctx: &Context, name: &str, steps: usize, rounds: usize) -> Resu
         "configuration", "steps/s", "ms/step", "x baseline"
     );
     let mut baseline = 0.0;
-    for (label, inputs) in configs {
-        let mut per_round: Vec<f64> = (0..rounds.max(1))
-            .map(|_| {
-                let t = Instant::now();
-                for (start, seq) in starts.iter().zip(&actions) {
-                    let config = EnvConfig {
-                        inputs,
-                        ..EnvConfig::default()
-                    };
-                    let mut env = Env::new(scene.clone(), config, start);
-                    for a in seq {
-                        black_box(env.step(a));
-                    }
-                    black_box(env.observation());
-                }
-                t.elapsed().as_secs_f64()
-            })
-            .collect();
-        per_round.sort_by(f64::total_cmp);
-        let secs = per_round[per_round.len() / 2];
-        let ms = 1e3 * secs / total_steps;
-        if baseline == 0.0 {
-            baseline = ms;
-        }
+    let row = |label: &str, ms: f64, baseline: f64| {
         println!(
             "{:<32} {:>12.0} {:>10.3} {:>12.2}",
             label,
@@ -133,14 +145,14 @@ pub fn bench_sim(ctx: &Context, name: &str, steps: usize, rounds: usize) -> Resu
             ms,
             ms / baseline
         );
+    };
+    for (label, inputs) in configurations() {
+        let ms = 1e3 * replay_s(&scene, &starts, &actions, inputs, rounds) / total_steps;
+        if baseline == 0.0 {
+            baseline = ms;
+        }
+        row(label, ms, baseline);
     }
-    let expert_ms = 1e3 * expert_s / total_steps;
-    println!(
-        "{:<32} {:>12.0} {:>10.3} {:>12.2}",
-        "expert act (alone)",
-        1e3 / expert_ms,
-        expert_ms,
-        expert_ms / baseline
-    );
+    row("expert act (alone)", 1e3 * expert_s / total_steps, baseline);
     Ok(ExitCode::SUCCESS)
 }

@@ -27,9 +27,12 @@ pub struct CollectArgs {
     out: PathBuf,
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Frames per capture (600 = the seed's 30 s).
+    /// Frames per capture (600 = the paper's 30 s).
     #[arg(long, default_value_t = training::capture::CAPTURE_FRAMES)]
     frames: usize,
+    /// LiDAR range noise of the demonstrations, metres (standard deviation).
+    #[arg(long, default_value_t = training::capture::CAPTURE_LIDAR_NOISE_STD_M)]
+    lidar_noise_std_m: f64,
     /// Attempts per spawn point before giving up on it.
     #[arg(long, default_value_t = 20)]
     retries: usize,
@@ -61,6 +64,9 @@ pub fn run(ctx: &Context, args: CollectArgs) -> Result<ExitCode> {
             BadInput("--frames must be in 1..=100000 and --retries at least 1".into()).into(),
         );
     }
+    if !(0.0..=1.0).contains(&args.lidar_noise_std_m) {
+        return Err(BadInput("--lidar-noise-std-m must be in [0, 1] m".into()).into());
+    }
     let manifest = args.out.join(dataset::MANIFEST_FILE);
     if manifest.exists() && !args.resume {
         return Err(BadInput(format!(
@@ -74,7 +80,10 @@ pub fn run(ctx: &Context, args: CollectArgs) -> Result<ExitCode> {
     let jobs = super::jobs_or_all_cores(args.jobs);
     let cfg = CollectConfig {
         seed: args.seed,
-        frames: args.frames,
+        capture: training::capture::CaptureConfig {
+            frames: args.frames,
+            lidar_noise_std_m: args.lidar_noise_std_m,
+        },
         retries: args.retries,
         quota: args.quota,
         jobs,
@@ -106,8 +115,7 @@ pub fn run(ctx: &Context, args: CollectArgs) -> Result<ExitCode> {
         rows.extend(outcomes.into_iter().filter_map(|o| o.row));
     }
     bar.finish_and_clear();
-    bench_core::fsutil::write_atomic(&manifest, dataset::manifest_csv(&rows).as_bytes())
-        .with_context(|| format!("{}: cannot write", manifest.display()))?;
+    bench_core::fsutil::write(&manifest, dataset::manifest_csv(&rows).as_bytes())?;
     print_report(&rows);
     println!(
         "{} recordings in {} ({} towns); manifest {}",

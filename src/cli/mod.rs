@@ -63,7 +63,7 @@ pub fn is_bad_input(err: &anyhow::Error) -> bool {
     err.chain().any(|e| {
         e.is::<BadInput>()
             || e.is::<bench_core::world::map::MapError>()
-            || e.is::<bench_core::world::towns::SpecError>()
+            || e.is::<bench_core::config::ConfigError>()
             || e.downcast_ref::<RunError>()
                 .is_some_and(|r| matches!(r, RunError::Invalid(_) | RunError::Record(_)))
     })

@@ -4,10 +4,10 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::Arc;
 
-use anyhow::{Context as _, Result};
+use anyhow::Result;
 use bench_core::episode::env::{Env, EnvConfig, EpisodeStart};
 use bench_core::episode::expert::{Expert, ExpertConfig};
-use bench_core::fsutil::write_atomic;
+use bench_core::geom::Point2;
 use bench_core::world::map::SpawnRules;
 use bench_core::world::map::RoutePath;
 use bench_core::contract::{BEV_CELLS, CAMERA_OBS_PX, CAMERA_RENDER_PX, Input};
@@ -52,7 +52,41 @@ pub struct RenderArgs {
 
 fn write(dir: &Path, name: &str, bytes: &[u8]) -> Result<()> {
     let path = dir.join(name);
-    write_atomic(&path, bytes).with_context(|| format!("{}: cannot write", path.display()))
+    Ok(bench_core::fsutil::write(&path, bytes)?)
+}
+
+/// What the policy sees now, and the drive so far over the map.
+fn write_pictures(dir: &Path, env: &Env, path: &RoutePath, trajectory: Vec<Point2>) -> Result<()> {
+    let scene = env.scene();
+    let obs = env.observation();
+    let rgb96 = obs.newest(Input::Rgb);
+    write(dir, "rgb.png", &viz::rgb_png(rgb96, CAMERA_OBS_PX, 1)?)?;
+    write(dir, "rgb_x4.png", &viz::rgb_png(rgb96, CAMERA_OBS_PX, 4)?)?;
+    write(
+        dir,
+        "rgb_224.png",
+        &viz::rgb_png(env.rgb_224(), CAMERA_RENDER_PX, 1)?,
+    )?;
+    let bev = obs.newest(Input::Lidar);
+    write(dir, "lidar_bev.png", &viz::bev_png(bev, BEV_CELLS, 4)?)?;
+    let wp: Vec<[f32; 3]> = obs
+        .newest(Input::Waypoints)
+        .chunks(3)
+        .map(|c| [c[0], c[1], c[2]])
+        .collect();
+    write(dir, "waypoints.png", &viz::waypoints_png(&wp, 320)?)?;
+    let overlay = viz::Overlay {
+        spawn_points: &[],
+        route: path.points.clone(),
+        paths: vec![trajectory],
+        boxes: scene.props.iter().map(|p| p.boxes[0].corners()).collect(),
+    };
+    write(
+        dir,
+        "trajectory.png",
+        &viz::draw_map(&scene.map, &overlay, 1200)?,
+    )?;
+    Ok(())
 }
 
 pub fn run(ctx: &Context, args: RenderArgs) -> Result<ExitCode> {
@@ -99,35 +133,7 @@ pub fn run(ctx: &Context, args: RenderArgs) -> Result<ExitCode> {
         env.step(&action);
         trajectory.push(env.state().pose.position_m);
     }
-    let dir = &args.out;
-    let obs = env.observation();
-    let rgb96 = obs.newest(Input::Rgb);
-    write(dir, "rgb.png", &viz::rgb_png(rgb96, CAMERA_OBS_PX, 1)?)?;
-    write(dir, "rgb_x4.png", &viz::rgb_png(rgb96, CAMERA_OBS_PX, 4)?)?;
-    write(
-        dir,
-        "rgb_224.png",
-        &viz::rgb_png(env.rgb_224(), CAMERA_RENDER_PX, 1)?,
-    )?;
-    let bev = obs.newest(Input::Lidar);
-    write(dir, "lidar_bev.png", &viz::bev_png(bev, BEV_CELLS, 4)?)?;
-    let wp: Vec<[f32; 3]> = obs
-        .newest(Input::Waypoints)
-        .chunks(3)
-        .map(|c| [c[0], c[1], c[2]])
-        .collect();
-    write(dir, "waypoints.png", &viz::waypoints_png(&wp, 320)?)?;
-    let overlay = viz::Overlay {
-        spawn_points: &[],
-        route: path.points.clone(),
-        paths: vec![trajectory],
-        boxes: scene.props.iter().map(|p| p.boxes[0].corners()).collect(),
-    };
-    write(
-        dir,
-        "trajectory.png",
-        &viz::draw_map(&scene.map, &overlay, 1200)?,
-    )?;
+    write_pictures(&args.out, &env, &path, trajectory)?;
     let state = env.state();
     let m = env.monitor();
     println!(
@@ -147,7 +153,7 @@ pub fn run(ctx: &Context, args: RenderArgs) -> Result<ExitCode> {
     );
     println!(
         "wrote rgb.png (96x96), rgb_x4.png, rgb_224.png, lidar_bev.png, waypoints.png, trajectory.png to {}",
-        dir.display()
+        args.out.display()
     );
     Ok(ExitCode::SUCCESS)
 }

@@ -3,8 +3,7 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use anyhow::{Context as _, Result};
-use bench_core::fsutil::write_atomic;
+use anyhow::Result;
 use bench_core::world::map::{Maneuver, RoadMap, SpawnRules};
 use bench_core::world::report::MapReport;
 use bench_core::world::towns::{self, BuiltinTown};
@@ -243,7 +242,7 @@ fn show(
         overlay.route = viz::lane_points_to_world(&map, &route.sample(&map, 2.0));
     }
     let bytes = viz::draw_map(&map, &overlay, max_px)?;
-    write_atomic(png, &bytes).with_context(|| format!("writing {}", png.display()))?;
+    bench_core::fsutil::write(png, &bytes)?;
     println!("wrote {} ({} spawn points)", png.display(), spawns.len());
     Ok(ExitCode::SUCCESS)
 }
@@ -277,8 +276,7 @@ fn generate(ctx: &Context, check_only: bool) -> Result<ExitCode> {
             );
             differs += usize::from(!same);
         } else {
-            write_atomic(&town.xodr_path, generated.xodr.as_bytes())
-                .with_context(|| format!("writing {}", town.xodr_path.display()))?;
+            bench_core::fsutil::write(&town.xodr_path, generated.xodr.as_bytes())?;
             println!(
                 "{:<8} {} ({} bytes{})",
                 town.name(),

@@ -17,8 +17,28 @@ use bench_core::episode::policy::{Inputs, Policy};
 use bench_core::world::sim::VehicleSpec;
 use bench_core::world::scene::Scene;
 
-/// The seed's capture length: 30 s at 20 Hz.
+/// The paper's capture length: 30 s at 20 Hz.
 pub const CAPTURE_FRAMES: usize = 600;
+/// LiDAR range noise of the demonstrations, metres (standard deviation).
+pub const CAPTURE_LIDAR_NOISE_STD_M: f64 = 0.02;
+
+/// How a capture senses and how long it runs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CaptureConfig {
+    /// Frames to record.
+    pub frames: usize,
+    /// LiDAR range noise, metres (standard deviation).
+    pub lidar_noise_std_m: f64,
+}
+
+impl Default for CaptureConfig {
+    fn default() -> Self {
+        Self {
+            frames: CAPTURE_FRAMES,
+            lidar_noise_std_m: CAPTURE_LIDAR_NOISE_STD_M,
+        }
+    }
+}
 
 /// A recorded capture: per frame, the observation the expert saw (one frame each; the
 /// trainer builds K-frame windows from consecutive frames) and the action it took.
@@ -50,9 +70,10 @@ pub fn roll_out(
     spawn: &SpawnPoint,
     planned: Maneuver,
     start: &StartPerturbation,
-    frames: usize,
+    capture: &CaptureConfig,
     seed: u64,
 ) -> Result<Capture, String> {
+    let frames = capture.frames;
     // Long enough that the route never ends inside the capture.
     let length_m = frames as f64 * 0.05 * TARGET_SPEED_MPS + 60.0;
     let route = scene
@@ -63,7 +84,7 @@ pub fn roll_out(
         inputs: Inputs::ALL,
         history_k: 1,
         vary_lighting: true,
-        lidar_noise_std_m: 0.02,
+        lidar_noise_std_m: capture.lidar_noise_std_m,
         ..EnvConfig::default()
     };
     let episode = EpisodeStart {
@@ -114,6 +135,13 @@ pub fn roll_out(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn frames(frames: usize) -> CaptureConfig {
+        CaptureConfig {
+            frames,
+            ..CaptureConfig::default()
+        }
+    }
     use rand::SeedableRng;
 
     fn town_a() -> Arc<Scene> {
@@ -148,7 +176,7 @@ mod tests {
                 && start.longitudinal_m.abs() <= 0.5
         );
         for m in [Maneuver::Left, Maneuver::Straight, Maneuver::Right] {
-            let c = roll_out(&scene, offering(m), m, &start, 240, 9).unwrap();
+            let c = roll_out(&scene, offering(m), m, &start, &frames(240), 9).unwrap();
             assert_eq!(c.executed, Some(m), "planned {m}");
             assert_eq!((c.collisions, c.off_road_events), (0, 0));
             assert_eq!(c.rgb.len(), 240 * 96 * 96 * 3);
@@ -164,8 +192,8 @@ mod tests {
             }
         }
         let spawn = offering(Maneuver::Left);
-        let a = roll_out(&scene, spawn, Maneuver::Left, &start, 60, 9).unwrap();
-        let b = roll_out(&scene, spawn, Maneuver::Left, &start, 60, 9).unwrap();
+        let a = roll_out(&scene, spawn, Maneuver::Left, &start, &frames(60), 9).unwrap();
+        let b = roll_out(&scene, spawn, Maneuver::Left, &start, &frames(60), 9).unwrap();
         assert!(a == b, "a capture is a pure function of its inputs");
     }
 }

@@ -19,14 +19,15 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
-use crate::capture::{Capture, roll_out};
+use crate::capture::{Capture, CaptureConfig, roll_out};
 use bench_core::episode::env::StartPerturbation;
 use crate::dataset;
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct CollectConfig {
     pub seed: u64,
-    pub frames: usize,
+    /// Length and LiDAR noise of each capture.
+    pub capture: CaptureConfig,
     pub retries: usize,
     /// Captures per maneuver per town (None: no limit).
     pub quota: Option<usize>,
@@ -80,7 +81,7 @@ fn try_spawn(
         let mut rng = ChaCha8Rng::seed_from_u64(attempt_seed(cfg.seed, town, spawn.index, attempt));
         let planned = choices[rng.random_range(0..choices.len())];
         let start = StartPerturbation::draw(&mut rng);
-        let Ok(c) = roll_out(scene, spawn, planned, &start, cfg.frames, rng.random()) else {
+        let Ok(c) = roll_out(scene, spawn, planned, &start, &cfg.capture, rng.random()) else {
             continue;
         };
         if c.executed == Some(planned) && c.collisions == 0 && c.off_road_events == 0 {

@@ -39,17 +39,16 @@ pub enum PackageError {
         /// The system's reason.
         source: std::io::Error,
     },
+    /// An output could not be written.
+    #[error(transparent)]
+    Write(#[from] bench_core::fsutil::WriteError),
     /// The checkpoint, a picture or the engine failed.
     #[error("{0}")]
     Failed(String),
 }
 
 fn write(path: &Path, bytes: &[u8]) -> Result<(), PackageError> {
-    bench_core::fsutil::write_atomic(path, bytes).map_err(|source| PackageError::Io {
-        path: path.display().to_string(),
-        action: "write",
-        source,
-    })
+    Ok(bench_core::fsutil::write(path, bytes)?)
 }
 
 /// What packaging needs besides the trained model.

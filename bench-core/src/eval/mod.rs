@@ -23,7 +23,7 @@ mod tests;
 pub use carla_json::carla_json;
 pub use judge::{Judge, Verdict};
 pub use outcome::{CollisionKind, FailureCause, Outcome};
-pub use protocol::{Design, EpisodeSpec, Kind, OnFailure, Protocol, ProtocolError};
+pub use protocol::{Design, EpisodeSpec, Kind, OnFailure, Protocol};
 pub use record::{EpisodeRecord, episodes_csv, parse_episodes_csv};
 pub use recovery::{RecoveryCell, RecoveryGrid};
 pub use report::RunReport;

@@ -5,28 +5,7 @@
 
 use serde::Deserialize;
 
-/// Why a protocol file cannot be used; each names the file, and the key where one is at fault.
-#[derive(Debug, thiserror::Error)]
-pub enum ProtocolError {
-    /// The text is not TOML of the protocol's shape (unknown key, wrong type, missing table).
-    #[error("{path}: {message}")]
-    Parse {
-        /// The file.
-        path: String,
-        /// What the TOML parser said.
-        message: String,
-    },
-    /// A key holds a value the suite cannot run.
-    #[error("{path}: key `{key}`: {message}")]
-    Value {
-        /// The file.
-        path: String,
-        /// The dotted key, e.g. `recovery.dy_m`.
-        key: String,
-        /// What was expected.
-        message: String,
-    },
-}
+use crate::config::{self, ConfigError};
 
 /// The protocol file's `kind` key.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
@@ -198,16 +177,9 @@ impl EpisodeSpec {
 
 impl Protocol {
     /// Parse and validate a protocol's TOML text; `path` names it in errors.
-    pub fn from_toml(path: &str, text: &str) -> Result<Self, ProtocolError> {
-        let file: ProtocolFile = toml::from_str(text).map_err(|e| ProtocolError::Parse {
-            path: path.to_string(),
-            message: e.to_string().trim_end().to_string(),
-        })?;
-        let bad = |key: &str, message: String| ProtocolError::Value {
-            path: path.to_string(),
-            key: key.to_string(),
-            message,
-        };
+    pub fn from_toml(path: &str, text: &str) -> Result<Self, ConfigError> {
+        let file: ProtocolFile = config::parse(path, text)?;
+        let bad = |key: &str, message: String| ConfigError::value(path, key, message);
         let p = &file.protocol;
         if p.name.trim().is_empty() {
             return Err(bad("protocol.name", "must not be empty".into()));
@@ -343,8 +315,8 @@ impl Protocol {
 fn validate_recovery(
     r: &RecoverySection,
     episode_s: f64,
-    bad: &dyn Fn(&str, String) -> ProtocolError,
-) -> Result<(), ProtocolError> {
+    bad: &dyn Fn(&str, String) -> ConfigError,
+) -> Result<(), ConfigError> {
         if r.dy_m.is_empty() || r.dy_m.iter().any(|v| v.is_nan() || v.abs() > 10.0) {
             return Err(bad("recovery.dy_m", "needs offsets within +-10 m".into()));
         }

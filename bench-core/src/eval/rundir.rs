@@ -8,7 +8,6 @@ use std::path::{Path, PathBuf};
 use super::protocol::Protocol;
 use super::record::{EpisodeRecord, RecordError, episode_header, parse_episodes_csv};
 use super::report::RunReport;
-use crate::fsutil::write_atomic;
 
 /// The folder of per-episode files inside a run directory.
 pub const EPISODES_DIR: &str = "episodes";
@@ -34,6 +33,9 @@ pub enum RunError {
     /// An episode file is not one this version wrote.
     #[error(transparent)]
     Record(#[from] RecordError),
+    /// An output could not be written.
+    #[error(transparent)]
+    Write(#[from] crate::fsutil::WriteError),
 }
 
 fn io(path: &Path, action: &'static str) -> impl FnOnce(std::io::Error) -> RunError {
@@ -47,7 +49,7 @@ fn io(path: &Path, action: &'static str) -> impl FnOnce(std::io::Error) -> RunEr
 
 /// Write `bytes` to `path` atomically, naming the file on failure.
 pub fn write_file(path: &Path, bytes: &[u8]) -> Result<(), RunError> {
-    write_atomic(path, bytes).map_err(io(path, "write"))
+    Ok(crate::fsutil::write(path, bytes)?)
 }
 
 /// What identifies a run: a resumed or merged run must agree on all of it.

@@ -7,5 +7,5 @@ mod world;
 #[cfg(test)]
 mod tests;
 
-pub use vehicle::{VehicleSpec, VehicleSpecError};
+pub use vehicle::VehicleSpec;
 pub use world::{Control, PHYSICS_SUBSTEPS, STEP_S, StepEvents, VehicleState, World};

@@ -5,6 +5,8 @@ use std::path::Path;
 
 use serde::Deserialize;
 
+use crate::config::{self, ConfigError};
+
 /// Physical parameters of the ego vehicle. Lengths in metres, masses in kg, forces in N.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -71,49 +73,23 @@ impl Default for VehicleSpec {
     }
 }
 
-#[derive(Debug, thiserror::Error)]
-pub enum VehicleSpecError {
-    #[error("cannot read vehicle file {path}: {source}")]
-    Read {
-        path: String,
-        source: std::io::Error,
-    },
-    #[error("vehicle file {path}: {message}")]
-    Parse { path: String, message: String },
-    #[error("vehicle file {path}: `{field}` must be {expected}, got {value}")]
-    Value {
-        path: String,
-        field: &'static str,
-        expected: &'static str,
-        value: f64,
-    },
-}
-
 impl VehicleSpec {
-    pub fn from_file(path: impl AsRef<Path>) -> Result<Self, VehicleSpecError> {
+    pub fn from_file(path: impl AsRef<Path>) -> Result<Self, ConfigError> {
         let path = path.as_ref();
-        let name = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| VehicleSpecError::Read {
-            path: name.clone(),
-            source,
-        })?;
-        Self::from_toml(&name, &text)
+        Self::from_toml(&path.display().to_string(), &config::read(path)?)
     }
 
-    pub fn from_toml(name: &str, text: &str) -> Result<Self, VehicleSpecError> {
+    pub fn from_toml(name: &str, text: &str) -> Result<Self, ConfigError> {
         #[derive(Deserialize)]
         #[serde(deny_unknown_fields)]
         struct File {
             vehicle: VehicleSpec,
         }
-        let file: File = toml::from_str(text).map_err(|e| VehicleSpecError::Parse {
-            path: name.to_string(),
-            message: e.to_string(),
-        })?;
+        let file: File = config::parse(name, text)?;
         file.vehicle.validated(name)
     }
 
-    fn validated(self, name: &str) -> Result<Self, VehicleSpecError> {
+    fn validated(self, name: &str) -> Result<Self, ConfigError> {
         let positive = [
             ("mass_kg", self.mass_kg),
             ("length_m", self.length_m),
@@ -132,29 +108,26 @@ impl VehicleSpec {
         ];
         for (field, value) in positive {
             if !(value.is_finite() && value > 0.0) {
-                return Err(VehicleSpecError::Value {
-                    path: name.to_string(),
-                    field,
-                    expected: "a positive number",
-                    value,
-                });
+                return Err(ConfigError::value(
+    name,
+    field,
+    format!("must be {}, got {}", "a positive number", value),
+));
             }
         }
         if self.max_steer_deg >= 80.0 {
-            return Err(VehicleSpecError::Value {
-                path: name.to_string(),
-                field: "max_steer_deg",
-                expected: "below 80 degrees",
-                value: self.max_steer_deg,
-            });
+            return Err(ConfigError::value(
+    name,
+    "max_steer_deg",
+    format!("must be {}, got {}", "below 80 degrees", self.max_steer_deg),
+));
         }
         if self.wheelbase_m >= self.length_m {
-            return Err(VehicleSpecError::Value {
-                path: name.to_string(),
-                field: "wheelbase_m",
-                expected: "shorter than length_m",
-                value: self.wheelbase_m,
-            });
+            return Err(ConfigError::value(
+    name,
+    "wheelbase_m",
+    format!("must be {}, got {}", "shorter than length_m", self.wheelbase_m),
+));
         }
         Ok(self)
     }

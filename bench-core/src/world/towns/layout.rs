@@ -7,7 +7,8 @@ use std::f64::consts::PI;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use super::spec::{SpecError, TownSpec};
+use super::spec::TownSpec;
+use crate::config::ConfigError;
 use crate::geom::{Point2, Vector2, wrap_angle_rad};
 
 /// One road between two nodes: it starts at node `a`'s arm and ends at node `b`'s arm.
@@ -36,7 +37,7 @@ pub struct Arm {
 }
 
 impl Layout {
-    pub fn from_spec(spec: &TownSpec, path: &str) -> Result<Self, SpecError> {
+    pub fn from_spec(spec: &TownSpec, path: &str) -> Result<Self, ConfigError> {
         let g = &spec.grid;
         let mut rng = ChaCha8Rng::seed_from_u64(spec.town.seed);
         let (cols, rows) = (g.block_x_m.len() + 1, g.block_y_m.len() + 1);
@@ -71,9 +72,9 @@ impl Layout {
             let neighbours =
                 b < cols * rows && ((b == a + 1 && a / cols == b / cols) || b == a + cols);
             if !neighbours {
-                return Err(SpecError::Invalid {
+                return Err(ConfigError::Value {
                     path: path.to_owned(),
-                    field: "grid.removed_edges",
+                    key: "grid.removed_edges".into(),
                     message: format!(
                         "[{}, {}] is not a pair of neighbouring nodes of the {cols}x{rows} grid",
                         e[0], e[1]
@@ -164,12 +165,12 @@ impl Layout {
 
     /// Every node needs two arms (no dead ends, so the lane graph is strongly
     /// connected) and every node must be reachable.
-    fn check_connected(&self, path: &str) -> Result<(), SpecError> {
+    fn check_connected(&self, path: &str) -> Result<(), ConfigError> {
         let n = self.nodes.len();
         if let Some(lonely) = (0..n).find(|&k| self.arms(k).len() < 2) {
-            return Err(SpecError::Invalid {
+            return Err(ConfigError::Value {
                 path: path.to_owned(),
-                field: "grid.removed_edges",
+                key: "grid.removed_edges".into(),
                 message: format!("node {lonely} would keep fewer than two roads (a dead end)"),
             });
         }
@@ -187,9 +188,9 @@ impl Layout {
             }
         }
         if let Some(cut) = seen.iter().position(|s| !s) {
-            return Err(SpecError::Invalid {
+            return Err(ConfigError::Value {
                 path: path.to_owned(),
-                field: "grid.removed_edges",
+                key: "grid.removed_edges".into(),
                 message: format!("node {cut} is cut off from the rest of the town"),
             });
         }

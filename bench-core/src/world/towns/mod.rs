@@ -8,11 +8,13 @@ pub mod writer;
 
 use std::path::{Path, PathBuf};
 
-pub use spec::{Role, SpecError, TownSpec};
+pub use spec::{Role, TownSpec};
+
+use crate::config::ConfigError;
 pub use writer::Generated;
 
 /// Generate a town's OpenDRIVE from its spec (`path` names the spec in errors).
-pub fn generate(spec: &TownSpec, path: &str) -> Result<Generated, SpecError> {
+pub fn generate(spec: &TownSpec, path: &str) -> Result<Generated, ConfigError> {
     let layout = layout::Layout::from_spec(spec, path)?;
     Ok(writer::write(spec, &layout))
 }
@@ -32,8 +34,8 @@ impl BuiltinTown {
 }
 
 /// The built-in towns in `dir` (every `*.toml`), sorted by name.
-pub fn builtin_towns(dir: &Path) -> Result<Vec<BuiltinTown>, SpecError> {
-    let entries = std::fs::read_dir(dir).map_err(|source| SpecError::Read {
+pub fn builtin_towns(dir: &Path) -> Result<Vec<BuiltinTown>, ConfigError> {
+    let entries = std::fs::read_dir(dir).map_err(|source| ConfigError::Read {
         path: dir.display().to_string(),
         source,
     })?;

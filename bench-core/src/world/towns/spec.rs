@@ -4,22 +4,7 @@ use std::path::Path;
 
 use serde::Deserialize;
 
-#[derive(Debug, thiserror::Error)]
-pub enum SpecError {
-    #[error("{path}: cannot read the town spec: {source}")]
-    Read {
-        path: String,
-        source: std::io::Error,
-    },
-    #[error("{path}: {message}")]
-    Parse { path: String, message: String },
-    #[error("{path}: field `{field}`: {message}")]
-    Invalid {
-        path: String,
-        field: &'static str,
-        message: String,
-    },
-}
+use crate::config::{self, ConfigError};
 
 /// Whether a town may be used for demonstrations.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
@@ -118,32 +103,20 @@ pub struct Markings {
 }
 
 impl TownSpec {
-    pub fn from_file(path: impl AsRef<Path>) -> Result<Self, SpecError> {
+    pub fn from_file(path: impl AsRef<Path>) -> Result<Self, ConfigError> {
         let path = path.as_ref();
-        let shown = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| SpecError::Read {
-            path: shown.clone(),
-            source,
-        })?;
-        Self::from_toml(&shown, &text)
+        Self::from_toml(&path.display().to_string(), &config::read(path)?)
     }
 
-    pub fn from_toml(path: &str, text: &str) -> Result<Self, SpecError> {
-        let spec: Self = toml::from_str(text).map_err(|e| SpecError::Parse {
-            path: path.to_owned(),
-            message: e.to_string(),
-        })?;
+    pub fn from_toml(path: &str, text: &str) -> Result<Self, ConfigError> {
+        let spec: Self = config::parse(path, text)?;
         spec.validate(path)?;
         Ok(spec)
     }
 
-    fn validate(&self, path: &str) -> Result<(), SpecError> {
+    fn validate(&self, path: &str) -> Result<(), ConfigError> {
         let bad = |field, message: String| {
-            Err(SpecError::Invalid {
-                path: path.to_owned(),
-                field,
-                message,
-            })
+            Err(ConfigError::value(path, field, message))
         };
         let g = &self.grid;
         let r = &self.road;
