@@ -1,5 +1,7 @@
 //! `roadtest`: the command-line front of the benchmark. Parses arguments, prints tables
-//! and progress, and maps failures to exit codes; all the work is in bench-core.
+//! and progress bars, and maps failures to exit codes; the work is in the library crates
+//! (`bench-core`: simulator and evaluation; `policies`: ONNX engines; `training`: the
+//! demonstrations and the trainer).
 //!
 //! Exit codes: 0 success; 1 a run or check failed (including CI thresholds); 2 bad input
 //! (a map, spec or argument that cannot be used).

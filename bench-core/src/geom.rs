@@ -3,18 +3,22 @@
 //! bench-core works in this frame; [`crate::contract`] is the one place that converts to
 //! the CARLA-style ego frame of the observation contract.
 
+/// A point in the internal frame (x east, y north), metres.
 pub type Point2 = nalgebra::Point2<f64>;
+/// A vector in the internal frame.
 pub type Vector2 = nalgebra::Vector2<f64>;
 
 /// A position and a heading on the ground plane.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Pose2 {
+    /// Position, metres.
     pub position_m: Point2,
     /// Counter-clockwise from +x (east).
     pub heading_rad: f64,
 }
 
 impl Pose2 {
+    /// A pose at (`x_m`, `y_m`) with `heading_rad`.
     pub fn new(x_m: f64, y_m: f64, heading_rad: f64) -> Self {
         Self {
             position_m: Point2::new(x_m, y_m),
@@ -83,14 +87,18 @@ mod tests {
     }
 }
 
+/// A 3D vector (x, y, z up).
 pub type Vector3 = nalgebra::Vector3<f64>;
+/// A 3x3 matrix.
 pub type Matrix3 = nalgebra::Matrix3<f64>;
 
 /// A rigid frame in the 3D world (internal convention: x east, y north, z up): its
 /// origin and its axes as the columns of `axes` (body x forward, y left, z up).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Frame3 {
+    /// Origin in the world, metres.
     pub origin_m: Vector3,
+    /// Axes as columns.
     pub axes: Matrix3,
 }
 
@@ -104,10 +112,12 @@ impl Frame3 {
         }
     }
 
+    /// A local vector in world coordinates.
     pub fn to_world(&self, local: &Vector3) -> Vector3 {
         self.origin_m + self.axes * local
     }
 
+    /// A world vector in local coordinates.
     pub fn to_local(&self, world: &Vector3) -> Vector3 {
         self.axes.transpose() * (world - self.origin_m)
     }

@@ -1,4 +1,4 @@
-//! `roadtest collect`: the seed's route generator over towns, writing a dataset.
+//! `roadtest collect`: the paper's route generator over towns, writing a dataset.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -127,7 +127,7 @@ pub fn run(ctx: &Context, args: CollectArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// The seed's Table "Training set": captures by verified maneuver and windows by direction.
+/// The paper's Table "Training set": captures by verified maneuver and windows by direction.
 fn print_report(rows: &[ManifestRow]) {
     let mut towns: Vec<&str> = rows.iter().map(|r| r.town.as_str()).collect();
     towns.dedup();

@@ -45,7 +45,7 @@ enum Command {
     Merge(leaderboard::MergeArgs),
     /// Print a leaderboard CSV ranked per protocol.
     Leaderboard(leaderboard::LeaderboardArgs),
-    /// The seed's route generator: verified expert demonstrations as a dataset.
+    /// The paper's route generator: verified expert demonstrations as a dataset.
     Collect(collect::CollectArgs),
     /// Drive the expert from a spawn point and write what a policy sees (PNG).
     Render(render::RenderArgs),

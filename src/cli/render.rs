@@ -37,7 +37,7 @@ pub struct RenderArgs {
     /// Which maneuver rotation the route takes at forks (0: left first, 1: right, 2: straight).
     #[arg(long, default_value_t = 0)]
     route_phase: usize,
-    /// Draw the debug waypoints into the camera image (the seed's privileged-RGB condition).
+    /// Draw the debug waypoints into the camera image (the paper's privileged-RGB condition).
     #[arg(long)]
     debug_waypoints: bool,
     /// Vary the lighting with this seed (default: the standard lighting).

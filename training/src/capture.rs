@@ -1,5 +1,5 @@
-//! One demonstration capture, the unit of the seed's route generator: from a spawn
-//! point, with the seed's randomised start (dpsi0 ~ U(-3, 3) deg, lateral ~
+//! One demonstration capture, the unit of the paper's route generator: from a spawn
+//! point, with the paper's randomised start (dpsi0 ~ U(-3, 3) deg, lateral ~
 //! U(-0.25, 0.25) m, longitudinal ~ U(-0.5, 0.5) m), the expert drives a route that takes
 //! the planned maneuver at the next fork, at 18 mph with lane changes disabled, while
 //! every frame of the sensor rig and the expert's action are recorded; the executed

@@ -1,4 +1,4 @@
-//! The seed's route generator over a town: every spawn point, the feasible maneuvers at
+//! The paper's route generator over a town: every spawn point, the feasible maneuvers at
 //! its next fork (straight only where no fork is near), up to `retries` attempts that each
 //! draw a maneuver and a start perturbation from the attempt's own seed, drive the expert
 //! and keep the capture only if the executed maneuver is the planned one, the drive was

@@ -1,6 +1,6 @@
 //! ONNX export of a trained [`Model`], written node by node (burn-onnx 0.22's exporter
 //! cannot lower global average pooling, LayerNorm or the attention's transposes; see
-//! ../shared/notes/training.md). Inputs and output carry the contract's names and shapes,
+//! docs/training.md). Inputs and output carry the contract's names and shapes,
 //! channels-last, with a symbolic batch axis `batch`:
 //! `rgb [batch,5,96,96,3]`, `lidar [batch,5,64,64,1]`, `telemetry [batch,5,5]`,
 //! `waypoints [batch,5,25,3]` -> `action [batch,3]` (an input the model does not read is

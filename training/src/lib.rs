@@ -5,7 +5,7 @@
 //! Must not touch: the evaluation engine's metrics or the CLI. burn lives here and only
 //! here, so the crates that do not train do not pay for building it.
 //!
-//! The path of data: [`collect`] (the seed's route generator, over [`capture`]) writes a
+//! The path of data: [`collect`] (the paper's route generator, over [`capture`]) writes a
 //! [`dataset`]; [`windows`] and [`splits`] choose what trains and validates; [`batch`]
 //! loads it and builds batches; [`model`] is the network, [`train`] the loop, [`offline`]
 //! the paper's offline metrics ([`report`]: with the model card), [`export`] the ONNX file

@@ -1,4 +1,4 @@
-//! The seed's policy network in burn, sized by a [`ModelConfig`]: per-frame RGB and LiDAR
+//! The paper's policy network in burn, sized by a [`ModelConfig`]: per-frame RGB and LiDAR
 //! encoders (three stride-2 3x3 convolutions + global average pooling), dense layers on
 //! waypoints and telemetry, a projection to `d_model` plus a fixed sinusoidal code, post-norm
 //! Transformer blocks over the K frames, and a head on the last frame giving
@@ -7,7 +7,7 @@
 //! The attention is written out (query/key/value/output projections, scaled dot product,
 //! softmax) rather than taken from burn's `MultiHeadAttention`: the ONNX exporter
 //! ([`crate::export`]) writes the same operations node by node, and burn's module defaults
-//! to dropout 0.1, which the seed's model does not have.
+//! to dropout 0.1, which the paper's model does not have.
 
 use burn::module::Module;
 use burn::nn::conv::{Conv2d, Conv2dConfig};
@@ -254,7 +254,7 @@ impl Model {
     }
 }
 
-/// The seed's loss: Huber (delta 1) on throttle and brake plus squared error on steer,
+/// The paper's loss: Huber (delta 1) on throttle and brake plus squared error on steer,
 /// each averaged over the batch. `pred` and `target` are [B, 3].
 pub fn seed_loss(pred: Tensor<2>, target: Tensor<2>) -> Tensor<1> {
     let e = pred - target;
@@ -294,7 +294,7 @@ mod tests {
         assert_eq!(c.model, seed_config());
         let m = Model::new(&c.model, &Device::flex());
         assert_eq!(m.num_params(), 1_358_211);
-        // The breakdown of ../shared/notes/training.md: per-modality encoders and a block.
+        // The breakdown of docs/training.md: per-modality encoders and a block.
         assert_eq!(m.rgb.as_ref().unwrap().num_params(), 93_248);
         assert_eq!(m.lidar.as_ref().unwrap().num_params(), 92_672);
         assert_eq!(m.blocks[0].num_params(), 527_104);

@@ -1,4 +1,4 @@
-//! The seed's offline metrics (section "Metrics"), on predicted and target actions
+//! The paper's offline metrics (section "Metrics"), on predicted and target actions
 //! `[throttle, brake, steer]` of consecutive frames:
 //!
 //! - MAE per control.

@@ -1,6 +1,6 @@
-//! Which windows train and which validate: the seed's split per recording and per
+//! Which windows train and which validate: the paper's split per recording and per
 //! direction (first 70 % of each recording's windows of a direction train), a held-out
-//! route split the seed lacked (whole recordings validate), and subsets by duration for
+//! route split the paper lacked (whole recordings validate), and subsets by duration for
 //! scaling studies. Every choice is a deterministic function of recording names.
 
 use std::path::Path;
@@ -45,7 +45,7 @@ pub fn subset_by_minutes(rows: &[ManifestRow], minutes: f64) -> Vec<usize> {
     out
 }
 
-/// The seed's split over `labels[r]` (per-frame directions of recording `r`).
+/// The paper's split over `labels[r]` (per-frame directions of recording `r`).
 pub fn per_recording_split(labels: &[Vec<Direction>], recordings: &[usize]) -> Split {
     let mut s = Split::default();
     for &r in recordings {

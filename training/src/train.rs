@@ -1,5 +1,5 @@
 //! Behavioural cloning: a TOML configuration (data, model, optimisation), the loop (the
-//! seed's loss, Adam, evaluation every N steps on M validation batches, checkpoints), the
+//! paper's loss, Adam, evaluation every N steps on M validation batches, checkpoints), the
 //! metric history, and predictions for the offline metrics.
 
 use std::path::{Path, PathBuf};
@@ -27,7 +27,7 @@ pub struct TrainConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, rename_all = "kebab-case")]
 pub enum SplitKind {
-    /// The seed's: per recording and direction, the first 70 % of windows train.
+    /// The paper's: per recording and direction, the first 70 % of windows train.
     PerRecording,
     /// Whole recordings validate (about `val_share` of them, chosen by name).
     HeldOutRoute,
@@ -55,7 +55,7 @@ fn default_val_share() -> f64 {
 pub struct OptimConfig {
     pub seed: u64,
     pub steps: usize,
-    /// Windows per step (the seed: 409).
+    /// Windows per step (the paper: 409).
     pub batch: usize,
     pub learning_rate: f64,
     /// Consecutive windows drawn together; they share frames (1 = independent windows).
@@ -212,7 +212,7 @@ fn target_tensor(b: &batch::Batch, device: &Device) -> Tensor<2> {
     Tensor::<2>::from_data(TensorData::new(b.target.clone(), [b.windows, 3]), device)
 }
 
-/// One optimisation step on a batch: the seed's loss, backward, Adam. Returns the updated
+/// One optimisation step on a batch: the paper's loss, backward, Adam. Returns the updated
 /// model and the batch's loss.
 pub fn step(
     model: Model,

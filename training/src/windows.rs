@@ -1,4 +1,4 @@
-//! The seed's windowing (section "Windowing"): a direction label per frame from the
+//! The paper's windowing (section "Windowing"): a direction label per frame from the
 //! expert's steering, 5-frame windows kept only where one direction covers at least 60 %
 //! of the frames, and the split per recording and per direction (the first 70 % of a
 //! recording's windows of each direction train, the rest validate).

@@ -8,7 +8,7 @@ use super::frame as contract;
 use super::{BEV_CELLS, BEV_X_MAX_M, BEV_Y_HALF_M, TELEMETRY_FEATURES};
 use crate::geom::{Point2, Pose2, Vector2};
 
-/// The seed's telemetry: (tanh(|v|/20), tanh(3.6|v|/72), tanh(|a|/5), tanh(v_f/20),
+/// The paper's telemetry: (tanh(|v|/20), tanh(3.6|v|/72), tanh(|a|/5), tanh(v_f/20),
 /// tanh(v_l/20)) with v_l positive to the RIGHT (the contract's frame).
 pub fn telemetry(
     velocity_mps: &Vector2,
@@ -29,7 +29,7 @@ pub fn telemetry(
     ]
 }
 
-/// The seed's waypoint encoding in the contract's ego frame (x forward, y right):
+/// The paper's waypoint encoding in the contract's ego frame (x forward, y right):
 /// (x/d, y/d, min(d, 50)/50), and (1, 0, 0) where d < 1 mm.
 pub fn encode_waypoints(ego: &Pose2, waypoints: &[Point2]) -> Vec<[f32; 3]> {
     waypoints
@@ -46,7 +46,7 @@ pub fn encode_waypoints(ego: &Pose2, waypoints: &[Point2]) -> Vec<[f32; 3]> {
         .collect()
 }
 
-/// The seed's LiDAR BEV: count points with 0 < x < 30 m and |y| < 10 m into 64x64 bins
+/// The paper's LiDAR BEV: count points with 0 < x < 30 m and |y| < 10 m into 64x64 bins
 /// (row = x bin, row 0 nearest; column = y bin, column 0 at y = -10 m), then divide by
 /// (max bin + 1e-6). Points are (x forward, y right, z up) in the sensor frame; ground
 /// returns count. Row-major, `BEV_CELLS * BEV_CELLS` values.
@@ -104,7 +104,7 @@ pub fn resize_bilinear(src: &[f32], src_px: usize, dst_px: usize) -> Vec<f32> {
 }
 
 /// The last K frames of one input, oldest first; after a reset the first frame is
-/// repeated to fill the history, as the seed's deployment loop does.
+/// repeated to fill the history, as the paper's deployment loop does.
 #[derive(Debug, Clone, PartialEq)]
 pub struct History<T> {
     frames: VecDeque<T>,

@@ -42,7 +42,7 @@ pub fn heading_to_carla_yaw_deg(heading_rad: f64) -> f64 {
     -heading_rad.to_degrees()
 }
 
-/// The seed's recovery start: from a lane pose (x0, y0, psi0) in CARLA's frame,
+/// The paper's recovery start: from a lane pose (x0, y0, psi0) in CARLA's frame,
 /// (x0 - dy sin psi0, y0 + dy cos psi0, psi0 + dpsi), with dy and dpsi positive to the
 /// RIGHT (CARLA's y and yaw). In the internal frame that is `dy` along the pose's
 /// right-hand vector and a clockwise (negative) heading change of `dpsi`.
@@ -61,7 +61,7 @@ mod tests {
         let lane = Pose2::new(10.0, 5.0, FRAC_PI_2);
         let p = recovery_start(&lane, 2.0, 15.0);
         assert!((p.position_m.x - 12.0).abs() < 1e-12 && (p.position_m.y - 5.0).abs() < 1e-12);
-        // The seed's formula in CARLA coordinates (y flipped, yaw clockwise).
+        // The paper's formula in CARLA coordinates (y flipped, yaw clockwise).
         let (x0c, y0c, psi0c) = (10.0, -5.0, heading_to_carla_yaw_deg(FRAC_PI_2).to_radians());
         let (xc, yc) = (x0c - 2.0 * psi0c.sin(), y0c + 2.0 * psi0c.cos());
         assert!((p.position_m.x - xc).abs() < 1e-12 && (p.position_m.y + yc).abs() < 1e-12);

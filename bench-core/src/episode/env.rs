@@ -1,4 +1,4 @@
-//! One closed-loop environment: a physics [`World`], the seed's sensor rig, the
+//! One closed-loop environment: a physics [`World`], the paper's sensor rig, the
 //! observation history and the episode [`Monitor`]. `reset` starts an episode, `step`
 //! applies a contract action and advances 50 ms. An environment is deterministic: the
 //! same scene, config and [`EpisodeStart`] give bit-identical observations and poses.
@@ -22,13 +22,15 @@ use crate::world::scene::Scene;
 pub struct EnvConfig {
     /// Inputs to compute (the union of what the policy and any recorder need).
     pub inputs: Inputs,
+    /// Frames of history.
     pub history_k: usize,
     /// Vary lighting with the episode seed (otherwise [`Lighting::default`]).
     pub vary_lighting: bool,
     /// LiDAR range noise, metres (standard deviation; 0 = exact).
     pub lidar_noise_std_m: f64,
-    /// Draw the debug waypoints into the RGB image (the seed's privileged-RGB condition).
+    /// Draw the debug waypoints into the RGB image (the paper's privileged-RGB condition).
     pub debug_waypoints: bool,
+    /// The ego vehicle.
     pub vehicle: VehicleSpec,
 }
 
@@ -48,8 +50,11 @@ impl Default for EnvConfig {
 /// Where and how an episode starts.
 #[derive(Debug, Clone)]
 pub struct EpisodeStart {
+    /// The route the episode is measured against.
     pub route: Arc<RoutePath>,
+    /// The start pose.
     pub pose: Pose2,
+    /// The start speed, m/s, along the heading.
     pub speed_mps: f64,
     /// Seeds everything random in the episode (sensor noise, lighting).
     pub seed: u64,
@@ -112,6 +117,7 @@ struct Frame {
     waypoints: Vec<[f32; 3]>,
 }
 
+/// One closed-loop environment.
 pub struct Env {
     scene: Arc<Scene>,
     config: EnvConfig,
@@ -201,18 +207,22 @@ impl Env {
         self.capture();
     }
 
+    /// What the policy sees now.
     pub fn observation(&self) -> &Observation {
         &self.observation
     }
 
+    /// The vehicle's true state.
     pub fn state(&self) -> VehicleState {
         self.world.state()
     }
 
+    /// The episode's measurements so far.
     pub fn monitor(&self) -> &Monitor {
         &self.monitor
     }
 
+    /// The town.
     pub fn scene(&self) -> &Arc<Scene> {
         &self.scene
     }

@@ -10,22 +10,27 @@ use crate::world::map::RoutePath;
 use crate::episode::policy::{Action, Inputs, Observation, Policy, PolicyError};
 use crate::world::sim::{STEP_S, VehicleSpec};
 
-/// The seed's target speed: 18 mph.
+/// The paper's target speed: 18 mph.
 pub const TARGET_SPEED_MPS: f64 = 18.0 * 0.44704;
 
 /// Tuning of the expert; [`Default`] is the autopilot every protocol uses.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ExpertConfig {
+    /// Cruise speed, m/s.
     pub target_speed_mps: f64,
     /// Lateral acceleration the expert allows itself in curves.
     pub max_lateral_mps2: f64,
     /// Deceleration it plans with when slowing for a curve or the route's end.
     pub comfort_decel_mps2: f64,
+    /// Shortest pure-pursuit look-ahead, metres.
     pub lookahead_min_m: f64,
+    /// Look-ahead added per m/s of speed, seconds.
     pub lookahead_per_mps_s: f64,
     /// Steering (fraction of full lock) per metre of lateral error.
     pub lateral_gain_per_m: f64,
+    /// Speed controller's proportional gain.
     pub speed_kp: f64,
+    /// Speed controller's integral gain.
     pub speed_ki: f64,
 }
 
@@ -49,7 +54,9 @@ struct SlotState {
     speed_integral: f64,
 }
 
+/// The privileged autopilot: route-following pure pursuit with a PI speed controller that slows for curves and the route's end.
 pub struct Expert {
+    /// Its tuning.
     pub config: ExpertConfig,
     wheelbase_m: f64,
     max_steer_rad: f64,
@@ -57,6 +64,7 @@ pub struct Expert {
 }
 
 impl Expert {
+    /// An expert for `vehicle`.
     pub fn new(config: ExpertConfig, vehicle: &VehicleSpec) -> Self {
         Self {
             config,

@@ -17,13 +17,19 @@ pub const ROUTE_DONE_M: f64 = 2.0;
 /// What the monitor measured in one step.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MonitorStep {
+    /// Arc length of the route progressed, metres.
     pub progress_m: f64,
+    /// Signed distance from the route's lane centre, positive to the left.
     pub route_e_y_m: f64,
+    /// Heading error against the route, radians.
     pub route_e_psi_rad: f64,
+    /// Whether the vehicle centre is on a driving lane.
     pub on_driving_lane: bool,
     /// The vehicle centre left the driving lanes this step.
     pub left_road: bool,
+    /// Contact starts this step (prop index, kind).
     pub collisions: Vec<(usize, PropKind)>,
+    /// Speed, m/s.
     pub speed_mps: f64,
 }
 
@@ -33,13 +39,21 @@ pub struct Monitor {
     path: Arc<RoutePath>,
     s_m: f64,
     last_position: Point2,
+    /// Steps observed.
     pub steps: u64,
+    /// Distance the vehicle centre travelled, metres.
     pub distance_m: f64,
+    /// Farthest arc length of the route reached, metres.
     pub progress_m: f64,
+    /// Transitions off the driving lanes.
     pub off_road_events: u32,
+    /// Steps off the driving lanes.
     pub off_road_steps: u64,
+    /// Contact starts (step, kind).
     pub collisions: Vec<(u64, PropKind)>,
+    /// Whether the vehicle centre is on a driving lane now.
     pub on_driving_lane: bool,
+    /// The last step's measurements.
     pub last: Option<MonitorStep>,
 }
 
@@ -62,6 +76,7 @@ impl Monitor {
         }
     }
 
+    /// The route measured against.
     pub fn path(&self) -> &Arc<RoutePath> {
         &self.path
     }

@@ -12,8 +12,11 @@ use crate::world::map::RoutePath;
 /// in [-1, 1] with positive = RIGHT. The suite clips before actuating.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Action {
+    /// Throttle in [0, 1].
     pub throttle: f32,
+    /// Brake in [0, 1].
     pub brake: f32,
+    /// Steering in [-1, 1], positive to the right.
     pub steer: f32,
 }
 
@@ -38,19 +41,25 @@ impl Action {
 /// nobody needs (the expert needs none of them).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct Inputs {
+    /// The camera image.
     pub rgb: bool,
+    /// The LiDAR BEV.
     pub lidar: bool,
+    /// The telemetry features.
     pub telemetry: bool,
+    /// The lane waypoints.
     pub waypoints: bool,
 }
 
 impl Inputs {
+    /// Every input.
     pub const ALL: Self = Self {
         rgb: true,
         lidar: true,
         telemetry: true,
         waypoints: true,
     };
+    /// No input (the expert).
     pub const NONE: Self = Self {
         rgb: false,
         lidar: false,
@@ -73,10 +82,15 @@ impl Inputs {
 /// What only a privileged driver may read: the true state and the planned route.
 #[derive(Debug, Clone)]
 pub struct Privileged {
+    /// True pose.
     pub pose: Pose2,
+    /// True velocity, m/s.
     pub velocity_mps: Vector2,
+    /// True speed, m/s.
     pub speed_mps: f64,
+    /// True yaw rate, rad/s.
     pub yaw_rate_rad_s: f64,
+    /// The planned route.
     pub route: Arc<RoutePath>,
     /// Arc length along `route` of the vehicle's projection.
     pub route_s_m: f64,
@@ -87,6 +101,7 @@ pub struct Privileged {
 /// environment was not asked for are empty.
 #[derive(Debug, Clone)]
 pub struct Observation {
+    /// Frames of history.
     pub k: usize,
     /// `[K, 96, 96, 3]` in [0, 1].
     pub rgb: Vec<f32>,
@@ -96,6 +111,7 @@ pub struct Observation {
     pub telemetry: Vec<f32>,
     /// `[K, 25, 3]`.
     pub waypoints: Vec<f32>,
+    /// What only a privileged driver may read.
     pub privileged: Privileged,
 }
 
@@ -121,15 +137,21 @@ impl Observation {
 /// Why a policy could not produce actions.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum PolicyError {
+    /// The output is not `[batch, 3]`.
     #[error("the policy's output has shape {actual:?}; expected {expected:?}")]
     Shape {
+        /// The contract's shape.
         expected: Vec<usize>,
+        /// What the model returned.
         actual: Vec<usize>,
     },
+    /// NaN or infinity in an action.
     #[error("the policy returned a non-finite action {0:?}")]
     NonFinite([f32; 3]),
+    /// An input the policy reads was not computed.
     #[error("the policy needs input {0}, which this observation lacks")]
     MissingInput(&'static str),
+    /// The engine or the policy's code failed.
     #[error("the policy failed: {0}")]
     Failed(String),
 }

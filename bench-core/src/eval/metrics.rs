@@ -1,4 +1,4 @@
-//! Metrics of one episode, and intervals over many (DESIGN.md §6). Exact definitions:
+//! Metrics of one episode, and intervals over many (docs/evaluation.md). Exact definitions:
 //!
 //! - route completion: route length progressed / route length, in [0, 1].
 //! - km driven: distance the vehicle centre travelled, km.
@@ -26,8 +26,11 @@ pub const STATIC_COLLISION_PENALTY: f64 = 0.65;
 /// An estimate with its interval.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Estimate {
+    /// The point estimate.
     pub value: f64,
+    /// The interval's lower end (NaN where there is none).
     pub lo: f64,
+    /// The interval's upper end (NaN where there is none).
     pub hi: f64,
 }
 

@@ -17,6 +17,7 @@ pub enum Kind {
     Recovery,
 }
 
+/// What happens at a failure.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum OnFailure {
@@ -26,12 +27,16 @@ pub enum OnFailure {
     Terminate,
 }
 
+/// The `[protocol]` table.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ProtocolSection {
+    /// The protocol's name (run directories, leaderboard).
     pub name: String,
+    /// A sentence about it.
     #[serde(default)]
     pub description: String,
+    /// Routes or recovery.
     pub kind: Kind,
     /// Built-in town names or OpenDRIVE paths; empty with `towns_from_maps_dir`.
     #[serde(default)]
@@ -39,37 +44,45 @@ pub struct ProtocolSection {
     /// Take the towns from `--maps-dir` (every `*.xodr` there).
     #[serde(default)]
     pub towns_from_maps_dir: bool,
+    /// Protocol seeds: each episode runs once per seed.
     pub seeds: Vec<u64>,
+    /// Episode length, seconds.
     pub episode_s: f64,
     /// Speed the car starts at, m/s.
     pub initial_speed_mps: f64,
+    /// What a failure does.
     pub on_failure: OnFailure,
 }
 
+/// The `[routes]` table.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RoutesSection {
     /// Routes per town, from `routes::route_set` (spread spawn points, rotating turns).
     pub per_town: usize,
+    /// Route length, metres.
     pub length_m: f64,
 }
 
+/// The `[perturb]` table: what a seed varies.
 #[derive(Debug, Clone, PartialEq, Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 pub struct PerturbSection {
-    /// The seed's start jitter (heading +-3 deg, lateral +-0.25 m, longitudinal +-0.5 m).
+    /// The paper's start jitter (heading +-3 deg, lateral +-0.25 m, longitudinal +-0.5 m).
     #[serde(default)]
     pub start_jitter: bool,
+    /// LiDAR range noise, metres (standard deviation).
     #[serde(default)]
     pub lidar_noise_std_m: f64,
     /// Lighting drawn from the seed.
     #[serde(default)]
     pub lighting: bool,
-    /// Draw the debug waypoints into the RGB image (the seed's privileged condition).
+    /// Draw the debug waypoints into the RGB image (the paper's privileged condition).
     #[serde(default)]
     pub debug_waypoints: bool,
 }
 
+/// The `[failure]` table: what counts as a failure.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FailureSection {
@@ -104,16 +117,21 @@ impl Default for FailureSection {
     }
 }
 
+/// The `[recovery]` table: the offset grid and the success rule.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RecoverySection {
-    /// Lateral offsets, m, positive to the RIGHT of the lane (the seed's CARLA frame).
+    /// Lateral offsets, m, positive to the RIGHT of the lane (the paper's CARLA frame).
     pub dy_m: Vec<f64>,
     /// Heading offsets, deg, positive to the RIGHT (clockwise, CARLA's yaw).
     pub dpsi_deg: Vec<f64>,
+    /// Time allowed to reach the lane, seconds.
     pub window_s: f64,
+    /// Time the lane must be held, seconds.
     pub hold_s: f64,
+    /// Lateral tolerance, metres.
     pub e_y_tol_m: f64,
+    /// Heading tolerance, degrees.
     pub e_psi_tol_deg: f64,
 }
 
@@ -158,8 +176,11 @@ pub enum Design {
 pub struct EpisodeSpec {
     /// Position in the protocol's episode list (stable; shards slice by it).
     pub index: usize,
+    /// The town.
     pub town: String,
+    /// Route index in the town's route set.
     pub route: usize,
+    /// The protocol seed.
     pub seed: u64,
     /// (dy right m, dpsi right deg) for recovery episodes.
     pub offset: Option<(f64, f64)>,
@@ -306,6 +327,7 @@ impl Protocol {
         out
     }
 
+    /// Simulation steps in an episode.
     pub fn steps(&self) -> usize {
         (self.protocol.episode_s / crate::world::sim::STEP_S).round() as usize
     }

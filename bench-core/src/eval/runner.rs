@@ -26,9 +26,13 @@ use crate::world::scene::Scene;
 
 /// A town prepared for a protocol: its scene and route set.
 pub struct Town {
+    /// Its name.
     pub name: String,
+    /// Its scene.
     pub scene: Arc<Scene>,
+    /// The protocol's routes on it.
     pub routes: Vec<RouteCase>,
+    /// The routes as polylines.
     pub paths: Vec<Arc<RoutePath>>,
 }
 

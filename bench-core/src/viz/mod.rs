@@ -16,6 +16,7 @@ use crate::world::map::{LanePoint, RoadMap, SpawnPoint};
 /// What to draw on top of the road network.
 #[derive(Debug, Default, Clone)]
 pub struct Overlay<'a> {
+    /// Spawn points to mark.
     pub spawn_points: &'a [SpawnPoint],
     /// A route or trajectory, as points in the world frame.
     pub route: Vec<Point2>,
@@ -25,10 +26,18 @@ pub struct Overlay<'a> {
     pub boxes: Vec<[Point2; 4]>,
 }
 
+/// Why a picture could not be made.
 #[derive(Debug, thiserror::Error)]
 pub enum VizError {
+    /// The picture would be empty or too large for tiny-skia.
     #[error("picture of {width}x{height} px is too large or empty")]
-    Size { width: u32, height: u32 },
+    Size {
+        /// Width asked for.
+        width: u32,
+        /// Height asked for.
+        height: u32,
+    },
+    /// The PNG encoder failed.
     #[error("PNG encoding failed: {0}")]
     Encode(String),
 }

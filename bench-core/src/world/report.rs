@@ -12,18 +12,28 @@ use crate::world::map::{LaneIx, LanePoint, RoadMap, SpawnRules};
 /// are impossible and the map is refused.
 pub const MIN_USABLE_SCC_SHARE: f64 = 0.5;
 
+/// What `towns check` reports about a map.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MapReport {
+    /// The map's name.
     pub name: String,
+    /// Where it was read from.
     pub source: String,
+    /// Roads in the document.
     pub roads: usize,
+    /// Junctions in the document.
     pub junctions: usize,
+    /// Driving lanes.
     pub driving_lanes: usize,
+    /// Total driving-lane length, km.
     pub driving_km: f64,
+    /// Repairs the pre-pass made.
     pub repairs: Vec<String>,
+    /// Importer warnings per kind.
     pub warnings_by_kind: BTreeMap<String, usize>,
     /// Share of driving length in the largest strongly connected component, [0, 1].
     pub largest_scc_share: f64,
+    /// Spawn points under the default rules.
     pub spawn_points: usize,
     /// Feasible-maneuver sets at the first fork ahead of each spawn point (e.g.
     /// "Left+Straight"), counted over spawn points.
@@ -38,9 +48,11 @@ pub struct MapReport {
 
 /// How many random routes `towns check` plans, and from which seed.
 pub const CHECK_ROUTES: usize = 400;
+/// The seed those routes are drawn from.
 pub const CHECK_ROUTE_SEED: u64 = 2026;
 
 impl MapReport {
+    /// The report of `map`.
     pub fn of(map: &RoadMap) -> Self {
         let spawns = map.spawn_points(&SpawnRules::default());
         let mut maneuvers = BTreeMap::new();

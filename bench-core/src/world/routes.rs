@@ -11,7 +11,9 @@ use crate::world::map::{LaneIx, Maneuver, RoadMap, Route, SpawnPoint, SpawnRules
 pub struct RouteCase {
     /// Position in the set.
     pub index: usize,
+    /// Where it starts.
     pub spawn: SpawnPoint,
+    /// The planned route.
     pub route: Route,
     /// The maneuver taken at each fork, in order.
     pub maneuvers: Vec<Maneuver>,

@@ -1,6 +1,6 @@
 //! ONNX Runtime through `ort` with `load-dynamic`: the shared library comes from
 //! `ORT_DYLIB_PATH` at run time (never downloaded). One intra-op thread, no spinning:
-//! the simulator owns the other cores (notes/onnx-engines.md).
+//! the simulator owns the other cores (docs/evaluation.md).
 
 use std::borrow::Cow;
 use std::sync::OnceLock;

@@ -13,22 +13,37 @@ use super::{LaneIx, LanePoint, RoadMap};
 /// neighbour) of the one before.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Route {
+    /// The lanes in travel order.
     pub lanes: Vec<LaneIx>,
+    /// Where on the first lane the route starts, metres.
     pub start_s_m: f64,
+    /// Where on the last lane it ends, metres.
     pub end_s_m: f64,
+    /// Its length, metres.
     pub length_m: f64,
 }
 
+/// Why a route cannot be planned.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum RouteError {
+    /// A fork on the way does not offer the maneuver asked for.
     #[error("no {wanted} branch at junction {junction} (the fork offers {offered})")]
     ManeuverUnavailable {
+        /// The maneuver asked for.
         wanted: Maneuver,
+        /// Which fork along the route (0 = the first).
         junction: usize,
+        /// The maneuvers it offers.
         offered: String,
     },
+    /// The lanes end before the route is long enough.
     #[error("the lane graph dead-ends after {driven_m:.0} m of the requested {wanted_m:.0} m")]
-    DeadEnd { driven_m: f64, wanted_m: f64 },
+    DeadEnd {
+        /// Metres driven before the end.
+        driven_m: f64,
+        /// Metres asked for.
+        wanted_m: f64,
+    },
 }
 
 impl Route {

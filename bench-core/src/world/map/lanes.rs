@@ -1,5 +1,5 @@
 //! Per-step lane queries: pose on a lane, projection and lane errors, `next(d)` with every
-//! branch, the seed's waypoint walk, heading-aware nearest waypoint, the surface under a
+//! branch, the paper's waypoint walk, heading-aware nearest waypoint, the surface under a
 //! point, and a lane tracker that follows the lane graph through junctions.
 
 use super::{DrivingLane, LaneIx, LanePoint, RoadMap};
@@ -8,6 +8,7 @@ use crate::geom::{Point2, Pose2, Vector2, heading_of, wrap_angle_rad};
 /// A point projected onto one lane's centreline, in travel order.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LaneProjection {
+    /// Arc length of the closest centreline point, metres.
     pub s_m: f64,
     /// Signed distance from the centreline, positive to the LEFT of travel.
     pub lateral_m: f64,
@@ -21,6 +22,7 @@ pub struct LaneProjection {
 /// Errors of a pose relative to a lane, in the internal frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LaneErrors {
+    /// The lane point the pose projects to.
     pub at: LanePoint,
     /// Lateral error, positive when the vehicle is LEFT of the lane centre.
     pub e_y_m: f64,
@@ -165,7 +167,7 @@ impl RoadMap {
         out
     }
 
-    /// The seed's waypoint walk: `count` points `step_m` apart starting at `start`,
+    /// The paper's waypoint walk: `count` points `step_m` apart starting at `start`,
     /// taking the FIRST successor at every branch; repeats the last point at a dead end.
     pub fn walk(&self, start: LanePoint, count: usize, step_m: f64) -> Vec<LanePoint> {
         let mut out = Vec::with_capacity(count);
@@ -253,6 +255,7 @@ impl RoadMap {
 /// overlapping lane happens to be nearest.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LaneTracker {
+    /// The lane point the vehicle is on now.
     pub at: LanePoint,
 }
 
@@ -261,6 +264,7 @@ const LOST_M: f64 = 8.0;
 const SEARCH_WINDOW_M: f64 = 6.0;
 
 impl LaneTracker {
+    /// Start tracking at the nearest heading-compatible lane; None far from every lane.
     pub fn acquire(map: &RoadMap, pose: &Pose2) -> Option<Self> {
         map.nearest_waypoint(pose, 2.0 * LOST_M)
             .map(|at| Self { at })

@@ -34,44 +34,70 @@ pub struct LaneIx(pub u32);
 /// from the lane's entry end, in the direction of travel.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LanePoint {
+    /// The lane.
     pub lane: LaneIx,
+    /// Arc length from the lane's entry end, metres.
     pub s_m: f64,
 }
 
 /// Why a map could not be used.
 #[derive(Debug, thiserror::Error)]
 pub enum MapError {
+    /// The file cannot be read.
     #[error("{path}: cannot read the map file: {source}")]
     Read {
+        /// The map file.
         path: String,
+        /// The system's reason.
         source: std::io::Error,
     },
+    /// `xodr` refused the document.
     #[error("{path}: not a usable OpenDRIVE file: {message}")]
-    Import { path: String, message: String },
+    Import {
+        /// The map file.
+        path: String,
+        /// What the importer said.
+        message: String,
+    },
+    /// Nothing to drive on.
     #[error(
         "{path}: the map has no driving lanes ({lanes} lanes of other types); roadtest needs at least one lane of type \"driving\""
     )]
-    NoDrivingLanes { path: String, lanes: usize },
+    NoDrivingLanes {
+        /// The map file.
+        path: String,
+        /// Lanes of other types.
+        lanes: usize,
+    },
 }
 
 /// One importer warning, with its kind (the `xodr::Warning` variant) for grouping.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MapWarning {
+    /// The `xodr::Warning` variant's name.
     pub kind: String,
+    /// The warning's text.
     pub message: String,
 }
 
 /// One driving lane in travel order.
 #[derive(Debug, Clone)]
 pub struct DrivingLane {
+    /// The `xodr` lane this is.
     pub id: xodr::LaneId,
+    /// The OpenDRIVE id of its road.
     pub road_od_id: String,
+    /// The OpenDRIVE lane id (negative: right of the reference line).
     pub od_lane_id: i32,
+    /// The lane section's index on its road.
     pub section: usize,
+    /// The OpenDRIVE junction id, for a connecting lane.
     pub junction_od_id: Option<String>,
     /// Travel runs against the file's +s direction.
     pub backward: bool,
+    /// Lanes a car may continue into at the exit end.
     pub successors: Vec<LaneIx>,
+    /// Lanes that lead into this one.
     pub predecessors: Vec<LaneIx>,
     /// Same-direction lanes beside this one (lane-change targets).
     pub neighbors: Vec<LaneIx>,
@@ -82,9 +108,11 @@ pub struct DrivingLane {
 }
 
 impl DrivingLane {
+    /// Centreline length, metres.
     pub fn length_m(&self) -> f64 {
         *self.cum_s.last().unwrap_or(&0.0)
     }
+    /// Whether the lane is a connecting lane inside a junction.
     pub fn in_junction(&self) -> bool {
         self.junction_od_id.is_some()
     }
@@ -92,6 +120,7 @@ impl DrivingLane {
     pub fn points(&self) -> &[Point2] {
         &self.points
     }
+    /// Lane width at arc length `s_m`, metres.
     pub fn width_at(&self, s_m: f64) -> f64 {
         let (i, t) = self.locate(s_m);
         self.widths_m[i] * (1.0 - t) + self.widths_m[i + 1] * t
@@ -117,13 +146,17 @@ impl DrivingLane {
 
 /// A loaded, repaired road network with travel-ordered driving lanes.
 pub struct RoadMap {
+    /// The map's name (the file stem).
     pub name: String,
+    /// Where it was read from.
     pub source: String,
     net: xodr::RoadNetwork,
     lanes: Vec<DrivingLane>,
     ix_of: HashMap<xodr::LaneId, LaneIx>,
     grid: LaneGrid,
+    /// What the pre-pass repaired in the document.
     pub repairs: Vec<RepairAction>,
+    /// What the importer warned about.
     pub warnings: Vec<MapWarning>,
     junctions: usize,
 }
@@ -302,9 +335,11 @@ impl RoadMap {
         self.lanes = lanes;
     }
 
+    /// Every driving lane, indexed by [`LaneIx`].
     pub fn lanes(&self) -> &[DrivingLane] {
         &self.lanes
     }
+    /// The lane `ix`.
     pub fn lane(&self, ix: LaneIx) -> &DrivingLane {
         &self.lanes[ix.0 as usize]
     }
@@ -312,12 +347,15 @@ impl RoadMap {
     pub fn network(&self) -> &xodr::RoadNetwork {
         &self.net
     }
+    /// Roads in the document.
     pub fn road_count(&self) -> usize {
         self.net.roads().len()
     }
+    /// Junctions in the document.
     pub fn junction_count(&self) -> usize {
         self.junctions
     }
+    /// Total centreline length of the driving lanes, metres.
     pub fn driving_length_m(&self) -> f64 {
         self.lanes.iter().map(DrivingLane::length_m).sum()
     }

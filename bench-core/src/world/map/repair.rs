@@ -1,5 +1,5 @@
 //! A pre-pass over the OpenDRIVE XML that works around two lane-graph faults of
-//! `xodr` 0.8.0 on real maps (measured in shared/notes/xodr.md):
+//! `xodr` 0.8.0 on real maps (measured in docs/maps.md):
 //!
 //! * lane sections shorter than 1 mm (RoadRunner writes them at road ends) are dropped
 //!   by the importer, which then links across them with the wrong lane id, so lanes link
@@ -21,11 +21,19 @@ const DROPPED_BELOW_M: f64 = 1e-3;
 #[derive(Debug, Clone, PartialEq)]
 pub enum RepairAction {
     /// A road shorter than 1 mm, stretched so it bakes lanes and keeps the graph connected.
-    StretchedMicroRoad { road_id: String, length_m: f64 },
+    StretchedMicroRoad {
+        /// The road's OpenDRIVE id.
+        road_id: String,
+        /// Its length before the repair, metres.
+        length_m: f64,
+    },
     /// A lane section shorter than 1 mm, widened by moving a section boundary.
     WidenedLaneSection {
+        /// The road's OpenDRIVE id.
         road_id: String,
+        /// The section's index on the road.
         section: usize,
+        /// Its length before the repair, metres.
         length_m: f64,
     },
 }

@@ -15,10 +15,15 @@ const SEARCH_AHEAD_M: f64 = 15.0;
 /// cumulative arc length: what progress and route errors are measured against.
 #[derive(Debug, Clone)]
 pub struct RoutePath {
+    /// The planned route.
     pub route: Route,
+    /// Lane-centre points every [`ROUTE_STEP_M`].
     pub points: Vec<Point2>,
+    /// Travel heading at each point.
     pub headings_rad: Vec<f64>,
+    /// The lane point of each point.
     pub lane_points: Vec<LanePoint>,
+    /// Cumulative arc length at each point, metres.
     pub cum_s_m: Vec<f64>,
 }
 
@@ -34,6 +39,7 @@ pub struct RouteProjection {
 }
 
 impl RoutePath {
+    /// The dense polyline of `route`.
     pub fn new(map: &RoadMap, route: &Route) -> Self {
         let lane_points = route.sample(map, ROUTE_STEP_M);
         let mut points = Vec::with_capacity(lane_points.len());
@@ -70,6 +76,7 @@ impl RoutePath {
         }
     }
 
+    /// The route's length along the polyline, metres.
     pub fn length_m(&self) -> f64 {
         self.cum_s_m.last().copied().unwrap_or(0.0)
     }

@@ -1,4 +1,4 @@
-//! Spawn points (CARLA-like, deterministic and indexed) and the seed's maneuver
+//! Spawn points (CARLA-like, deterministic and indexed) and the paper's maneuver
 //! enumeration: walk forward in 2 m steps (up to 40) to the first branching point; for
 //! each branch compare the heading 16 m further along with the heading at the branch;
 //! left if > 25 deg, right if < -25 deg, else straight.
@@ -8,16 +8,19 @@ use std::fmt;
 use super::{LanePoint, RoadMap};
 use crate::geom::{Pose2, wrap_angle_rad};
 
-/// The seed's maneuver classes.
+/// The paper's maneuver classes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub enum Maneuver {
+    /// Heading change of more than +25 degrees.
     Left,
+    /// Within +-25 degrees.
     Straight,
+    /// Heading change of more than -25 degrees.
     Right,
 }
 
 impl Maneuver {
-    /// The seed's 25-degree rule on a heading change (internal frame: + = left).
+    /// The paper's 25-degree rule on a heading change (internal frame: + = left).
     pub fn classify(delta_heading_rad: f64) -> Self {
         let threshold = 25f64.to_radians();
         if delta_heading_rad > threshold {
@@ -31,7 +34,7 @@ impl Maneuver {
 }
 
 impl Maneuver {
-    /// The seed's check of what a rollout actually did: the signed extremum of
+    /// The paper's check of what a rollout actually did: the signed extremum of
     /// wrap(psi_t - psi_0) over the yaw trajectory (internal frame, radians), classified
     /// with the same 25-degree rule. `None` for an empty trajectory.
     pub fn executed(yaw_rad: &[f64]) -> Option<Self> {
@@ -75,8 +78,11 @@ impl std::str::FromStr for Maneuver {
 /// A numbered place a vehicle may start.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SpawnPoint {
+    /// Its number in the map's spawn list.
     pub index: usize,
+    /// Where on its lane.
     pub at: LanePoint,
+    /// Position and travel heading.
     pub pose: Pose2,
 }
 
@@ -107,16 +113,22 @@ impl Default for SpawnRules {
 /// One branch at a fork, with its label.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Branch {
+    /// The branch's first lane point past the fork.
     pub first: LanePoint,
+    /// The maneuver it is.
     pub maneuver: Maneuver,
+    /// Heading change over the branch, radians (internal frame: + = left).
     pub delta_heading_rad: f64,
 }
 
 /// The first branching point ahead of a lane point and its labelled branches.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Fork {
+    /// The lane point where the lanes branch.
     pub at: LanePoint,
+    /// Waypoint steps from the start to the fork.
     pub steps: usize,
+    /// The branches, with their maneuvers.
     pub branches: Vec<Branch>,
 }
 
@@ -128,6 +140,7 @@ impl Fork {
         m.dedup();
         m
     }
+    /// The maneuvers offered, e.g. `left/right`.
     pub fn label(&self) -> String {
         self.maneuvers()
             .iter()

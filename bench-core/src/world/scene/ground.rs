@@ -39,6 +39,7 @@ struct Level {
     rgba: Vec<[u8; 4]>,
 }
 
+/// The town's ground painted once from its lanes (road, markings, kerb, grass), with mip levels, for the camera's ground rays.
 #[derive(Debug, Clone)]
 pub struct GroundTexture {
     origin: Point2,
@@ -58,6 +59,7 @@ fn hash_noise(x: u32, y: u32) -> f32 {
 }
 
 impl GroundTexture {
+    /// Paint the ground of `map`.
     pub fn build(map: &RoadMap) -> Self {
         let (lo, hi) = map.bounds();
         let origin = Point2::new(lo.x - MARGIN_M, lo.y - MARGIN_M);
@@ -147,6 +149,7 @@ impl GroundTexture {
         }
     }
 
+    /// Size of one texel at level 0, metres.
     pub fn texel_m(&self) -> f64 {
         self.levels[0].texel_m
     }
@@ -180,6 +183,7 @@ impl GroundTexture {
         [t[0] as f32 * S, t[1] as f32 * S, t[2] as f32 * S]
     }
 
+    /// Memory the texture holds, bytes.
     pub fn bytes(&self) -> usize {
         self.levels.iter().map(|l| l.rgba.len() * 4).sum()
     }

@@ -14,13 +14,18 @@ use crate::world::map::{RoadMap, Surface};
 /// What a prop is; recorded with every collision.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum PropKind {
+    /// A building's footprint.
     Building,
+    /// A wall or fence segment.
     Wall,
+    /// A light or sign pole.
     Pole,
+    /// A tree (trunk and crown).
     Tree,
 }
 
 impl PropKind {
+    /// The kind's name.
     pub fn as_str(self) -> &'static str {
         match self {
             Self::Building => "building",
@@ -35,12 +40,19 @@ impl PropKind {
 /// half extents, bottom and top heights, and colour (linear RGB in [0, 1]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PropBox {
+    /// Centre of the footprint.
     pub center_m: Point2,
+    /// Heading of the box's length axis.
     pub heading_rad: f64,
+    /// Half the length, metres.
     pub half_length_m: f64,
+    /// Half the width, metres.
     pub half_width_m: f64,
+    /// Height of the bottom above the ground, metres.
     pub bottom_m: f64,
+    /// Height of the top above the ground, metres.
     pub top_m: f64,
+    /// Colour, linear RGB in [0, 1].
     pub rgb: [f32; 3],
 }
 
@@ -66,8 +78,10 @@ impl PropBox {
     }
 }
 
+/// A static obstacle beside the road.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Prop {
+    /// What it is.
     pub kind: PropKind,
     /// One box for most props; a tree is a trunk and a crown.
     pub boxes: Vec<PropBox>,
@@ -271,6 +285,7 @@ pub struct PropGrid {
 }
 
 impl PropGrid {
+    /// Bin `props` into cells of `cell_m`.
     pub fn new(props: &[Prop], cell_m: f64) -> Self {
         let mut lo = Point2::new(f64::INFINITY, f64::INFINITY);
         let mut hi = Point2::new(f64::NEG_INFINITY, f64::NEG_INFINITY);

@@ -1,4 +1,4 @@
-//! The seed's RGB camera: FOV 90 deg, mounted at (0.4, 0, 1.6) m, rendered headless on
+//! The paper's RGB camera: FOV 90 deg, mounted at (0.4, 0, 1.6) m, rendered headless on
 //! the CPU at 224x224. Props are flat-shaded boxes through [`super::raster`]; the
 //! ground is ray-intersected per pixel (the terrain is flat, z = 0) and read from the
 //! town's [`super::ground::GroundTexture`]; above the horizon, a sky gradient. Simple
@@ -15,6 +15,7 @@ use crate::world::scene::Scene;
 /// Camera mount in the vehicle frame (x forward, y left, z up from the ground below the
 /// vehicle centre), metres.
 pub const CAMERA_MOUNT_M: [f64; 3] = [0.4, 0.0, 1.6];
+/// Horizontal field of view.
 pub const CAMERA_FOV_DEG: f64 = 90.0;
 /// Props farther than this are not drawn (haze has hidden them by then).
 const VIEW_M: f64 = 150.0;
@@ -27,9 +28,13 @@ const DEBUG_DOT_RGB: [f32; 3] = [0.12, 0.85, 0.18];
 pub struct Lighting {
     /// Unit vector towards the sun (world frame).
     pub sun_dir: [f64; 3],
+    /// Sun intensity.
     pub sun: f32,
+    /// Ambient intensity.
     pub ambient: f32,
+    /// Sky colour overhead.
     pub sky_zenith: [f32; 3],
+    /// Sky colour at the horizon.
     pub sky_horizon: [f32; 3],
     /// Distance at which haze covers 63 % of a colour.
     pub haze_m: f64,
@@ -87,7 +92,9 @@ impl Lighting {
 
 /// Reusable buffers for one camera.
 pub struct Camera {
+    /// Image size, pixels per side.
     pub px: usize,
+    /// Focal length, pixels.
     pub f_px: f64,
     rgb: Vec<f32>,
     depth: Vec<f32>,
@@ -101,6 +108,7 @@ impl Default for Camera {
 }
 
 impl Camera {
+    /// A camera rendering `px` x `px` images.
     pub fn new(px: usize) -> Self {
         let f_px = 0.5 * px as f64 / (0.5 * CAMERA_FOV_DEG.to_radians()).tan();
         Self {
@@ -130,7 +138,7 @@ impl Camera {
     /// Render the scene from `cam` (a frame with x forward, y left, z up). Returns the
     /// interleaved RGB image, `px * px * 3` values in [0, 1], row 0 at the top.
     /// `debug_waypoints` are drawn as green dots on the ground, as CARLA's debug
-    /// helper drew them into the seed's collection images.
+    /// helper drew them into the paper's collection images.
     pub fn render(
         &mut self,
         scene: &Scene,

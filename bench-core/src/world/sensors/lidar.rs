@@ -1,4 +1,4 @@
-//! The seed's LiDAR: 32 channels from +10 to -30 deg, 50 m range, 2,500 points per
+//! The paper's LiDAR: 32 channels from +10 to -30 deg, 50 m range, 2,500 points per
 //! 20 Hz frame (one revolution per tick), mounted at (0, 0, 2.4) m. The flat ground is
 //! hit analytically; props are ray-cast with parry3d, each ray only against the boxes
 //! whose azimuth span contains it. Points come back in the contract's sensor frame
@@ -14,14 +14,21 @@ use crate::contract;
 use crate::geom::{Frame3, Point2, Vector3, wrap_angle_rad};
 use crate::world::scene::Scene;
 
+/// Mount point in the vehicle frame, metres.
 pub const LIDAR_MOUNT_M: [f64; 3] = [0.0, 0.0, 2.4];
+/// Vertical channels.
 pub const LIDAR_CHANNELS: usize = 32;
+/// Maximum range, metres.
 pub const LIDAR_RANGE_M: f64 = 50.0;
+/// Points per scan.
 pub const LIDAR_POINTS: usize = 2500;
+/// Elevation of the top channel.
 pub const LIDAR_UPPER_DEG: f64 = 10.0;
+/// Elevation of the bottom channel.
 pub const LIDAR_LOWER_DEG: f64 = -30.0;
 const AZIMUTH_BINS: usize = 720;
 
+/// The ray-cast LiDAR with its noise stream and point buffer.
 pub struct Lidar {
     /// Unit ray directions in the sensor frame (x forward, y left, z up).
     rays: Vec<Vector3>,
@@ -42,6 +49,7 @@ impl Default for Lidar {
 }
 
 impl Lidar {
+    /// A LiDAR with range noise `noise_std_m`, its noise seeded by `seed`.
     pub fn new(noise_std_m: f64, seed: u64) -> Self {
         // Ray i fires on channel i mod 32 at azimuth 2 pi i / N: the sweep turns once per
         // frame with the channels interleaved, so every channel covers the whole circle.

@@ -8,9 +8,13 @@ pub const NEAR_M: f64 = 0.05;
 
 /// A colour buffer (RGB, row-major) with its depth buffer (camera z, metres).
 pub struct Target<'a> {
+    /// Image size, pixels per side.
     pub px: usize,
+    /// Focal length, pixels.
     pub f_px: f64,
+    /// Interleaved RGB.
     pub rgb: &'a mut [f32],
+    /// Depth per pixel, metres.
     pub depth: &'a mut [f32],
 }
 

@@ -11,36 +11,49 @@ use crate::config::{self, ConfigError};
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct VehicleSpec {
+    /// Mass.
     pub mass_kg: f64,
     /// Body box (the collision shape): length, width and height above its bottom.
     pub length_m: f64,
+    /// Body width.
     pub width_m: f64,
+    /// Body height above its bottom.
     pub height_m: f64,
     /// Height of the body box's bottom above the ground at rest.
     pub ground_clearance_m: f64,
     /// Height of the centre of mass above the ground at rest.
     pub cg_height_m: f64,
+    /// Distance between the axles.
     pub wheelbase_m: f64,
+    /// Distance between the wheels of an axle.
     pub track_m: f64,
+    /// Wheel radius.
     pub wheel_radius_m: f64,
     /// Front-wheel steering angle at |steer| = 1.
     pub max_steer_deg: f64,
     /// Total drive force at throttle = 1 (front-wheel drive), and total brake force at
     /// brake = 1 (all wheels).
     pub max_engine_force_n: f64,
+    /// Total brake force at brake = 1.
     pub max_brake_force_n: f64,
     /// Always-on rolling resistance (total), and aerodynamic drag F = c v^2.
     pub rolling_resistance_n: f64,
+    /// Drag coefficient c of F = c v^2.
     pub drag_n_per_mps2: f64,
     /// Suspension (Bullet's ray-cast-vehicle units: stiffness and damping per kg of
     /// chassis mass), rest length and travel.
     pub suspension_stiffness: f64,
+    /// Suspension damping in compression.
     pub suspension_compression: f64,
+    /// Suspension damping in relaxation.
     pub suspension_relaxation: f64,
+    /// Suspension rest length.
     pub suspension_rest_m: f64,
+    /// Suspension travel.
     pub suspension_travel_m: f64,
     /// Tyre friction coefficient (longitudinal limit = mu * load) and side stiffness.
     pub tyre_friction: f64,
+    /// Tyre side stiffness.
     pub tyre_side_stiffness: f64,
 }
 
@@ -74,11 +87,13 @@ impl Default for VehicleSpec {
 }
 
 impl VehicleSpec {
+    /// The `[vehicle]` table of a TOML file.
     pub fn from_file(path: impl AsRef<Path>) -> Result<Self, ConfigError> {
         let path = path.as_ref();
         Self::from_toml(&path.display().to_string(), &config::read(path)?)
     }
 
+    /// The `[vehicle]` table of TOML `text`; `name` names it in errors.
     pub fn from_toml(name: &str, text: &str) -> Result<Self, ConfigError> {
         #[derive(Deserialize)]
         #[serde(deny_unknown_fields)]
@@ -132,6 +147,7 @@ impl VehicleSpec {
         Ok(self)
     }
 
+    /// Front-wheel steering angle at full lock, radians.
     pub fn max_steer_rad(&self) -> f64 {
         self.max_steer_deg.to_radians()
     }

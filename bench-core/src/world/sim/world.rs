@@ -16,14 +16,18 @@ use crate::geom::{Frame3, Matrix3, Point2, Pose2, Vector2, Vector3};
 
 /// The simulation step (20 Hz, synchronous), and physics substeps per step.
 pub const STEP_S: f64 = 0.05;
+/// Physics substeps per 50 ms step.
 pub const PHYSICS_SUBSTEPS: usize = 4;
 
 /// Actuator commands in the internal convention: steer positive = LEFT. The contract's
 /// actions (steer positive = right) are converted in [`crate::contract`].
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Control {
+    /// Throttle in [0, 1].
     pub throttle: f64,
+    /// Brake in [0, 1].
     pub brake: f64,
+    /// Steering in [-1, 1], positive to the left.
     pub steer_left: f64,
 }
 
@@ -34,9 +38,13 @@ pub struct VehicleState {
     pub pose: Pose2,
     /// The vehicle frame: origin on the ground below the centre of mass, axes of the body.
     pub frame: Frame3,
+    /// Velocity of the centre, m/s.
     pub velocity_mps: Vector2,
+    /// Acceleration of the centre, m/s^2.
     pub acceleration_mps2: Vector2,
+    /// Yaw rate, rad/s, counter-clockwise.
     pub yaw_rate_rad_s: f64,
+    /// Speed, m/s.
     pub speed_mps: f64,
 }
 
@@ -47,6 +55,7 @@ pub struct StepEvents {
     pub collisions: Vec<(usize, PropKind)>,
 }
 
+/// One episode's rapier3d world: the ego vehicle (ray-cast wheels) on flat ground among the scene's static props.
 pub struct World {
     scene: Arc<Scene>,
     spec: VehicleSpec,
@@ -179,6 +188,7 @@ impl World {
         }
     }
 
+    /// The scene the world was built from.
     pub fn scene(&self) -> &Arc<Scene> {
         &self.scene
     }
@@ -264,6 +274,7 @@ impl World {
         !self.touching.is_empty()
     }
 
+    /// The vehicle's state now.
     pub fn state(&self) -> VehicleState {
         let body = &self.phys.bodies[self.chassis];
         let pose = body.position();

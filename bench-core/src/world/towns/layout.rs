@@ -14,29 +14,40 @@ use crate::geom::{Point2, Vector2, wrap_angle_rad};
 /// One road between two nodes: it starts at node `a`'s arm and ends at node `b`'s arm.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Edge {
+    /// Start node.
     pub a: usize,
+    /// End node.
     pub b: usize,
     /// Direction of the arm leaving `a` into the road, and of the arm leaving `b`.
     pub dir_a_rad: f64,
+    /// Direction of the arm leaving `b` into the road.
     pub dir_b_rad: f64,
 }
 
+/// A town's graph: nodes (junctions) and the roads between them.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Layout {
+    /// Node positions.
     pub nodes: Vec<Point2>,
+    /// Roads between nodes.
     pub edges: Vec<Edge>,
+    /// Junction radius: roads start this far from a node, metres.
     pub radius_m: f64,
 }
 
 /// An arm of a node: the edge and whether the node is that edge's start (`a`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Arm {
+    /// The edge.
     pub edge: usize,
+    /// Whether the node is the edge's start.
     pub at_start: bool,
+    /// Direction of the arm leaving the node.
     pub dir_rad: f64,
 }
 
 impl Layout {
+    /// The layout of `spec`; `path` names the spec in errors.
     pub fn from_spec(spec: &TownSpec, path: &str) -> Result<Self, ConfigError> {
         let g = &spec.grid;
         let mut rng = ChaCha8Rng::seed_from_u64(spec.town.seed);

@@ -22,12 +22,16 @@ pub fn generate(spec: &TownSpec, path: &str) -> Result<Generated, ConfigError> {
 /// A built-in town on disk: its spec and where its generated map lives.
 #[derive(Debug, Clone)]
 pub struct BuiltinTown {
+    /// Its spec.
     pub spec: TownSpec,
+    /// The spec file.
     pub spec_path: PathBuf,
+    /// The committed OpenDRIVE file generated from it.
     pub xodr_path: PathBuf,
 }
 
 impl BuiltinTown {
+    /// The town's name.
     pub fn name(&self) -> &str {
         &self.spec.town.name
     }

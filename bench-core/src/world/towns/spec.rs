@@ -10,7 +10,9 @@ use crate::config::{self, ConfigError};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Role {
+    /// Demonstrations may be collected here.
     Train,
+    /// Held out from training (the unseen-town protocols).
     Unseen,
 }
 
@@ -23,6 +25,7 @@ impl std::fmt::Display for Role {
     }
 }
 
+/// How a town's graph is laid out.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Family {
@@ -31,26 +34,38 @@ pub enum Family {
     Grid,
 }
 
+/// A town spec file.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TownSpec {
+    /// The `[town]` table.
     pub town: TownSection,
+    /// The `[grid]` table.
     pub grid: GridSection,
+    /// The `[road]` table.
     pub road: RoadSection,
+    /// The `[markings]` table.
     pub markings: Markings,
 }
 
+/// The `[town]` table: identity and role.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TownSection {
+    /// The town's name.
     pub name: String,
+    /// Training or held out.
     pub role: Role,
+    /// How its graph is laid out.
     pub family: Family,
+    /// A sentence for `towns list`.
     #[serde(default)]
     pub description: String,
+    /// Seeds the layout's jitter.
     pub seed: u64,
 }
 
+/// The `[grid]` table: the lattice of junctions.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GridSection {
@@ -79,14 +94,19 @@ fn right_angle() -> f64 {
     90.0
 }
 
+/// The `[road]` table: the cross-section of every road.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RoadSection {
+    /// Lanes each way.
     pub lanes_per_direction: u32,
+    /// Lane width, metres.
     pub lane_width_m: f64,
+    /// Sidewalk width, metres.
     pub sidewalk_width_m: f64,
     /// Distance from a node to where its arms' roads begin; connecting roads fill it.
     pub junction_radius_m: f64,
+    /// Speed limit written into the map, km/h.
     pub speed_limit_kmh: f64,
 }
 
@@ -94,20 +114,28 @@ pub struct RoadSection {
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Markings {
+    /// Centre line mark type.
     pub centre: String,
+    /// Centre line colour.
     pub centre_color: String,
+    /// Lane divider mark type.
     pub lane: String,
+    /// Lane divider colour.
     pub lane_color: String,
+    /// Edge line mark type.
     pub edge: String,
+    /// Edge line colour.
     pub edge_color: String,
 }
 
 impl TownSpec {
+    /// Read and validate a spec file.
     pub fn from_file(path: impl AsRef<Path>) -> Result<Self, ConfigError> {
         let path = path.as_ref();
         Self::from_toml(&path.display().to_string(), &config::read(path)?)
     }
 
+    /// Parse and validate spec `text`; `path` names it in errors.
     pub fn from_toml(path: &str, text: &str) -> Result<Self, ConfigError> {
         let spec: Self = config::parse(path, text)?;
         spec.validate(path)?;

@@ -1,5 +1,5 @@
 //! Writes a [`Layout`] as OpenDRIVE 1.4, following the rules measured in
-//! shared/notes/xodr.md §6: connecting roads start on the incoming road's reference line
+//! docs/maps.md: connecting roads start on the incoming road's reference line
 //! with its heading, `laneLink from` names the lane flowing INTO the junction (-k at a
 //! road's end, +k at its start), connecting lanes carry predecessor and successor ids,
 //! `length` is the exact sum of geometry lengths, nothing is shorter than 1 mm.
@@ -17,7 +17,9 @@ use crate::world::map::Maneuver;
 /// A generated town: the OpenDRIVE text and, for each connecting road, the turn it was
 /// built to be (used to check the maneuver labels of the map layer).
 pub struct Generated {
+    /// The OpenDRIVE document.
     pub xodr: String,
+    /// The maneuver each connecting road was written to be, by road id.
     pub intended: BTreeMap<String, Maneuver>,
 }
 
