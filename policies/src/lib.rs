@@ -26,10 +26,17 @@ pub const BUNDLED: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/bundled/policy.t
 /// Why a policy could not be loaded.
 #[derive(Debug, thiserror::Error)]
 pub enum LoadError {
+    /// Neither a file nor a built-in name.
     #[error("{0}: no such policy file, and not a built-in policy (built-in: expert, bundled)")]
     Unknown(String),
+    /// The file is not a policy the contract accepts.
     #[error("{}{message}", if path.is_empty() { String::new() } else { format!("{path}: ") })]
-    Invalid { path: String, message: String },
+    Invalid {
+        /// The file at fault (empty when none is).
+        path: String,
+        /// What is wrong, and what was expected.
+        message: String,
+    },
 }
 
 /// Makes policy instances, one per worker.
@@ -43,6 +50,7 @@ pub struct LoadedPolicy {
     pub sha256: String,
     /// Which engine runs it (`builtin`, `tract`, `onnxruntime`).
     pub engine: String,
+    /// Makes one instance per worker.
     pub factory: Factory,
 }
 

@@ -33,20 +33,30 @@ use crate::windows::Direction;
 /// One recording's frames, as stored.
 #[derive(Debug, Clone, Default)]
 pub struct Recording {
+    /// Frames recorded.
     pub frames: usize,
+    /// `[frames, 96, 96, 3]`, 0..=255.
     pub rgb: Vec<u8>,
+    /// `[frames, 64, 64]`.
     pub lidar: Vec<f32>,
+    /// `[frames, 5]`.
     pub telemetry: Vec<f32>,
+    /// `[frames, 25, 3]`.
     pub waypoints: Vec<f32>,
+    /// `[frames, 3]`: throttle, brake, steer.
     pub actions: Vec<f32>,
+    /// Per-frame direction labels.
     pub directions: Vec<Direction>,
 }
 
 /// A dataset folder's manifest and the recordings it lists.
 #[derive(Debug)]
 pub struct Dataset {
+    /// The dataset folder.
     pub dir: PathBuf,
+    /// Its manifest rows.
     pub rows: Vec<ManifestRow>,
+    /// The recordings, in manifest order.
     pub recordings: Vec<Recording>,
 }
 
@@ -153,6 +163,7 @@ impl Dataset {
         })
     }
 
+    /// Per recording, its per-frame direction labels.
     pub fn labels(&self) -> Vec<Vec<Direction>> {
         self.recordings
             .iter()
@@ -170,6 +181,7 @@ impl Dataset {
 /// Model inputs of a list of windows, laid out for [`crate::model::Model::forward`].
 #[derive(Debug, Clone, Default)]
 pub struct Batch {
+    /// Windows in the batch.
     pub windows: usize,
     /// Distinct frames encoded.
     pub frames: usize,
@@ -190,10 +202,13 @@ pub struct Batch {
 /// Which image inputs a batch must carry.
 #[derive(Debug, Clone, Copy)]
 pub struct Images {
+    /// Carry RGB frames.
     pub rgb: bool,
+    /// Carry LiDAR frames.
     pub lidar: bool,
 }
 
+/// The batch of windows `ws`, each distinct frame encoded once.
 pub fn build(ds: &Dataset, ws: &[WindowRef], images: Images) -> Batch {
     let mut b = Batch {
         windows: ws.len(),
@@ -285,12 +300,14 @@ pub fn contract_inputs(ds: &Dataset, w: &WindowRef) -> Vec<(&'static str, Vec<us
 pub struct Sampler {
     runs: Vec<Vec<WindowRef>>,
     seed: u64,
+    /// Epochs drawn so far.
     pub epoch: u64,
     order: Vec<usize>,
     at: (usize, usize),
 }
 
 impl Sampler {
+    /// A sampler over `windows` in runs of `run`, shuffled from `seed`.
     pub fn new(windows: &[WindowRef], run: usize, seed: u64) -> Self {
         let mut runs: Vec<Vec<WindowRef>> = Vec::new();
         for w in windows {

@@ -44,10 +44,15 @@ impl Default for CaptureConfig {
 /// trainer builds K-frame windows from consecutive frames) and the action it took.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Capture {
+    /// The spawn point it started from.
     pub spawn_index: usize,
+    /// The maneuver planned at the next fork.
     pub planned: Maneuver,
+    /// The maneuver the yaw trajectory shows (None: unclear).
     pub executed: Option<Maneuver>,
+    /// The start's perturbation.
     pub start: StartPerturbation,
+    /// Frames recorded.
     pub frames: usize,
     /// `[frames, 96, 96, 3]`, 0..=255.
     pub rgb: Vec<u8>,
@@ -59,8 +64,11 @@ pub struct Capture {
     pub waypoints: Vec<f32>,
     /// `[frames, 3]`: throttle, brake, steer (contract: steer positive = right).
     pub actions: Vec<f32>,
+    /// Heading at each frame, radians.
     pub yaw_rad: Vec<f64>,
+    /// Contact starts with props.
     pub collisions: usize,
+    /// Transitions off the driving lanes.
     pub off_road_events: u32,
 }
 

@@ -23,14 +23,18 @@ use crate::capture::{Capture, CaptureConfig, roll_out};
 use bench_core::episode::env::StartPerturbation;
 use crate::dataset;
 
+/// How a collection runs.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CollectConfig {
+    /// Seeds every draw.
     pub seed: u64,
     /// Length and LiDAR noise of each capture.
     pub capture: CaptureConfig,
+    /// Attempts per spawn point before giving up on it.
     pub retries: usize,
     /// Captures per maneuver per town (None: no limit).
     pub quota: Option<usize>,
+    /// Worker threads.
     pub jobs: usize,
     /// Use only the first this many spawn points of each town (smoke tests, quick looks).
     pub max_spawns: Option<usize>,
@@ -39,11 +43,15 @@ pub struct CollectConfig {
 /// What happened at one spawn point.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SpawnOutcome {
+    /// The town.
     pub town: String,
+    /// The spawn point.
     pub spawn_index: usize,
+    /// Maneuvers its next fork offers.
     pub feasible: Vec<Maneuver>,
     /// The kept capture's manifest row, if any.
     pub row: Option<dataset::ManifestRow>,
+    /// Captures tried.
     pub attempts: usize,
 }
 

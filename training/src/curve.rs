@@ -57,6 +57,7 @@ fn points(rows: &[HistoryRow], s: &Scale, val: bool) -> Vec<(f64, f64)> {
         .collect()
 }
 
+/// The loss curve as SVG, titled, with labelled axes and a legend.
 pub fn svg(title: &str, rows: &[HistoryRow]) -> String {
     let Some(s) = Scale::of(rows) else {
         return String::new();
@@ -106,6 +107,7 @@ pub fn svg(title: &str, rows: &[HistoryRow]) -> String {
     out
 }
 
+/// The loss curve as PNG.
 pub fn png(rows: &[HistoryRow]) -> Result<Vec<u8>, String> {
     let mut pix = Pixmap::new(W as u32, H as u32).ok_or("curve: no pixmap")?;
     pix.fill(tiny_skia::Color::WHITE);

@@ -25,23 +25,37 @@ use safetensors::{Dtype, serialize};
 use crate::capture::Capture;
 use crate::windows::{Direction, windows};
 
+/// The folder of recordings inside a dataset.
 pub const RECORDINGS_DIR: &str = "recordings";
+/// The dataset's manifest.
 pub const MANIFEST_FILE: &str = "manifest.csv";
+/// The manifest's columns.
 pub const MANIFEST_COLUMNS: &str = "recording,town,spawn_index,feasible,planned,verified,dpsi0_deg,lateral_m,longitudinal_m,frames,minutes,attempts,windows_left,windows_straight,windows_right";
 
 /// One recording's manifest row.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ManifestRow {
+    /// The recording's file stem.
     pub recording: String,
+    /// The town.
     pub town: String,
+    /// The spawn point.
     pub spawn_index: usize,
+    /// Maneuvers its next fork offers.
     pub feasible: Vec<Maneuver>,
+    /// The maneuver planned.
     pub planned: Maneuver,
+    /// The maneuver verified from the yaw trajectory.
     pub verified: Maneuver,
+    /// Start heading perturbation, degrees.
     pub dpsi0_deg: f64,
+    /// Start lateral perturbation, metres.
     pub lateral_m: f64,
+    /// Start longitudinal perturbation, metres.
     pub longitudinal_m: f64,
+    /// Frames recorded.
     pub frames: usize,
+    /// Captures tried at this spawn point.
     pub attempts: usize,
     /// Kept windows per direction: left, straight, right.
     pub windows: [usize; 3],
@@ -63,6 +77,7 @@ pub fn directions(actions: &[f32]) -> Vec<Direction> {
 }
 
 impl ManifestRow {
+    /// The row of capture `c`.
     pub fn of(town: &str, c: &Capture, feasible: &[Maneuver], attempts: usize) -> Self {
         let mut counts = [0usize; 3];
         for w in windows(&directions(&c.actions)) {
@@ -84,6 +99,7 @@ impl ManifestRow {
         }
     }
 
+    /// The row as a manifest line.
     pub fn to_csv(&self) -> String {
         format!(
             "{},{},{},{},{},{},{:.6},{:.6},{:.6},{},{:.6},{},{},{},{}",
@@ -105,6 +121,7 @@ impl ManifestRow {
         )
     }
 
+    /// Parse a manifest line; `source` names it in errors.
     pub fn from_csv(line: &str, source: &str) -> Result<Self, String> {
         let f: Vec<&str> = line.split(',').collect();
         let bad = |col: &str| format!("{source}: column {col}: cannot read {line:?}");

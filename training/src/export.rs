@@ -16,6 +16,7 @@ use crate::batch::{BEV_PX, K, RGB_PX};
 use crate::model::{Block, Encoder, Model, positional_code};
 use crate::onnx_proto::*;
 
+/// The ONNX opset written.
 pub const OPSET: i64 = 17;
 /// burn's LayerNorm epsilon (the default; the trainer does not change it).
 pub const LAYER_NORM_EPSILON: f32 = 1e-5;

@@ -23,18 +23,27 @@ use crate::batch::{BEV_PX, Batch, K, RGB_PX, TELEMETRY_FEATURES, WAYPOINT_FEATUR
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ModelConfig {
+    /// Read the camera.
     pub rgb: bool,
+    /// Read the LiDAR BEV.
     pub lidar: bool,
+    /// Read the waypoints.
     pub waypoints: bool,
+    /// Read the telemetry.
     pub telemetry: bool,
     /// Output channels of the three convolutions of each image encoder.
     pub conv_channels: [usize; 3],
     /// Units of the dense layers on waypoints and on telemetry.
     pub dense_units: usize,
+    /// Token width.
     pub d_model: usize,
+    /// Attention heads.
     pub heads: usize,
+    /// Feed-forward width.
     pub feed_forward: usize,
+    /// Transformer blocks.
     pub blocks: usize,
+    /// Hidden width of the action head.
     pub head_hidden: usize,
 }
 
@@ -93,8 +102,10 @@ pub fn positional_code(k: usize, d: usize) -> Vec<f32> {
     pos
 }
 
+/// A per-frame image encoder: stride-2 3x3 convolutions and global average pooling.
 #[derive(Module, Debug)]
 pub struct Encoder {
+    /// The convolutions.
     pub convs: Vec<Conv2d>,
 }
 
@@ -124,16 +135,26 @@ impl Encoder {
     }
 }
 
+/// A post-norm transformer block with written-out multi-head attention.
 #[derive(Module, Debug)]
 pub struct Block {
+    /// Query projection.
     pub query: Linear,
+    /// Key projection.
     pub key: Linear,
+    /// Value projection.
     pub value: Linear,
+    /// Output projection.
     pub output: Linear,
+    /// Norm after attention.
     pub norm1: LayerNorm,
+    /// First feed-forward layer.
     pub ff1: Linear,
+    /// Second feed-forward layer.
     pub ff2: Linear,
+    /// Norm after the feed-forward.
     pub norm2: LayerNorm,
+    /// Attention heads.
     pub heads: usize,
 }
 
@@ -174,16 +195,26 @@ impl Block {
     }
 }
 
+/// The policy network.
 #[derive(Module, Debug)]
 pub struct Model {
+    /// RGB encoder (None when off).
     pub rgb: Option<Encoder>,
+    /// LiDAR encoder (None when off).
     pub lidar: Option<Encoder>,
+    /// Waypoint embedding (None when off).
     pub waypoints: Option<Linear>,
+    /// Telemetry embedding (None when off).
     pub telemetry: Option<Linear>,
+    /// Projection of the concatenated features to tokens.
     pub proj: Linear,
+    /// The transformer blocks.
     pub blocks: Vec<Block>,
+    /// First layer of the action head.
     pub head1: Linear,
+    /// Second layer of the action head.
     pub head2: Linear,
+    /// Token width.
     pub d_model: usize,
 }
 

@@ -15,10 +15,13 @@
 
 use crate::windows::Direction;
 
+/// |steer| above this is a turn.
 pub const TURN_THRESHOLD: f32 = 0.1;
 
+/// An action: throttle, brake, steer.
 pub type Act = [f32; 3];
 
+/// Mean absolute error per control.
 pub fn mae(pred: &[Act], target: &[Act]) -> [f64; 3] {
     per_control(pred.len(), |c| {
         pred.iter()
@@ -62,6 +65,7 @@ pub fn turn_onset_delay(pred: &[Act], target: &[Act]) -> Option<i64> {
     Some(first(pred)? as i64 - first(target)? as i64)
 }
 
+/// Error against the target `k` frames later, per control.
 pub fn lagged_error(pred: &[Act], target: &[Act], k: usize) -> [f64; 3] {
     let n = pred.len().min(target.len());
     if n <= k {
@@ -75,6 +79,7 @@ pub fn lagged_error(pred: &[Act], target: &[Act], k: usize) -> [f64; 3] {
     })
 }
 
+/// Mean absolute frame-to-frame change, per control.
 pub fn smoothness(pred: &[Act]) -> [f64; 3] {
     if pred.len() < 2 {
         return [f64::NAN; 3];

@@ -12,13 +12,18 @@ use crate::windows::{Direction, Window, split, windows};
 /// A window of a recording.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct WindowRef {
+    /// Index of the recording in the dataset.
     pub recording: usize,
+    /// The window.
     pub window: Window,
 }
 
+/// The training and validation windows.
 #[derive(Debug, Default, Clone, PartialEq)]
 pub struct Split {
+    /// Windows that train.
     pub train: Vec<WindowRef>,
+    /// Windows that validate.
     pub val: Vec<WindowRef>,
 }
 

@@ -16,14 +16,19 @@ use crate::splits::{
     Split, WindowRef, held_out_route_split, per_recording_split, subset_by_minutes,
 };
 
+/// A training configuration file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TrainConfig {
+    /// The `[data]` table.
     pub data: DataConfig,
+    /// The `[model]` table.
     pub model: ModelConfig,
+    /// The `[train]` table.
     pub train: OptimConfig,
 }
 
+/// How windows split into training and validation.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, rename_all = "kebab-case")]
 pub enum SplitKind {
@@ -33,12 +38,15 @@ pub enum SplitKind {
     HeldOutRoute,
 }
 
+/// The `[data]` table: what trains.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DataConfig {
     /// The `roadtest collect --out` folder (relative to the working directory).
     pub dataset: PathBuf,
+    /// The split.
     pub split: SplitKind,
+    /// Share of recordings that validate (held-out-route split).
     #[serde(default = "default_val_share")]
     pub val_share: f64,
     /// Train on a subset of about this many minutes of driving (all if absent).
@@ -50,22 +58,30 @@ fn default_val_share() -> f64 {
     0.2
 }
 
+/// The `[train]` table: optimisation.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct OptimConfig {
+    /// Seeds initialisation and sampling.
     pub seed: u64,
+    /// Optimisation steps.
     pub steps: usize,
     /// Windows per step (the paper: 409).
     pub batch: usize,
+    /// Adam's learning rate.
     pub learning_rate: f64,
     /// Consecutive windows drawn together; they share frames (1 = independent windows).
     pub run: usize,
+    /// Steps between evaluations.
     pub eval_every: usize,
+    /// Validation batches per evaluation.
     pub eval_batches: usize,
+    /// Steps between checkpoints.
     pub checkpoint_every: usize,
 }
 
 impl TrainConfig {
+    /// Parse and check a config; `source` names it in errors.
     pub fn parse(text: &str, source: &str) -> Result<Self, String> {
         let c: Self =
             toml::from_str(text).map_err(|e| format!("{source}: {}", e.to_string().trim_end()))?;
@@ -99,12 +115,14 @@ impl TrainConfig {
         Ok(c)
     }
 
+    /// Read and check a config file.
     pub fn from_file(path: &Path) -> Result<Self, String> {
         let text = std::fs::read_to_string(path)
             .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
         Self::parse(&text, &path.display().to_string())
     }
 
+    /// Which image inputs batches must carry.
     pub fn images(&self) -> Images {
         Images {
             rgb: self.model.rgb,
@@ -115,12 +133,15 @@ impl TrainConfig {
 
 /// The loaded dataset and its split.
 pub struct Prepared {
+    /// The dataset.
     pub dataset: Dataset,
+    /// Its split.
     pub split: Split,
     /// Recordings used (indices into the manifest).
     pub recordings: Vec<usize>,
 }
 
+/// Load the dataset and split it as `c` says.
 pub fn prepare(c: &TrainConfig, dataset_dir: &Path) -> Result<Prepared, String> {
     let rows = batch::read_manifest(dataset_dir)?;
     let recordings = match c.data.minutes {
@@ -162,17 +183,26 @@ pub fn prepare(c: &TrainConfig, dataset_dir: &Path) -> Result<Prepared, String> 
 /// One row of `metrics.csv`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct HistoryRow {
+    /// Step.
     pub step: usize,
+    /// Epoch.
     pub epoch: u64,
+    /// Mean training loss since the last row.
     pub train_loss: f64,
+    /// Validation loss.
     pub val_loss: f64,
+    /// Validation MAE of throttle, brake, steer.
     pub val_mae: [f64; 3],
+    /// Seconds since the start.
     pub elapsed_s: f64,
+    /// Training throughput.
     pub windows_per_s: f64,
 }
 
+/// The columns of `metrics.csv`.
 pub const HISTORY_COLUMNS: &str = "step,epoch,train_loss,val_loss,val_mae_throttle,val_mae_brake,val_mae_steer,elapsed_s,windows_per_s";
 
+/// `metrics.csv`.
 pub fn history_csv(rows: &[HistoryRow]) -> String {
     let mut s = format!("{HISTORY_COLUMNS}\n");
     for r in rows {
@@ -194,17 +224,25 @@ pub fn history_csv(rows: &[HistoryRow]) -> String {
 
 /// What the loop reports to its caller after every step.
 pub struct Progress<'a> {
+    /// Steps done.
     pub step: usize,
+    /// Steps in all.
     pub steps: usize,
+    /// This step's loss.
     pub train_loss: f64,
+    /// The evaluation this step ran, if any.
     pub evaluated: Option<&'a HistoryRow>,
 }
 
+/// A finished training run.
 pub struct Outcome {
+    /// The trained model.
     pub model: Model,
+    /// Every evaluation.
     pub history: Vec<HistoryRow>,
     /// Wall time of the training steps alone (evaluation excluded).
     pub train_seconds: f64,
+    /// Training throughput.
     pub windows_per_s: f64,
 }
 

@@ -7,11 +7,15 @@
 /// steer, positive = right), straight otherwise.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub enum Direction {
+    /// Steering left.
     Left,
+    /// Straight.
     Straight,
+    /// Steering right.
     Right,
 }
 
+/// |steer| above this labels a frame left or right.
 pub const DIRECTION_THRESHOLD: f32 = 0.08;
 /// Frames per window (the policy's history K).
 pub const WINDOW: usize = 5;
@@ -21,6 +25,7 @@ pub const MIN_MAJORITY: f64 = 0.6;
 pub const TRAIN_SHARE: f64 = 0.7;
 
 impl Direction {
+    /// The label of one frame's steering.
     pub fn of_steer(steer: f32) -> Self {
         if steer <= -DIRECTION_THRESHOLD {
             Self::Left
@@ -31,6 +36,7 @@ impl Direction {
         }
     }
 
+    /// The label's name.
     pub fn as_str(self) -> &'static str {
         match self {
             Self::Left => "left",
@@ -39,13 +45,16 @@ impl Direction {
         }
     }
 
+    /// Every direction.
     pub const ALL: [Self; 3] = [Self::Left, Self::Straight, Self::Right];
 }
 
 /// A kept window: frames `end + 1 - WINDOW ..= end` of one recording, and its label.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Window {
+    /// Its last frame.
     pub end: usize,
+    /// Its label.
     pub direction: Direction,
 }
 

@@ -41,11 +41,15 @@ fn nhwc() -> String {
 /// A policy description, from a manifest or defaulted for a bare `.onnx` file.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Manifest {
+    /// The policy's name.
     pub name: String,
+    /// The ONNX file.
     pub model: PathBuf,
+    /// Frames of history the model takes.
     pub history_k: usize,
     /// Contract input -> ONNX input name.
     pub inputs: BTreeMap<String, String>,
+    /// The ONNX output carrying the action (None: `action`, or the only output).
     pub action_output: Option<String>,
     /// The manifest file, if there was one.
     pub source: Option<PathBuf>,
@@ -68,6 +72,7 @@ impl Manifest {
         }
     }
 
+    /// Read and check a `policy.toml`; the model path is relative to it.
     pub fn from_file(path: &Path) -> Result<Self, String> {
         let where_ = path.display().to_string();
         let text =

@@ -19,11 +19,14 @@ pub use manifest::Manifest;
 /// Which engine runs a model.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum EngineKind {
+    /// tract, the pure-Rust engine built in.
     Tract,
+    /// ONNX Runtime, loaded from `ORT_DYLIB_PATH`.
     OnnxRuntime,
 }
 
 impl EngineKind {
+    /// The engine's name, as `run.toml` records it.
     pub fn as_str(self) -> &'static str {
         match self {
             Self::Tract => "tract",
@@ -37,7 +40,9 @@ impl EngineKind {
 pub enum EngineChoice {
     /// ONNX Runtime when its library is found (`ORT_DYLIB_PATH`), else tract.
     Auto,
+    /// tract.
     Tract,
+    /// ONNX Runtime (an error if its library cannot be loaded).
     OnnxRuntime,
 }
 
@@ -65,8 +70,11 @@ pub fn onnxruntime_library() -> Option<PathBuf> {
 /// A tensor a model declares: name, whether it is f32, and dims (None = symbolic).
 #[derive(Debug, Clone, PartialEq)]
 pub struct TensorDecl {
+    /// The tensor's name in the model.
     pub name: String,
+    /// Whether its element type is float32.
     pub is_f32: bool,
+    /// Its dims as declared (None: unknown rank; a None dim: symbolic).
     pub dims: Option<Vec<Option<i64>>>,
 }
 
@@ -75,7 +83,9 @@ pub type Tensors = Vec<(Vec<usize>, Vec<f32>)>;
 
 /// A loaded model, ready to run at batch 1.
 pub trait Engine: Send {
+    /// The model's inputs, in order.
     fn inputs(&self) -> &[TensorDecl];
+    /// The model's outputs, in order.
     fn outputs(&self) -> &[TensorDecl];
     /// Run with one f32 tensor per model input, in `inputs()` order. Returns each
     /// output's shape and values, in `outputs()` order.
