@@ -15,7 +15,7 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use safetensors::{Dtype, SafeTensors};
 
-use crate::dataset::{MANIFEST_COLUMNS, MANIFEST_FILE, ManifestRow, RECORDINGS_DIR};
+use crate::dataset::{MANIFEST_FILE, ManifestRow, RECORDINGS_DIR};
 
 /// Frames per window: the contract's history.
 pub const K: usize = bench_core::contract::HISTORY_K;
@@ -70,18 +70,8 @@ pub fn read_manifest(dir: &Path) -> Result<Vec<ManifestRow>, String> {
             dir.display()
         )
     })?;
-    let mut lines = text.lines();
-    if lines.next() != Some(MANIFEST_COLUMNS) {
-        return Err(format!(
-            "{}: the header is not the manifest's ({MANIFEST_COLUMNS})",
-            path.display()
-        ));
-    }
     let src = path.display().to_string();
-    let rows = lines
-        .filter(|l| !l.is_empty())
-        .map(|l| ManifestRow::from_csv(l, &src))
-        .collect::<Result<Vec<_>, _>>()?;
+    let rows = crate::dataset::parse_manifest(&text, &src)?;
     if rows.is_empty() {
         return Err(format!("{src}: lists no recordings"));
     }

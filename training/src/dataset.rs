@@ -17,10 +17,12 @@
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
+use bench_core::eval::record::ser_f6;
 use bench_core::fsutil::write_atomic;
 use bench_core::world::map::Maneuver;
 use safetensors::tensor::TensorView;
 use safetensors::{Dtype, serialize};
+use serde::{Deserialize, Serialize};
 
 use crate::capture::Capture;
 use crate::windows::{Direction, windows};
@@ -99,61 +101,99 @@ impl ManifestRow {
         }
     }
 
-    /// The row as a manifest line.
-    pub fn to_csv(&self) -> String {
-        format!(
-            "{},{},{},{},{},{},{:.6},{:.6},{:.6},{},{:.6},{},{},{},{}",
-            self.recording,
-            self.town,
-            self.spawn_index,
-            names(&self.feasible),
-            names(&[self.planned]),
-            names(&[self.verified]),
-            self.dpsi0_deg,
-            self.lateral_m,
-            self.longitudinal_m,
-            self.frames,
-            self.frames as f64 * 0.05 / 60.0,
-            self.attempts,
-            self.windows[0],
-            self.windows[1],
-            self.windows[2]
-        )
+    fn csv_row(&self) -> CsvRow {
+        CsvRow {
+            recording: self.recording.clone(),
+            town: self.town.clone(),
+            spawn_index: self.spawn_index,
+            feasible: names(&self.feasible),
+            planned: names(&[self.planned]),
+            verified: names(&[self.verified]),
+            dpsi0_deg: self.dpsi0_deg,
+            lateral_m: self.lateral_m,
+            longitudinal_m: self.longitudinal_m,
+            frames: self.frames,
+            minutes: self.frames as f64 * 0.05 / 60.0,
+            attempts: self.attempts,
+            windows_left: self.windows[0],
+            windows_straight: self.windows[1],
+            windows_right: self.windows[2],
+        }
     }
 
-    /// Parse a manifest line; `source` names it in errors.
-    pub fn from_csv(line: &str, source: &str) -> Result<Self, String> {
-        let f: Vec<&str> = line.split(',').collect();
-        let bad = |col: &str| format!("{source}: column {col}: cannot read {line:?}");
-        if f.len() != MANIFEST_COLUMNS.split(',').count() {
-            return Err(bad("(count)"));
-        }
+    fn from_csv_row(r: CsvRow) -> Result<Self, String> {
         let man = |s: &str, col: &str| -> Result<Vec<Maneuver>, String> {
             s.split('+')
-                .map(|m| m.parse::<Maneuver>().map_err(|_| bad(col)))
+                .map(|m| {
+                    m.parse::<Maneuver>()
+                        .map_err(|_| format!("column {col}: {m:?} is not left, straight or right"))
+                })
                 .collect()
         };
-        let num = |i: usize, col: &str| f[i].parse::<f64>().map_err(|_| bad(col));
-        let int = |i: usize, col: &str| f[i].parse::<usize>().map_err(|_| bad(col));
+        let one = |s: &str, col: &str| -> Result<Maneuver, String> {
+            match man(s, col)?[..] {
+                [m] => Ok(m),
+                _ => Err(format!("column {col}: {s:?} is not one maneuver")),
+            }
+        };
         Ok(Self {
-            recording: f[0].into(),
-            town: f[1].into(),
-            spawn_index: int(2, "spawn_index")?,
-            feasible: man(f[3], "feasible")?,
-            planned: man(f[4], "planned")?[0],
-            verified: man(f[5], "verified")?[0],
-            dpsi0_deg: num(6, "dpsi0_deg")?,
-            lateral_m: num(7, "lateral_m")?,
-            longitudinal_m: num(8, "longitudinal_m")?,
-            frames: int(9, "frames")?,
-            attempts: int(11, "attempts")?,
-            windows: [
-                int(12, "windows_left")?,
-                int(13, "windows_straight")?,
-                int(14, "windows_right")?,
-            ],
+            feasible: man(&r.feasible, "feasible")?,
+            planned: one(&r.planned, "planned")?,
+            verified: one(&r.verified, "verified")?,
+            recording: r.recording,
+            town: r.town,
+            spawn_index: r.spawn_index,
+            dpsi0_deg: r.dpsi0_deg,
+            lateral_m: r.lateral_m,
+            longitudinal_m: r.longitudinal_m,
+            frames: r.frames,
+            attempts: r.attempts,
+            windows: [r.windows_left, r.windows_straight, r.windows_right],
         })
     }
+}
+
+/// A manifest line as the `csv` crate reads and writes it.
+#[derive(Serialize, Deserialize)]
+struct CsvRow {
+    recording: String,
+    town: String,
+    spawn_index: usize,
+    feasible: String,
+    planned: String,
+    verified: String,
+    #[serde(serialize_with = "ser_f6")]
+    dpsi0_deg: f64,
+    #[serde(serialize_with = "ser_f6")]
+    lateral_m: f64,
+    #[serde(serialize_with = "ser_f6")]
+    longitudinal_m: f64,
+    frames: usize,
+    #[serde(serialize_with = "ser_f6")]
+    minutes: f64,
+    attempts: usize,
+    windows_left: usize,
+    windows_straight: usize,
+    windows_right: usize,
+}
+
+/// Manifest rows from `manifest.csv`-shaped text; `source` names it in errors, with the
+/// line at fault.
+pub fn parse_manifest(text: &str, source: &str) -> Result<Vec<ManifestRow>, String> {
+    if text.lines().next() != Some(MANIFEST_COLUMNS) {
+        return Err(format!(
+            "{source}: the header is not the manifest's ({MANIFEST_COLUMNS}); a dataset of another roadtest version: re-collect it with `roadtest collect`"
+        ));
+    }
+    let mut reader = csv::Reader::from_reader(text.as_bytes());
+    reader
+        .deserialize::<CsvRow>()
+        .map(|row| {
+            let line = |e: &csv::Error| e.position().map_or(0, |p| p.line());
+            let row = row.map_err(|e| format!("{source} line {}: {e}", line(&e)))?;
+            ManifestRow::from_csv_row(row).map_err(|e| format!("{source}: {e}"))
+        })
+        .collect()
 }
 
 fn recording_path(out: &Path, recording: &str, ext: &str) -> PathBuf {
@@ -190,7 +230,7 @@ pub fn write_candidate(out: &Path, row: &ManifestRow, c: &Capture) -> Result<Pat
     // be the same bytes on every run.
     let meta: HashMap<String, String> = HashMap::from([(
         "manifest".to_string(),
-        format!("{MANIFEST_COLUMNS}\n{}", row.to_csv()),
+        manifest_csv(std::slice::from_ref(row)).trim_end().to_string(),
     )]);
     let bytes = serialize(tensors, Some(meta)).map_err(|e| format!("{}: {e}", row.recording))?;
     let path = recording_path(out, &row.recording, "candidate");
@@ -204,11 +244,8 @@ pub fn commit_candidate(out: &Path, candidate: &Path, row: &ManifestRow) -> Resu
     std::fs::rename(candidate, &final_path)
         .map_err(|e| format!("{}: {e}", final_path.display()))?;
     let row_path = recording_path(out, &row.recording, "csv");
-    write_atomic(
-        &row_path,
-        format!("{MANIFEST_COLUMNS}\n{}\n", row.to_csv()).as_bytes(),
-    )
-    .map_err(|e| format!("{}: cannot write: {e}", row_path.display()))
+    write_atomic(&row_path, manifest_csv(std::slice::from_ref(row)).as_bytes())
+        .map_err(|e| format!("{}: cannot write: {e}", row_path.display()))
 }
 
 /// The row of a finished recording, if it exists.
@@ -217,21 +254,64 @@ pub fn read_row(out: &Path, town: &str, spawn_index: usize) -> Result<Option<Man
     let Ok(text) = std::fs::read_to_string(&path) else {
         return Ok(None);
     };
-    let line = text
-        .lines()
-        .nth(1)
-        .ok_or_else(|| format!("{}: no row", path.display()))?;
-    ManifestRow::from_csv(line, &path.display().to_string()).map(Some)
+    let shown = path.display().to_string();
+    match parse_manifest(&text, &shown)?.into_iter().next() {
+        Some(row) => Ok(Some(row)),
+        None => Err(format!("{shown}: no row")),
+    }
 }
 
 /// `manifest.csv` from rows (sorted by recording name).
 pub fn manifest_csv(rows: &[ManifestRow]) -> String {
     let mut sorted: Vec<&ManifestRow> = rows.iter().collect();
     sorted.sort_by(|a, b| a.recording.cmp(&b.recording));
-    let mut out = format!("{MANIFEST_COLUMNS}\n");
-    for r in sorted {
-        out.push_str(&r.to_csv());
-        out.push('\n');
+    if sorted.is_empty() {
+        return format!("{MANIFEST_COLUMNS}\n");
     }
-    out
+    let mut w = csv::Writer::from_writer(Vec::new());
+    for r in sorted {
+        w.serialize(r.csv_row())
+            .expect("a row serialises to memory");
+    }
+    String::from_utf8(w.into_inner().expect("in memory")).expect("utf-8")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(name: &str) -> ManifestRow {
+        ManifestRow {
+            recording: name.into(),
+            town: "town-a".into(),
+            spawn_index: 7,
+            feasible: vec![Maneuver::Left, Maneuver::Right],
+            planned: Maneuver::Left,
+            verified: Maneuver::Left,
+            dpsi0_deg: -1.25,
+            lateral_m: 0.125,
+            longitudinal_m: -0.5,
+            frames: 600,
+            attempts: 2,
+            windows: [120, 300, 0],
+        }
+    }
+
+    #[test]
+    fn manifest_rows_survive_their_csv_and_bad_lines_are_named() {
+        let rows = vec![row("town-a_0007"), row("town-a_0003")];
+        let text = manifest_csv(&rows);
+        assert!(text.starts_with(MANIFEST_COLUMNS));
+        assert!(
+            text.contains("town-a_0007,town-a,7,left+right,left,left,-1.250000,0.125000,-0.500000,600,0.500000,2,120,300,0"),
+            "{text}"
+        );
+        let back = parse_manifest(&text, "m.csv").unwrap();
+        assert_eq!(back, vec![rows[1].clone(), rows[0].clone()], "sorted by name");
+        let bad = text.replacen(",left+right,", ",left+sideways,", 1);
+        let e = parse_manifest(&bad, "m.csv").unwrap_err();
+        assert!(e.contains("m.csv") && e.contains("sideways"), "{e}");
+        let e = parse_manifest("recording,town\n", "m.csv").unwrap_err();
+        assert!(e.contains("re-collect"), "{e}");
+    }
 }

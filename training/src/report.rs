@@ -116,14 +116,24 @@ impl OfflineReport {
 
     /// `metric,component,value`, one value a row (pandas: `pivot`).
     pub fn csv(&self) -> String {
-        let mut s = format!(
-            "# {} validation windows\nmetric,component,value\n",
-            self.windows
-        );
-        for (m, c, v) in self.long() {
-            s.push_str(&format!("{m},{c},{v:.6}\n"));
+        #[derive(serde::Serialize)]
+        struct Row<'a> {
+            metric: &'a str,
+            component: &'a str,
+            #[serde(serialize_with = "crate::train::fixed6")]
+            value: f64,
         }
-        s
+        let mut w = csv::Writer::from_writer(Vec::new());
+        for (metric, component, value) in &self.long() {
+            w.serialize(Row {
+                metric,
+                component,
+                value: *value,
+            })
+            .expect("a row serialises to memory");
+        }
+        let rows = String::from_utf8(w.into_inner().expect("in memory")).expect("utf-8");
+        format!("# {} validation windows\n{rows}", self.windows)
     }
 }
 

@@ -204,22 +204,53 @@ pub const HISTORY_COLUMNS: &str = "step,epoch,train_loss,val_loss,val_mae_thrott
 
 /// `metrics.csv`.
 pub fn history_csv(rows: &[HistoryRow]) -> String {
-    let mut s = format!("{HISTORY_COLUMNS}\n");
-    for r in rows {
-        s.push_str(&format!(
-            "{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.1},{:.1}\n",
-            r.step,
-            r.epoch,
-            r.train_loss,
-            r.val_loss,
-            r.val_mae[0],
-            r.val_mae[1],
-            r.val_mae[2],
-            r.elapsed_s,
-            r.windows_per_s
-        ));
+    #[derive(serde::Serialize)]
+    struct Row {
+        step: usize,
+        epoch: u64,
+        #[serde(serialize_with = "fixed6")]
+        train_loss: f64,
+        #[serde(serialize_with = "fixed6")]
+        val_loss: f64,
+        #[serde(serialize_with = "fixed6")]
+        val_mae_throttle: f64,
+        #[serde(serialize_with = "fixed6")]
+        val_mae_brake: f64,
+        #[serde(serialize_with = "fixed6")]
+        val_mae_steer: f64,
+        #[serde(serialize_with = "fixed1")]
+        elapsed_s: f64,
+        #[serde(serialize_with = "fixed1")]
+        windows_per_s: f64,
     }
-    s
+    if rows.is_empty() {
+        return format!("{HISTORY_COLUMNS}\n");
+    }
+    let mut w = csv::Writer::from_writer(Vec::new());
+    for r in rows {
+        w.serialize(Row {
+            step: r.step,
+            epoch: r.epoch,
+            train_loss: r.train_loss,
+            val_loss: r.val_loss,
+            val_mae_throttle: r.val_mae[0],
+            val_mae_brake: r.val_mae[1],
+            val_mae_steer: r.val_mae[2],
+            elapsed_s: r.elapsed_s,
+            windows_per_s: r.windows_per_s,
+        })
+        .expect("a row serialises to memory");
+    }
+    String::from_utf8(w.into_inner().expect("in memory")).expect("utf-8")
+}
+
+/// `{:.6}`, as `metrics.csv` has always written it (NaN stays `NaN`).
+pub(crate) fn fixed6<S: serde::Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
+    s.serialize_str(&format!("{v:.6}"))
+}
+
+fn fixed1<S: serde::Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
+    s.serialize_str(&format!("{v:.1}"))
 }
 
 /// What the loop reports to its caller after every step.

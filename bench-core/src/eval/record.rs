@@ -24,7 +24,8 @@ pub fn f6(v: f64) -> String {
     }
 }
 
-pub(crate) fn ser_f6<S: Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
+/// Serialise with [`f6`] (a serde `serialize_with` for float columns).
+pub fn ser_f6<S: Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
     s.serialize_str(&f6(*v))
 }
 
