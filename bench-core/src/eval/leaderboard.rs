@@ -162,9 +162,40 @@ fn parse(bytes: &[u8], shown: &str) -> Result<Vec<LeaderboardRow>, RunError> {
 }
 
 /// Append `row` to leaderboard `path` (created with its header if missing). A file that
-/// does not parse is refused and left as it is.
+/// does not parse is refused and left as it is. Writers on one machine take turns: an
+/// exclusive lock on `PATH.lock` is held from reading the file to renaming its new text
+/// into place, so concurrent runs appending to one leaderboard keep every row.
 pub fn append(path: &Path, row: &LeaderboardRow) -> Result<(), RunError> {
     let shown = path.display().to_string();
+    let lock_path = path.with_file_name(format!(
+        "{}.lock",
+        path.file_name().map_or("leaderboard".into(), |n| n.to_string_lossy())
+    ));
+    let io = |action: &'static str| {
+        let p = lock_path.display().to_string();
+        move |source| RunError::Io {
+            path: p,
+            action,
+            source,
+        }
+    };
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(io("create"))?;
+    }
+    let lock = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&lock_path)
+        .map_err(io("create"))?;
+    lock.lock().map_err(io("lock"))?;
+    let result = append_locked(path, &shown, row);
+    let _ = lock.unlock();
+    result
+}
+
+fn append_locked(path: &Path, shown: &str, row: &LeaderboardRow) -> Result<(), RunError> {
+    let shown = shown.to_string();
     let mut bytes = match std::fs::read(path) {
         Ok(b) => b,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => Vec::new(),
@@ -262,5 +293,49 @@ mod tests {
         assert!(e.contains("lb.csv line 2"), "{e}");
         let e = parse(b"\xff\xfe", "lb.csv").unwrap_err().to_string();
         assert!(e.contains("not UTF-8"), "{e}");
+    }
+
+    #[test]
+    fn concurrent_appends_keep_every_row_and_a_missing_newline_is_mended() {
+        let dir = std::env::temp_dir().join(format!("roadtest-lb-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let path = dir.join("lb.csv");
+        let row = |i: usize| LeaderboardRow {
+            protocol: "p".into(),
+            policy: format!("policy-{i}"),
+            policy_sha256: "ab".into(),
+            engine: "tract".into(),
+            episodes: i,
+            km: Some(1.0),
+            route_completion: Some(0.5),
+            driving_score: None,
+            collisions_per_km: None,
+            off_road_events_per_km: None,
+            interventions_per_km: None,
+            recovery_rate: None,
+            policy_failures: 0,
+            git_revision: "r".into(),
+            created_utc: "t".into(),
+            run_dir: "runs/a,b".into(),
+        };
+        std::thread::scope(|s| {
+            for i in 0..12 {
+                let (path, row) = (&path, row(i));
+                s.spawn(move || append(path, &row).unwrap());
+            }
+        });
+        let rows = read(&path).unwrap();
+        assert_eq!(rows.len(), 12, "no row lost");
+        assert!(rows.iter().any(|r| r.run_dir == "runs/a,b"), "commas are quoted");
+        // A file whose last line lacks its newline gets the new row on a line of its own.
+        let text = std::fs::read_to_string(&path).unwrap();
+        std::fs::write(&path, text.trim_end()).unwrap();
+        append(&path, &row(99)).unwrap();
+        assert_eq!(read(&path).unwrap().len(), 13);
+        // A file that does not parse is refused and left as it was.
+        std::fs::write(&path, b"garbage\n").unwrap();
+        assert!(append(&path, &row(1)).is_err());
+        assert_eq!(std::fs::read(&path).unwrap(), b"garbage\n");
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }
