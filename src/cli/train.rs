@@ -18,7 +18,7 @@ use super::BadInput;
     after_help = "Examples:\n  roadtest collect --out data/demos\n  roadtest train --config training/configs/compact.toml\n  roadtest train --config training/configs/compact.toml --export policies/bundled\n  roadtest train --config training/configs/seed.toml --steps 50 --out runs/train/seed-smoke"
 )]
 pub struct TrainArgs {
-    /// A training configuration (TOML: [data], [model], [train]).
+    /// A training configuration (TOML: `[data]`, `[model]`, `[train]`).
     #[arg(long)]
     config: PathBuf,
     /// The dataset folder (default: the config's data.dataset).

@@ -9,7 +9,7 @@
 //! | `telemetry` | F32 | [frames, 5] |
 //! | `waypoints` | F32 | [frames, 25, 3] |
 //! | `actions` | F32 | [frames, 3] (throttle, brake, steer; steer positive = right) |
-//! | `direction` | U8 | [frames] (0 left, 1 straight, 2 right; the paper's 0.08 rule) |
+//! | `direction` | U8 | `[frames]` (0 left, 1 straight, 2 right; the paper's 0.08 rule) |
 //!
 //! The file's metadata key `manifest` repeats the manifest header and row, so a
 //! recording describes itself.

@@ -1,4 +1,4 @@
-//! One episode in the loop: the closed-loop environment ([`env`]: world, sensor rig,
+//! One episode in the loop: the closed-loop environment ([`mod@env`]: world, sensor rig,
 //! observation history), the episode [`monitor`] (route progress and errors, off-road
 //! events, collisions), the [`policy`] interface and the privileged [`expert`].
 

@@ -2,11 +2,10 @@
 //! sidewalks, shoulders, the map's own road marks, grass) into a texture with a mip
 //! chain, so a far pixel reads a pre-averaged texel instead of aliasing on the markings.
 
-use tiny_skia::Pixmap;
+use tiny_skia::{FillRule, Paint, PathBuilder, Pixmap, Transform};
 
 use crate::geom::Point2;
 use crate::world::map::RoadMap;
-use crate::viz;
 
 /// Texel size of the finest level. Markings are 0.12–0.15 m wide.
 pub const TEXEL_M: f64 = 0.08;
@@ -78,7 +77,7 @@ impl GroundTexture {
                 ((y - origin.y) / texel) as f32,
             )
         };
-        viz::paint_road(&mut pix, map, &to_px, &lane_rgb, &|yellow| {
+        paint_road(&mut pix, map, &to_px, &lane_rgb, &|yellow| {
             if yellow {
                 [222, 178, 36]
             } else {
@@ -188,3 +187,103 @@ impl GroundTexture {
         self.levels.iter().map(|l| l.rgba.len() * 4).sum()
     }
 }
+/// Fill every lane (non-driving first, junction lanes on top) and every road-mark piece
+/// into `pix`; `to_px` maps world metres to pixels. Shared by the map pictures and the
+/// camera's ground texture, so both show the same road.
+pub fn paint_road(
+    pix: &mut Pixmap,
+    map: &RoadMap,
+    to_px: &dyn Fn(f64, f64) -> (f32, f32),
+    lane_rgb: &dyn Fn(xodr::LaneType, bool) -> [u8; 3],
+    mark_rgb: &dyn Fn(bool) -> [u8; 3],
+) {
+    let net = map.network();
+    let junction_lanes: std::collections::HashSet<xodr::LaneId> = map
+        .lanes()
+        .iter()
+        .filter(|l| l.in_junction())
+        .map(|l| l.id)
+        .collect();
+    // Non-driving lanes first, so driving lanes (and junction overlaps) sit on top.
+    let mut order: Vec<&xodr::Lane> = net.lanes().iter().collect();
+    order.sort_by_key(|l| {
+        (
+            l.kind == xodr::LaneType::Driving,
+            junction_lanes.contains(&l.id),
+        )
+    });
+    for lane in order {
+        let pts = lane.center.points();
+        let tans = lane.center.tangents();
+        if pts.len() < 2 {
+            continue;
+        }
+        let half = |i: usize| {
+            0.5 * lane
+                .widths
+                .get(i)
+                .or(lane.widths.last())
+                .copied()
+                .unwrap_or(lane.width)
+        };
+        let mut pb = PathBuilder::new();
+        let edge = |i: usize, side: f32| {
+            let (p, t) = (pts[i], tans[i]);
+            to_px(
+                (p.x - t.y * side * half(i)) as f64,
+                (p.y + t.x * side * half(i)) as f64,
+            )
+        };
+        let (x, y) = edge(0, 1.0);
+        pb.move_to(x, y);
+        for i in 1..pts.len() {
+            let (x, y) = edge(i, 1.0);
+            pb.line_to(x, y);
+        }
+        for i in (0..pts.len()).rev() {
+            let (x, y) = edge(i, -1.0);
+            pb.line_to(x, y);
+        }
+        pb.close();
+        if let Some(path) = pb.finish() {
+            let rgb = lane_rgb(lane.kind, junction_lanes.contains(&lane.id));
+            pix.fill_path(
+                &path,
+                &solid(rgb),
+                FillRule::Winding,
+                Transform::identity(),
+                None,
+            );
+        }
+    }
+    for mark in net.road_marks() {
+        for line in &mark.lines {
+            let rgb = mark_rgb(line.color.eq_ignore_ascii_case("yellow"));
+            let p = solid(rgb);
+            for quad in &line.pieces {
+                let mut pb = PathBuilder::new();
+                for (k, c) in quad.iter().enumerate() {
+                    let (x, y) = to_px(c.x as f64, c.y as f64);
+                    if k == 0 {
+                        pb.move_to(x, y)
+                    } else {
+                        pb.line_to(x, y)
+                    }
+                }
+                pb.close();
+                if let Some(path) = pb.finish() {
+                    pix.fill_path(&path, &p, FillRule::Winding, Transform::identity(), None);
+                }
+            }
+        }
+    }
+}
+
+/// An opaque anti-aliased paint.
+fn solid(rgb: [u8; 3]) -> Paint<'static> {
+    let mut p = Paint::default();
+    p.set_color_rgba8(rgb[0], rgb[1], rgb[2], 255);
+    p.anti_alias = true;
+    p
+}
+

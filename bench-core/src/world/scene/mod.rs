@@ -7,7 +7,7 @@ mod props;
 
 use std::sync::OnceLock;
 
-pub use ground::{GroundTexture, TEXEL_M};
+pub use ground::{GroundTexture, TEXEL_M, paint_road};
 pub use props::{Prop, PropBox, PropGrid, PropKind, place_props};
 
 use crate::world::map::RoadMap;

@@ -1,6 +1,6 @@
 //! The paper's sensor rig, rendered from a [`crate::world::scene::Scene`] and a vehicle frame:
 //! the RGB camera (CPU rasteriser + ray-cast ground), the 32-channel LiDAR, and the
-//! ground texture they share. Encoding into the contract's arrays is [`crate::obs`]'s job.
+//! ground texture they share. Encoding into the contract's arrays is [`crate::contract::encode`]'s job.
 
 mod camera;
 mod lidar;
