@@ -78,6 +78,17 @@ fn collections_are_deterministic_resumable_and_respect_quotas() {
     assert_eq!(refused.status.code(), Some(2));
     assert!(collect(&a, &["--resume"]).status.success());
     assert!(files(&a) == fa);
+    // A recording truncated on disk is not kept on resume: it is collected again, to the
+    // same bytes.
+    let victim = std::fs::read_dir(a.join("recordings"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| p.extension().is_some_and(|x| x == "safetensors"))
+        .unwrap();
+    let bytes = std::fs::read(&victim).unwrap();
+    std::fs::write(&victim, &bytes[..bytes.len() / 2]).unwrap();
+    assert!(collect(&a, &["--resume"]).status.success());
+    assert!(files(&a) == fa, "the damaged recording was collected again");
     // A quota of one capture per maneuver.
     assert!(collect(&q, &["--quota", "1"]).status.success());
     let rows = std::fs::read_to_string(q.join("manifest.csv")).unwrap();

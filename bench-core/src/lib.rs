@@ -33,5 +33,15 @@ pub mod geom;
 pub mod seed;
 pub mod viz;
 
+/// The message of a caught panic (what `panic!` was given, where it was text): a policy
+/// or an importer that panics fails its episode or its file, never the run.
+pub fn panic_text(panic: &Box<dyn std::any::Any + Send>) -> String {
+    panic
+        .downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| panic.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "no message".into())
+}
+
 #[cfg(test)]
 mod testutil;

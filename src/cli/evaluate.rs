@@ -101,7 +101,9 @@ fn parse_threshold(s: &str) -> Result<(String, f64), String> {
     let v: f64 = v
         .trim()
         .parse()
-        .map_err(|_| format!("{v:?} is not a number"))?;
+        .ok()
+        .filter(|x: &f64| x.is_finite())
+        .ok_or_else(|| format!("{v:?} is not a finite number"))?;
     Ok((k, v))
 }
 
@@ -140,18 +142,29 @@ pub fn load_protocol(ctx: &Context, name: &str) -> Result<(Protocol, PathBuf, St
     Ok((protocol, path, bench_core::fsutil::sha256_hex(&bytes)))
 }
 
-/// The protocol's towns as (name, map-name-or-path) pairs.
-fn town_list(protocol: &Protocol, maps_dir: Option<&Path>) -> Result<Vec<(String, String)>> {
+/// The protocol's towns as (name, built-in name or map path) pairs. A map path in the
+/// protocol resolves against the protocol file's folder; a town is named by its built-in
+/// name or its file stem, and no name may appear twice.
+fn town_list(
+    protocol: &Protocol,
+    protocol_file: &Path,
+    maps_dir: Option<&Path>,
+) -> Result<Vec<(String, String)>> {
+    let base = protocol_file.parent().unwrap_or(Path::new(""));
     let mut out: Vec<(String, String)> = protocol
         .protocol
         .towns
         .iter()
         .map(|t| {
-            let name = Path::new(t)
+            if !super::towns::is_map_path(t) {
+                return (t.clone(), t.clone());
+            }
+            let path = base.join(t);
+            let name = path
                 .file_stem()
                 .map(|s| s.to_string_lossy().into_owned())
                 .unwrap_or_else(|| t.clone());
-            (name, t.clone())
+            (name, path.display().to_string())
         })
         .collect();
     if protocol.protocol.towns_from_maps_dir {
@@ -181,6 +194,15 @@ fn town_list(protocol: &Protocol, maps_dir: Option<&Path>) -> Result<Vec<(String
             out.push((name, f.display().to_string()));
         }
     }
+    let mut names: Vec<&str> = out.iter().map(|(n, _)| n.as_str()).collect();
+    names.sort();
+    if let Some(w) = names.windows(2).find(|w| w[0] == w[1]) {
+        bail!(BadInput(format!(
+            "{}: key `protocol.towns`: town {} appears twice (a built-in name and a map file's stem count alike)",
+            protocol_file.display(),
+            w[0]
+        )));
+    }
     Ok(out)
 }
 
@@ -205,7 +227,7 @@ fn plan(ctx: &Context, args: &EvaluateArgs) -> Result<Plan> {
         policies::load(&args.policy, &vehicle, args.engine).map_err(|e| BadInput(e.to_string()))?;
     // Build one instance now: a policy that cannot load fails before any episode.
     (policy.factory)().map_err(|e| BadInput(format!("{}: {e}", args.policy)))?;
-    let towns = town_list(&protocol, args.maps_dir.as_deref())?;
+    let towns = town_list(&protocol, &protocol_file, args.maps_dir.as_deref())?;
     let names: Vec<String> = towns.iter().map(|(n, _)| n.clone()).collect();
     let all_specs = protocol.episodes(&names);
     let shard = args.shard.unwrap_or((0, 1));
@@ -214,7 +236,18 @@ fn plan(ctx: &Context, args: &EvaluateArgs) -> Result<Plan> {
         .filter(|s| s.index % shard.1 == shard.0)
         .cloned()
         .collect();
+    let mut maps = Vec::new();
+    for (name, source) in &towns {
+        let file = super::towns::map_file(ctx, source)?;
+        let bytes = std::fs::read(&file)
+            .map_err(|e| BadInput(format!("{}: cannot read: {e}", file.display())))?;
+        maps.push((name.clone(), bench_core::fsutil::sha256_hex(&bytes)));
+    }
     let id = RunIdentity {
+        suite_version: env!("CARGO_PKG_VERSION").to_string(),
+        contract: bench_core::contract::NAME.to_string(),
+        vehicle_sha256: bench_core::fsutil::sha256_hex(format!("{vehicle:?}").as_bytes()),
+        maps,
         protocol_name: protocol.protocol.name.clone(),
         protocol_file: protocol_file.display().to_string(),
         protocol_sha256: protocol_sha,
@@ -229,9 +262,13 @@ fn plan(ctx: &Context, args: &EvaluateArgs) -> Result<Plan> {
             .filter(|c| c.is_ascii_digit())
             .collect();
         let name = format!("{}-{}-{}", protocol.protocol.name, policy.name, &stamp[..14]);
-        PathBuf::from("runs").join(name)
+        PathBuf::from("runs").join(path_safe(&name))
     });
-    let jobs = super::jobs_or_all_cores(args.jobs).max(1);
+    // More workers than episodes only start idle threads.
+    let jobs = super::jobs_or_all_cores(args.jobs).clamp(1, specs.len().max(1));
+    if args.jobs.is_some_and(|j| j > jobs) {
+        eprintln!("--jobs {}: capped at {jobs}, the episodes in this shard", args.jobs.unwrap_or(0));
+    }
     Ok(Plan {
         protocol,
         policy,
@@ -267,17 +304,16 @@ fn check_resume(plan: &Plan, resume: bool) -> Result<()> {
         )));
     }
     let (old, old_shard) = rundir::read_run_toml(out)?;
-    let same = old.protocol_sha256 == plan.id.protocol_sha256
-        && old.policy_sha256 == plan.id.policy_sha256
-        && old_shard == format!("{}/{}", plan.shard.0, plan.shard.1);
-    if !same {
+    let mut differs = old.differences(&plan.id);
+    let shard = format!("{}/{}", plan.shard.0, plan.shard.1);
+    if old_shard != shard {
+        differs.push(format!("shard ({old_shard} vs {shard})"));
+    }
+    if !differs.is_empty() {
         bail!(BadInput(format!(
-            "--resume: {} was run with protocol {} ({}), policy {} ({}), shard {old_shard}; this command differs",
+            "--resume: {} holds another run than this command would make: {} differ",
             out.display(),
-            old.protocol_name,
-            &old.protocol_sha256[..12.min(old.protocol_sha256.len())],
-            old.policy_name,
-            old.policy_sha256,
+            differs.join(", ")
         )));
     }
     Ok(())
@@ -285,8 +321,11 @@ fn check_resume(plan: &Plan, resume: bool) -> Result<()> {
 
 pub fn run(ctx: &Context, args: EvaluateArgs) -> Result<ExitCode> {
     let plan = plan(ctx, &args)?;
-    check_resume(&plan, args.resume)?;
     rundir::create(&plan.out)?;
+    // One writer per run directory: a second evaluation into the same --out is refused
+    // while this one runs.
+    let _lock = rundir::lock(&plan.out)?;
+    check_resume(&plan, args.resume)?;
     let names: Vec<String> = plan.towns.iter().map(|(n, _)| n.clone()).collect();
     rundir::write_run_toml(
         &plan.out,
@@ -298,7 +337,6 @@ pub fn run(ctx: &Context, args: EvaluateArgs) -> Result<ExitCode> {
             seeds: &plan.protocol.protocol.seeds,
             towns: &names,
             policy_spec: &args.policy,
-            contract: bench_core::contract::NAME,
             git_revision: &super::git_revision(),
         },
     )?;
@@ -328,7 +366,23 @@ pub fn run(ctx: &Context, args: EvaluateArgs) -> Result<ExitCode> {
         plan.out.display()
     );
     write_extras(&args, &plan, &report)?;
-    Ok(check_thresholds(report.overall(), &args.fail_under))
+    check_thresholds(report.overall(), &args.fail_under)
+}
+
+/// `name` as one safe path component: letters, digits, `.`, `_` and `-`; anything else
+/// (a separator, `..`) becomes `_`.
+fn path_safe(name: &str) -> String {
+    let s: String = name
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.') {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    s.trim_start_matches('.').replace("..", "_")
 }
 
 /// What this invocation ran.
@@ -423,20 +477,25 @@ fn write_extras(args: &EvaluateArgs, plan: &Plan, report: &eval::RunReport) -> R
     Ok(())
 }
 
-fn check_thresholds(overall: &Aggregate, thresholds: &[(String, f64)]) -> ExitCode {
+fn check_thresholds(overall: &Aggregate, thresholds: &[(String, f64)]) -> Result<ExitCode> {
     let mut failed = false;
     for (metric, min) in thresholds {
         let v = overall.estimate(metric).value;
-        if v.is_nan() || v < *min {
+        if v.is_nan() {
+            bail!(BadInput(format!(
+                "--fail-under {metric}: this protocol produces no {metric} (a recovery rate needs a recovery protocol)"
+            )));
+        }
+        if v < *min {
             eprintln!("fail-under: {metric} = {v:.4} is below {min}");
             failed = true;
         } else {
             eprintln!("fail-under: {metric} = {v:.4} >= {min}: ok");
         }
     }
-    if failed {
+    Ok(if failed {
         ExitCode::from(1)
     } else {
         ExitCode::SUCCESS
-    }
+    })
 }

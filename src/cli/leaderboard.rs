@@ -22,9 +22,18 @@ pub struct MergeArgs {
     /// Shard run directories (from evaluate --shard i/N).
     #[arg(required = true)]
     dirs: Vec<PathBuf>,
+    /// Replace a run already in --out.
+    #[arg(long)]
+    force: bool,
 }
 
 pub fn merge(ctx: &Context, args: MergeArgs) -> Result<ExitCode> {
+    if rundir::holds_run(&args.out) && !args.force {
+        bail!(BadInput(format!(
+            "{}: holds a run already; pass --force to replace it, or choose another --out",
+            args.out.display()
+        )));
+    }
     let (first, records) = rundir::join_shards(&args.dirs)?;
     let (protocol, _, sha) = load_protocol(ctx, &first.protocol_file)?;
     if sha != first.protocol_sha256 {
@@ -33,6 +42,10 @@ pub fn merge(ctx: &Context, args: MergeArgs) -> Result<ExitCode> {
             first.protocol_file
         )));
     }
+    rundir::create(&args.out)?;
+    let _lock = rundir::lock(&args.out)?;
+    // Replaced whole: no episode of an earlier run may survive in the directory.
+    let _ = std::fs::remove_dir_all(args.out.join(rundir::EPISODES_DIR));
     rundir::create(&args.out)?;
     for r in &records {
         rundir::write_episode(&args.out, r)?;
@@ -49,7 +62,6 @@ pub fn merge(ctx: &Context, args: MergeArgs) -> Result<ExitCode> {
             seeds: &protocol.protocol.seeds,
             towns: &towns,
             policy_spec: &format!("merged from {} shards", args.dirs.len()),
-            contract: bench_core::contract::NAME,
             git_revision: &super::git_revision(),
         },
     )?;

@@ -81,28 +81,43 @@ pub fn builtins(ctx: &Context) -> Result<Vec<BuiltinTown>> {
     towns::builtin_towns(&ctx.towns_dir()).map_err(Into::into)
 }
 
+/// Whether `name_or_path` names a map file (it holds a path separator or ends in
+/// `.xodr`) rather than a built-in town. The two never shadow each other: a file in the
+/// working directory called `town-b` is not the built-in town-b, and `town-b.xodr` is a file.
+pub fn is_map_path(name_or_path: &str) -> bool {
+    name_or_path.contains('/') || name_or_path.contains('\\') || name_or_path.ends_with(".xodr")
+}
+
+/// The OpenDRIVE file of a built-in town name or a map path.
+pub fn map_file(ctx: &Context, name_or_path: &str) -> Result<PathBuf> {
+    if is_map_path(name_or_path) {
+        let path = PathBuf::from(name_or_path);
+        if !path.is_file() {
+            return Err(BadInput(format!("{name_or_path}: no such map file")).into());
+        }
+        return Ok(path);
+    }
+    let towns = builtins(ctx)?;
+    match towns.iter().find(|t| t.name() == name_or_path) {
+        Some(town) => Ok(town.xodr_path.clone()),
+        None => {
+            let known: Vec<&str> = towns.iter().map(BuiltinTown::name).collect();
+            Err(BadInput(format!(
+                "{name_or_path}: not a built-in town (built-in: {}); name a map file by its path or its .xodr ending",
+                known.join(", ")
+            ))
+            .into())
+        }
+    }
+}
+
 /// A built-in town name or a path to an OpenDRIVE file.
 pub fn resolve_map(ctx: &Context, name_or_path: &str) -> Result<RoadMap> {
     resolve_map_with(ctx, name_or_path, true)
 }
 
 fn resolve_map_with(ctx: &Context, name_or_path: &str, repair: bool) -> Result<RoadMap> {
-    let path = Path::new(name_or_path);
-    if !path.exists() {
-        let towns = builtins(ctx)?;
-        if let Some(town) = towns.iter().find(|t| t.name() == name_or_path) {
-            return Ok(RoadMap::from_file_with(&town.xodr_path, repair)?);
-        }
-        if path.extension().is_none() {
-            let known: Vec<&str> = towns.iter().map(BuiltinTown::name).collect();
-            return Err(BadInput(format!(
-                "{name_or_path}: no such map file and no built-in town of that name (built-in: {})",
-                known.join(", ")
-            ))
-            .into());
-        }
-    }
-    Ok(RoadMap::from_file_with(path, repair)?)
+    Ok(RoadMap::from_file_with(&map_file(ctx, name_or_path)?, repair)?)
 }
 
 fn list(ctx: &Context) -> Result<ExitCode> {

@@ -36,6 +36,9 @@ pub struct TrainArgs {
     /// Validation windows run through the evaluation engine for the export parity check.
     #[arg(long, default_value_t = 64)]
     parity_windows: usize,
+    /// Replace a training run already in --out.
+    #[arg(long)]
+    force: bool,
 }
 
 pub fn run(args: TrainArgs) -> Result<ExitCode> {
@@ -59,6 +62,13 @@ pub fn run(args: TrainArgs) -> Result<ExitCode> {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("runs/train").join(&name));
+    if out.join("metrics.csv").exists() && !args.force {
+        return Err(BadInput(format!(
+            "{}: holds a training run already; pass --force to replace it, or choose another --out",
+            out.display()
+        ))
+        .into());
+    }
     std::fs::create_dir_all(&out).with_context(|| format!("{}: cannot create", out.display()))?;
     let t_load = Instant::now();
     let prepared: Prepared = train::prepare(&cfg, &dataset_dir).map_err(BadInput)?;

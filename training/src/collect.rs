@@ -111,9 +111,18 @@ pub fn collect_town(
     let mut spawns = scene.map.spawn_points(&SpawnRules::default());
     spawns.truncate(cfg.max_spawns.unwrap_or(usize::MAX));
     let mut outcomes: BTreeMap<usize, SpawnOutcome> = BTreeMap::new();
-    // Resume: rows already on disk are settled.
+    // Resume: rows already on disk are settled, once their recording reads back whole (a
+    // truncated or corrupt file is removed and collected again).
     for sp in &spawns {
-        if let Some(row) = dataset::read_row(out, town, sp.index)? {
+        let row = dataset::read_row(out, town, sp.index)?
+            .filter(|row| match crate::batch::load_recording(out, row) {
+                Ok(_) => true,
+                Err(_) => {
+                    dataset::remove_recording(out, &row.recording);
+                    false
+                }
+            });
+        if let Some(row) = row {
             outcomes.insert(
                 sp.index,
                 SpawnOutcome {

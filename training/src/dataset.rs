@@ -248,6 +248,13 @@ pub fn commit_candidate(out: &Path, candidate: &Path, row: &ManifestRow) -> Resu
         .map_err(|e| format!("{}: cannot write: {e}", row_path.display()))
 }
 
+/// Remove a recording's files (a damaged one, before it is collected again).
+pub fn remove_recording(out: &Path, recording: &str) {
+    for ext in ["csv", "safetensors"] {
+        let _ = std::fs::remove_file(recording_path(out, recording, ext));
+    }
+}
+
 /// The row of a finished recording, if it exists.
 pub fn read_row(out: &Path, town: &str, spawn_index: usize) -> Result<Option<ManifestRow>, String> {
     let path = recording_path(out, &format!("{town}_{spawn_index:04}"), "csv");

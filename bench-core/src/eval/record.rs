@@ -130,6 +130,9 @@ pub struct EpisodeRecord {
     /// Derived: route completion x 0.65^collisions.
     #[serde(serialize_with = "ser_f6", skip_deserializing)]
     pub driving_score: f64,
+    /// Steps whose action lay outside the contract's ranges and was clipped before it
+    /// actuated (throttle and brake to [0, 1], steer to [-1, 1]).
+    pub clamped_steps: u64,
     /// Recovery trials: whether the car recovered (empty for route episodes).
     #[serde(serialize_with = "ser_opt_bit", deserialize_with = "de_opt_bit")]
     pub recovered: Option<bool>,

@@ -52,9 +52,14 @@ pub fn write_file(path: &Path, bytes: &[u8]) -> Result<(), RunError> {
     Ok(crate::fsutil::write(path, bytes)?)
 }
 
-/// What identifies a run: a resumed or merged run must agree on all of it.
+/// What identifies a run: everything that shapes an episode's result. A resumed or merged
+/// run must agree on all of it but the protocol file's path.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunIdentity {
+    /// The suite's version.
+    pub suite_version: String,
+    /// The observation contract fed to the policy.
+    pub contract: String,
     /// The protocol's name.
     pub protocol_name: String,
     /// The protocol file as given.
@@ -67,8 +72,54 @@ pub struct RunIdentity {
     pub policy_sha256: String,
     /// The engine that ran it (`tract`, `onnxruntime`, `builtin`).
     pub engine: String,
+    /// SHA-256 of the vehicle spec.
+    pub vehicle_sha256: String,
+    /// Each town and the SHA-256 of its map file's bytes, in protocol order.
+    pub maps: Vec<(String, String)>,
     /// Episodes in the whole protocol (all shards).
     pub episodes_total: usize,
+}
+
+impl RunIdentity {
+    /// What differs between two identities, by name (the protocol file's path is not part
+    /// of a run's identity: the same file may sit elsewhere on another machine).
+    pub fn differences(&self, other: &Self) -> Vec<String> {
+        let mut d = Vec::new();
+        let mut check = |what: &str, a: &str, b: &str| {
+            if a != b {
+                d.push(format!("{what} ({a} vs {b})"));
+            }
+        };
+        check("suite version", &self.suite_version, &other.suite_version);
+        check("contract", &self.contract, &other.contract);
+        check("protocol", &self.protocol_sha256, &other.protocol_sha256);
+        check("policy", &self.policy_sha256, &other.policy_sha256);
+        check("engine", &self.engine, &other.engine);
+        check("vehicle", &self.vehicle_sha256, &other.vehicle_sha256);
+        // Compared by town name: run.toml keeps its maps table in name order.
+        let sorted = |m: &[(String, String)]| {
+            let mut m = m.to_vec();
+            m.sort();
+            m
+        };
+        let (mine, theirs) = (sorted(&self.maps), sorted(&other.maps));
+        let names = |m: &[(String, String)]| m.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>();
+        check(
+            "towns",
+            &names(&mine).join(", "),
+            &names(&theirs).join(", "),
+        );
+        for ((town, a), (_, b)) in mine.iter().zip(&theirs) {
+            check(&format!("map {town}"), a, b);
+        }
+        if self.episodes_total != other.episodes_total {
+            d.push(format!(
+                "episodes ({} vs {})",
+                self.episodes_total, other.episodes_total
+            ));
+        }
+        d
+    }
 }
 
 /// Provenance written to `run.toml`.
@@ -87,8 +138,6 @@ pub struct Provenance<'a> {
     pub towns: &'a [String],
     /// The policy as the user named it.
     pub policy_spec: &'a str,
-    /// The observation contract the run fed the policy.
-    pub contract: &'a str,
     /// The source revision of the program that ran (the caller knows it).
     pub git_revision: &'a str,
 }
@@ -136,9 +185,14 @@ pub fn write_run_toml(dir: &Path, p: &Provenance) -> Result<(), RunError> {
     let id = p.id;
     let seeds: Vec<String> = p.seeds.iter().map(|s| s.to_string()).collect();
     let towns: Vec<String> = p.towns.iter().map(|t| q(t)).collect();
+    let maps: Vec<String> = id
+        .maps
+        .iter()
+        .map(|(t, sha)| format!("{} = {}", q(t), q(sha)))
+        .collect();
     let text = format!(
-        "# Provenance of this run (written by roadtest evaluate).\n[run]\nsuite_version = {}\ngit_revision = {}\ncreated_utc = {}\nhost = {}\njobs = {}\nshard = {}\nepisodes_in_shard = {}\n\n[protocol]\nname = {}\nfile = {}\nsha256 = {}\nepisodes_total = {}\nseeds = [{}]\ntowns = [{}]\nobservation_contract = {}\n\n[policy]\nname = {}\nspec = {}\nsha256 = {}\nengine = {}\n",
-        q(env!("CARGO_PKG_VERSION")),
+        "# Provenance of this run (written by roadtest evaluate).\n[run]\nsuite_version = {}\ngit_revision = {}\ncreated_utc = {}\nhost = {}\njobs = {}\nshard = {}\nepisodes_in_shard = {}\n\n[protocol]\nname = {}\nfile = {}\nsha256 = {}\nepisodes_total = {}\nseeds = [{}]\ntowns = [{}]\nobservation_contract = {}\nmaps = {{ {} }}\n\n[policy]\nname = {}\nspec = {}\nsha256 = {}\nengine = {}\n\n[vehicle]\nsha256 = {}\n",
+        q(&id.suite_version),
         q(p.git_revision),
         q(&utc_now()),
         q(&host()),
@@ -151,11 +205,13 @@ pub fn write_run_toml(dir: &Path, p: &Provenance) -> Result<(), RunError> {
         id.episodes_total,
         seeds.join(", "),
         towns.join(", "),
-        q(p.contract),
+        q(&id.contract),
+        maps.join(", "),
         q(&id.policy_name),
         q(p.policy_spec),
         q(&id.policy_sha256),
         q(&id.engine),
+        q(&id.vehicle_sha256),
     );
     write_file(&dir.join(RUN_FILE), text.as_bytes())
 }
@@ -186,8 +242,28 @@ pub fn read_run_toml(dir: &Path) -> Result<(RunIdentity, String), RunError> {
     let total: usize = get("protocol", "episodes_total")?.parse().map_err(|_| {
         RunError::Invalid(format!("{shown}: protocol.episodes_total is not a count"))
     })?;
+    let table = t
+        .get("protocol")
+        .and_then(|p| p.get("maps"))
+        .and_then(|m| m.as_table())
+        .ok_or_else(|| {
+            RunError::Invalid(format!(
+                "{shown}: missing protocol.maps (a run of an older roadtest: run it again)"
+            ))
+        })?;
+    let mut maps: Vec<(String, String)> = Vec::new();
+    for (town, sha) in table {
+        let sha = sha.as_str().ok_or_else(|| {
+            RunError::Invalid(format!("{shown}: protocol.maps.{town} is not a string"))
+        })?;
+        maps.push((town.clone(), sha.to_string()));
+    }
     Ok((
         RunIdentity {
+            suite_version: get("run", "suite_version")?,
+            contract: get("protocol", "observation_contract")?,
+            vehicle_sha256: get("vehicle", "sha256")?,
+            maps,
             protocol_name: get("protocol", "name")?,
             protocol_file: get("protocol", "file")?,
             protocol_sha256: get("protocol", "sha256")?,
@@ -281,11 +357,13 @@ pub fn join_shards(dirs: &[PathBuf]) -> Result<(RunIdentity, Vec<EpisodeRecord>)
     let mut records = Vec::new();
     for dir in dirs {
         let (id, shard) = read_run_toml(dir)?;
-        if id.protocol_sha256 != first.protocol_sha256 || id.policy_sha256 != first.policy_sha256 {
+        let differs = first.differences(&id);
+        if !differs.is_empty() {
             return Err(RunError::Invalid(format!(
-                "{}: shard {shard} is of another protocol or policy than {}",
+                "{}: shard {shard} is not of the same run as {}: {} differ",
                 dir.display(),
-                first_dir.display()
+                first_dir.display(),
+                differs.join(", ")
             )));
         }
         records.extend(read_episodes(dir)?);
@@ -307,6 +385,31 @@ pub fn join_shards(dirs: &[PathBuf]) -> Result<(RunIdentity, Vec<EpisodeRecord>)
         )));
     }
     Ok((first, records))
+}
+
+/// An exclusive lock on run directory `dir` (its `.lock` file), held until dropped: a
+/// second writer into the same directory is refused rather than mixing two runs.
+pub fn lock(dir: &Path) -> Result<std::fs::File, RunError> {
+    let path = dir.join(".lock");
+    let file = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&path)
+        .map_err(io(&path, "create"))?;
+    match file.try_lock() {
+        Ok(()) => Ok(file),
+        Err(std::fs::TryLockError::WouldBlock) => Err(RunError::Invalid(format!(
+            "{}: another roadtest process is writing this run directory",
+            dir.display()
+        ))),
+        Err(std::fs::TryLockError::Error(e)) => Err(io(&path, "lock")(e)),
+    }
+}
+
+/// Whether `dir` holds a run already (its `run.toml`).
+pub fn holds_run(dir: &Path) -> bool {
+    dir.join(RUN_FILE).exists()
 }
 
 /// Create `dir/episodes/`.

@@ -20,6 +20,7 @@ use crate::world::map::RoadMap;
 use crate::episode::monitor::Monitor;
 use crate::world::map::RoutePath;
 use crate::episode::policy::{Action, Observation, Policy};
+use crate::panic_text;
 use crate::world::routes::{RouteCase, route_set};
 use crate::world::sim::VehicleSpec;
 use crate::world::scene::Scene;
@@ -90,10 +91,17 @@ pub fn start_pose(protocol: &Protocol, path: &RoutePath, spec: &EpisodeSpec) -> 
     StartPerturbation::draw(&mut rng).apply(&base)
 }
 
-/// The policy's action for `observation`, or why it has none: an error, the wrong
-/// number of actions, or a value that is not finite.
+/// The policy's action for `observation`, or why it has none: an error, a panic, the
+/// wrong number of actions, or a value that is not finite. A policy's failure ends its
+/// episode, never the run.
 fn next_action(policy: &mut dyn Policy, observation: &Observation) -> Result<Action, String> {
-    let actions = policy.act(&[observation]).map_err(|e| e.to_string())?;
+    let acted = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        policy.act(&[observation])
+    }));
+    let actions = match acted {
+        Ok(result) => result.map_err(|e| e.to_string())?,
+        Err(panic) => return Err(format!("the policy panicked: {}", panic_text(&panic))),
+    };
     let [action] = actions[..] else {
         return Err(format!(
             "the policy returned {} actions for a batch of 1",
@@ -157,6 +165,9 @@ pub fn run_episode(
                 break;
             }
         };
+        if action != action.clipped() {
+            rec.clamped_steps += 1;
+        }
         let step = env.step(&action);
         for &(_, kind) in &step.collisions {
             *rec.collisions_with(CollisionKind::from(kind)) += 1;

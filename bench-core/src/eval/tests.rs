@@ -296,6 +296,64 @@ fn the_episode_columns_are_the_record_fields() {
     let header = record::episode_header();
     assert_eq!(
         header,
-        "episode,protocol,town,condition,route,seed,dy_m,dpsi_deg,steps,duration_s,route_length_m,progress_m,route_completion,distance_km,collisions,collisions_building,collisions_wall,collisions_pole,collisions_tree,off_road_events,interventions,interventions_collision,interventions_off_road,interventions_stuck,interventions_deviation,collisions_per_km,off_road_events_per_km,interventions_per_km,autonomy,driving_score,recovered,time_to_recover_s,outcome,failure_reason"
+        "episode,protocol,town,condition,route,seed,dy_m,dpsi_deg,steps,duration_s,route_length_m,progress_m,route_completion,distance_km,collisions,collisions_building,collisions_wall,collisions_pole,collisions_tree,off_road_events,interventions,interventions_collision,interventions_off_road,interventions_stuck,interventions_deviation,collisions_per_km,off_road_events_per_km,interventions_per_km,autonomy,driving_score,clamped_steps,recovered,time_to_recover_s,outcome,failure_reason"
     );
+}
+
+/// Panics on its third call, or returns out-of-range actions.
+struct Wild {
+    calls: usize,
+    panic: bool,
+}
+
+impl Policy for Wild {
+    fn name(&self) -> String {
+        "wild".into()
+    }
+    fn inputs(&self) -> Inputs {
+        Inputs::NONE
+    }
+    fn reset(&mut self, _slot: usize) {}
+    fn act(&mut self, batch: &[&Observation]) -> Result<Vec<Action>, PolicyError> {
+        self.calls += 1;
+        if self.panic && self.calls == 3 {
+            panic!("index out of bounds: the len is 3 but the index is 7");
+        }
+        Ok(vec![
+            Action {
+                throttle: 5.0,
+                brake: 0.0,
+                steer: -9.0
+            };
+            batch.len()
+        ])
+    }
+}
+
+#[test]
+fn a_panicking_policy_fails_its_episode_and_clamped_actions_are_counted() {
+    let p = Protocol::from_toml("t.toml", ROUTES).unwrap();
+    let t = town(&p);
+    let specs = p.episodes(&["t".into()]);
+    let mut panicky = Wild {
+        calls: 0,
+        panic: true,
+    };
+    let rec = run_episode(&p, &t, &specs[0], &mut panicky, &VehicleSpec::default());
+    assert_eq!(rec.outcome, Outcome::PolicyFailure);
+    assert!(
+        rec.failure_reason.contains("panicked") && rec.failure_reason.contains("index out of bounds"),
+        "{}",
+        rec.failure_reason
+    );
+    assert_eq!(rec.steps, 2, "what was driven before the panic is kept");
+    let mut wild = Wild {
+        calls: 0,
+        panic: false,
+    };
+    let rec = run_episode(&p, &t, &specs[0], &mut wild, &VehicleSpec::default());
+    assert!(rec.steps > 0);
+    assert_eq!(rec.clamped_steps, rec.steps, "every action was out of range");
+    let rec = run_episode(&p, &t, &specs[0], &mut expert(), &VehicleSpec::default());
+    assert_eq!(rec.clamped_steps, 0, "the expert stays in range");
 }

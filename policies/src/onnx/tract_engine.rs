@@ -59,7 +59,7 @@ impl TractEngine {
         }
         // Check names and shapes before asking tract to type the graph, so a mismatch
         // reads as a contract error rather than an inference failure.
-        super::OnnxPolicy::check_io(m, &inputs, &outputs)?;
+        let (_, action_output) = super::OnnxPolicy::check_io(m, &inputs, &outputs)?;
         for (i, d) in inputs.iter().enumerate() {
             let contract = m.contract_input_for(&d.name).expect("checked");
             let mut shape = vec![1usize];
@@ -68,9 +68,12 @@ impl TractEngine {
                 .set_input_fact(i, f32::fact(shape).into())
                 .map_err(|e| format!("{path}: input {:?}: {e}", d.name))?;
         }
-        let plan = model
+        let typed = model
             .into_optimized()
-            .and_then(|t| t.into_runnable())
+            .map_err(|e| format!("{path}: tract cannot run this model: {e}"))?;
+        check_typed_output(&path, &typed, action_output, &outputs[action_output].name)?;
+        let plan = typed
+            .into_runnable()
             .map_err(|e| format!("{path}: tract cannot run this model: {e}"))?;
         let state = TypedSimpleState::new(&plan).map_err(|e| format!("{path}: {e}"))?;
         let _: Arc<TypedSimplePlan> = plan;
@@ -80,6 +83,33 @@ impl TractEngine {
             state,
         })
     }
+}
+
+/// The action output as tract types it at batch 1: float32 `[1, 3]`, checked before the
+/// first episode (a declared `[B, 2]` would otherwise fail every episode at run time).
+fn check_typed_output(
+    path: &str,
+    typed: &TypedModel,
+    ix: usize,
+    name: &str,
+) -> Result<(), String> {
+    let fact = typed
+        .output_fact(ix)
+        .map_err(|e| format!("{path}: output {name:?}: {e}"))?;
+    if fact.datum_type != f32::datum_type() {
+        return Err(format!(
+            "{path}: output {name:?} is {:?}; the contract expects float32 [B, 3]",
+            fact.datum_type
+        ));
+    }
+    if let Some(dims) = fact.shape.as_concrete()
+        && dims != [1, bench_core::contract::ACTION_WIDTH]
+    {
+        return Err(format!(
+            "{path}: output {name:?} has shape {dims:?} at batch 1; the contract expects [B, 3]"
+        ));
+    }
+    Ok(())
 }
 
 impl Engine for TractEngine {
@@ -97,7 +127,12 @@ impl Engine for TractEngine {
                 .map_err(|e| e.to_string())?;
             values.push(Tensor::from(array).into());
         }
-        let out = self.state.run(values).map_err(|e| format!("tract: {e}"))?;
+        // A model can fail inside tract at run time (an index out of bounds, say); that
+        // fails the episode, never the run.
+        let state = &mut self.state;
+        let out = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| state.run(values)))
+            .map_err(|panic| format!("tract panicked: {}", bench_core::panic_text(&panic)))?
+            .map_err(|e| format!("tract: {e}"))?;
         out.iter()
             .map(|v| {
                 let view = v

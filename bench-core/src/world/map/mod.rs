@@ -40,6 +40,10 @@ pub struct LanePoint {
     pub s_m: f64,
 }
 
+/// How far from the origin a map's lanes may lie, metres: a city is tens of kilometres
+/// across; a road at 1e30 is a corrupt or mis-scaled file.
+pub const MAX_COORD_M: f64 = 100_000.0;
+
 /// Why a map could not be used.
 #[derive(Debug, thiserror::Error)]
 pub enum MapError {
@@ -58,6 +62,23 @@ pub enum MapError {
         path: String,
         /// What the importer said.
         message: String,
+    },
+    /// A road lies where the simulator cannot put it (not finite, or beyond
+    /// [`MAX_COORD_M`] of the origin).
+    #[error(
+        "{path}: road {road} has lane geometry at ({x}, {y}) m, beyond the +-{limit_m} m the simulator supports (a corrupt or mis-scaled map)"
+    )]
+    Geometry {
+        /// The map file.
+        path: String,
+        /// The road's OpenDRIVE id.
+        road: String,
+        /// The offending point's x, metres.
+        x: f64,
+        /// The offending point's y, metres.
+        y: f64,
+        /// The bound, metres.
+        limit_m: f64,
     },
     /// Nothing to drive on.
     #[error(
@@ -203,11 +224,20 @@ impl RoadMap {
         } else {
             (xml.to_owned(), Vec::new())
         };
-        let (net, provenance) =
-            xodr::load_str_with_provenance(&fixed).map_err(|e| MapError::Import {
+        // The importer is a young crate: a document it panics on is a bad map, not a
+        // crashed run.
+        let loaded = std::panic::catch_unwind(|| xodr::load_str_with_provenance(&fixed))
+            .map_err(|panic| MapError::Import {
                 path: source.to_owned(),
-                message: e.to_string(),
+                message: format!(
+                    "the OpenDRIVE importer failed: {}",
+                    crate::panic_text(&panic)
+                ),
             })?;
+        let (net, provenance) = loaded.map_err(|e| MapError::Import {
+            path: source.to_owned(),
+            message: e.to_string(),
+        })?;
         let warnings = provenance
             .warnings
             .iter()
@@ -229,6 +259,7 @@ impl RoadMap {
             junctions: provenance.junctions.len(),
             net,
         };
+        map.check_geometry()?;
         map.build_lanes();
         if map.lanes.is_empty() {
             return Err(MapError::NoDrivingLanes {
@@ -368,6 +399,32 @@ impl RoadMap {
         out
     }
     /// Axis-aligned bounds of all lanes' centrelines: (min, max).
+    /// Every lane point finite and within [`MAX_COORD_M`]; else the first road that is not.
+    fn check_geometry(&self) -> Result<(), MapError> {
+        for lane in self.net.lanes() {
+            for p in lane.center.points() {
+                let (x, y) = (p.x as f64, p.y as f64);
+                if !(x.abs() <= MAX_COORD_M && y.abs() <= MAX_COORD_M) {
+                    let road = self
+                        .net
+                        .road_lane(lane.id)
+                        .and_then(|place| self.net.road(place.road))
+                        .map(|r| r.od_id().to_owned())
+                        .unwrap_or_else(|| "?".into());
+                    return Err(MapError::Geometry {
+                        path: self.source.clone(),
+                        road,
+                        x,
+                        y,
+                        limit_m: MAX_COORD_M,
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The lanes' bounding box (lower-left, upper-right corner).
     pub fn bounds(&self) -> (Point2, Point2) {
         let mut lo = Point2::new(f64::INFINITY, f64::INFINITY);
         let mut hi = Point2::new(f64::NEG_INFINITY, f64::NEG_INFINITY);

@@ -12,6 +12,8 @@ pub const TEXEL_M: f64 = 0.08;
 /// Upper bound on the finest level's texels (4 bytes each); larger maps get coarser texels.
 const MAX_TEXELS: f64 = 120e6;
 const MARGIN_M: f64 = 60.0;
+/// The longest side of the texture, texels.
+const MAX_SIDE_PX: f64 = 32_768.0;
 const LEVELS: usize = 7;
 
 fn lane_rgb(kind: xodr::LaneType, _junction: bool) -> [u8; 3] {
@@ -63,7 +65,11 @@ impl GroundTexture {
         let (lo, hi) = map.bounds();
         let origin = Point2::new(lo.x - MARGIN_M, lo.y - MARGIN_M);
         let (w_m, h_m) = (hi.x - lo.x + 2.0 * MARGIN_M, hi.y - lo.y + 2.0 * MARGIN_M);
-        let texel = TEXEL_M.max((w_m * h_m / MAX_TEXELS).sqrt());
+        // Bounded in area and in each side (a long thin map would otherwise ask for a
+        // picture wider than tiny-skia draws).
+        let texel = TEXEL_M
+            .max((w_m * h_m / MAX_TEXELS).sqrt())
+            .max(w_m.max(h_m) / MAX_SIDE_PX);
         let cols = (w_m / texel).ceil() as u32;
         let rows = (h_m / texel).ceil() as u32;
         let mut pix = Pixmap::new(cols, rows).expect("ground texture size is bounded");

@@ -1,0 +1,116 @@
+//! Bounded mutation fuzzing of the three parsers that read user files: protocol TOML,
+//! OpenDRIVE and the policy manifest. Each case takes a valid file, applies a few seeded
+//! random edits (byte flips, deletions, duplications, inserted tokens) and parses it: the
+//! parser must return — a value or an error that names the file — and never panic. The
+//! seeds are fixed, so a failure reproduces; the case counts keep the suite fast.
+
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::path::PathBuf;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+const TOKENS: &[&str] = &[
+    "=", "[", "]", "\"", "\n", "-1", "1e30", "nan", "inf", "0", "<", ">", "/>", "</road>",
+    "x=\"", "length=\"-", "[[", "{", "}", ",", "\u{0}", "\u{fffd}", "true", "9999999999999999999",
+];
+
+/// `text` with one to four random edits.
+fn mutate(rng: &mut ChaCha8Rng, text: &str) -> String {
+    let mut b = text.as_bytes().to_vec();
+    for _ in 0..rng.random_range(1..=4) {
+        if b.is_empty() {
+            b.extend_from_slice(b"x");
+        }
+        let at = rng.random_range(0..b.len());
+        match rng.random_range(0..5) {
+            0 => b[at] = rng.random(),
+            1 => {
+                let end = (at + rng.random_range(1..64)).min(b.len());
+                b.drain(at..end);
+            }
+            2 => {
+                let end = (at + rng.random_range(1..64)).min(b.len());
+                let piece = b[at..end].to_vec();
+                b.splice(at..at, piece);
+            }
+            3 => {
+                let t = TOKENS[rng.random_range(0..TOKENS.len())];
+                b.splice(at..at, t.bytes());
+            }
+            _ => b.truncate(at),
+        }
+    }
+    String::from_utf8_lossy(&b).into_owned()
+}
+
+/// Run `parse` on `cases` mutants of `seed`; returns how many parsed and how many erred.
+fn fuzz(
+    name: &str,
+    seed: &str,
+    cases: usize,
+    parse: &dyn Fn(&str) -> Result<(), String>,
+) -> (usize, usize) {
+    let mut rng = ChaCha8Rng::seed_from_u64(0x5eed ^ name.len() as u64);
+    let (mut ok, mut err) = (0, 0);
+    for case in 0..cases {
+        let text = mutate(&mut rng, seed);
+        match catch_unwind(AssertUnwindSafe(|| parse(&text))) {
+            Ok(Ok(())) => ok += 1,
+            Ok(Err(_)) => err += 1,
+            Err(_) => panic!("{name}: case {case} panicked on:\n{text}"),
+        }
+    }
+    eprintln!("{name}: {cases} mutants, {ok} parsed, {err} refused, no panic");
+    (ok, err)
+}
+
+#[test]
+fn protocol_files_never_panic() {
+    let seed = std::fs::read_to_string(root().join("scenarios/protocols/recovery.toml")).unwrap();
+    let (_, err) = fuzz("protocol", &seed, 3000, &|text| {
+        bench_core::eval::Protocol::from_toml("fuzz.toml", text)
+            .map(|_| ())
+            .map_err(|e| {
+                let e = e.to_string();
+                assert!(e.starts_with("fuzz.toml"), "the file is named: {e}");
+                e
+            })
+    });
+    assert!(err > 0, "most mutants are refused");
+}
+
+#[test]
+fn opendrive_files_never_panic() {
+    let seed = std::fs::read_to_string(root().join("scenarios/towns/town-a.xodr")).unwrap();
+    fuzz("opendrive", &seed, 400, &|text| {
+        bench_core::world::map::RoadMap::from_xml("fuzz", "fuzz.xodr", text)
+            .map(|_| ())
+            .map_err(|e| {
+                let e = e.to_string();
+                assert!(e.starts_with("fuzz.xodr"), "the file is named: {e}");
+                e
+            })
+    });
+}
+
+#[test]
+fn policy_manifests_never_panic() {
+    let dir = std::env::temp_dir().join(format!("roadtest-fuzz-manifest-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::copy(root().join("policies/examples/tiny.onnx"), dir.join("m.onnx")).unwrap();
+    let seed = "[policy]\nname = \"mine\"\nmodel = \"m.onnx\"\ncontract = \"roadtest.obs.v1\"\nhistory_k = 5\n[inputs]\nwaypoints = \"waypoints\"\n[outputs]\naction = \"action\"\n";
+    let path = dir.join("policy.toml");
+    fuzz("manifest", seed, 1500, &|text| {
+        std::fs::write(&path, text).unwrap();
+        policies::onnx::Manifest::from_file(&path).map(|_| ()).map_err(|e| {
+            assert!(e.contains("policy.toml"), "the file is named: {e}");
+            e
+        })
+    });
+    let _ = std::fs::remove_dir_all(&dir);
+}
