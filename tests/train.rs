@@ -51,6 +51,10 @@ fn a_tiny_model_trains_exports_with_parity_and_drives_an_episode() {
     assert!(o.status.success(), "{}\n{}", stdout(&o), stderr(&o));
     let text = stdout(&o);
     assert!(text.contains("export parity max |diff|"), "{text}");
+    // A second run into the same --out is refused unless told.
+    let again_refused = train(&out, &[]);
+    assert_eq!(again_refused.status.code(), Some(2), "{}", stderr(&again_refused));
+    assert!(stderr(&again_refused).contains("--force"));
     let metrics = std::fs::read_to_string(out.join("metrics.csv")).unwrap();
     let lines: Vec<&str> = metrics.lines().collect();
     assert_eq!(lines[0], training::train::HISTORY_COLUMNS);

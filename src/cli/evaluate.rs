@@ -499,3 +499,23 @@ fn check_thresholds(overall: &Aggregate, thresholds: &[(String, f64)]) -> Result
         ExitCode::SUCCESS
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn run_names_are_one_safe_path_component() {
+        assert_eq!(path_safe("recovery-compact-20261215"), "recovery-compact-20261215");
+        assert_eq!(path_safe("../../x"), "___x");
+        assert!(!path_safe("/tmp/x").contains('/'));
+        assert!(!path_safe("..hidden").starts_with('.'));
+        assert!(parse_threshold("route_completion=nan").is_err());
+        assert!(parse_threshold("route_completion=inf").is_err());
+        assert!(parse_threshold("collisions_per_km=0.1").is_err(), "not a lower bound");
+        assert_eq!(
+            parse_threshold("route_completion=0.9").unwrap(),
+            ("route_completion".to_string(), 0.9)
+        );
+    }
+}
