@@ -28,17 +28,7 @@ fn ok(out: &Output) -> String {
 }
 
 fn evaluate(protocol: &str, out: &Path, extra: &[&str]) -> Output {
-    let mut args = vec![
-        "evaluate",
-        "--protocol",
-        protocol,
-        "--policy",
-        "expert",
-        "--out",
-        out.to_str().unwrap(),
-    ];
-    args.extend_from_slice(extra);
-    roadtest(&args)
+    common::evaluate_expert(protocol, out, extra)
 }
 
 /// Finished episode files (an interrupted write leaves a hidden temporary file).

@@ -28,17 +28,7 @@ fn protocol(dir: &Path, name: &str, towns: &str) -> PathBuf {
 }
 
 fn evaluate(protocol: &Path, out: &Path, extra: &[&str]) -> Output {
-    let mut args = vec![
-        "evaluate",
-        "--protocol",
-        protocol.to_str().unwrap(),
-        "--policy",
-        "expert",
-        "--out",
-        out.to_str().unwrap(),
-    ];
-    args.extend_from_slice(extra);
-    roadtest(&args)
+    common::evaluate_expert(protocol.to_str().unwrap(), out, extra)
 }
 
 fn code(o: &Output) -> Option<i32> {

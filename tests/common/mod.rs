@@ -20,6 +20,21 @@ pub fn scratch(name: &str) -> PathBuf {
     dir
 }
 
+/// `roadtest evaluate --protocol PROTOCOL --policy expert --out OUT EXTRA...`.
+pub fn evaluate_expert(protocol: &str, out: &std::path::Path, extra: &[&str]) -> Output {
+    let mut args = vec![
+        "evaluate",
+        "--protocol",
+        protocol,
+        "--policy",
+        "expert",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    roadtest(&args)
+}
+
 pub fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }

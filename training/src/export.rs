@@ -342,7 +342,7 @@ pub fn onnx_bytes(model: &Model, metadata: &[(String, String)]) -> Vec<u8> {
         ir_version: 8,
         producer_name: "roadtest".into(),
         producer_version: env!("CARGO_PKG_VERSION").into(),
-        doc_string: "roadtest behavioural-cloning policy (contract roadtest.obs.v1)".into(),
+        doc_string: format!("roadtest behavioural-cloning policy (contract {})", bench_core::contract::NAME),
         graph: Some(GraphProto {
             node: g.nodes,
             name: "policy".into(),
@@ -363,4 +363,102 @@ pub fn onnx_bytes(model: &Model, metadata: &[(String, String)]) -> Vec<u8> {
             .collect(),
     };
     model_proto.encode_to_vec()
+}
+
+/// Models that fail in the evaluation engine, written with the exporter's own graph
+/// helpers: the engine must turn each failure into an error, never a crash.
+#[cfg(test)]
+mod faulty_models {
+    use super::*;
+    use policies::onnx::{EngineKind, Manifest, load_engine};
+
+    /// telemetry `[B, 5, 5]` -> Gather of row `max(telemetry) x scale + 100` of a
+    /// `[10, width]` table. With `scale` 1 the index depends on the input, so tract meets
+    /// it only at run time (row 100 of 10 for a zero input); with `scale` 0 tract folds the
+    /// index to a constant and meets it while optimising, at load.
+    fn gather_model(width: i64, declare_output: bool, scale: f32) -> Vec<u8> {
+        let mut g = Graph::default();
+        let table = g.init("table", vec![10, width], &vec![0.5; 10 * width as usize]);
+        let scale = g.init("scale", vec![], &[scale]);
+        let hundred = g.init("hundred", vec![], &[100.0]);
+        let r = g.node(
+            "ReduceMax",
+            "max",
+            &["telemetry"],
+            vec![attr_ints("axes", &[1, 2]), attr_int("keepdims", 0)],
+        );
+        let z = g.node("Mul", "times_scale", &[&r, &scale], vec![]);
+        let i = g.node("Add", "plus_hundred", &[&z, &hundred], vec![]);
+        let i = g.node("Cast", "to_index", &[&i], vec![attr_int("to", INT64 as i64)]);
+        g.nodes.push(NodeProto {
+            input: vec![table, i],
+            output: vec!["action".into()],
+            name: "gather".into(),
+            op_type: "Gather".into(),
+            attribute: vec![attr_int("axis", 0)],
+        });
+        let output = if declare_output {
+            value_info("action", &[None, Some(width)])
+        } else {
+            ValueInfoProto {
+                name: "action".into(),
+                r#type: None,
+            }
+        };
+        ModelProto {
+            ir_version: 8,
+            graph: Some(GraphProto {
+                node: g.nodes,
+                name: "faulty".into(),
+                initializer: g.inits,
+                input: vec![value_info("telemetry", &[None, Some(5), Some(5)])],
+                output: vec![output],
+            }),
+            opset_import: vec![OperatorSetIdProto {
+                domain: String::new(),
+                version: OPSET,
+            }],
+            ..Default::default()
+        }
+        .encode_to_vec()
+    }
+
+    fn write(name: &str, bytes: &[u8]) -> std::path::PathBuf {
+        let dir = std::env::temp_dir().join(format!("roadtest-faulty-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join(name);
+        std::fs::write(&path, bytes).unwrap();
+        path
+    }
+
+    #[test]
+    fn a_run_time_failure_inside_tract_is_an_error_not_a_crash() {
+        let path = write("gather.onnx", &gather_model(3, true, 1.0));
+        let mut engine = load_engine(&Manifest::for_model(&path), EngineKind::Tract)
+            .expect("the model loads: its index is only known at run time");
+        let e = engine
+            .run(vec![(vec![1, 5, 5], vec![0.0; 25])])
+            .expect_err("index 100 of 10 rows");
+        assert!(e.contains("tract"), "{e}");
+        // The engine still answers afterwards (the next episode may run).
+        assert!(engine.run(vec![(vec![1, 5, 5], vec![0.0; 25])]).is_err());
+    }
+
+    #[test]
+    fn tract_checks_the_typed_action_shape_before_any_episode() {
+        let path = write("narrow.onnx", &gather_model(2, false, 1.0));
+        let e = load_engine(&Manifest::for_model(&path), EngineKind::Tract)
+            .err()
+            .expect("a [1, 2] action is refused at load");
+        assert!(e.contains("narrow.onnx") && e.contains("[1, 2]"), "{e}");
+    }
+
+    #[test]
+    fn a_model_tract_fails_on_while_loading_is_an_error_not_a_crash() {
+        let path = write("folded.onnx", &gather_model(3, true, 0.0));
+        let e = load_engine(&Manifest::for_model(&path), EngineKind::Tract)
+            .err()
+            .expect("the constant index 100 of 10 rows fails at load");
+        assert!(e.contains("folded.onnx") && e.contains("tract"), "{e}");
+    }
 }

@@ -8,9 +8,10 @@ mod image;
 pub use heatmap::heatmap_png;
 pub use image::{bev_png, rgb_png, waypoints_png};
 
-use tiny_skia::{FillRule, Paint, PathBuilder, Pixmap, Stroke, Transform};
+use tiny_skia::{FillRule, PathBuilder, Pixmap, Stroke, Transform};
 
 use crate::geom::Point2;
+use crate::world::scene::ground::paint;
 use crate::world::map::{LanePoint, RoadMap, SpawnPoint};
 
 /// What to draw on top of the road network.
@@ -55,12 +56,6 @@ fn lane_color(kind: xodr::LaneType, junction: bool) -> [u8; 3] {
     }
 }
 
-pub(crate) fn paint(rgb: [u8; 3], alpha: u8) -> Paint<'static> {
-    let mut p = Paint::default();
-    p.set_color_rgba8(rgb[0], rgb[1], rgb[2], alpha);
-    p.anti_alias = true;
-    p
-}
 
 /// Draw the map with `overlay`; `max_px` bounds the longer side.
 pub fn draw_map(map: &RoadMap, overlay: &Overlay, max_px: u32) -> Result<Vec<u8>, VizError> {

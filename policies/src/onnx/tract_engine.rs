@@ -30,7 +30,20 @@ fn decl(name: String, fact: &InferenceFact) -> TensorDecl {
 }
 
 impl TractEngine {
+    /// Load and check `m`'s model; a model tract panics on while optimising (a constant
+    /// index out of bounds, say) is an error naming the file, not a crash.
     pub fn load(m: &Manifest) -> Result<Self, String> {
+        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| Self::load_unguarded(m)))
+            .unwrap_or_else(|panic| {
+                Err(format!(
+                    "{}: tract failed on this model: {}",
+                    path_str(&m.model),
+                    bench_core::panic_text(&panic)
+                ))
+            })
+    }
+
+    fn load_unguarded(m: &Manifest) -> Result<Self, String> {
         let path = path_str(&m.model);
         let mut model = tract_onnx::onnx()
             .model_for_path(&m.model)

@@ -255,7 +255,7 @@ pub fn paint_road(
             let rgb = lane_rgb(lane.kind, junction_lanes.contains(&lane.id));
             pix.fill_path(
                 &path,
-                &solid(rgb),
+                &paint(rgb, 255),
                 FillRule::Winding,
                 Transform::identity(),
                 None,
@@ -265,7 +265,7 @@ pub fn paint_road(
     for mark in net.road_marks() {
         for line in &mark.lines {
             let rgb = mark_rgb(line.color.eq_ignore_ascii_case("yellow"));
-            let p = solid(rgb);
+            let p = paint(rgb, 255);
             for quad in &line.pieces {
                 let mut pb = PathBuilder::new();
                 for (k, c) in quad.iter().enumerate() {
@@ -285,10 +285,10 @@ pub fn paint_road(
     }
 }
 
-/// An opaque anti-aliased paint.
-fn solid(rgb: [u8; 3]) -> Paint<'static> {
+/// An anti-aliased paint of `rgb` at `alpha`.
+pub(crate) fn paint(rgb: [u8; 3], alpha: u8) -> Paint<'static> {
     let mut p = Paint::default();
-    p.set_color_rgba8(rgb[0], rgb[1], rgb[2], 255);
+    p.set_color_rgba8(rgb[0], rgb[1], rgb[2], alpha);
     p.anti_alias = true;
     p
 }

@@ -2,7 +2,7 @@
 //! ground texture painted from its lanes — one [`Scene`] per town, shared read-only
 //! (`Arc`) by every environment, the physics world and the sensors.
 
-mod ground;
+pub(crate) mod ground;
 mod props;
 
 use std::sync::OnceLock;
