@@ -15,8 +15,30 @@ fn root() -> PathBuf {
 }
 
 const TOKENS: &[&str] = &[
-    "=", "[", "]", "\"", "\n", "-1", "1e30", "nan", "inf", "0", "<", ">", "/>", "</road>",
-    "x=\"", "length=\"-", "[[", "{", "}", ",", "\u{0}", "\u{fffd}", "true", "9999999999999999999",
+    "=",
+    "[",
+    "]",
+    "\"",
+    "\n",
+    "-1",
+    "1e30",
+    "nan",
+    "inf",
+    "0",
+    "<",
+    ">",
+    "/>",
+    "</road>",
+    "x=\"",
+    "length=\"-",
+    "[[",
+    "{",
+    "}",
+    ",",
+    "\u{0}",
+    "\u{fffd}",
+    "true",
+    "9999999999999999999",
 ];
 
 /// `text` with one to four random edits.
@@ -102,15 +124,21 @@ fn opendrive_files_never_panic() {
 fn policy_manifests_never_panic() {
     let dir = std::env::temp_dir().join(format!("roadtest-fuzz-manifest-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    std::fs::copy(root().join("policies/examples/tiny.onnx"), dir.join("m.onnx")).unwrap();
+    std::fs::copy(
+        root().join("policies/examples/tiny.onnx"),
+        dir.join("m.onnx"),
+    )
+    .unwrap();
     let seed = "[policy]\nname = \"mine\"\nmodel = \"m.onnx\"\ncontract = \"roadtest.obs.v1\"\nhistory_k = 5\n[inputs]\nwaypoints = \"waypoints\"\n[outputs]\naction = \"action\"\n";
     let path = dir.join("policy.toml");
     fuzz("manifest", seed, 1500, &|text| {
         std::fs::write(&path, text).unwrap();
-        policies::onnx::Manifest::from_file(&path).map(|_| ()).map_err(|e| {
-            assert!(e.contains("policy.toml"), "the file is named: {e}");
-            e
-        })
+        policies::onnx::Manifest::from_file(&path)
+            .map(|_| ())
+            .map_err(|e| {
+                assert!(e.contains("policy.toml"), "the file is named: {e}");
+                e
+            })
     });
     let _ = std::fs::remove_dir_all(&dir);
 }

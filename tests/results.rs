@@ -39,13 +39,22 @@ fn every_reference_run_rederives_its_outputs_byte_for_byte() {
         let records = parse_episodes_csv(&read("episodes.csv"), "episodes.csv").unwrap();
         let report = RunReport::new(&protocol_of(&run), &records);
         let name = run.display();
-        assert!(report.episodes_csv() == read("episodes.csv"), "{name}: episodes.csv");
-        assert!(report.summary_csv() == read("summary.csv"), "{name}: summary.csv");
+        assert!(
+            report.episodes_csv() == read("episodes.csv"),
+            "{name}: episodes.csv"
+        );
+        assert!(
+            report.summary_csv() == read("summary.csv"),
+            "{name}: summary.csv"
+        );
         if let Some(grid) = &report.recovery {
             assert!(grid.csv() == read("recovery.csv"), "{name}: recovery.csv");
         }
         if run.join("carla.json").is_file() {
-            assert!(carla_json(&records) == read("carla.json"), "{name}: carla.json");
+            assert!(
+                carla_json(&records) == read("carla.json"),
+                "{name}: carla.json"
+            );
         }
     }
 }

@@ -54,8 +54,16 @@ fn resume_and_merge_check_vehicle_and_map_bytes() {
     // Another vehicle: refused, and the message says what differs.
     let heavy = dir.join("heavy.toml");
     let sedan = std::fs::read_to_string(root().join("scenarios/vehicles/sedan.toml")).unwrap();
-    std::fs::write(&heavy, sedan.replace("mass_kg = 1600.0", "mass_kg = 2600.0")).unwrap();
-    let o = evaluate(&p, &run, &["--resume", "--vehicle", heavy.to_str().unwrap()]);
+    std::fs::write(
+        &heavy,
+        sedan.replace("mass_kg = 1600.0", "mass_kg = 2600.0"),
+    )
+    .unwrap();
+    let o = evaluate(
+        &p,
+        &run,
+        &["--resume", "--vehicle", heavy.to_str().unwrap()],
+    );
     assert_eq!(code(&o), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("vehicle"), "{}", stderr(&o));
     // The map changed under the same path: refused.
@@ -131,7 +139,11 @@ fn towns_resolve_without_shadowing_and_duplicates_are_refused() {
 fn gates_cannot_pass_on_nan_and_jobs_are_capped() {
     let dir = scratch("robust-gates");
     let p = protocol(&dir, "one", "\"town-a\"");
-    let o = evaluate(&p, &dir.join("a"), &["--fail-under", "route_completion=nan"]);
+    let o = evaluate(
+        &p,
+        &dir.join("a"),
+        &["--fail-under", "route_completion=nan"],
+    );
     assert_eq!(code(&o), Some(2), "{}", stderr(&o));
     let o = evaluate(&p, &dir.join("b"), &["--fail-under", "recovery_rate=0.5"]);
     assert_eq!(code(&o), Some(2), "{}", stderr(&o));
@@ -174,7 +186,13 @@ fn names_that_need_quoting_survive_and_run_names_stay_inside_runs() {
     std::fs::write(&p, text).unwrap();
     let o = Command::new(env!("CARGO_BIN_EXE_roadtest"))
         .current_dir(&dir)
-        .args(["evaluate", "--protocol", p.to_str().unwrap(), "--policy", "expert"])
+        .args([
+            "evaluate",
+            "--protocol",
+            p.to_str().unwrap(),
+            "--policy",
+            "expert",
+        ])
         .args(["--scenarios", root().join("scenarios").to_str().unwrap()])
         .output()
         .unwrap();

@@ -53,7 +53,12 @@ fn a_tiny_model_trains_exports_with_parity_and_drives_an_episode() {
     assert!(text.contains("export parity max |diff|"), "{text}");
     // A second run into the same --out is refused unless told.
     let again_refused = train(&out, &[]);
-    assert_eq!(again_refused.status.code(), Some(2), "{}", stderr(&again_refused));
+    assert_eq!(
+        again_refused.status.code(),
+        Some(2),
+        "{}",
+        stderr(&again_refused)
+    );
     assert!(stderr(&again_refused).contains("--force"));
     let metrics = std::fs::read_to_string(out.join("metrics.csv")).unwrap();
     let lines: Vec<&str> = metrics.lines().collect();

@@ -7,12 +7,12 @@ use std::sync::Arc;
 
 use bench_core::episode::env::{Env, EnvConfig, EpisodeStart};
 use bench_core::episode::expert::{Expert, ExpertConfig};
+use bench_core::episode::policy::{Inputs, Observation, Policy};
 use bench_core::world::map::RoadMap;
 use bench_core::world::map::RoutePath;
-use bench_core::episode::policy::{Inputs, Observation, Policy};
 use bench_core::world::routes::route_set;
-use bench_core::world::sim::VehicleSpec;
 use bench_core::world::scene::Scene;
+use bench_core::world::sim::VehicleSpec;
 
 fn town_a() -> Arc<Scene> {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenarios/towns/town-a.xodr");

@@ -8,12 +8,12 @@ use std::sync::Arc;
 
 use bench_core::episode::env::{Env, EnvConfig, EpisodeStart};
 use bench_core::episode::expert::{Expert, ExpertConfig};
+use bench_core::episode::policy::{Inputs, Policy};
 use bench_core::world::map::RoadMap;
 use bench_core::world::map::RoutePath;
-use bench_core::episode::policy::{Inputs, Policy};
 use bench_core::world::routes::route_set;
-use bench_core::world::sim::VehicleSpec;
 use bench_core::world::scene::Scene;
+use bench_core::world::sim::VehicleSpec;
 
 const STEPS_60_S: usize = 1200;
 

@@ -13,8 +13,8 @@ use std::path::Path;
 use std::sync::Arc;
 
 use bench_core::episode::expert::{Expert, ExpertConfig};
-use bench_core::fsutil::sha256_hex;
 use bench_core::episode::policy::Policy;
+use bench_core::fsutil::sha256_hex;
 use bench_core::world::sim::VehicleSpec;
 
 pub use bench_core::episode::policy::{Action, Inputs, Observation, PolicyError};

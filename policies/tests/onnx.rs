@@ -5,9 +5,9 @@
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
+use bench_core::episode::policy::{Observation, Policy, PolicyError, Privileged};
 use bench_core::geom::Pose2;
 use bench_core::world::map::RoutePath;
-use bench_core::episode::policy::{Observation, Policy, PolicyError, Privileged};
 use policies::onnx::{EngineChoice, EngineKind, Manifest, OnnxPolicy};
 
 fn example(name: &str) -> PathBuf {

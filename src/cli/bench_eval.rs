@@ -7,11 +7,11 @@ use std::time::Instant;
 
 use anyhow::Result;
 use bench_core::episode::env::{Env, EnvConfig, EpisodeStart};
-use bench_core::world::map::RoutePath;
 use bench_core::episode::policy::Observation;
+use bench_core::world::map::RoutePath;
 use bench_core::world::routes::route_set;
-use bench_core::world::sim::VehicleSpec;
 use bench_core::world::scene::Scene;
+use bench_core::world::sim::VehicleSpec;
 
 use super::towns::resolve_map;
 use super::{BadInput, Context};

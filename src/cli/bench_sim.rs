@@ -9,11 +9,11 @@ use std::time::Instant;
 use anyhow::Result;
 use bench_core::episode::env::{Env, EnvConfig, EpisodeStart};
 use bench_core::episode::expert::{Expert, ExpertConfig};
-use bench_core::world::map::RoutePath;
 use bench_core::episode::policy::{Action, Inputs, Policy};
+use bench_core::world::map::RoutePath;
 use bench_core::world::routes::route_set;
-use bench_core::world::sim::VehicleSpec;
 use bench_core::world::scene::Scene;
+use bench_core::world::sim::VehicleSpec;
 
 use super::Context;
 use super::towns::resolve_map;

@@ -8,9 +8,9 @@ use std::time::Instant;
 
 use anyhow::Result;
 use training::batch::{self, Dataset, Recording, Sampler};
+use training::batch::{BEV_PX, RGB_PX};
 use training::burn::optim::AdamConfig;
 use training::burn::tensor::Device;
-use training::batch::{BEV_PX, RGB_PX};
 use training::model::Model;
 use training::splits::WindowRef;
 use training::train::{self, TrainConfig};

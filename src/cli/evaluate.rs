@@ -261,13 +261,21 @@ fn plan(ctx: &Context, args: &EvaluateArgs) -> Result<Plan> {
             .chars()
             .filter(|c| c.is_ascii_digit())
             .collect();
-        let name = format!("{}-{}-{}", protocol.protocol.name, policy.name, &stamp[..14]);
+        let name = format!(
+            "{}-{}-{}",
+            protocol.protocol.name,
+            policy.name,
+            &stamp[..14]
+        );
         PathBuf::from("runs").join(path_safe(&name))
     });
     // More workers than episodes only start idle threads.
     let jobs = super::jobs_or_all_cores(args.jobs).clamp(1, specs.len().max(1));
     if args.jobs.is_some_and(|j| j > jobs) {
-        eprintln!("--jobs {}: capped at {jobs}, the episodes in this shard", args.jobs.unwrap_or(0));
+        eprintln!(
+            "--jobs {}: capped at {jobs}, the episodes in this shard",
+            args.jobs.unwrap_or(0)
+        );
     }
     Ok(Plan {
         protocol,
@@ -506,13 +514,19 @@ mod tests {
 
     #[test]
     fn run_names_are_one_safe_path_component() {
-        assert_eq!(path_safe("recovery-compact-20261215"), "recovery-compact-20261215");
+        assert_eq!(
+            path_safe("recovery-compact-20261215"),
+            "recovery-compact-20261215"
+        );
         assert_eq!(path_safe("../../x"), "___x");
         assert!(!path_safe("/tmp/x").contains('/'));
         assert!(!path_safe("..hidden").starts_with('.'));
         assert!(parse_threshold("route_completion=nan").is_err());
         assert!(parse_threshold("route_completion=inf").is_err());
-        assert!(parse_threshold("collisions_per_km=0.1").is_err(), "not a lower bound");
+        assert!(
+            parse_threshold("collisions_per_km=0.1").is_err(),
+            "not a lower bound"
+        );
         assert_eq!(
             parse_threshold("route_completion=0.9").unwrap(),
             ("route_completion".to_string(), 0.9)

@@ -104,9 +104,8 @@ pub fn load_vehicle(
     path: Option<&std::path::Path>,
 ) -> anyhow::Result<bench_core::world::sim::VehicleSpec> {
     match path {
-        Some(p) => {
-            Ok(bench_core::world::sim::VehicleSpec::from_file(p).map_err(|e| BadInput(e.to_string()))?)
-        }
+        Some(p) => Ok(bench_core::world::sim::VehicleSpec::from_file(p)
+            .map_err(|e| BadInput(e.to_string()))?),
         None => Ok(bench_core::world::sim::VehicleSpec::default()),
     }
 }

@@ -5,16 +5,16 @@ use std::process::ExitCode;
 use std::sync::Arc;
 
 use anyhow::Result;
+use bench_core::contract::{BEV_CELLS, CAMERA_OBS_PX, CAMERA_RENDER_PX, Input};
 use bench_core::episode::env::{Env, EnvConfig, EpisodeStart};
 use bench_core::episode::expert::{Expert, ExpertConfig};
-use bench_core::geom::Point2;
-use bench_core::world::map::SpawnRules;
-use bench_core::world::map::RoutePath;
-use bench_core::contract::{BEV_CELLS, CAMERA_OBS_PX, CAMERA_RENDER_PX, Input};
 use bench_core::episode::policy::{Inputs, Policy};
+use bench_core::geom::Point2;
+use bench_core::viz;
+use bench_core::world::map::RoutePath;
+use bench_core::world::map::SpawnRules;
 use bench_core::world::routes::rotated_route;
 use bench_core::world::scene::Scene;
-use bench_core::viz;
 use clap::Args;
 
 use super::towns::resolve_map;

@@ -4,10 +4,10 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::Result;
+use bench_core::viz::{self, Overlay};
 use bench_core::world::map::{Maneuver, RoadMap, SpawnRules};
 use bench_core::world::report::MapReport;
 use bench_core::world::towns::{self, BuiltinTown};
-use bench_core::viz::{self, Overlay};
 use clap::Subcommand;
 
 use super::{BadInput, Context};
@@ -117,7 +117,10 @@ pub fn resolve_map(ctx: &Context, name_or_path: &str) -> Result<RoadMap> {
 }
 
 fn resolve_map_with(ctx: &Context, name_or_path: &str, repair: bool) -> Result<RoadMap> {
-    Ok(RoadMap::from_file_with(&map_file(ctx, name_or_path)?, repair)?)
+    Ok(RoadMap::from_file_with(
+        &map_file(ctx, name_or_path)?,
+        repair,
+    )?)
 }
 
 fn list(ctx: &Context) -> Result<ExitCode> {

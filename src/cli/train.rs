@@ -110,7 +110,11 @@ pub fn run(args: TrainArgs) -> Result<ExitCode> {
 }
 
 /// Train on burn's default device with a progress bar and evaluation lines.
-fn train_with_progress(cfg: &TrainConfig, prepared: &Prepared, out: &std::path::Path) -> Result<Outcome> {
+fn train_with_progress(
+    cfg: &TrainConfig,
+    prepared: &Prepared,
+    out: &std::path::Path,
+) -> Result<Outcome> {
     // burn's default device: a GPU backend when the training crate is built with `cuda` or
     // `wgpu` (or BURN_DEVICE names one), else the flex CPU backend.
     let device = training::default_device();

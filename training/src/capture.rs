@@ -8,14 +8,14 @@
 
 use std::sync::Arc;
 
+use bench_core::contract::{BEV_CELLS, CAMERA_OBS_PX, WAYPOINTS};
 use bench_core::episode::env::{Env, EnvConfig, EpisodeStart, StartPerturbation};
 use bench_core::episode::expert::{Expert, ExpertConfig, TARGET_SPEED_MPS};
-use bench_core::world::map::{Maneuver, SpawnPoint};
-use bench_core::world::map::RoutePath;
-use bench_core::contract::{BEV_CELLS, CAMERA_OBS_PX, WAYPOINTS};
 use bench_core::episode::policy::{Inputs, Policy};
-use bench_core::world::sim::VehicleSpec;
+use bench_core::world::map::RoutePath;
+use bench_core::world::map::{Maneuver, SpawnPoint};
 use bench_core::world::scene::Scene;
+use bench_core::world::sim::VehicleSpec;
 
 /// The paper's capture length: 30 s at 20 Hz.
 pub const CAPTURE_FRAMES: usize = 600;

@@ -20,8 +20,8 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
 use crate::capture::{Capture, CaptureConfig, roll_out};
-use bench_core::episode::env::StartPerturbation;
 use crate::dataset;
+use bench_core::episode::env::StartPerturbation;
 
 /// How a collection runs.
 #[derive(Debug, Clone, PartialEq)]
@@ -114,14 +114,16 @@ pub fn collect_town(
     // Resume: rows already on disk are settled, once their recording reads back whole (a
     // truncated or corrupt file is removed and collected again).
     for sp in &spawns {
-        let row = dataset::read_row(out, town, sp.index)?
-            .filter(|row| match crate::batch::load_recording(out, row) {
-                Ok(_) => true,
-                Err(_) => {
-                    dataset::remove_recording(out, &row.recording);
-                    false
-                }
-            });
+        let row =
+            dataset::read_row(out, town, sp.index)?.filter(
+                |row| match crate::batch::load_recording(out, row) {
+                    Ok(_) => true,
+                    Err(_) => {
+                        dataset::remove_recording(out, &row.recording);
+                        false
+                    }
+                },
+            );
         if let Some(row) = row {
             outcomes.insert(
                 sp.index,

@@ -230,7 +230,9 @@ pub fn write_candidate(out: &Path, row: &ManifestRow, c: &Capture) -> Result<Pat
     // be the same bytes on every run.
     let meta: HashMap<String, String> = HashMap::from([(
         "manifest".to_string(),
-        manifest_csv(std::slice::from_ref(row)).trim_end().to_string(),
+        manifest_csv(std::slice::from_ref(row))
+            .trim_end()
+            .to_string(),
     )]);
     let bytes = serialize(tensors, Some(meta)).map_err(|e| format!("{}: {e}", row.recording))?;
     let path = recording_path(out, &row.recording, "candidate");
@@ -244,8 +246,11 @@ pub fn commit_candidate(out: &Path, candidate: &Path, row: &ManifestRow) -> Resu
     std::fs::rename(candidate, &final_path)
         .map_err(|e| format!("{}: {e}", final_path.display()))?;
     let row_path = recording_path(out, &row.recording, "csv");
-    write_atomic(&row_path, manifest_csv(std::slice::from_ref(row)).as_bytes())
-        .map_err(|e| format!("{}: cannot write: {e}", row_path.display()))
+    write_atomic(
+        &row_path,
+        manifest_csv(std::slice::from_ref(row)).as_bytes(),
+    )
+    .map_err(|e| format!("{}: cannot write: {e}", row_path.display()))
 }
 
 /// Remove a recording's files (a damaged one, before it is collected again).
@@ -314,7 +319,11 @@ mod tests {
             "{text}"
         );
         let back = parse_manifest(&text, "m.csv").unwrap();
-        assert_eq!(back, vec![rows[1].clone(), rows[0].clone()], "sorted by name");
+        assert_eq!(
+            back,
+            vec![rows[1].clone(), rows[0].clone()],
+            "sorted by name"
+        );
         let bad = text.replacen(",left+right,", ",left+sideways,", 1);
         let e = parse_manifest(&bad, "m.csv").unwrap_err();
         assert!(e.contains("m.csv") && e.contains("sideways"), "{e}");

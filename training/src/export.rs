@@ -342,7 +342,10 @@ pub fn onnx_bytes(model: &Model, metadata: &[(String, String)]) -> Vec<u8> {
         ir_version: 8,
         producer_name: "roadtest".into(),
         producer_version: env!("CARGO_PKG_VERSION").into(),
-        doc_string: format!("roadtest behavioural-cloning policy (contract {})", bench_core::contract::NAME),
+        doc_string: format!(
+            "roadtest behavioural-cloning policy (contract {})",
+            bench_core::contract::NAME
+        ),
         graph: Some(GraphProto {
             node: g.nodes,
             name: "policy".into(),
@@ -389,7 +392,12 @@ mod faulty_models {
         );
         let z = g.node("Mul", "times_scale", &[&r, &scale], vec![]);
         let i = g.node("Add", "plus_hundred", &[&z, &hundred], vec![]);
-        let i = g.node("Cast", "to_index", &[&i], vec![attr_int("to", INT64 as i64)]);
+        let i = g.node(
+            "Cast",
+            "to_index",
+            &[&i],
+            vec![attr_int("to", INT64 as i64)],
+        );
         g.nodes.push(NodeProto {
             input: vec![table, i],
             output: vec!["action".into()],

@@ -88,7 +88,10 @@ pub struct Packaged {
 /// Write the policy folder into `out`.
 pub fn package(out: &Path, p: &PackageInputs) -> Result<Packaged, PackageError> {
     let history = &p.outcome.history;
-    write(&out.join("metrics.csv"), train::history_csv(history).as_bytes())?;
+    write(
+        &out.join("metrics.csv"),
+        train::history_csv(history).as_bytes(),
+    )?;
     let title = format!("{}: the paper's loss", p.name);
     write(
         &out.join("curve.svg"),
@@ -101,7 +104,9 @@ pub fn package(out: &Path, p: &PackageInputs) -> Result<Packaged, PackageError> 
         .model
         .clone()
         .save_file(&checkpoint)
-        .map_err(|e| PackageError::Failed(format!("{}: cannot write: {e:?}", checkpoint.display())))?;
+        .map_err(|e| {
+            PackageError::Failed(format!("{}: cannot write: {e:?}", checkpoint.display()))
+        })?;
 
     let val = &p.prepared.split.val;
     let pred = train::predict(

@@ -5,7 +5,6 @@
 
 use std::path::Path;
 
-
 use crate::dataset::ManifestRow;
 use crate::windows::{Direction, Window, split, windows};
 

@@ -6,16 +6,18 @@
 use std::sync::Arc;
 
 use crate::contract;
+use crate::contract::encode::{self as obs, History};
+use crate::contract::{
+    CAMERA_OBS_PX, HISTORY_K, TELEMETRY_FEATURES, WAYPOINT_SPACING_M, WAYPOINTS,
+};
+use crate::episode::monitor::{Monitor, MonitorStep};
+use crate::episode::policy::{Action, Inputs, Observation, Privileged};
 use crate::geom::{Point2, Pose2, Vector3};
 use crate::world::map::LaneTracker;
-use crate::episode::monitor::{Monitor, MonitorStep};
 use crate::world::map::RoutePath;
-use crate::contract::encode::{self as obs, History};
-use crate::contract::{CAMERA_OBS_PX, HISTORY_K, TELEMETRY_FEATURES, WAYPOINT_SPACING_M, WAYPOINTS};
-use crate::episode::policy::{Action, Inputs, Observation, Privileged};
+use crate::world::scene::Scene;
 use crate::world::sensors::{CAMERA_MOUNT_M, Camera, LIDAR_MOUNT_M, Lidar, Lighting};
 use crate::world::sim::{Control, VehicleSpec, VehicleState, World};
-use crate::world::scene::Scene;
 
 /// How an environment senses.
 #[derive(Debug, Clone, PartialEq)]

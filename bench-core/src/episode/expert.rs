@@ -5,9 +5,9 @@
 //! for the curvature ahead and stops at the route's end. It reads only
 //! [`Observation::privileged`].
 
+use crate::episode::policy::{Action, Inputs, Observation, Policy, PolicyError};
 use crate::geom::{Point2, Pose2};
 use crate::world::map::RoutePath;
-use crate::episode::policy::{Action, Inputs, Observation, Policy, PolicyError};
 use crate::world::sim::{STEP_S, VehicleSpec};
 
 /// The paper's target speed: 18 mph.

@@ -8,8 +8,8 @@ use std::sync::Arc;
 
 use crate::geom::{Point2, Pose2, wrap_angle_rad};
 use crate::world::map::{RoadMap, RoutePath, Surface};
-use crate::world::sim::{StepEvents, VehicleState};
 use crate::world::scene::PropKind;
+use crate::world::sim::{StepEvents, VehicleState};
 
 /// A route counts as done when the vehicle centre is this close to its end.
 pub const ROUTE_DONE_M: f64 = 2.0;

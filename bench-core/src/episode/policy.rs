@@ -130,7 +130,11 @@ impl Observation {
     pub fn newest(&self, input: Input) -> &[f32] {
         let all = self.input(input);
         let n = input.frame_len();
-        if all.len() < n { &[] } else { &all[all.len() - n..] }
+        if all.len() < n {
+            &[]
+        } else {
+            &all[all.len() - n..]
+        }
     }
 }
 

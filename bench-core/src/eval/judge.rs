@@ -222,7 +222,8 @@ mod tests {
             Verdict::Intervene(FailureCause::Deviation)
         );
         let mut hit = step(0.0, true, 5.0);
-        hit.collisions.push((0, crate::world::scene::PropKind::Pole));
+        hit.collisions
+            .push((0, crate::world::scene::PropKind::Pole));
         assert_eq!(
             j.judge(10, &hit, false),
             Verdict::Intervene(FailureCause::Collision)

@@ -74,12 +74,7 @@ mod opt6 {
 
 impl LeaderboardRow {
     /// The row of a finished run.
-    pub fn new(
-        id: &RunIdentity,
-        overall: &Aggregate,
-        git_revision: &str,
-        run_dir: &Path,
-    ) -> Self {
+    pub fn new(id: &RunIdentity, overall: &Aggregate, git_revision: &str, run_dir: &Path) -> Self {
         let v = |name: &str| Some(overall.estimate(name).value).filter(|x| x.is_finite());
         Self {
             protocol: id.protocol_name.clone(),
@@ -169,7 +164,8 @@ pub fn append(path: &Path, row: &LeaderboardRow) -> Result<(), RunError> {
     let shown = path.display().to_string();
     let lock_path = path.with_file_name(format!(
         "{}.lock",
-        path.file_name().map_or("leaderboard".into(), |n| n.to_string_lossy())
+        path.file_name()
+            .map_or("leaderboard".into(), |n| n.to_string_lossy())
     ));
     let io = |action: &'static str| {
         let p = lock_path.display().to_string();
@@ -326,7 +322,10 @@ mod tests {
         });
         let rows = read(&path).unwrap();
         assert_eq!(rows.len(), 12, "no row lost");
-        assert!(rows.iter().any(|r| r.run_dir == "runs/a,b"), "commas are quoted");
+        assert!(
+            rows.iter().any(|r| r.run_dir == "runs/a,b"),
+            "commas are quoted"
+        );
         // A file whose last line lacks its newline gets the new row on a line of its own.
         let text = std::fs::read_to_string(&path).unwrap();
         std::fs::write(&path, text.trim_end()).unwrap();

@@ -339,35 +339,34 @@ fn validate_recovery(
     episode_s: f64,
     bad: &dyn Fn(&str, String) -> ConfigError,
 ) -> Result<(), ConfigError> {
-        if r.dy_m.is_empty() || r.dy_m.iter().any(|v| v.is_nan() || v.abs() > 10.0) {
-            return Err(bad("recovery.dy_m", "needs offsets within +-10 m".into()));
+    if r.dy_m.is_empty() || r.dy_m.iter().any(|v| v.is_nan() || v.abs() > 10.0) {
+        return Err(bad("recovery.dy_m", "needs offsets within +-10 m".into()));
+    }
+    if r.dpsi_deg.is_empty() || r.dpsi_deg.iter().any(|v| v.is_nan() || v.abs() > 90.0) {
+        return Err(bad(
+            "recovery.dpsi_deg",
+            "needs offsets within +-90 deg".into(),
+        ));
+    }
+    for (key, v) in [
+        ("recovery.window_s", r.window_s),
+        ("recovery.hold_s", r.hold_s),
+        ("recovery.e_y_tol_m", r.e_y_tol_m),
+        ("recovery.e_psi_tol_deg", r.e_psi_tol_deg),
+    ] {
+        if !(v > 0.0 && v.is_finite()) {
+            return Err(bad(key, format!("{v} must be positive")));
         }
-        if r.dpsi_deg.is_empty() || r.dpsi_deg.iter().any(|v| v.is_nan() || v.abs() > 90.0)
-        {
-            return Err(bad(
-                "recovery.dpsi_deg",
-                "needs offsets within +-90 deg".into(),
-            ));
-        }
-        for (key, v) in [
-            ("recovery.window_s", r.window_s),
-            ("recovery.hold_s", r.hold_s),
-            ("recovery.e_y_tol_m", r.e_y_tol_m),
-            ("recovery.e_psi_tol_deg", r.e_psi_tol_deg),
-        ] {
-            if !(v > 0.0 && v.is_finite()) {
-                return Err(bad(key, format!("{v} must be positive")));
-            }
-        }
-        if r.window_s + r.hold_s > episode_s + 1e-9 {
-            return Err(bad(
-                "protocol.episode_s",
-                format!(
-                    "{} s is shorter than recovery.window_s + hold_s = {} s",
-                    episode_s,
-                    r.window_s + r.hold_s
-                ),
-            ));
-        }
+    }
+    if r.window_s + r.hold_s > episode_s + 1e-9 {
+        return Err(bad(
+            "protocol.episode_s",
+            format!(
+                "{} s is shorter than recovery.window_s + hold_s = {} s",
+                episode_s,
+                r.window_s + r.hold_s
+            ),
+        ));
+    }
     Ok(())
 }

@@ -41,7 +41,11 @@ impl RunReport {
 
     /// The aggregate over every episode.
     pub fn overall(&self) -> &Aggregate {
-        &self.groups.last().expect("the `all` group is always there").1
+        &self
+            .groups
+            .last()
+            .expect("the `all` group is always there")
+            .1
     }
 
     /// `episodes.csv`.
@@ -65,7 +69,9 @@ impl RunReport {
     pub fn table(&self) -> String {
         let overall = self.overall();
         if let Some(grid) = &self.recovery {
-            let trials = overall.values[metric_ix("recovery_rate")].count.unwrap_or(0);
+            let trials = overall.values[metric_ix("recovery_rate")]
+                .count
+                .unwrap_or(0);
             return format!(
                 "{}overall recovery rate {} over {} trials; median time-to-recover {:.2} s; {} policy failures\n",
                 grid.table(),

@@ -433,7 +433,10 @@ mod tests {
             policy_sha256: "bb".into(),
             engine: "tract".into(),
             vehicle_sha256: "cc".into(),
-            maps: vec![("town-b".into(), "01".into()), ("town-a".into(), "02".into())],
+            maps: vec![
+                ("town-b".into(), "01".into()),
+                ("town-a".into(), "02".into()),
+            ],
             episodes_total: 4,
         }
     }
@@ -444,7 +447,10 @@ mod tests {
         let mut b = id();
         b.protocol_file = "/elsewhere/p.toml".into();
         b.maps.reverse();
-        assert!(a.differences(&b).is_empty(), "path and map order do not count");
+        assert!(
+            a.differences(&b).is_empty(),
+            "path and map order do not count"
+        );
         b.engine = "onnxruntime".into();
         b.maps[0].1 = "ff".into();
         let d = a.differences(&b).join("; ");

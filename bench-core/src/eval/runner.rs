@@ -15,15 +15,15 @@ use super::protocol::{EpisodeSpec, Protocol};
 use super::record::EpisodeRecord;
 use crate::contract;
 use crate::episode::env::{Env, EnvConfig, EpisodeStart, StartPerturbation};
-use crate::geom::Pose2;
-use crate::world::map::RoadMap;
 use crate::episode::monitor::Monitor;
-use crate::world::map::RoutePath;
 use crate::episode::policy::{Action, Observation, Policy};
+use crate::geom::Pose2;
 use crate::panic_text;
+use crate::world::map::RoadMap;
+use crate::world::map::RoutePath;
 use crate::world::routes::{RouteCase, route_set};
-use crate::world::sim::VehicleSpec;
 use crate::world::scene::Scene;
+use crate::world::sim::VehicleSpec;
 
 /// A town prepared for a protocol: its scene and route set.
 pub struct Town {
@@ -95,9 +95,8 @@ pub fn start_pose(protocol: &Protocol, path: &RoutePath, spec: &EpisodeSpec) -> 
 /// wrong number of actions, or a value that is not finite. A policy's failure ends its
 /// episode, never the run.
 fn next_action(policy: &mut dyn Policy, observation: &Observation) -> Result<Action, String> {
-    let acted = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        policy.act(&[observation])
-    }));
+    let acted =
+        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| policy.act(&[observation])));
     let actions = match acted {
         Ok(result) => result.map_err(|e| e.to_string())?,
         Err(panic) => return Err(format!("the policy panicked: {}", panic_text(&panic))),

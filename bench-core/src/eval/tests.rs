@@ -147,11 +147,7 @@ fn the_expert_completes_routes_and_faulty_policies_fail_with_a_reason() {
     assert_eq!(rec.outcome, Outcome::Completed);
     assert_eq!(rec.route_completion, 1.0);
     assert_eq!(
-        (
-            rec.collisions,
-            rec.off_road_events,
-            rec.interventions
-        ),
+        (rec.collisions, rec.off_road_events, rec.interventions),
         (0, 0, 0)
     );
     // Done 2 m before the end of the 100 m route (ROUTE_DONE_M).
@@ -269,7 +265,11 @@ fn records_survive_their_csv_row() {
     rec.finish();
     let csv = episodes_csv(std::slice::from_ref(&rec));
     let back = parse_episodes_csv(&csv, "e.csv").unwrap();
-    assert_eq!(back, vec![rec.clone()], "every field reads back, quoted where needed");
+    assert_eq!(
+        back,
+        vec![rec.clone()],
+        "every field reads back, quoted where needed"
+    );
     assert_eq!(back[0].town, "t,own");
     assert_eq!((back[0].collisions, back[0].interventions), (3, 4));
     assert!((back[0].driving_score - 12.5 / 80.0 * 0.65f64.powi(3)).abs() < 1e-12);
@@ -283,7 +283,10 @@ fn records_survive_their_csv_row() {
     // A bad value names the file, the line and the field.
     let bad = csv.replacen(",collision,", ",crashed,", 1);
     let e = parse_episodes_csv(&bad, "e.csv").unwrap_err().to_string();
-    assert!(e.contains("e.csv line 2") && e.contains("unknown outcome"), "{e}");
+    assert!(
+        e.contains("e.csv line 2") && e.contains("unknown outcome"),
+        "{e}"
+    );
     let short = format!("{}1,2\n", csv.lines().next().unwrap().to_string() + "\n");
     let e = parse_episodes_csv(&short, "e.csv").unwrap_err().to_string();
     assert!(e.contains("line 2") && e.contains("fields"), "{e}");
@@ -342,7 +345,8 @@ fn a_panicking_policy_fails_its_episode_and_clamped_actions_are_counted() {
     let rec = run_episode(&p, &t, &specs[0], &mut panicky, &VehicleSpec::default());
     assert_eq!(rec.outcome, Outcome::PolicyFailure);
     assert!(
-        rec.failure_reason.contains("panicked") && rec.failure_reason.contains("index out of bounds"),
+        rec.failure_reason.contains("panicked")
+            && rec.failure_reason.contains("index out of bounds"),
         "{}",
         rec.failure_reason
     );
@@ -353,7 +357,10 @@ fn a_panicking_policy_fails_its_episode_and_clamped_actions_are_counted() {
     };
     let rec = run_episode(&p, &t, &specs[0], &mut wild, &VehicleSpec::default());
     assert!(rec.steps > 0);
-    assert_eq!(rec.clamped_steps, rec.steps, "every action was out of range");
+    assert_eq!(
+        rec.clamped_steps, rec.steps,
+        "every action was out of range"
+    );
     let rec = run_episode(&p, &t, &specs[0], &mut expert(), &VehicleSpec::default());
     assert_eq!(rec.clamped_steps, 0, "the expert stays in range");
 }

@@ -11,8 +11,8 @@ pub use image::{bev_png, rgb_png, waypoints_png};
 use tiny_skia::{FillRule, PathBuilder, Pixmap, Stroke, Transform};
 
 use crate::geom::Point2;
-use crate::world::scene::ground::paint;
 use crate::world::map::{LanePoint, RoadMap, SpawnPoint};
+use crate::world::scene::ground::paint;
 
 /// What to draw on top of the road network.
 #[derive(Debug, Default, Clone)]
@@ -55,7 +55,6 @@ fn lane_color(kind: xodr::LaneType, junction: bool) -> [u8; 3] {
         _ => [126, 120, 100],
     }
 }
-
 
 /// Draw the map with `overlay`; `max_px` bounds the longer side.
 pub fn draw_map(map: &RoadMap, overlay: &Overlay, max_px: u32) -> Result<Vec<u8>, VizError> {

@@ -10,7 +10,6 @@ mod tract_engine;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-
 use bench_core::contract::{self, Input};
 use bench_core::episode::policy::{Action, Inputs, Observation, Policy, PolicyError};
 
@@ -92,7 +91,6 @@ pub trait Engine: Send {
     fn run(&mut self, inputs: Tensors) -> Result<Tensors, String>;
 }
 
-
 fn show(dims: &Option<Vec<Option<i64>>>) -> String {
     match dims {
         None => "unknown".into(),
@@ -170,12 +168,7 @@ impl OnnxPolicy {
                     manifest::input_names()
                 ));
             };
-            check_decl(
-                &path,
-                "input",
-                decl,
-                &contract.dims(manifest.history_k),
-            )?;
+            check_decl(&path, "input", decl, &contract.dims(manifest.history_k))?;
             feeds.push(contract);
         }
         if feeds.is_empty() {

@@ -100,12 +100,7 @@ impl TractEngine {
 
 /// The action output as tract types it at batch 1: float32 `[1, 3]`, checked before the
 /// first episode (a declared `[B, 2]` would otherwise fail every episode at run time).
-fn check_typed_output(
-    path: &str,
-    typed: &TypedModel,
-    ix: usize,
-    name: &str,
-) -> Result<(), String> {
+fn check_typed_output(path: &str, typed: &TypedModel, ix: usize, name: &str) -> Result<(), String> {
     let fact = typed
         .output_fact(ix)
         .map_err(|e| format!("{path}: output {name:?}: {e}"))?;

@@ -20,7 +20,7 @@ use std::path::Path;
 pub use graph::{LANE_CHANGE_PENALTY_M, Route, RouteError};
 pub use lanes::{LaneErrors, LaneProjection, LaneTracker, Surface};
 pub use repair::RepairAction;
-pub use route_path::{ROUTE_STEP_M, RouteProjection, RoutePath};
+pub use route_path::{ROUTE_STEP_M, RoutePath, RouteProjection};
 pub use spawn::{Branch, Fork, Maneuver, SpawnPoint, SpawnRules};
 
 use crate::geom::{Point2, Vector2};
@@ -226,14 +226,15 @@ impl RoadMap {
         };
         // The importer is a young crate: a document it panics on is a bad map, not a
         // crashed run.
-        let loaded = std::panic::catch_unwind(|| xodr::load_str_with_provenance(&fixed))
-            .map_err(|panic| MapError::Import {
+        let loaded = std::panic::catch_unwind(|| xodr::load_str_with_provenance(&fixed)).map_err(
+            |panic| MapError::Import {
                 path: source.to_owned(),
                 message: format!(
                     "the OpenDRIVE importer failed: {}",
                     crate::panic_text(&panic)
                 ),
-            })?;
+            },
+        )?;
         let (net, provenance) = loaded.map_err(|e| MapError::Import {
             path: source.to_owned(),
             message: e.to_string(),

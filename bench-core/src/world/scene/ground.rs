@@ -292,4 +292,3 @@ pub(crate) fn paint(rgb: [u8; 3], alpha: u8) -> Paint<'static> {
     p.anti_alias = true;
     p
 }
-

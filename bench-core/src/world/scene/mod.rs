@@ -47,5 +47,4 @@ impl Scene {
     pub fn ground(&self) -> &GroundTexture {
         self.ground.get_or_init(|| GroundTexture::build(&self.map))
     }
-
 }

@@ -8,8 +8,8 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use super::raster::{NEAR_M, Target};
-use crate::geom::{Frame3, Point2, Vector3};
 use crate::contract::CAMERA_RENDER_PX;
+use crate::geom::{Frame3, Point2, Vector3};
 use crate::world::scene::Scene;
 
 /// Camera mount in the vehicle frame (x forward, y left, z up from the ground below the

@@ -5,9 +5,9 @@
 use std::sync::Arc;
 
 use super::*;
-use crate::world::scene::{Prop, PropBox, PropKind, Scene, place_props};
 use crate::geom::{Point2, Pose2, wrap_angle_rad};
 use crate::world::map::Surface;
+use crate::world::scene::{Prop, PropBox, PropKind, Scene, place_props};
 
 fn scene(props: Vec<Prop>) -> Arc<Scene> {
     Arc::new(Scene::with_props(crate::testutil::grid_town().0, props))

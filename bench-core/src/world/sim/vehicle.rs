@@ -124,25 +124,28 @@ impl VehicleSpec {
         for (field, value) in positive {
             if !(value.is_finite() && value > 0.0) {
                 return Err(ConfigError::value(
-    name,
-    field,
-    format!("must be {}, got {}", "a positive number", value),
-));
+                    name,
+                    field,
+                    format!("must be {}, got {}", "a positive number", value),
+                ));
             }
         }
         if self.max_steer_deg >= 80.0 {
             return Err(ConfigError::value(
-    name,
-    "max_steer_deg",
-    format!("must be {}, got {}", "below 80 degrees", self.max_steer_deg),
-));
+                name,
+                "max_steer_deg",
+                format!("must be {}, got {}", "below 80 degrees", self.max_steer_deg),
+            ));
         }
         if self.wheelbase_m >= self.length_m {
             return Err(ConfigError::value(
-    name,
-    "wheelbase_m",
-    format!("must be {}, got {}", "shorter than length_m", self.wheelbase_m),
-));
+                name,
+                "wheelbase_m",
+                format!(
+                    "must be {}, got {}",
+                    "shorter than length_m", self.wheelbase_m
+                ),
+            ));
         }
         Ok(self)
     }

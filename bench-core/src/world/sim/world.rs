@@ -11,8 +11,8 @@ use rapier3d::control::{DynamicRayCastVehicleController, WheelTuning};
 use rapier3d::prelude::*;
 
 use super::VehicleSpec;
-use crate::world::scene::{PropKind, Scene};
 use crate::geom::{Frame3, Matrix3, Point2, Pose2, Vector2, Vector3};
+use crate::world::scene::{PropKind, Scene};
 
 /// The simulation step (20 Hz, synchronous), and physics substeps per step.
 pub const STEP_S: f64 = 0.05;

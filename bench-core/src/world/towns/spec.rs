@@ -143,9 +143,7 @@ impl TownSpec {
     }
 
     fn validate(&self, path: &str) -> Result<(), ConfigError> {
-        let bad = |field, message: String| {
-            Err(ConfigError::value(path, field, message))
-        };
+        let bad = |field, message: String| Err(ConfigError::value(path, field, message));
         let g = &self.grid;
         let r = &self.road;
         if g.block_x_m.is_empty() || g.block_y_m.is_empty() {
