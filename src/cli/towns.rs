@@ -93,7 +93,10 @@ pub fn map_file(ctx: &Context, name_or_path: &str) -> Result<PathBuf> {
     if is_map_path(name_or_path) {
         let path = PathBuf::from(name_or_path);
         if !path.is_file() {
-            return Err(BadInput(format!("{name_or_path}: no such map file")).into());
+            return Err(BadInput(format!(
+                "{name_or_path}: cannot read the map file: no such file"
+            ))
+            .into());
         }
         return Ok(path);
     }
