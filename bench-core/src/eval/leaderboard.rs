@@ -184,7 +184,8 @@ pub fn append(path: &Path, row: &LeaderboardRow) -> Result<(), RunError> {
         .write(true)
         .open(&lock_path)
         .map_err(io("create"))?;
-    lock.lock().map_err(io("lock"))?;
+    // Without locks on this file system (some cluster mounts), append unlocked.
+    let _ = lock.lock();
     let result = append_locked(path, &shown, row);
     let _ = lock.unlock();
     result

@@ -388,7 +388,9 @@ pub fn join_shards(dirs: &[PathBuf]) -> Result<(RunIdentity, Vec<EpisodeRecord>)
 }
 
 /// An exclusive lock on run directory `dir` (its `.lock` file), held until dropped: a
-/// second writer into the same directory is refused rather than mixing two runs.
+/// second writer into the same directory is refused rather than mixing two runs. On a file
+/// system without locks (some cluster mounts) the run goes on unlocked: refusing to run
+/// there would be worse.
 pub fn lock(dir: &Path) -> Result<std::fs::File, RunError> {
     let path = dir.join(".lock");
     let file = std::fs::OpenOptions::new()
@@ -403,7 +405,7 @@ pub fn lock(dir: &Path) -> Result<std::fs::File, RunError> {
             "{}: another roadtest process is writing this run directory",
             dir.display()
         ))),
-        Err(std::fs::TryLockError::Error(e)) => Err(io(&path, "lock")(e)),
+        Err(std::fs::TryLockError::Error(_)) => Ok(file),
     }
 }
 
