@@ -12,6 +12,39 @@ use std::process::ExitCode;
 
 use clap::Parser;
 
+/// A policy or engine that panics fails its episode, which records the message; printing
+/// Rust's full report (with a backtrace where RUST_BACKTRACE is set) for each of hundreds
+/// of episodes would bury the run's output. Each distinct panic is reported once, on
+/// one line, with the backtrace only where RUST_BACKTRACE asks for it.
+fn quiet_panics() {
+    use std::collections::HashSet;
+    use std::sync::Mutex;
+    static SEEN: Mutex<Option<HashSet<String>>> = Mutex::new(None);
+    std::panic::set_hook(Box::new(|info| {
+        let message = info
+            .payload()
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| info.payload().downcast_ref::<String>().cloned())
+            .unwrap_or_default();
+        let at = info
+            .location()
+            .map(|l| format!("{}:{}", l.file(), l.line()))
+            .unwrap_or_default();
+        let key = format!("{at} {message}");
+        let mut seen = SEEN.lock().unwrap_or_else(|e| e.into_inner());
+        if seen.get_or_insert_with(HashSet::new).insert(key) {
+            eprintln!(
+                "roadtest: a panic at {at}: {message} (an episode it ends records it; repeats are not shown)"
+            );
+            let trace = std::backtrace::Backtrace::capture();
+            if trace.status() == std::backtrace::BacktraceStatus::Captured {
+                eprintln!("{trace}");
+            }
+        }
+    }));
+}
+
 fn main() -> ExitCode {
     // Rust ignores SIGPIPE, so `roadtest towns list | head` would panic on the closed
     // pipe; a command-line tool should end quietly there, as other Unix tools do.
@@ -20,6 +53,7 @@ fn main() -> ExitCode {
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
+    quiet_panics();
     let args = cli::Cli::parse();
     match cli::run(args) {
         Ok(code) => code,
