@@ -17,7 +17,7 @@
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
-use bench_core::eval::record::ser_f6;
+use bench_core::eval::record::{csv_text, ser_f6};
 use bench_core::fsutil::write_atomic;
 use bench_core::world::map::Maneuver;
 use safetensors::tensor::TensorView;
@@ -154,7 +154,7 @@ impl ManifestRow {
 }
 
 /// A manifest line as the `csv` crate reads and writes it.
-#[derive(Serialize, Deserialize)]
+#[derive(Serialize, Deserialize, Default)]
 struct CsvRow {
     recording: String,
     town: String,
@@ -277,15 +277,7 @@ pub fn read_row(out: &Path, town: &str, spawn_index: usize) -> Result<Option<Man
 pub fn manifest_csv(rows: &[ManifestRow]) -> String {
     let mut sorted: Vec<&ManifestRow> = rows.iter().collect();
     sorted.sort_by(|a, b| a.recording.cmp(&b.recording));
-    if sorted.is_empty() {
-        return format!("{MANIFEST_COLUMNS}\n");
-    }
-    let mut w = csv::Writer::from_writer(Vec::new());
-    for r in sorted {
-        w.serialize(r.csv_row())
-            .expect("a row serialises to memory");
-    }
-    String::from_utf8(w.into_inner().expect("in memory")).expect("utf-8")
+    csv_text(sorted.iter().map(|r| r.csv_row()), CsvRow::default())
 }
 
 #[cfg(test)]
@@ -327,6 +319,7 @@ mod tests {
         let bad = text.replacen(",left+right,", ",left+sideways,", 1);
         let e = parse_manifest(&bad, "m.csv").unwrap_err();
         assert!(e.contains("m.csv") && e.contains("sideways"), "{e}");
+        assert_eq!(manifest_csv(&[]), format!("{MANIFEST_COLUMNS}\n"));
         let e = parse_manifest("recording,town\n", "m.csv").unwrap_err();
         assert!(e.contains("re-collect"), "{e}");
     }

@@ -116,24 +116,21 @@ impl OfflineReport {
 
     /// `metric,component,value`, one value a row (pandas: `pivot`).
     pub fn csv(&self) -> String {
-        #[derive(serde::Serialize)]
+        #[derive(serde::Serialize, Default)]
         struct Row<'a> {
             metric: &'a str,
             component: &'a str,
             #[serde(serialize_with = "crate::train::fixed6")]
             value: f64,
         }
-        let mut w = csv::Writer::from_writer(Vec::new());
-        for (metric, component, value) in &self.long() {
-            w.serialize(Row {
-                metric,
-                component,
-                value: *value,
-            })
-            .expect("a row serialises to memory");
-        }
-        let rows = String::from_utf8(w.into_inner().expect("in memory")).expect("utf-8");
-        format!("# {} validation windows\n{rows}", self.windows)
+        let long = self.long();
+        let rows = long.iter().map(|(metric, component, value)| Row {
+            metric,
+            component,
+            value: *value,
+        });
+        let text = bench_core::eval::record::csv_text(rows, Row::default());
+        format!("# {} validation windows\n{text}", self.windows)
     }
 }
 

@@ -204,7 +204,7 @@ pub const HISTORY_COLUMNS: &str = "step,epoch,train_loss,val_loss,val_mae_thrott
 
 /// `metrics.csv`.
 pub fn history_csv(rows: &[HistoryRow]) -> String {
-    #[derive(serde::Serialize)]
+    #[derive(serde::Serialize, Default)]
     struct Row {
         step: usize,
         epoch: u64,
@@ -223,25 +223,18 @@ pub fn history_csv(rows: &[HistoryRow]) -> String {
         #[serde(serialize_with = "fixed1")]
         windows_per_s: f64,
     }
-    if rows.is_empty() {
-        return format!("{HISTORY_COLUMNS}\n");
-    }
-    let mut w = csv::Writer::from_writer(Vec::new());
-    for r in rows {
-        w.serialize(Row {
-            step: r.step,
-            epoch: r.epoch,
-            train_loss: r.train_loss,
-            val_loss: r.val_loss,
-            val_mae_throttle: r.val_mae[0],
-            val_mae_brake: r.val_mae[1],
-            val_mae_steer: r.val_mae[2],
-            elapsed_s: r.elapsed_s,
-            windows_per_s: r.windows_per_s,
-        })
-        .expect("a row serialises to memory");
-    }
-    String::from_utf8(w.into_inner().expect("in memory")).expect("utf-8")
+    let rows = rows.iter().map(|r| Row {
+        step: r.step,
+        epoch: r.epoch,
+        train_loss: r.train_loss,
+        val_loss: r.val_loss,
+        val_mae_throttle: r.val_mae[0],
+        val_mae_brake: r.val_mae[1],
+        val_mae_steer: r.val_mae[2],
+        elapsed_s: r.elapsed_s,
+        windows_per_s: r.windows_per_s,
+    });
+    bench_core::eval::record::csv_text(rows, Row::default())
 }
 
 /// `{:.6}`, as `metrics.csv` has always written it (NaN stays `NaN`).

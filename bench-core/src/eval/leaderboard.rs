@@ -10,7 +10,7 @@ use super::rundir::{RunError, RunIdentity, write_file};
 use super::summary::Aggregate;
 
 /// One run on the leaderboard.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct LeaderboardRow {
     /// The protocol's name.
     pub protocol: String,
@@ -98,28 +98,7 @@ impl LeaderboardRow {
 }
 
 fn header() -> String {
-    let mut w = csv::Writer::from_writer(Vec::new());
-    w.serialize(LeaderboardRow {
-        protocol: String::new(),
-        policy: String::new(),
-        policy_sha256: String::new(),
-        engine: String::new(),
-        episodes: 0,
-        km: None,
-        route_completion: None,
-        driving_score: None,
-        collisions_per_km: None,
-        off_road_events_per_km: None,
-        interventions_per_km: None,
-        recovery_rate: None,
-        policy_failures: 0,
-        git_revision: String::new(),
-        created_utc: String::new(),
-        run_dir: String::new(),
-    })
-    .expect("a row serialises to memory");
-    let text = String::from_utf8(w.into_inner().expect("in memory")).expect("utf-8");
-    text.lines().next().unwrap_or_default().to_string()
+    super::record::csv_header(LeaderboardRow::default())
 }
 
 /// Every row of leaderboard `path`; an error names the line that does not parse.

@@ -224,27 +224,44 @@ pub struct RecordError {
     pub message: String,
 }
 
+/// CSV text of `rows` through the `csv` crate, the header (the row type's field names)
+/// first. With no rows it is the header alone, named by serialising `template`, a value of
+/// the row type: the csv crate writes a header only with a first row.
+pub fn csv_text<T: Serialize>(rows: impl IntoIterator<Item = T>, template: T) -> String {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    let mut any = false;
+    for row in rows {
+        w.serialize(row).expect("a row serialises to memory");
+        any = true;
+    }
+    if !any {
+        w.serialize(template).expect("a row serialises to memory");
+    }
+    let text = String::from_utf8(w.into_inner().expect("in memory")).expect("utf-8");
+    if any {
+        text
+    } else {
+        format!("{}\n", text.lines().next().unwrap_or_default())
+    }
+}
+
+/// The header line (without its line break) of the row type `template` belongs to.
+pub fn csv_header<T: Serialize>(template: T) -> String {
+    csv_text(std::iter::empty(), template)
+        .trim_end()
+        .to_string()
+}
+
 /// The `episodes.csv` header line, as the record's fields declare it.
 pub fn episode_header() -> String {
-    let mut w = csv::WriterBuilder::new().from_writer(Vec::new());
-    w.serialize(EpisodeRecord::default())
-        .expect("a record serialises to memory");
-    let text = String::from_utf8(w.into_inner().expect("in memory")).expect("utf-8");
-    text.lines().next().unwrap_or_default().to_string()
+    csv_header(EpisodeRecord::default())
 }
 
 /// `episodes.csv` text: the header and one row per record, sorted by episode index.
 pub fn episodes_csv(records: &[EpisodeRecord]) -> String {
     let mut sorted: Vec<&EpisodeRecord> = records.iter().collect();
     sorted.sort_by_key(|r| r.index);
-    let mut w = csv::WriterBuilder::new().from_writer(Vec::new());
-    for r in sorted {
-        w.serialize(r).expect("a record serialises to memory");
-    }
-    if records.is_empty() {
-        return format!("{}\n", episode_header());
-    }
-    String::from_utf8(w.into_inner().expect("in memory")).expect("utf-8")
+    csv_text(sorted, &EpisodeRecord::default())
 }
 
 /// Records from `episodes.csv`-shaped text (the header must match); `source` names the

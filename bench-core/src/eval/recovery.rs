@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 use serde::Serialize;
 
 use super::metrics::{self, CONFIDENCE, Estimate};
-use super::record::{EpisodeRecord, ser_f6};
+use super::record::{EpisodeRecord, csv_text, ser_f6};
 use crate::viz;
 
 /// One cell of the recovery grid.
@@ -27,7 +27,7 @@ pub struct RecoveryCell {
 }
 
 /// A `recovery.csv` row.
-#[derive(Serialize)]
+#[derive(Serialize, Default)]
 struct RecoveryRow {
     #[serde(serialize_with = "ser_f6")]
     dy_m: f64,
@@ -106,25 +106,17 @@ impl RecoveryGrid {
 
     /// `recovery.csv`.
     pub fn csv(&self) -> String {
-        let mut w = csv::Writer::from_writer(Vec::new());
-        for c in &self.cells {
-            w.serialize(RecoveryRow {
-                dy_m: c.dy_m,
-                dpsi_deg: c.dpsi_deg,
-                trials: c.trials,
-                successes: c.successes,
-                rate: c.rate.value,
-                rate_lo: c.rate.lo,
-                rate_hi: c.rate.hi,
-                median_time_to_recover_s: c.median_time_to_recover_s,
-            })
-            .expect("a row serialises to memory");
-        }
-        if self.cells.is_empty() {
-            return "dy_m,dpsi_deg,trials,successes,rate,rate_lo,rate_hi,median_time_to_recover_s\n"
-                .into();
-        }
-        String::from_utf8(w.into_inner().expect("in memory")).expect("utf-8")
+        let rows = self.cells.iter().map(|c| RecoveryRow {
+            dy_m: c.dy_m,
+            dpsi_deg: c.dpsi_deg,
+            trials: c.trials,
+            successes: c.successes,
+            rate: c.rate.value,
+            rate_lo: c.rate.lo,
+            rate_hi: c.rate.hi,
+            median_time_to_recover_s: c.median_time_to_recover_s,
+        });
+        csv_text(rows, RecoveryRow::default())
     }
 
     /// The terminal table: successes/trials per cell, rows dpsi, columns dy.

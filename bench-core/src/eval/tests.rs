@@ -301,6 +301,12 @@ fn the_episode_columns_are_the_record_fields() {
         header,
         "episode,protocol,town,condition,route,seed,dy_m,dpsi_deg,steps,duration_s,route_length_m,progress_m,route_completion,distance_km,collisions,collisions_building,collisions_wall,collisions_pole,collisions_tree,off_road_events,interventions,interventions_collision,interventions_off_road,interventions_stuck,interventions_deviation,collisions_per_km,off_road_events_per_km,interventions_per_km,autonomy,driving_score,clamped_steps,recovered,time_to_recover_s,outcome,failure_reason"
     );
+    // With no rows, the files are their header alone.
+    assert_eq!(episodes_csv(&[]), format!("{header}\n"));
+    assert_eq!(
+        RecoveryGrid::of(&[]).csv(),
+        "dy_m,dpsi_deg,trials,successes,rate,rate_lo,rate_hi,median_time_to_recover_s\n"
+    );
 }
 
 /// Panics on its third call, or returns out-of-range actions.
