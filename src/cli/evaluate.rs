@@ -295,7 +295,7 @@ fn plan(ctx: &Context, args: &EvaluateArgs) -> Result<Plan> {
 /// or shard.
 fn check_resume(plan: &Plan, resume: bool) -> Result<()> {
     let out = &plan.out;
-    let has_run = out.join(rundir::RUN_FILE).exists();
+    let has_run = rundir::holds_run(out);
     if has_run && !resume {
         bail!(BadInput(format!(
             "{}: holds a run already; pass --resume to continue it, or choose another --out",

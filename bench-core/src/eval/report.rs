@@ -69,8 +69,9 @@ impl RunReport {
     pub fn table(&self) -> String {
         let overall = self.overall();
         if let Some(grid) = &self.recovery {
-            let trials = overall.values[metric_ix("recovery_rate")]
-                .count
+            let trials = overall
+                .value("recovery_rate")
+                .and_then(|v| v.count)
                 .unwrap_or(0);
             return format!(
                 "{}overall recovery rate {} over {} trials; median time-to-recover {:.2} s; {} policy failures\n",
@@ -113,13 +114,6 @@ impl RunReport {
         }
         s
     }
-}
-
-fn metric_ix(name: &str) -> usize {
-    super::summary::METRICS
-        .iter()
-        .position(|m| m.name == name)
-        .expect("a declared metric")
 }
 
 /// `value [lo, hi]` with `digits` decimals; `-` where there is no value.

@@ -6,7 +6,7 @@
 use std::path::{Path, PathBuf};
 
 use super::protocol::Protocol;
-use super::record::{EpisodeRecord, RecordError, episode_header, parse_episodes_csv};
+use super::record::{EpisodeRecord, RecordError, parse_episodes_csv};
 use super::report::RunReport;
 
 /// The folder of per-episode files inside a run directory.
@@ -284,7 +284,6 @@ pub fn episode_path(dir: &Path, index: usize) -> PathBuf {
 /// Write one finished episode's file (header and row), atomically.
 pub fn write_episode(dir: &Path, rec: &EpisodeRecord) -> Result<(), RunError> {
     let text = super::record::episodes_csv(std::slice::from_ref(rec));
-    debug_assert!(text.starts_with(&episode_header()));
     write_file(&episode_path(dir, rec.index), text.as_bytes())
 }
 

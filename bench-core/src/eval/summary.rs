@@ -107,11 +107,6 @@ pub const METRICS: &[Metric] = &[
     },
 ];
 
-/// The metric called `name`.
-pub fn metric(name: &str) -> Option<&'static Metric> {
-    METRICS.iter().find(|m| m.name == name)
-}
-
 /// Names of the metrics that may be `--fail-under` thresholds.
 pub fn threshold_metrics() -> Vec<&'static str> {
     METRICS
@@ -209,8 +204,13 @@ impl Aggregate {
 
     /// A metric's estimate by name.
     pub fn get(&self, name: &str) -> Option<Estimate> {
+        self.value(name).map(|v| v.estimate)
+    }
+
+    /// A metric's value (estimate and count) by name.
+    pub fn value(&self, name: &str) -> Option<&Value> {
         let i = METRICS.iter().position(|m| m.name == name)?;
-        Some(self.values[i].estimate)
+        Some(&self.values[i])
     }
 
     /// A metric's estimate by name; NaN for a name [`METRICS`] does not declare.

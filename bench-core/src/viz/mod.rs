@@ -12,7 +12,7 @@ use tiny_skia::{FillRule, PathBuilder, Pixmap, Stroke, Transform};
 
 use crate::geom::Point2;
 use crate::world::map::{LanePoint, RoadMap, SpawnPoint};
-use crate::world::scene::ground::paint;
+use crate::world::scene::ground::{fill_polygon, paint};
 
 /// What to draw on top of the road network.
 #[derive(Debug, Default, Clone)]
@@ -103,25 +103,8 @@ pub fn draw_map(map: &RoadMap, overlay: &Overlay, max_px: u32) -> Result<Vec<u8>
         }
     };
     for quad in &overlay.boxes {
-        let mut pb = PathBuilder::new();
-        for (k, c) in quad.iter().enumerate() {
-            let (x, y) = to_px(c.x, c.y);
-            if k == 0 {
-                pb.move_to(x, y)
-            } else {
-                pb.line_to(x, y)
-            }
-        }
-        pb.close();
-        if let Some(path) = pb.finish() {
-            pix.fill_path(
-                &path,
-                &paint([70, 62, 58], 255),
-                FillRule::Winding,
-                Transform::identity(),
-                None,
-            );
-        }
+        let corners = quad.iter().map(|c| to_px(c.x, c.y));
+        fill_polygon(&mut pix, corners, &paint([70, 62, 58], 255));
     }
     if overlay.route.len() > 1 {
         polyline(

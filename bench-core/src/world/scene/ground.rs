@@ -232,7 +232,6 @@ pub fn paint_road(
                 .copied()
                 .unwrap_or(lane.width)
         };
-        let mut pb = PathBuilder::new();
         let edge = |i: usize, side: f32| {
             let (p, t) = (pts[i], tans[i]);
             to_px(
@@ -240,48 +239,42 @@ pub fn paint_road(
                 (p.y + t.x * side * half(i)) as f64,
             )
         };
-        let (x, y) = edge(0, 1.0);
-        pb.move_to(x, y);
-        for i in 1..pts.len() {
-            let (x, y) = edge(i, 1.0);
-            pb.line_to(x, y);
-        }
-        for i in (0..pts.len()).rev() {
-            let (x, y) = edge(i, -1.0);
-            pb.line_to(x, y);
-        }
-        pb.close();
-        if let Some(path) = pb.finish() {
-            let rgb = lane_rgb(lane.kind, junction_lanes.contains(&lane.id));
-            pix.fill_path(
-                &path,
-                &paint(rgb, 255),
-                FillRule::Winding,
-                Transform::identity(),
-                None,
-            );
-        }
+        // Up the left edge, back down the right one.
+        let outline = (0..pts.len())
+            .map(|i| edge(i, 1.0))
+            .chain((0..pts.len()).rev().map(|i| edge(i, -1.0)));
+        let rgb = lane_rgb(lane.kind, junction_lanes.contains(&lane.id));
+        fill_polygon(pix, outline, &paint(rgb, 255));
     }
     for mark in net.road_marks() {
         for line in &mark.lines {
             let rgb = mark_rgb(line.color.eq_ignore_ascii_case("yellow"));
             let p = paint(rgb, 255);
             for quad in &line.pieces {
-                let mut pb = PathBuilder::new();
-                for (k, c) in quad.iter().enumerate() {
-                    let (x, y) = to_px(c.x as f64, c.y as f64);
-                    if k == 0 {
-                        pb.move_to(x, y)
-                    } else {
-                        pb.line_to(x, y)
-                    }
-                }
-                pb.close();
-                if let Some(path) = pb.finish() {
-                    pix.fill_path(&path, &p, FillRule::Winding, Transform::identity(), None);
-                }
+                fill_polygon(pix, quad.iter().map(|c| to_px(c.x as f64, c.y as f64)), &p);
             }
         }
+    }
+}
+
+/// Fill the closed polygon through `corners` (pixels) with `paint`; fewer than three
+/// corners draw nothing.
+pub(crate) fn fill_polygon(
+    pix: &mut Pixmap,
+    corners: impl IntoIterator<Item = (f32, f32)>,
+    paint: &Paint,
+) {
+    let mut pb = PathBuilder::new();
+    for (k, (x, y)) in corners.into_iter().enumerate() {
+        if k == 0 {
+            pb.move_to(x, y)
+        } else {
+            pb.line_to(x, y)
+        }
+    }
+    pb.close();
+    if let Some(path) = pb.finish() {
+        pix.fill_path(&path, paint, FillRule::Winding, Transform::identity(), None);
     }
 }
 
