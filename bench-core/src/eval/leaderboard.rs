@@ -6,7 +6,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use super::rundir::{RunError, RunIdentity, write_file};
+use super::rundir::{RunError, RunIdentity, io, write_file};
 use super::summary::Aggregate;
 
 /// One run on the leaderboard.
@@ -104,11 +104,7 @@ fn header() -> String {
 /// Every row of leaderboard `path`; an error names the line that does not parse.
 pub fn read(path: &Path) -> Result<Vec<LeaderboardRow>, RunError> {
     let shown = path.display().to_string();
-    let bytes = std::fs::read(path).map_err(|source| RunError::Io {
-        path: shown.clone(),
-        action: "read",
-        source,
-    })?;
+    let bytes = std::fs::read(path).map_err(io(path, "read"))?;
     parse(&bytes, &shown)
 }
 
@@ -140,54 +136,38 @@ fn parse(bytes: &[u8], shown: &str) -> Result<Vec<LeaderboardRow>, RunError> {
 /// exclusive lock on `PATH.lock` is held from reading the file to renaming its new text
 /// into place, so concurrent runs appending to one leaderboard keep every row.
 pub fn append(path: &Path, row: &LeaderboardRow) -> Result<(), RunError> {
-    let shown = path.display().to_string();
     let lock_path = path.with_file_name(format!(
         "{}.lock",
         path.file_name()
             .map_or("leaderboard".into(), |n| n.to_string_lossy())
     ));
-    let io = |action: &'static str| {
-        let p = lock_path.display().to_string();
-        move |source| RunError::Io {
-            path: p,
-            action,
-            source,
-        }
-    };
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).map_err(io("create"))?;
+        std::fs::create_dir_all(dir).map_err(io(dir, "create"))?;
     }
     let lock = std::fs::OpenOptions::new()
         .create(true)
         .truncate(false)
         .write(true)
         .open(&lock_path)
-        .map_err(io("create"))?;
+        .map_err(io(&lock_path, "create"))?;
     // Without locks on this file system (some cluster mounts), append unlocked.
     let _ = lock.lock();
-    let result = append_locked(path, &shown, row);
+    let result = append_locked(path, row);
     let _ = lock.unlock();
     result
 }
 
-fn append_locked(path: &Path, shown: &str, row: &LeaderboardRow) -> Result<(), RunError> {
-    let shown = shown.to_string();
+fn append_locked(path: &Path, row: &LeaderboardRow) -> Result<(), RunError> {
     let mut bytes = match std::fs::read(path) {
         Ok(b) => b,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => Vec::new(),
-        Err(source) => {
-            return Err(RunError::Io {
-                path: shown,
-                action: "read",
-                source,
-            });
-        }
+        Err(e) => return Err(io(path, "read")(e)),
     };
     let mut w = csv::WriterBuilder::new()
         .has_headers(bytes.is_empty())
         .from_writer(Vec::new());
     if !bytes.is_empty() {
-        parse(&bytes, &shown)?;
+        parse(&bytes, &path.display().to_string())?;
         if !bytes.ends_with(b"\n") {
             bytes.push(b'\n');
         }

@@ -38,7 +38,8 @@ pub enum RunError {
     Write(#[from] crate::fsutil::WriteError),
 }
 
-fn io(path: &Path, action: &'static str) -> impl FnOnce(std::io::Error) -> RunError {
+/// An I/O error of `path` as a [`RunError`] (for `map_err`).
+pub(crate) fn io(path: &Path, action: &'static str) -> impl FnOnce(std::io::Error) -> RunError {
     let path = path.display().to_string();
     move |source| RunError::Io {
         path,
