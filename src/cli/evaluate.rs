@@ -11,10 +11,10 @@ use anyhow::{Result, bail};
 use bench_core::eval::leaderboard::{self, LeaderboardRow};
 use bench_core::eval::rundir::{self, Provenance, RunIdentity};
 use bench_core::eval::{self, Aggregate, EpisodeRecord, EpisodeSpec, Protocol, Town};
+use bench_core::world::map::RoadMap;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 
-use super::towns::resolve_map;
 use super::{BadInput, Context};
 
 #[derive(Args)]
@@ -212,6 +212,9 @@ struct Plan {
     policy: policies::LoadedPolicy,
     vehicle: bench_core::world::sim::VehicleSpec,
     towns: Vec<(String, String)>,
+    /// Each town's map file and its text, read once: the bytes hashed into the run's
+    /// identity are the bytes the run loads.
+    map_texts: Vec<(PathBuf, String)>,
     all_specs: Vec<EpisodeSpec>,
     specs: Vec<EpisodeSpec>,
     shard: (usize, usize),
@@ -237,11 +240,16 @@ fn plan(ctx: &Context, args: &EvaluateArgs) -> Result<Plan> {
         .cloned()
         .collect();
     let mut maps = Vec::new();
+    let mut map_texts = Vec::new();
     for (name, source) in &towns {
         let file = super::towns::map_file(ctx, source)?;
-        let bytes = std::fs::read(&file)
-            .map_err(|e| BadInput(format!("{}: cannot read: {e}", file.display())))?;
-        maps.push((name.clone(), bench_core::fsutil::sha256_hex(&bytes)));
+        let text = std::fs::read_to_string(&file)
+            .map_err(|e| BadInput(format!("{}: cannot read the map file: {e}", file.display())))?;
+        maps.push((
+            name.clone(),
+            bench_core::fsutil::sha256_hex(text.as_bytes()),
+        ));
+        map_texts.push((file, text));
     }
     let id = RunIdentity {
         suite_version: env!("CARGO_PKG_VERSION").to_string(),
@@ -282,6 +290,7 @@ fn plan(ctx: &Context, args: &EvaluateArgs) -> Result<Plan> {
         policy,
         vehicle,
         towns,
+        map_texts,
         all_specs,
         specs,
         shard,
@@ -349,7 +358,7 @@ pub fn run(ctx: &Context, args: EvaluateArgs) -> Result<ExitCode> {
         },
     )?;
     let started = Instant::now();
-    let steps = run_pending(ctx, &plan)?;
+    let steps = run_pending(&plan)?;
     let wanted: BTreeSet<usize> = plan.specs.iter().map(|s| s.index).collect();
     let records: Vec<EpisodeRecord> = rundir::read_episodes(&plan.out)?
         .into_iter()
@@ -400,7 +409,7 @@ struct Ran {
 }
 
 /// Run the episodes of the plan that have no file yet, with a progress bar.
-fn run_pending(ctx: &Context, plan: &Plan) -> Result<Ran> {
+fn run_pending(plan: &Plan) -> Result<Ran> {
     let done: BTreeSet<usize> = rundir::read_episodes(&plan.out)?
         .iter()
         .map(|r| r.index)
@@ -426,9 +435,9 @@ fn run_pending(ctx: &Context, plan: &Plan) -> Result<Ran> {
     );
     let needed: BTreeSet<&str> = pending.iter().map(|s| s.town.as_str()).collect();
     let mut towns = Vec::new();
-    for (name, source) in &plan.towns {
+    for ((name, _), (file, text)) in plan.towns.iter().zip(&plan.map_texts) {
         if needed.contains(name.as_str()) {
-            let map = resolve_map(ctx, source)?;
+            let map = RoadMap::from_xml(name, &file.display().to_string(), text)?;
             towns.push(Town::new(name, map, &plan.protocol).map_err(BadInput)?);
         }
     }
