@@ -22,12 +22,15 @@ pub use bench_core::episode::policy::{Action, Inputs, Observation, PolicyError};
 /// The bundled behavioural-cloning policy's manifest (`--policy bundled`), trained by
 /// `roadtest train --config training/configs/compact.toml`; its model card is beside it.
 pub const BUNDLED: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/bundled/policy.toml");
+/// The first bundled policy (`--policy bundled-v1`): contract v1, first-successor
+/// waypoints, no route; kept so that every result can be shown beside it.
+pub const BUNDLED_V1: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/bundled-v1/policy.toml");
 
 /// Why a policy could not be loaded.
 #[derive(Debug, thiserror::Error)]
 pub enum LoadError {
     /// Neither a file nor a built-in name.
-    #[error("{0}: no such policy file, and not a built-in policy (built-in: expert, bundled)")]
+    #[error("{0}: no such policy file, and not a built-in policy (built-in: expert, bundled, bundled-v1)")]
     Unknown(String),
     /// The file is not a policy the contract accepts.
     #[error("{}{message}", if path.is_empty() { String::new() } else { format!("{path}: ") })]
@@ -71,7 +74,11 @@ pub fn load(
             }),
         });
     }
-    let path = Path::new(if spec == "bundled" { BUNDLED } else { spec });
+    let path = Path::new(match spec {
+        "bundled" => BUNDLED,
+        "bundled-v1" => BUNDLED_V1,
+        _ => spec,
+    });
     if !path.exists() {
         return Err(LoadError::Unknown(spec.to_string()));
     }

@@ -5,6 +5,7 @@
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
+use bench_core::contract::Command;
 use bench_core::episode::policy::{Observation, Policy, PolicyError, Privileged};
 use bench_core::geom::Pose2;
 use bench_core::world::map::RoutePath;
@@ -52,7 +53,9 @@ fn observation(right_m: f32, speed_mps: f32) -> Observation {
             .map(|i| ((i * 104_729) % 97) as f32 / 97.0)
             .collect(),
         telemetry,
+        route: waypoints.clone(),
         waypoints,
+        command: (0..k).flat_map(|_| Command::FollowLane.one_hot()).collect(),
         privileged: Privileged {
             pose: Pose2::new(0.0, 0.0, 0.0),
             velocity_mps: Default::default(),
@@ -169,6 +172,10 @@ fn manifests_map_names_and_reject_unknown_keys() {
             "[policy]\nname = \"x\"\nmodel = \"missing.onnx\"\ncontract = \"roadtest.obs.v1\"\n",
             "missing.onnx",
         ),
+        (
+            "[policy]\nname = \"x\"\nmodel = \"m.onnx\"\ncontract = \"roadtest.obs.v1\"\n[inputs]\nroute = \"r\"\n",
+            "`route` is an input of \"roadtest.obs.v2\"",
+        ),
     ] {
         let path = write(text);
         let e = policies::load(
@@ -229,11 +236,27 @@ fn tract_and_onnxruntime_agree_within_1e4() {
 }
 
 #[test]
-fn the_bundled_policy_meets_the_contract_and_steers_toward_its_waypoints() {
+fn the_bundled_policy_meets_the_contract_and_steers_toward_its_route() {
     let m = Manifest::from_file(Path::new(policies::BUNDLED)).unwrap();
     let mut p = tract_policy(&m).unwrap();
     let i = p.inputs();
+    assert!(i.rgb && i.lidar && i.telemetry && i.route && i.command && !i.waypoints);
+    assert!(p.knows_route());
+    let right = p.act(&[&observation(2.0, 8.0)]).unwrap()[0];
+    let left = p.act(&[&observation(-2.0, 8.0)]).unwrap()[0];
+    assert!(
+        right.steer > left.steer,
+        "route to the right steers further right: {right:?} {left:?}"
+    );
+}
+
+#[test]
+fn the_v1_policy_still_runs_unchanged_and_steers_toward_its_waypoints() {
+    let m = Manifest::from_file(Path::new(policies::BUNDLED_V1)).unwrap();
+    let mut p = tract_policy(&m).unwrap();
+    let i = p.inputs();
     assert!(i.rgb && i.lidar && i.telemetry && i.waypoints);
+    assert!(!i.route && !i.command && !p.knows_route());
     let right = p.act(&[&observation(2.0, 8.0)]).unwrap()[0];
     let left = p.act(&[&observation(-2.0, 8.0)]).unwrap()[0];
     assert!(

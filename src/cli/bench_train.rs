@@ -7,6 +7,7 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use anyhow::Result;
+use bench_core::contract::Command;
 use training::batch::{self, Dataset, Recording, Sampler};
 use training::batch::{BEV_PX, RGB_PX};
 use training::burn::optim::AdamConfig;
@@ -40,6 +41,12 @@ fn synthetic(recordings: usize, frames: usize) -> Dataset {
                 .collect(),
             waypoints: (0..frames * 75)
                 .map(|_| (next() % 100) as f32 / 100.0)
+                .collect(),
+            route: (0..frames * 75)
+                .map(|_| (next() % 100) as f32 / 100.0)
+                .collect(),
+            command: (0..frames)
+                .flat_map(|_| Command::ALL[(next() % 4) as usize].one_hot())
                 .collect(),
             actions: (0..frames * 3)
                 .map(|_| (next() % 100) as f32 / 100.0)

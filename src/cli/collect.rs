@@ -75,6 +75,7 @@ pub fn run(ctx: &Context, args: CollectArgs) -> Result<ExitCode> {
         ))
         .into());
     }
+    dataset::check_format(&args.out, true).map_err(BadInput)?;
     std::fs::create_dir_all(args.out.join(dataset::RECORDINGS_DIR))
         .with_context(|| format!("{}: cannot create", args.out.display()))?;
     let jobs = super::jobs_or_all_cores(args.jobs);

@@ -229,7 +229,8 @@ fn plan(ctx: &Context, args: &EvaluateArgs) -> Result<Plan> {
     let policy =
         policies::load(&args.policy, &vehicle, args.engine).map_err(|e| BadInput(e.to_string()))?;
     // Build one instance now: a policy that cannot load fails before any episode.
-    (policy.factory)().map_err(|e| BadInput(format!("{}: {e}", args.policy)))?;
+    let probe = (policy.factory)().map_err(|e| BadInput(format!("{}: {e}", args.policy)))?;
+    let knows_route = probe.knows_route();
     let towns = town_list(&protocol, &protocol_file, args.maps_dir.as_deref())?;
     let names: Vec<String> = towns.iter().map(|(n, _)| n.clone()).collect();
     let all_specs = protocol.episodes(&names);
@@ -263,6 +264,7 @@ fn plan(ctx: &Context, args: &EvaluateArgs) -> Result<Plan> {
         policy_sha256: policy.sha256.clone(),
         engine: policy.engine.clone(),
         episodes_total: all_specs.len(),
+        knows_route,
     };
     let out = args.out.clone().unwrap_or_else(|| {
         let stamp: String = rundir::utc_now()
@@ -338,6 +340,9 @@ fn check_resume(plan: &Plan, resume: bool) -> Result<()> {
 
 pub fn run(ctx: &Context, args: EvaluateArgs) -> Result<ExitCode> {
     let plan = plan(ctx, &args)?;
+    if let Some(note) = rundir::route_note(&plan.protocol, plan.id.knows_route) {
+        eprintln!("warning: {}: {note}", plan.policy.name);
+    }
     rundir::create(&plan.out)?;
     // One writer per run directory: a second evaluation into the same --out is refused
     // while this one runs.
@@ -355,6 +360,7 @@ pub fn run(ctx: &Context, args: EvaluateArgs) -> Result<ExitCode> {
             towns: &names,
             policy_spec: &args.policy,
             git_revision: &super::git_revision(),
+            note: rundir::route_note(&plan.protocol, plan.id.knows_route),
         },
     )?;
     let started = Instant::now();

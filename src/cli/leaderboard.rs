@@ -63,6 +63,7 @@ pub fn merge(ctx: &Context, args: MergeArgs) -> Result<ExitCode> {
             towns: &towns,
             policy_spec: &format!("merged from {} shards", args.dirs.len()),
             git_revision: &super::git_revision(),
+            note: rundir::route_note(&protocol, first.knows_route),
         },
     )?;
     let report = rundir::write_outputs(&args.out, &protocol, &records)?;

@@ -23,8 +23,10 @@ pub const K: usize = bench_core::contract::HISTORY_K;
 pub const RGB_PX: usize = bench_core::contract::CAMERA_OBS_PX;
 /// BEV cells per side.
 pub const BEV_PX: usize = bench_core::contract::BEV_CELLS;
-/// Waypoint values per frame (25 x 3).
+/// Waypoint values per frame (25 x 3); the route input has the same layout.
 pub const WAYPOINT_FEATURES: usize = bench_core::contract::WAYPOINTS * 3;
+/// Command values per frame (one-hot).
+pub const COMMAND_FEATURES: usize = bench_core::contract::COMMANDS;
 /// Telemetry values per frame.
 pub const TELEMETRY_FEATURES: usize = bench_core::contract::TELEMETRY_FEATURES;
 use crate::splits::{WindowRef, decode_directions};
@@ -43,6 +45,10 @@ pub struct Recording {
     pub telemetry: Vec<f32>,
     /// `[frames, 25, 3]`.
     pub waypoints: Vec<f32>,
+    /// `[frames, 25, 3]`, along the route.
+    pub route: Vec<f32>,
+    /// `[frames, 4]`, one-hot.
+    pub command: Vec<f32>,
     /// `[frames, 3]`: throttle, brake, steer.
     pub actions: Vec<f32>,
     /// Per-frame direction labels.
@@ -63,6 +69,9 @@ pub struct Dataset {
 /// The rows of `DIR/manifest.csv`.
 pub fn read_manifest(dir: &Path) -> Result<Vec<ManifestRow>, String> {
     let path = dir.join(MANIFEST_FILE);
+    if path.exists() {
+        crate::dataset::check_format(dir, false)?;
+    }
     let text = std::fs::read_to_string(&path).map_err(|e| {
         format!(
             "{}: cannot read the dataset manifest ({e}); make one with `roadtest collect --out {}`",
@@ -129,6 +138,8 @@ pub fn load_recording(dir: &Path, row: &ManifestRow) -> Result<Recording, String
         )?),
         telemetry: f32s(tensor(&st, &path, "telemetry", Dtype::F32, &[n, 5])?),
         waypoints: f32s(tensor(&st, &path, "waypoints", Dtype::F32, &[n, 25, 3])?),
+        route: f32s(tensor(&st, &path, "route", Dtype::F32, &[n, 25, 3])?),
+        command: f32s(tensor(&st, &path, "command", Dtype::F32, &[n, 4])?),
         actions: f32s(tensor(&st, &path, "actions", Dtype::F32, &[n, 3])?),
         directions,
     })
@@ -185,6 +196,10 @@ pub struct Batch {
     pub telemetry: Vec<f32>,
     /// [windows, K, 75].
     pub waypoints: Vec<f32>,
+    /// [windows, K, 75].
+    pub route: Vec<f32>,
+    /// [windows, K, 4].
+    pub command: Vec<f32>,
     /// [windows, 3].
     pub target: Vec<f32>,
 }
@@ -208,8 +223,7 @@ pub fn build(ds: &Dataset, ws: &[WindowRef], images: Images) -> Batch {
     let mut distinct: Vec<(usize, usize)> = Vec::new();
     for w in ws {
         let rec = &ds.recordings[w.recording];
-        let first = w.window.end + 1 - K;
-        for f in first..=w.window.end {
+        for f in window_frames(w.window.end) {
             let id = *index.entry((w.recording, f)).or_insert_with(|| {
                 distinct.push((w.recording, f));
                 distinct.len() as i64 - 1
@@ -219,6 +233,10 @@ pub fn build(ds: &Dataset, ws: &[WindowRef], images: Images) -> Batch {
                 .extend_from_slice(&rec.telemetry[f * TELEMETRY_FEATURES..][..TELEMETRY_FEATURES]);
             b.waypoints
                 .extend_from_slice(&rec.waypoints[f * WAYPOINT_FEATURES..][..WAYPOINT_FEATURES]);
+            b.route
+                .extend_from_slice(&rec.route[f * WAYPOINT_FEATURES..][..WAYPOINT_FEATURES]);
+            b.command
+                .extend_from_slice(&rec.command[f * COMMAND_FEATURES..][..COMMAND_FEATURES]);
         }
         b.target.extend_from_slice(&ds.target(w));
     }
@@ -252,7 +270,7 @@ pub fn build(ds: &Dataset, ws: &[WindowRef], images: Images) -> Batch {
 /// export's parity check feeds these to the evaluation engine.
 pub fn contract_inputs(ds: &Dataset, w: &WindowRef) -> Vec<(&'static str, Vec<usize>, Vec<f32>)> {
     let rec = &ds.recordings[w.recording];
-    let frames = w.window.end + 1 - K..=w.window.end;
+    let frames = window_frames(w.window.end);
     let (rgb_n, bev_n) = (RGB_PX * RGB_PX * 3, BEV_PX * BEV_PX);
     let take = |f: &dyn Fn(usize) -> Vec<f32>| frames.clone().flat_map(f).collect::<Vec<f32>>();
     vec![
@@ -281,7 +299,25 @@ pub fn contract_inputs(ds: &Dataset, w: &WindowRef) -> Vec<(&'static str, Vec<us
             vec![1, K, 25, 3],
             take(&|f| rec.waypoints[f * WAYPOINT_FEATURES..][..WAYPOINT_FEATURES].to_vec()),
         ),
+        (
+            "route",
+            vec![1, K, 25, 3],
+            take(&|f| rec.route[f * WAYPOINT_FEATURES..][..WAYPOINT_FEATURES].to_vec()),
+        ),
+        (
+            "command",
+            vec![1, K, COMMAND_FEATURES],
+            take(&|f| rec.command[f * COMMAND_FEATURES..][..COMMAND_FEATURES].to_vec()),
+        ),
     ]
+}
+
+/// The K frames of the window ending at frame `end`, oldest first. Windows that end
+/// before frame K - 1 repeat frame 0, exactly as the deployment loop fills its history
+/// after a reset or an intervention, so the policy is trained on the at-rest restart it
+/// meets whenever the safety driver puts it back.
+pub fn window_frames(end: usize) -> impl Iterator<Item = usize> + Clone {
+    (0..K).map(move |t| (end + t + 1).saturating_sub(K))
 }
 
 /// Draws training batches: each recording's windows cut into runs of `run` consecutive

@@ -8,7 +8,7 @@
 
 use std::sync::Arc;
 
-use bench_core::contract::{BEV_CELLS, CAMERA_OBS_PX, WAYPOINTS};
+use bench_core::contract::{BEV_CELLS, CAMERA_OBS_PX, COMMANDS, WAYPOINTS};
 use bench_core::episode::env::{Env, EnvConfig, EpisodeStart, StartPerturbation};
 use bench_core::episode::expert::{Expert, ExpertConfig, TARGET_SPEED_MPS};
 use bench_core::episode::policy::{Inputs, Policy};
@@ -62,6 +62,10 @@ pub struct Capture {
     pub telemetry: Vec<f32>,
     /// `[frames, 25, 3]`.
     pub waypoints: Vec<f32>,
+    /// `[frames, 25, 3]`: the waypoint encoding along the expert's route.
+    pub route: Vec<f32>,
+    /// `[frames, 4]`: the route's one-hot command.
+    pub command: Vec<f32>,
     /// `[frames, 3]`: throttle, brake, steer (contract: steer positive = right).
     pub actions: Vec<f32>,
     /// Heading at each frame, radians.
@@ -114,6 +118,8 @@ pub fn roll_out(
         lidar: Vec::with_capacity(frames * BEV_CELLS * BEV_CELLS),
         telemetry: Vec::with_capacity(frames * 5),
         waypoints: Vec::with_capacity(frames * WAYPOINTS * 3),
+        route: Vec::with_capacity(frames * WAYPOINTS * 3),
+        command: Vec::with_capacity(frames * COMMANDS),
         actions: Vec::with_capacity(frames * 3),
         yaw_rad: Vec::with_capacity(frames),
         collisions: 0,
@@ -129,6 +135,8 @@ pub fn roll_out(
         c.lidar.extend_from_slice(&o.lidar);
         c.telemetry.extend_from_slice(&o.telemetry);
         c.waypoints.extend_from_slice(&o.waypoints);
+        c.route.extend_from_slice(&o.route);
+        c.command.extend_from_slice(&o.command);
         c.yaw_rad.push(o.privileged.pose.heading_rad);
         let a = expert.act(&[o]).map_err(|e| e.to_string())?[0];
         c.actions.extend([a.throttle, a.brake, a.steer]);

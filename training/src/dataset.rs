@@ -8,11 +8,14 @@
 //! | `lidar` | F32 | [frames, 64, 64, 1] |
 //! | `telemetry` | F32 | [frames, 5] |
 //! | `waypoints` | F32 | [frames, 25, 3] |
+//! | `route` | F32 | [frames, 25, 3] (the waypoint encoding along the expert's route) |
+//! | `command` | F32 | [frames, 4] (one-hot: follow-lane, left, straight, right) |
 //! | `actions` | F32 | [frames, 3] (throttle, brake, steer; steer positive = right) |
 //! | `direction` | U8 | `[frames]` (0 left, 1 straight, 2 right; the paper's 0.08 rule) |
 //!
 //! The file's metadata key `manifest` repeats the manifest header and row, so a
-//! recording describes itself.
+//! recording describes itself. `dataset.toml` names the format ([`FORMAT`]); a folder
+//! without it predates `route` and `command` and must be collected again.
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -26,6 +29,51 @@ use serde::{Deserialize, Serialize};
 
 use crate::capture::Capture;
 use crate::windows::{Direction, windows};
+
+/// The dataset format this roadtest writes and reads.
+pub const FORMAT: &str = "roadtest.dataset.v2";
+/// The file at a dataset's root that names its format.
+pub const FORMAT_FILE: &str = "dataset.toml";
+
+/// Check that the dataset folder `dir` is of [`FORMAT`] (an error that says to collect
+/// again otherwise). `creating`: a folder with no manifest yet is stamped with the format.
+pub fn check_format(dir: &Path, creating: bool) -> Result<(), String> {
+    let path = dir.join(FORMAT_FILE);
+    let recollect = format!("re-collect it with `roadtest collect --out {}`", dir.display());
+    match std::fs::read_to_string(&path) {
+        Ok(text) => {
+            let format = text
+                .lines()
+                .find_map(|l| l.trim().strip_prefix("format = "))
+                .map(|v| v.trim().trim_matches('"').to_string());
+            match format.as_deref() {
+                Some(FORMAT) => Ok(()),
+                Some(other) => Err(format!(
+                    "{}: key `format`: {other:?}, expected {FORMAT:?}: a dataset of another roadtest version; {recollect}",
+                    path.display()
+                )),
+                None => Err(format!(
+                    "{}: key `format`: missing (expected format = {FORMAT:?}); {recollect}",
+                    path.display()
+                )),
+            }
+        }
+        Err(_) if creating && !dir.join(MANIFEST_FILE).exists() => {
+            let text = format!(
+                "# Written by `roadtest collect`; the trainer refuses other formats.\nformat = \"{FORMAT}\"\ncontract = \"{}\"\n",
+                bench_core::contract::NAME
+            );
+            std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+            write_atomic(&path, text.as_bytes())
+                .map_err(|e| format!("{}: cannot write: {e}", path.display()))
+        }
+        Err(_) => Err(format!(
+            "{}: no {FORMAT_FILE}: this dataset predates format {FORMAT:?} (its recordings lack the `route` and `command` tensors of contract {}); {recollect}",
+            dir.display(),
+            bench_core::contract::NAME
+        )),
+    }
+}
 
 /// The folder of recordings inside a dataset.
 pub const RECORDINGS_DIR: &str = "recordings";
@@ -217,12 +265,15 @@ pub fn write_candidate(out: &Path, row: &ManifestRow, c: &Capture) -> Result<Pat
         le_bytes(&c.waypoints),
         le_bytes(&c.actions),
     );
+    let (route, command) = (le_bytes(&c.route), le_bytes(&c.command));
     let dir: Vec<u8> = directions(&c.actions).iter().map(|d| *d as u8).collect();
     let tensors = vec![
         ("rgb", view(Dtype::U8, vec![n, 96, 96, 3], &c.rgb)?),
         ("lidar", view(Dtype::F32, vec![n, 64, 64, 1], &lidar)?),
         ("telemetry", view(Dtype::F32, vec![n, 5], &tel)?),
         ("waypoints", view(Dtype::F32, vec![n, 25, 3], &wp)?),
+        ("route", view(Dtype::F32, vec![n, 25, 3], &route)?),
+        ("command", view(Dtype::F32, vec![n, 4], &command)?),
         ("actions", view(Dtype::F32, vec![n, 3], &act)?),
         ("direction", view(Dtype::U8, vec![n], &dir)?),
     ];
@@ -322,5 +373,32 @@ mod tests {
         assert_eq!(manifest_csv(&[]), format!("{MANIFEST_COLUMNS}\n"));
         let e = parse_manifest("recording,town\n", "m.csv").unwrap_err();
         assert!(e.contains("re-collect"), "{e}");
+    }
+
+    #[test]
+    fn an_old_dataset_is_refused_with_the_command_that_makes_a_new_one() {
+        let dir = std::env::temp_dir().join(format!("roadtest-format-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        // A fresh folder is stamped, then accepted.
+        check_format(&dir, true).unwrap();
+        check_format(&dir, false).unwrap();
+        let stamp = std::fs::read_to_string(dir.join(FORMAT_FILE)).unwrap();
+        assert!(stamp.contains(FORMAT), "{stamp}");
+        // A collection from before the format file (v1: no route, no command).
+        std::fs::remove_file(dir.join(FORMAT_FILE)).unwrap();
+        std::fs::write(dir.join(MANIFEST_FILE), format!("{MANIFEST_COLUMNS}\n")).unwrap();
+        for creating in [false, true] {
+            let e = check_format(&dir, creating).unwrap_err();
+            assert!(
+                e.contains("predates") && e.contains("route") && e.contains("roadtest collect --out"),
+                "{e}"
+            );
+        }
+        let e = crate::batch::read_manifest(&dir).unwrap_err();
+        assert!(e.contains("re-collect"), "{e}");
+        std::fs::write(dir.join(FORMAT_FILE), "format = \"roadtest.dataset.v1\"\n").unwrap();
+        let e = check_format(&dir, false).unwrap_err();
+        assert!(e.contains("key `format`") && e.contains("re-collect"), "{e}");
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -3,8 +3,8 @@
 //! docs/training.md). Inputs and output carry the contract's names and shapes,
 //! channels-last, with a symbolic batch axis `batch`:
 //! `rgb [batch,5,96,96,3]`, `lidar [batch,5,64,64,1]`, `telemetry [batch,5,5]`,
-//! `waypoints [batch,5,25,3]` -> `action [batch,3]` (an input the model does not read is
-//! left out). Opset 17 (LayerNormalization).
+//! `waypoints [batch,5,25,3]`, `route [batch,5,25,3]`, `command [batch,5,4]` ->
+//! `action [batch,3]` (an input the model does not read is left out). Opset 17 (LayerNormalization).
 
 use burn::module::Param;
 use burn::nn::conv::Conv2d;
@@ -302,6 +302,17 @@ pub fn onnx_bytes(model: &Model, metadata: &[(String, String)]) -> Vec<u8> {
         inputs.push(value_info("telemetry", &[None, Some(k), Some(5)]));
         let y = g.linear("telemetry.dense", "telemetry", l);
         parts.push(g.relu("telemetry.relu", &y));
+    }
+    if let Some(l) = &model.route {
+        inputs.push(value_info("route", &[None, Some(k), Some(25), Some(3)]));
+        let x = g.reshape("route_flat", "route", &[-1, k, 75]);
+        let y = g.linear("route.dense", &x, l);
+        parts.push(g.relu("route.relu", &y));
+    }
+    if let Some(l) = &model.command {
+        inputs.push(value_info("command", &[None, Some(k), Some(4)]));
+        let y = g.linear("command.dense", "command", l);
+        parts.push(g.relu("command.relu", &y));
     }
     let refs: Vec<&str> = parts.iter().map(|s| s.as_str()).collect();
     let x = g.node("Concat", "features", &refs, vec![attr_int("axis", 2)]);

@@ -16,7 +16,9 @@ use burn::tensor::activation::{relu, sigmoid, softmax};
 use burn::tensor::{Device, Int, Tensor, TensorData};
 use serde::{Deserialize, Serialize};
 
-use crate::batch::{BEV_PX, Batch, K, RGB_PX, TELEMETRY_FEATURES, WAYPOINT_FEATURES};
+use crate::batch::{
+    BEV_PX, Batch, COMMAND_FEATURES, K, RGB_PX, TELEMETRY_FEATURES, WAYPOINT_FEATURES,
+};
 
 /// The network's size and which contract inputs it reads (the rest are switched off, for
 /// ablations; at least one must stay on).
@@ -31,6 +33,12 @@ pub struct ModelConfig {
     pub waypoints: bool,
     /// Read the telemetry.
     pub telemetry: bool,
+    /// Read the waypoints along the planned route (contract v2).
+    #[serde(default)]
+    pub route: bool,
+    /// Read the route's one-hot command (contract v2).
+    #[serde(default)]
+    pub command: bool,
     /// Output channels of the three convolutions of each image encoder.
     pub conv_channels: [usize; 3],
     /// Units of the dense layers on waypoints and on telemetry.
@@ -52,14 +60,25 @@ impl ModelConfig {
     pub fn frame_features(&self) -> usize {
         let c = self.conv_channels[2];
         (self.rgb as usize + self.lidar as usize) * c
-            + (self.waypoints as usize + self.telemetry as usize) * self.dense_units
+            + (self.waypoints as usize
+                + self.telemetry as usize
+                + self.route as usize
+                + self.command as usize)
+                * self.dense_units
     }
 
     /// What is wrong with this configuration, naming the key.
     pub fn check(&self) -> Result<(), String> {
-        if !(self.rgb || self.lidar || self.waypoints || self.telemetry) {
+        if !(self.rgb
+            || self.lidar
+            || self.waypoints
+            || self.telemetry
+            || self.route
+            || self.command)
+        {
             return Err(
-                "model: every input is switched off (rgb, lidar, waypoints, telemetry)".into(),
+                "model: every input is switched off (rgb, lidar, waypoints, telemetry, route, command)"
+                    .into(),
             );
         }
         let positive = [
@@ -206,6 +225,10 @@ pub struct Model {
     pub waypoints: Option<Linear>,
     /// Telemetry embedding (None when off).
     pub telemetry: Option<Linear>,
+    /// Route-waypoint embedding (None when off).
+    pub route: Option<Linear>,
+    /// Command embedding (None when off).
+    pub command: Option<Linear>,
     /// Projection of the concatenated features to tokens.
     pub proj: Linear,
     /// The transformer blocks.
@@ -231,6 +254,12 @@ impl Model {
             telemetry: c
                 .telemetry
                 .then(|| LinearConfig::new(TELEMETRY_FEATURES, c.dense_units).init(device)),
+            route: c
+                .route
+                .then(|| LinearConfig::new(WAYPOINT_FEATURES, c.dense_units).init(device)),
+            command: c
+                .command
+                .then(|| LinearConfig::new(COMMAND_FEATURES, c.dense_units).init(device)),
             proj: LinearConfig::new(c.frame_features(), c.d_model).init(device),
             blocks: (0..c.blocks).map(|_| Block::new(c, device)).collect(),
             head1: LinearConfig::new(c.d_model, c.head_hidden).init(device),
@@ -267,6 +296,12 @@ impl Model {
         }
         if let Some(l) = &self.telemetry {
             parts.push(dense(l, &batch.telemetry, TELEMETRY_FEATURES));
+        }
+        if let Some(l) = &self.route {
+            parts.push(dense(l, &batch.route, WAYPOINT_FEATURES));
+        }
+        if let Some(l) = &self.command {
+            parts.push(dense(l, &batch.command, COMMAND_FEATURES));
         }
         let pos = Tensor::<3>::from_data(
             TensorData::new(positional_code(K, self.d_model), [1, K, self.d_model]),

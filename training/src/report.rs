@@ -268,13 +268,27 @@ pub fn model_card(c: &CardInputs) -> String {
         f4(r.per_direction_mse[1]),
         f4(r.per_direction_mse[2]),
     ));
+    let m = &c.cfg.model;
+    let inputs: Vec<String> = [
+        ("rgb", m.rgb),
+        ("lidar", m.lidar),
+        ("telemetry", m.telemetry),
+        ("waypoints", m.waypoints),
+        ("route", m.route),
+        ("command", m.command),
+    ]
+    .iter()
+    .filter(|(_, on)| *on)
+    .map(|(n, _)| format!("`{n}`"))
+    .collect();
     s.push_str(&format!(
         "## Export\n\n\
-         ONNX opset 17 written node by node by `training::export`, inputs `rgb`, `lidar`, `telemetry`,\n\
-         `waypoints` (channels-last, batch axis `batch`), output `action` [batch, 3]. Run in the\n\
+         ONNX opset 17 written node by node by `training::export`, inputs {}\n\
+         (channels-last, batch axis `batch`), output `action` [batch, 3]. Run in the\n\
          evaluation engine (tract) on {} real validation windows at batch 1: max |trainer - engine| =\n\
          {:.2e} (limit 1e-5).\n\n\
          ## Configuration\n\n```toml\n{}```\n",
+        inputs.join(", "),
         c.parity_windows,
         c.parity_max_abs,
         c.config_text

@@ -58,11 +58,15 @@ pub struct Window {
     pub direction: Direction,
 }
 
-/// Every window [t - 4, t] of a recording whose majority direction covers >= 60 %.
+/// Every window [t - 4, t] of a recording whose majority direction covers >= 60 %. The
+/// first four windows repeat frame 0 where they reach before it (the deployment loop's
+/// history after a reset: see `batch::window_frames`).
 pub fn windows(labels: &[Direction]) -> Vec<Window> {
     let mut out = Vec::new();
-    for end in WINDOW.saturating_sub(1)..labels.len() {
-        let frames = &labels[end + 1 - WINDOW..=end];
+    for end in 0..labels.len() {
+        let frames: Vec<Direction> = (0..WINDOW)
+            .map(|t| labels[(end + t + 1).saturating_sub(WINDOW)])
+            .collect();
         let (best, count) = Direction::ALL
             .iter()
             .map(|d| (*d, frames.iter().filter(|l| *l == d).count()))
@@ -112,14 +116,17 @@ mod tests {
 
     #[test]
     fn windows_need_a_sixty_percent_majority() {
+        // Windows ending at 0..=3 repeat frame 0: S S S S S, ..., S S S S L: kept.
         // Frames 0..=4: S S S L L -> straight 3/5 = 60 %: kept.
         // Frames 1..=5: S S L L R -> best 2/5: dropped.
         // Frames 2..=6: S L L R R -> dropped; 3..=7: L L R R R -> right 3/5: kept.
         let labels = [S, S, S, L, L, R, R, R];
         let w = windows(&labels);
+        let padded = (0..4).map(|end| Window { end, direction: S });
         assert_eq!(
             w,
-            vec![
+            padded
+                .chain([
                 Window {
                     end: 4,
                     direction: S
@@ -128,12 +135,11 @@ mod tests {
                     end: 7,
                     direction: R
                 }
-            ]
+            ])
+                .collect::<Vec<_>>()
         );
-        assert!(
-            windows(&labels[..4]).is_empty(),
-            "fewer frames than a window"
-        );
+        assert_eq!(windows(&labels[..1]).len(), 1, "one frame is a padded window");
+        assert!(windows(&[]).is_empty());
     }
 
     #[test]

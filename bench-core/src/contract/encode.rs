@@ -5,8 +5,22 @@
 use std::collections::VecDeque;
 
 use super::frame as contract;
-use super::{BEV_CELLS, BEV_X_MAX_M, BEV_Y_HALF_M, TELEMETRY_FEATURES};
+use super::{BEV_CELLS, BEV_X_MAX_M, BEV_Y_HALF_M, COMMAND_LOOKAHEAD_M, Command, TELEMETRY_FEATURES};
 use crate::geom::{Point2, Pose2, Vector2};
+use crate::world::map::RouteWalk;
+
+/// The command a route walk implies: the branch of the fork the vehicle is inside (until
+/// it leaves the junction), else the branch the route takes at the next fork within
+/// [`COMMAND_LOOKAHEAD_M`], else follow-lane.
+pub fn command(walk: &RouteWalk) -> Command {
+    if let Some(m) = walk.inside_branch {
+        return Command::at_fork(m);
+    }
+    match walk.first_fork {
+        Some(f) if f.ahead_m <= COMMAND_LOOKAHEAD_M => Command::at_fork(f.maneuver),
+        _ => Command::FollowLane,
+    }
+}
 
 /// The paper's telemetry: (tanh(|v|/20), tanh(3.6|v|/72), tanh(|a|/5), tanh(v_f/20),
 /// tanh(v_l/20)) with v_l positive to the RIGHT (the contract's frame).

@@ -1,16 +1,24 @@
-//! The observation contract `roadtest.obs.v1`, in one place: its name, the inputs a
+//! The observation contract `roadtest.obs.v2`, in one place: its name, the inputs a
 //! policy may take (names, shapes, dtype), the action it returns, the one conversion
 //! between the internal frame and the contract's CARLA-style ego frame ([`frame`]) and
 //! the encoders that produce each input ([`encode`]). `policies`, `training` and the CLI
 //! read these declarations instead of repeating them; `docs/evaluation.md` describes them
 //! for people.
 //!
+//! v2 is v1 plus two optional inputs that tell a policy its route: `route` (the waypoint
+//! encoding walked along the episode's planned route) and `command` (a one-hot high-level
+//! command for the route's next fork). A v1 model is a valid v2 model: the ONNX input
+//! names decide what a policy receives.
+//!
 //! Every input is float32 `[B, K, ...]`: the batch, K frames of history (oldest first),
 //! then the per-frame dims of [`Input::frame_dims`]. The action is float32 `[B, 3]`:
 //! throttle and brake in [0, 1], steer in [-1, 1] with positive = right.
 
+pub mod command;
 pub mod encode;
 pub mod frame;
+
+pub use command::Command;
 
 pub use frame::{
     heading_to_carla_yaw_deg, lateral_to_contract, recovery_start, steer_to_contract,
@@ -18,7 +26,9 @@ pub use frame::{
 };
 
 /// The contract's name, as manifests, run files and model metadata write it.
-pub const NAME: &str = "roadtest.obs.v1";
+pub const NAME: &str = "roadtest.obs.v2";
+/// The first contract (no `route`, no `command`); its policies run unchanged under v2.
+pub const NAME_V1: &str = "roadtest.obs.v1";
 
 /// Frames of history a policy sees by default (0.25 s at 20 Hz).
 pub const HISTORY_K: usize = 5;
@@ -42,6 +52,12 @@ pub const CAMERA_OBS_PX: usize = 96;
 pub const ACTION: &str = "action";
 /// Values of the action output per sample.
 pub const ACTION_WIDTH: usize = 3;
+/// Values of the one-hot command per frame.
+pub const COMMANDS: usize = 4;
+/// How far ahead along the route a fork sets the command, metres: about 3.5 s at the
+/// expert's 8 m/s, so the command changes before the expert starts to slow for the turn
+/// (the seed's 16 m maneuver look-ahead measures the turn itself, not when to announce it).
+pub const COMMAND_LOOKAHEAD_M: f64 = 30.0;
 /// The element type of every input and of the output, as ONNX names it.
 pub const DTYPE: &str = "float32";
 
@@ -56,11 +72,22 @@ pub enum Input {
     Telemetry,
     /// The first-successor lane waypoints, (x/d, y/d, min(d, 50)/50) each.
     Waypoints,
+    /// The same encoding walked along the episode's planned route (v2).
+    Route,
+    /// The one-hot high-level command for the route's next fork (v2).
+    Command,
 }
 
 impl Input {
     /// Every input, in the contract's order.
-    pub const ALL: [Self; 4] = [Self::Rgb, Self::Lidar, Self::Telemetry, Self::Waypoints];
+    pub const ALL: [Self; 6] = [
+        Self::Rgb,
+        Self::Lidar,
+        Self::Telemetry,
+        Self::Waypoints,
+        Self::Route,
+        Self::Command,
+    ];
 
     /// The input's name (its ONNX input name by default).
     pub fn name(self) -> &'static str {
@@ -69,6 +96,8 @@ impl Input {
             Self::Lidar => "lidar",
             Self::Telemetry => "telemetry",
             Self::Waypoints => "waypoints",
+            Self::Route => "route",
+            Self::Command => "command",
         }
     }
 
@@ -83,8 +112,20 @@ impl Input {
             Self::Rgb => &[CAMERA_OBS_PX, CAMERA_OBS_PX, 3],
             Self::Lidar => &[BEV_CELLS, BEV_CELLS, 1],
             Self::Telemetry => &[TELEMETRY_FEATURES],
-            Self::Waypoints => &[WAYPOINTS, 3],
+            Self::Waypoints | Self::Route => &[WAYPOINTS, 3],
+            Self::Command => &[COMMANDS],
         }
+    }
+
+    /// Whether the input tells a policy where its route goes (a policy with neither
+    /// cannot know which branch a route protocol expects).
+    pub fn knows_route(self) -> bool {
+        matches!(self, Self::Route | Self::Command)
+    }
+
+    /// The first contract version that has this input.
+    pub fn since(self) -> &'static str {
+        if self.knows_route() { NAME } else { NAME_V1 }
     }
 
     /// Values in one frame.
@@ -115,6 +156,8 @@ mod tests {
                 ("lidar", vec![5, 64, 64, 1]),
                 ("telemetry", vec![5, 5]),
                 ("waypoints", vec![5, 25, 3]),
+                ("route", vec![5, 25, 3]),
+                ("command", vec![5, 4]),
             ]
         );
         assert_eq!(Input::parse("lidar"), Some(Input::Lidar));

@@ -8,7 +8,8 @@ use std::sync::Arc;
 use crate::contract;
 use crate::contract::encode::{self as obs, History};
 use crate::contract::{
-    CAMERA_OBS_PX, HISTORY_K, TELEMETRY_FEATURES, WAYPOINT_SPACING_M, WAYPOINTS,
+    CAMERA_OBS_PX, COMMANDS, Command, HISTORY_K, TELEMETRY_FEATURES, WAYPOINT_SPACING_M,
+    WAYPOINTS,
 };
 use crate::episode::monitor::{Monitor, MonitorStep};
 use crate::episode::policy::{Action, Inputs, Observation, Privileged};
@@ -117,6 +118,8 @@ struct Frame {
     lidar: Vec<f32>,
     telemetry: [f32; TELEMETRY_FEATURES],
     waypoints: Vec<[f32; 3]>,
+    route: Vec<[f32; 3]>,
+    command: Option<[f32; COMMANDS]>,
 }
 
 /// One closed-loop environment.
@@ -133,6 +136,9 @@ pub struct Env {
     observation: Observation,
     /// World points of the last waypoint walk (for debug dots and pictures).
     waypoints_world: Vec<Point2>,
+    /// World points of the last route walk, and the command it gave.
+    route_world: Vec<Point2>,
+    command: Command,
     last_rgb_224: Vec<f32>,
 }
 
@@ -147,6 +153,8 @@ impl Env {
             lidar: Vec::new(),
             telemetry: Vec::new(),
             waypoints: Vec::new(),
+            route: Vec::new(),
+            command: Vec::new(),
             privileged: privileged(&world.state(), &start.route, monitor.route_s_m()),
         };
         let mut env = Self {
@@ -161,6 +169,8 @@ impl Env {
             monitor,
             observation,
             waypoints_world: Vec::new(),
+            route_world: Vec::new(),
+            command: Command::FollowLane,
             last_rgb_224: Vec::new(),
         };
         env.begin(start);
@@ -197,6 +207,27 @@ impl Env {
     pub fn intervene_on_route(&mut self) {
         let back = self.monitor.path().pose_at(self.monitor.progress_m);
         self.intervene(&back, 0.0);
+    }
+
+    /// A free drive's intervention: the car is put back at rest on the lane it was
+    /// tracked on (the nearest lane facing its way, if it had lost every lane), facing
+    /// along it; the episode route is not consulted.
+    pub fn intervene_on_lane(&mut self) {
+        let state = self.world.state();
+        let map = &self.scene.map;
+        // The tracker only follows the car when a policy reads lane inputs: catch it up.
+        let tracked = self.tracker.as_mut().map(|t| {
+            t.update(map, &state.pose);
+            t.at
+        });
+        let at = tracked.or_else(|| map.nearest_waypoint(&state.pose, 50.0));
+        match at {
+            Some(at) => {
+                let pose = map.pose_at(at);
+                self.intervene(&pose, 0.0);
+            }
+            None => self.intervene_on_route(),
+        }
     }
 
     /// A safety driver's intervention: the car is put back at `pose` (at `speed_mps`),
@@ -239,6 +270,17 @@ impl Env {
         &self.waypoints_world
     }
 
+    /// World positions of the current frame's 25 route waypoints (empty unless `route` or
+    /// `command` is computed).
+    pub fn route_world(&self) -> &[Point2] {
+        &self.route_world
+    }
+
+    /// The current frame's command (follow-lane unless `route` or `command` is computed).
+    pub fn command(&self) -> Command {
+        self.command
+    }
+
     /// Apply a contract action (clipped; steer positive = right) for one 50 ms step.
     pub fn step(&mut self, action: &Action) -> MonitorStep {
         let a = action.clipped();
@@ -261,24 +303,44 @@ impl Env {
         let inputs = self.config.inputs;
         let mut frame = Frame::default();
         let need_waypoints = inputs.waypoints || (inputs.rgb && self.config.debug_waypoints);
+        let need_route = inputs.route || inputs.command;
         self.waypoints_world.clear();
-        if need_waypoints {
-            let tracker = match self.tracker.as_mut() {
-                Some(t) => Some(t),
-                None => {
-                    self.tracker = LaneTracker::acquire(map, &state.pose);
-                    self.tracker.as_mut()
-                }
-            };
-            if let Some(t) = tracker {
+        self.route_world.clear();
+        self.command = Command::FollowLane;
+        let at = if need_waypoints || need_route {
+            if self.tracker.is_none() {
+                self.tracker = LaneTracker::acquire(map, &state.pose);
+            }
+            self.tracker.as_mut().map(|t| {
                 t.update(map, &state.pose);
-                let walk = map.walk(t.at, WAYPOINTS, WAYPOINT_SPACING_M);
-                self.waypoints_world
-                    .extend(walk.iter().map(|lp| map.pose_at(*lp).position_m));
-            } else {
-                // Far from every lane: the waypoints collapse onto the ego, d -> 0.
-                self.waypoints_world
-                    .extend(std::iter::repeat_n(state.pose.position_m, WAYPOINTS));
+                t.at
+            })
+        } else {
+            None
+        };
+        // Far from every lane the waypoints collapse onto the ego (d -> 0).
+        let here = std::iter::repeat_n(state.pose.position_m, WAYPOINTS);
+        if need_waypoints {
+            match at {
+                Some(at) => self.waypoints_world.extend(
+                    map.walk(at, WAYPOINTS, WAYPOINT_SPACING_M)
+                        .iter()
+                        .map(|lp| map.pose_at(*lp).position_m),
+                ),
+                None => self.waypoints_world.extend(here.clone()),
+            }
+        }
+        if need_route {
+            match at {
+                Some(at) => {
+                    let path = self.monitor.path();
+                    let s = self.monitor.route_s_m();
+                    let walk = map.route_walk(path, s, at, WAYPOINTS, WAYPOINT_SPACING_M);
+                    self.route_world
+                        .extend(walk.points.iter().map(|lp| map.pose_at(*lp).position_m));
+                    self.command = obs::command(&walk);
+                }
+                None => self.route_world.extend(here),
             }
         }
         if inputs.rgb {
@@ -307,12 +369,20 @@ impl Env {
         if inputs.waypoints {
             frame.waypoints = obs::encode_waypoints(&state.pose, &self.waypoints_world);
         }
+        if inputs.route {
+            frame.route = obs::encode_waypoints(&state.pose, &self.route_world);
+        }
+        if inputs.command {
+            frame.command = Some(self.command.one_hot());
+        }
         self.history.push(frame);
         let o = &mut self.observation;
         o.rgb.clear();
         o.lidar.clear();
         o.telemetry.clear();
         o.waypoints.clear();
+        o.route.clear();
+        o.command.clear();
         for f in self.history.frames() {
             o.rgb.extend_from_slice(&f.rgb);
             o.lidar.extend_from_slice(&f.lidar);
@@ -320,6 +390,8 @@ impl Env {
                 o.telemetry.extend_from_slice(&f.telemetry);
             }
             o.waypoints.extend(f.waypoints.iter().flatten());
+            o.route.extend(f.route.iter().flatten());
+            o.command.extend(f.command.iter().flatten());
         }
         o.privileged = privileged(&state, self.monitor.path(), self.monitor.route_s_m());
     }

@@ -157,6 +157,10 @@ impl Policy for Expert {
         Inputs::NONE
     }
 
+    fn knows_route(&self) -> bool {
+        true // it reads the planned route from the privileged state
+    }
+
     fn reset(&mut self, slot: usize) {
         if let Some(s) = self.slots.get_mut(slot) {
             *s = SlotState::default();

@@ -49,6 +49,10 @@ pub struct Inputs {
     pub telemetry: bool,
     /// The lane waypoints.
     pub waypoints: bool,
+    /// The waypoints along the planned route (v2).
+    pub route: bool,
+    /// The route's high-level command (v2).
+    pub command: bool,
 }
 
 impl Inputs {
@@ -58,6 +62,8 @@ impl Inputs {
         lidar: true,
         telemetry: true,
         waypoints: true,
+        route: true,
+        command: true,
     };
     /// No input (the expert).
     pub const NONE: Self = Self {
@@ -65,6 +71,8 @@ impl Inputs {
         lidar: false,
         telemetry: false,
         waypoints: false,
+        route: false,
+        command: false,
     };
 
     /// Exactly the inputs listed.
@@ -75,7 +83,14 @@ impl Inputs {
             lidar: has(Input::Lidar),
             telemetry: has(Input::Telemetry),
             waypoints: has(Input::Waypoints),
+            route: has(Input::Route),
+            command: has(Input::Command),
         }
+    }
+
+    /// Whether the policy is told where its route goes (`route` or `command`).
+    pub fn knows_route(&self) -> bool {
+        self.route || self.command
     }
 }
 
@@ -111,6 +126,10 @@ pub struct Observation {
     pub telemetry: Vec<f32>,
     /// `[K, 25, 3]`.
     pub waypoints: Vec<f32>,
+    /// `[K, 25, 3]`, along the planned route.
+    pub route: Vec<f32>,
+    /// `[K, 4]`, one-hot.
+    pub command: Vec<f32>,
     /// What only a privileged driver may read.
     pub privileged: Privileged,
 }
@@ -123,6 +142,8 @@ impl Observation {
             Input::Lidar => &self.lidar,
             Input::Telemetry => &self.telemetry,
             Input::Waypoints => &self.waypoints,
+            Input::Route => &self.route,
+            Input::Command => &self.command,
         }
     }
 
@@ -167,6 +188,11 @@ pub trait Policy: Send {
     fn name(&self) -> String;
     /// The contract inputs this policy reads.
     fn inputs(&self) -> Inputs;
+    /// Whether the policy is told where its route goes: by the `route` or `command`
+    /// input, or (the expert) by privileged access.
+    fn knows_route(&self) -> bool {
+        self.inputs().knows_route()
+    }
     /// Frames of history the policy expects.
     fn history_k(&self) -> usize {
         crate::contract::HISTORY_K

@@ -54,6 +54,11 @@ enum Rules {
         failure: FailureSection,
         on_failure: OnFailure,
     },
+    /// Free drive: the route rules without completion and without deviation.
+    FreeDrive {
+        failure: FailureSection,
+        on_failure: OnFailure,
+    },
     Recovery(RecoverySection),
 }
 
@@ -66,6 +71,13 @@ impl Judge {
                 on_failure: protocol.protocol.on_failure,
             },
             Design::Recovery(r) => Rules::Recovery(r.clone()),
+            Design::FreeDrive => Rules::FreeDrive {
+                failure: FailureSection {
+                    deviation_m: f64::INFINITY,
+                    ..protocol.failure.clone()
+                },
+                on_failure: protocol.protocol.on_failure,
+            },
         };
         Self {
             rules,
@@ -81,6 +93,10 @@ impl Judge {
             Rules::Recovery(r) => runs.recovery(r, t, step),
             Rules::Routes { .. } if route_done => Verdict::End(Outcome::Completed),
             Rules::Routes {
+                failure,
+                on_failure,
+            }
+            | Rules::FreeDrive {
                 failure,
                 on_failure,
             } => match runs.failure(failure, step) {
@@ -101,8 +117,15 @@ impl Judge {
     pub fn at_time_limit(&self) -> Outcome {
         match self.rules {
             Rules::Routes { .. } => Outcome::Timeout,
+            // A free drive is done when it has driven its time.
+            Rules::FreeDrive { .. } => Outcome::Completed,
             Rules::Recovery(_) => Outcome::NotRecovered,
         }
+    }
+
+    /// Whether this is a free drive (no route: progress is the odometer's).
+    pub fn is_free_drive(&self) -> bool {
+        matches!(self.rules, Rules::FreeDrive { .. })
     }
 
     /// Whether this is a recovery trial.
@@ -182,8 +205,9 @@ mod tests {
         } else {
             ""
         };
+        let length_m = if kind == "free-drive" { 150.0 } else { 100.0 };
         let text = format!(
-            "[protocol]\nname = \"p\"\nkind = \"{kind}\"\ntowns = [\"t\"]\nseeds = [0]\nepisode_s = 10.0\ninitial_speed_mps = 0.0\non_failure = \"{on_failure}\"\n[routes]\nper_town = 1\nlength_m = 100.0\n[failure]\noff_road_s = 0.1\nstuck_s = 0.2\n{recovery}"
+            "[protocol]\nname = \"p\"\nkind = \"{kind}\"\ntowns = [\"t\"]\nseeds = [0]\nepisode_s = 10.0\ninitial_speed_mps = 0.0\non_failure = \"{on_failure}\"\n[routes]\nper_town = 1\nlength_m = {length_m}\n[failure]\noff_road_s = 0.1\nstuck_s = 0.2\n{recovery}"
         );
         Protocol::from_toml("p.toml", &text).unwrap()
     }
@@ -239,6 +263,18 @@ mod tests {
             t.judge(0, &hit, false),
             Verdict::End(Outcome::Failed(FailureCause::Collision))
         );
+    }
+
+    #[test]
+    fn free_drive_never_deviates_and_never_completes() {
+        let mut j = Judge::new(&protocol("free-drive", "intervene"));
+        // A kilometre from the route the expert follows, at the route's end: carry on.
+        assert_eq!(j.judge(0, &step(1000.0, true, 5.0), true), Verdict::Continue);
+        let slow = step(1000.0, true, 0.1);
+        let verdicts: Vec<Verdict> = (1..6).map(|t| j.judge(t, &slow, true)).collect();
+        assert_eq!(verdicts[4], Verdict::Intervene(FailureCause::Stuck));
+        assert_eq!(j.at_time_limit(), Outcome::Completed, "it drove its time");
+        assert!(j.is_free_drive() && !j.is_recovery());
     }
 
     #[test]

@@ -15,6 +15,8 @@ pub enum Kind {
     Routes,
     /// Start at controlled offsets from the lane; recovery rate and time.
     Recovery,
+    /// Drive from spawn points with no route for `episode_s`; distance per intervention.
+    FreeDrive,
 }
 
 /// What happens at a failure.
@@ -162,6 +164,10 @@ pub struct Protocol {
     pub design: Design,
 }
 
+/// The speed a free drive's path length is sized for, m/s (the vehicle's top speed is
+/// below it).
+pub const FREE_DRIVE_MAX_SPEED_MPS: f64 = 15.0;
+
 /// What a protocol's episodes are: the kind with the table that only that kind has.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Design {
@@ -169,6 +175,9 @@ pub enum Design {
     Routes,
     /// Start at each controlled offset of the grid and judge the recovery.
     Recovery(RecoverySection),
+    /// Drive from spawn points for `episode_s` with no route to follow: only collisions,
+    /// off-road and stuck are failures (never a deviation); distance is the odometer's.
+    FreeDrive,
 }
 
 /// One episode of a protocol.
@@ -268,11 +277,26 @@ impl Protocol {
                     "a recovery protocol needs a [recovery] table".into(),
                 ));
             }
-            (Kind::Routes, Some(_)) => {
+            (Kind::Routes | Kind::FreeDrive, Some(_)) => {
                 return Err(bad(
                     "recovery",
                     "only a protocol of kind \"recovery\" takes a [recovery] table".into(),
                 ));
+            }
+            (Kind::FreeDrive, None) => {
+                // The expert follows a first-successor path of routes.length_m; it must
+                // outlast the episode at the fastest a car drives here.
+                let need_m = p.episode_s * FREE_DRIVE_MAX_SPEED_MPS;
+                if file.routes.length_m < need_m {
+                    return Err(bad(
+                        "routes.length_m",
+                        format!(
+                            "{} m is shorter than episode_s x {FREE_DRIVE_MAX_SPEED_MPS} m/s = {need_m} m (the path a free drive's expert follows must outlast the episode)",
+                            file.routes.length_m
+                        ),
+                    ));
+                }
+                Design::FreeDrive
             }
             (Kind::Recovery, Some(r)) => {
                 validate_recovery(&r, p.episode_s, &bad)?;
@@ -293,8 +317,13 @@ impl Protocol {
     pub fn recovery(&self) -> Option<&RecoverySection> {
         match &self.design {
             Design::Recovery(r) => Some(r),
-            Design::Routes => None,
+            Design::Routes | Design::FreeDrive => None,
         }
+    }
+
+    /// Whether episodes drive without a route to follow (free drive).
+    pub fn is_free_drive(&self) -> bool {
+        self.design == Design::FreeDrive
     }
 
     /// Every episode over `towns` (the resolved town names, in order): town, route,

@@ -18,6 +18,9 @@ pub struct RunReport {
     pub groups: Vec<(String, Aggregate)>,
     /// The recovery grid (recovery protocols only).
     pub recovery: Option<RecoveryGrid>,
+    /// A free drive: no route, so distance and time driven per intervention are the
+    /// headline, not route completion.
+    pub free_drive: bool,
     /// Every record, sorted by episode index.
     pub records: Vec<EpisodeRecord>,
 }
@@ -35,6 +38,7 @@ impl RunReport {
             protocol: protocol.protocol.name.clone(),
             groups,
             recovery: protocol.recovery().map(|_| RecoveryGrid::of(records)),
+            free_drive: protocol.is_free_drive(),
             records: sorted,
         }
     }
@@ -82,6 +86,9 @@ impl RunReport {
                 overall.policy_failures
             );
         }
+        if self.free_drive {
+            return self.free_drive_table();
+        }
         let mut s = format!(
             "{:<14} {:>5} {:>7}  {:<24} {:<22} {:<22} {:<22} {:<24}\n",
             "condition",
@@ -106,22 +113,57 @@ impl RunReport {
                 fmt_est(&a.estimate("driving_score"), 3)
             ));
         }
-        if overall.policy_failures > 0 {
+        s.push_str(&policy_failures_line(overall));
+        s
+    }
+
+    fn free_drive_table(&self) -> String {
+        let mut s = format!(
+            "{:<14} {:>5} {:>7} {:>6}  {:<22} {:<24} {:<22} {:<22}\n",
+            "condition",
+            "eps",
+            "km",
+            "hours",
+            "interventions/km",
+            "km per intervention",
+            "collisions/km",
+            "off-road/km"
+        );
+        for (condition, a) in &self.groups {
             s.push_str(&format!(
-                "{} episodes ended in a policy failure (see failure_reason in episodes.csv)\n",
-                overall.policy_failures
+                "{:<14} {:>5} {:>7.2} {:>6.2}  {:<22} {:<24} {:<22} {:<22}\n",
+                condition,
+                a.episodes,
+                a.km,
+                a.hours,
+                fmt_est(&a.estimate("interventions_per_km"), 2),
+                fmt_est(&a.estimate("km_per_intervention"), 2),
+                fmt_est(&a.estimate("collisions_per_km"), 2),
+                fmt_est(&a.estimate("off_road_events_per_km"), 2),
             ));
         }
+        s.push_str(&policy_failures_line(self.overall()));
         s
     }
 }
 
-/// `value [lo, hi]` with `digits` decimals; `-` where there is no value.
+fn policy_failures_line(a: &Aggregate) -> String {
+    if a.policy_failures == 0 {
+        return String::new();
+    }
+    format!(
+        "{} episodes ended in a policy failure (see failure_reason in episodes.csv)\n",
+        a.policy_failures
+    )
+}
+
+/// `value [lo, hi]` with `digits` decimals (`inf` for an unbounded one); `-` where there
+/// is no value.
 pub fn fmt_est(e: &Estimate, digits: usize) -> String {
-    if !e.value.is_finite() {
+    if e.value.is_nan() {
         return "-".into();
     }
-    if e.lo.is_finite() {
+    if !e.lo.is_nan() {
         format!("{:.d$} [{:.d$}, {:.d$}]", e.value, e.lo, e.hi, d = digits)
     } else {
         format!("{:.d$}", e.value, d = digits)

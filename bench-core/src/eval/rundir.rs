@@ -79,6 +79,16 @@ pub struct RunIdentity {
     pub maps: Vec<(String, String)>,
     /// Episodes in the whole protocol (all shards).
     pub episodes_total: usize,
+    /// Whether the policy is told its route (`route`/`command` input, or privileged).
+    pub knows_route: bool,
+}
+
+/// What a route protocol's numbers mean for a policy that is not told its route.
+pub const ROUTE_BLIND_NOTE: &str = "the policy takes neither `route` nor `command`: on this route protocol its deviations measure how often it guesses the route's turns, not how well it drives";
+
+/// The caveat a run of `protocol` by a policy that does (not) know its route carries.
+pub fn route_note(protocol: &super::protocol::Protocol, knows_route: bool) -> Option<&'static str> {
+    (protocol.design == super::protocol::Design::Routes && !knows_route).then_some(ROUTE_BLIND_NOTE)
 }
 
 impl RunIdentity {
@@ -141,6 +151,8 @@ pub struct Provenance<'a> {
     pub policy_spec: &'a str,
     /// The source revision of the program that ran (the caller knows it).
     pub git_revision: &'a str,
+    /// A caveat on what the run's numbers mean ([`route_note`]), if any.
+    pub note: Option<&'a str>,
 }
 
 fn q(s: &str) -> String {
@@ -192,7 +204,7 @@ pub fn write_run_toml(dir: &Path, p: &Provenance) -> Result<(), RunError> {
         .map(|(t, sha)| format!("{} = {}", q(t), q(sha)))
         .collect();
     let text = format!(
-        "# Provenance of this run (written by roadtest evaluate).\n[run]\nsuite_version = {}\ngit_revision = {}\ncreated_utc = {}\nhost = {}\njobs = {}\nshard = {}\nepisodes_in_shard = {}\n\n[protocol]\nname = {}\nfile = {}\nsha256 = {}\nepisodes_total = {}\nseeds = [{}]\ntowns = [{}]\nobservation_contract = {}\nmaps = {{ {} }}\n\n[policy]\nname = {}\nspec = {}\nsha256 = {}\nengine = {}\n\n[vehicle]\nsha256 = {}\n",
+        "# Provenance of this run (written by roadtest evaluate).\n[run]\nsuite_version = {}\ngit_revision = {}\ncreated_utc = {}\nhost = {}\njobs = {}\nshard = {}\nepisodes_in_shard = {}\n\n[protocol]\nname = {}\nfile = {}\nsha256 = {}\nepisodes_total = {}\nseeds = [{}]\ntowns = [{}]\nobservation_contract = {}\nmaps = {{ {} }}\n\n[policy]\nname = {}\nspec = {}\nsha256 = {}\nengine = {}\nknows_route = {}\n{}\n[vehicle]\nsha256 = {}\n",
         q(&id.suite_version),
         q(p.git_revision),
         q(&utc_now()),
@@ -212,6 +224,8 @@ pub fn write_run_toml(dir: &Path, p: &Provenance) -> Result<(), RunError> {
         q(p.policy_spec),
         q(&id.policy_sha256),
         q(&id.engine),
+        id.knows_route,
+        p.note.map(|n| format!("note = {}\n", q(n))).unwrap_or_default(),
         q(&id.vehicle_sha256),
     );
     write_file(&dir.join(RUN_FILE), text.as_bytes())
@@ -272,6 +286,15 @@ pub fn read_run_toml(dir: &Path) -> Result<(RunIdentity, String), RunError> {
             policy_sha256: get("policy", "sha256")?,
             engine: get("policy", "engine")?,
             episodes_total: total,
+            knows_route: t
+                .get("policy")
+                .and_then(|p| p.get("knows_route"))
+                .and_then(|v| v.as_bool())
+                .ok_or_else(|| {
+                    RunError::Invalid(format!(
+                        "{shown}: missing policy.knows_route (a run of an older roadtest: run it again)"
+                    ))
+                })?,
         },
         get("run", "shard")?,
     ))
@@ -440,6 +463,7 @@ mod tests {
                 ("town-a".into(), "02".into()),
             ],
             episodes_total: 4,
+            knows_route: true,
         }
     }
 

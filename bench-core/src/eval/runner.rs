@@ -21,7 +21,7 @@ use crate::geom::Pose2;
 use crate::panic_text;
 use crate::world::map::RoadMap;
 use crate::world::map::RoutePath;
-use crate::world::routes::{RouteCase, route_set};
+use crate::world::routes::{RouteCase, free_drive_set, route_set};
 use crate::world::scene::Scene;
 use crate::world::sim::VehicleSpec;
 
@@ -41,7 +41,12 @@ impl Town {
     /// Build the scene and the protocol's route set; an error if the map cannot offer
     /// `routes.per_town` routes of `routes.length_m`.
     pub fn new(name: &str, map: RoadMap, protocol: &Protocol) -> Result<Self, String> {
-        let routes = route_set(&map, protocol.routes.per_town, protocol.routes.length_m);
+        let (count, length_m) = (protocol.routes.per_town, protocol.routes.length_m);
+        let routes = if protocol.is_free_drive() {
+            free_drive_set(&map, count, length_m)
+        } else {
+            route_set(&map, count, length_m)
+        };
         if routes.len() < protocol.routes.per_town {
             return Err(format!(
                 "{name}: only {} of the {} routes of {} m the protocol asks for exist on this map",
@@ -179,7 +184,11 @@ pub fn run_episode(
             }
             Verdict::Intervene(cause) => {
                 *rec.interventions_after(cause) += 1;
-                env.intervene_on_route();
+                if protocol.is_free_drive() {
+                    env.intervene_on_lane();
+                } else {
+                    env.intervene_on_route();
+                }
                 policy.reset(0);
             }
         }
@@ -192,9 +201,15 @@ pub fn run_episode(
 /// Fill in what the monitor and the judge measured over the episode.
 fn record_measurements(rec: &mut EpisodeRecord, judge: &Judge, m: &Monitor) {
     let length_m = m.path().length_m();
+    if judge.is_free_drive() {
+        // No route to complete: the "route" is what the odometer says was driven.
+        rec.route_length_m = m.distance_m;
+    }
     rec.steps = m.steps;
     // A completed route counts whole: "done" is declared ROUTE_DONE_M before its end.
-    rec.progress_m = if rec.outcome == Outcome::Completed {
+    rec.progress_m = if judge.is_free_drive() {
+        m.distance_m
+    } else if rec.outcome == Outcome::Completed {
         length_m
     } else {
         m.progress_m.min(length_m)

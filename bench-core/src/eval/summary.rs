@@ -28,6 +28,9 @@ pub enum Statistic {
         /// The column of the total count.
         count: &'static str,
     },
+    /// km driven per event (the inverse of [`Statistic::PerKm`], its interval the inverse
+    /// of Garwood's; infinite where no event happened).
+    KmPer(fn(&EpisodeRecord) -> u64),
     /// The median of the defined per-episode values; no interval.
     Median(fn(&EpisodeRecord) -> Option<f64>),
 }
@@ -93,6 +96,11 @@ pub const METRICS: &[Metric] = &[
         higher_is_better: false,
     },
     Metric {
+        name: "km_per_intervention",
+        statistic: Statistic::KmPer(|r| r.interventions),
+        higher_is_better: true,
+    },
+    Metric {
         name: "recovery_rate",
         statistic: Statistic::Proportion {
             of: |r| r.recovered,
@@ -134,6 +142,8 @@ pub struct Aggregate {
     pub policy_failures: usize,
     /// km driven in all.
     pub km: f64,
+    /// Hours driven in all (simulated time).
+    pub hours: f64,
     /// One value per entry of [`METRICS`], in order.
     pub values: Vec<Value>,
 }
@@ -172,6 +182,18 @@ fn aggregate(statistic: Statistic, records: &[&EpisodeRecord], km: f64) -> Value
                 count: Some(total),
             }
         }
+        Statistic::KmPer(of) => {
+            let total: u64 = records.iter().map(|r| of(r)).sum();
+            let rate = metrics::garwood(total, km, CONFIDENCE);
+            Value {
+                estimate: Estimate {
+                    value: 1.0 / rate.value,
+                    lo: 1.0 / rate.hi,
+                    hi: 1.0 / rate.lo,
+                },
+                count: None,
+            }
+        }
         Statistic::Median(f) => {
             let v: Vec<f64> = records.iter().filter_map(|r| f(r)).collect();
             let m = metrics::median(&v);
@@ -195,6 +217,8 @@ impl Aggregate {
             episodes: records.len(),
             policy_failures: records.iter().filter(|r| r.policy_failed()).count(),
             km,
+            hours: records.iter().map(|r| r.steps as f64).sum::<f64>() * crate::world::sim::STEP_S
+                / 3600.0,
             values: METRICS
                 .iter()
                 .map(|m| aggregate(m.statistic, records, km))
@@ -240,7 +264,14 @@ pub fn by_condition(records: &[EpisodeRecord]) -> Vec<(String, Vec<&EpisodeRecor
 
 /// The columns of `summary.csv`: the group's identity, then each metric's.
 pub fn summary_columns() -> Vec<String> {
-    let mut cols: Vec<String> = ["protocol", "condition", "episodes", "policy_failures", "km"]
+    let mut cols: Vec<String> = [
+        "protocol",
+        "condition",
+        "episodes",
+        "policy_failures",
+        "km",
+        "hours",
+    ]
         .map(String::from)
         .to_vec();
     for m in METRICS {
@@ -268,6 +299,7 @@ pub fn summary_row(protocol: &str, condition: &str, a: &Aggregate) -> Vec<String
         a.episodes.to_string(),
         a.policy_failures.to_string(),
         f6(a.km),
+        f6(a.hours),
     ];
     for (m, v) in METRICS.iter().zip(&a.values) {
         if let Some(c) = v.count {
@@ -320,6 +352,20 @@ mod tests {
         assert_eq!(a.estimate("completed_rate").value, 0.5);
         assert!(a.estimate("recovery_rate").value.is_nan(), "no trials");
         assert!(a.get("no_such_metric").is_none());
+        // 200 steps of 50 ms each, twice: 20 s.
+        assert!((a.hours - 20.0 / 3600.0).abs() < 1e-12);
+        assert!(
+            a.estimate("km_per_intervention").value.is_infinite(),
+            "no intervention: unbounded"
+        );
+        let mut r = rec(2, 1.0, 0, 4.0);
+        r.interventions_deviation = 2;
+        r.finish();
+        let b = Aggregate::of(&[&r]);
+        let rate = b.estimate("interventions_per_km");
+        let per = b.estimate("km_per_intervention");
+        assert_eq!(per.value, 2.0, "4 km over 2 interventions");
+        assert!((per.lo - 1.0 / rate.hi).abs() < 1e-12 && (per.hi - 1.0 / rate.lo).abs() < 1e-12);
         let row = summary_row("p", "all", &a);
         assert_eq!(row.len(), summary_columns().len());
     }
@@ -328,7 +374,7 @@ mod tests {
     fn summary_columns_keep_their_published_order() {
         assert_eq!(
             summary_columns().join(","),
-            "protocol,condition,episodes,policy_failures,km,route_completion,route_completion_lo,route_completion_hi,driving_score,driving_score_lo,driving_score_hi,autonomy,autonomy_lo,autonomy_hi,completed_rate,completed_rate_lo,completed_rate_hi,collisions,collisions_per_km,collisions_per_km_lo,collisions_per_km_hi,off_road_events,off_road_events_per_km,off_road_events_per_km_lo,off_road_events_per_km_hi,interventions,interventions_per_km,interventions_per_km_lo,interventions_per_km_hi,recovery_trials,recovery_rate,recovery_rate_lo,recovery_rate_hi,time_to_recover_median_s"
+            "protocol,condition,episodes,policy_failures,km,hours,route_completion,route_completion_lo,route_completion_hi,driving_score,driving_score_lo,driving_score_hi,autonomy,autonomy_lo,autonomy_hi,completed_rate,completed_rate_lo,completed_rate_hi,collisions,collisions_per_km,collisions_per_km_lo,collisions_per_km_hi,off_road_events,off_road_events_per_km,off_road_events_per_km_lo,off_road_events_per_km_hi,interventions,interventions_per_km,interventions_per_km_lo,interventions_per_km_hi,km_per_intervention,km_per_intervention_lo,km_per_intervention_hi,recovery_trials,recovery_rate,recovery_rate_lo,recovery_rate_hi,time_to_recover_median_s"
         );
         assert_eq!(
             threshold_metrics(),
@@ -337,6 +383,7 @@ mod tests {
                 "driving_score",
                 "autonomy",
                 "completed_rate",
+                "km_per_intervention",
                 "recovery_rate"
             ]
         );

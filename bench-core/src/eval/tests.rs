@@ -370,3 +370,92 @@ fn a_panicking_policy_fails_its_episode_and_clamped_actions_are_counted() {
     let rec = run_episode(&p, &t, &specs[0], &mut expert(), &VehicleSpec::default());
     assert_eq!(rec.clamped_steps, 0, "the expert stays in range");
 }
+
+const FREE_DRIVE: &str = r#"
+[protocol]
+name = "f"
+kind = "free-drive"
+towns = ["t"]
+seeds = [0]
+episode_s = 40.0
+initial_speed_mps = 0.0
+on_failure = "intervene"
+[routes]
+per_town = 2
+length_m = 600.0
+"#;
+
+/// The expert driving a path of its own: the LAST branch at every fork, where a free
+/// drive's path takes the first.
+struct Contrarian {
+    expert: crate::episode::expert::Expert,
+    scene: std::sync::Arc<crate::world::scene::Scene>,
+    path: Option<std::sync::Arc<crate::world::map::RoutePath>>,
+    s_m: Option<f64>,
+}
+
+impl Policy for Contrarian {
+    fn name(&self) -> String {
+        "contrarian".into()
+    }
+    fn inputs(&self) -> Inputs {
+        Inputs::NONE
+    }
+    fn reset(&mut self, _slot: usize) {
+        self.s_m = None;
+    }
+    fn act(&mut self, batch: &[&Observation]) -> Result<Vec<Action>, PolicyError> {
+        let map = &self.scene.map;
+        let o = batch[0];
+        let path = self.path.get_or_insert_with(|| {
+            let r = &o.privileged.route.route;
+            let start = crate::world::map::LanePoint {
+                lane: r.lanes[0],
+                s_m: r.start_s_m,
+            };
+            let own = map
+                .plan_route_with(start, 600.0, |_, b| Ok(b[b.len() - 1].0))
+                .unwrap();
+            std::sync::Arc::new(crate::world::map::RoutePath::new(map, &own))
+        });
+        let s = path.project(&o.privileged.pose.position_m, self.s_m).s_m;
+        self.s_m = Some(s);
+        let mut own = o.clone();
+        own.privileged.route = path.clone();
+        own.privileged.route_s_m = s;
+        self.expert.act(&[&own])
+    }
+}
+
+#[test]
+fn free_drive_never_records_a_deviation() {
+    let free = Protocol::from_toml("f.toml", FREE_DRIVE).unwrap();
+    let t = town(&free);
+    assert_eq!(t.routes.len(), 2);
+    // The same starts and paths judged as routes: leaving the path is a deviation there.
+    let routes = Protocol::from_toml(
+        "r.toml",
+        &FREE_DRIVE.replace("kind = \"free-drive\"", "kind = \"routes\""),
+    )
+    .unwrap();
+    let mut deviations_as_routes = 0;
+    for spec in free.episodes(&["t".into()]) {
+        let mut contrarian = || Contrarian {
+            expert: expert(),
+            scene: t.scene.clone(),
+            path: None,
+            s_m: None,
+        };
+        let rec = run_episode(&free, &t, &spec, &mut contrarian(), &VehicleSpec::default());
+        assert_eq!(rec.interventions_deviation, 0, "{rec:?}");
+        assert_eq!(rec.outcome, Outcome::Completed, "it drove its 40 s");
+        assert!(rec.distance_km > 0.2, "{}", rec.distance_km);
+        assert!(
+            (rec.progress_m - 1000.0 * rec.distance_km).abs() < 1e-6,
+            "a free drive's progress is its odometer"
+        );
+        let as_route = run_episode(&routes, &t, &spec, &mut contrarian(), &VehicleSpec::default());
+        deviations_as_routes += as_route.interventions_deviation;
+    }
+    assert!(deviations_as_routes > 0, "the contrarian does leave the path");
+}

@@ -65,6 +65,30 @@ pub fn is_continuous(map: &RoadMap, route: &Route) -> bool {
 /// `count` routes of `length_m`, or fewer if the map does not have that many spawn points
 /// with a continuous route of that length. The same map always gives the same set.
 pub fn route_set(map: &RoadMap, count: usize, length_m: f64) -> Vec<RouteCase> {
+    route_set_with(map, count, |spawn, i| rotated_route(map, spawn, i, length_m))
+}
+
+/// A free drive's starts: `count` spawn points spread as [`route_set`] spreads them, each
+/// with the first-successor path of `length_m` from it (what the seed's waypoint walk
+/// shows, and what the expert follows; a policy is not measured against it).
+pub fn free_drive_set(map: &RoadMap, count: usize, length_m: f64) -> Vec<RouteCase> {
+    route_set_with(map, count, |spawn, _| {
+        let mut taken = Vec::new();
+        let route = map
+            .plan_route_with(spawn.at, length_m, |_, branches| {
+                taken.push(branches[0].1);
+                Ok(branches[0].0)
+            })
+            .ok()?;
+        Some((route, taken))
+    })
+}
+
+fn route_set_with(
+    map: &RoadMap,
+    count: usize,
+    plan: impl Fn(&SpawnPoint, usize) -> Option<(Route, Vec<Maneuver>)>,
+) -> Vec<RouteCase> {
     let spawns = map.spawn_points(&SpawnRules::default());
     let n = spawns.len();
     let mut out: Vec<RouteCase> = Vec::new();
@@ -81,8 +105,7 @@ pub fn route_set(map: &RoadMap, count: usize, length_m: f64) -> Vec<RouteCase> {
                 continue;
             }
             used[k] = true;
-            let found =
-                rotated_route(map, &spawns[k], i, length_m).filter(|(r, _)| is_continuous(map, r));
+            let found = plan(&spawns[k], i).filter(|(r, _)| is_continuous(map, r));
             if let Some((route, maneuvers)) = found {
                 out.push(RouteCase {
                     index: out.len(),

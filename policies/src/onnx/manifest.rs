@@ -80,11 +80,13 @@ impl Manifest {
         let f: File =
             toml::from_str(&text).map_err(|e| format!("{where_}: {}", e.to_string().trim_end()))?;
         let p = f.policy;
-        if p.contract != contract::NAME {
+        // A v1 policy is a valid v2 policy; only v2 has `route` and `command`.
+        if p.contract != contract::NAME && p.contract != contract::NAME_V1 {
             return Err(format!(
-                "{where_}: key `policy.contract`: {:?} is not supported (expected {:?})",
+                "{where_}: key `policy.contract`: {:?} is not supported (expected {:?} or {:?})",
                 p.contract,
-                contract::NAME
+                contract::NAME,
+                contract::NAME_V1
             ));
         }
         if p.layout != "channels-last" {
@@ -100,11 +102,22 @@ impl Manifest {
             ));
         }
         for key in f.inputs.keys() {
-            if Input::parse(key).is_none() {
-                return Err(format!(
-                    "{where_}: key `inputs.{key}`: not a contract input ({})",
-                    input_names()
-                ));
+            match Input::parse(key) {
+                None => {
+                    return Err(format!(
+                        "{where_}: key `inputs.{key}`: not a contract input ({})",
+                        input_names()
+                    ));
+                }
+                Some(i) if i.knows_route() && p.contract == contract::NAME_V1 => {
+                    return Err(format!(
+                        "{where_}: key `inputs.{key}`: `{key}` is an input of {:?}; this manifest declares {:?} (set `policy.contract = {:?}`)",
+                        i.since(),
+                        p.contract,
+                        contract::NAME
+                    ));
+                }
+                Some(_) => {}
             }
         }
         for key in f.outputs.keys() {

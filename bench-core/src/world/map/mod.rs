@@ -12,6 +12,7 @@ mod graph;
 mod index;
 mod lanes;
 mod route_path;
+mod route_walk;
 mod spawn;
 
 use std::collections::{BTreeMap, HashMap};
@@ -21,6 +22,7 @@ pub use graph::{LANE_CHANGE_PENALTY_M, Route, RouteError};
 pub use lanes::{LaneErrors, LaneProjection, LaneTracker, Surface};
 pub use repair::RepairAction;
 pub use route_path::{ROUTE_STEP_M, RoutePath, RouteProjection};
+pub use route_walk::{ForkTaken, RouteWalk};
 pub use spawn::{Branch, Fork, Maneuver, SpawnPoint, SpawnRules};
 
 use crate::geom::{Point2, Vector2};
