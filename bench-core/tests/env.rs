@@ -1,4 +1,4 @@
-//! The closed-loop environment: observation shapes of `roadtest.obs.v1`, history padding
+//! The closed-loop environment: observation shapes of `roadtest.obs.v2`, history padding
 //! after a reset, and determinism (the same episode twice, on different threads, gives
 //! identical observation bytes and poses).
 
@@ -94,6 +94,15 @@ fn observations_have_the_contract_shapes_and_pad_history_after_reset() {
     assert_eq!(o.lidar.len(), 5 * 64 * 64);
     assert_eq!(o.telemetry.len(), 5 * 5);
     assert_eq!(o.waypoints.len(), 5 * 25 * 3);
+    assert_eq!(o.route.len(), 5 * 25 * 3);
+    assert_eq!(o.command.len(), 5 * 4);
+    assert!(
+        o.command
+            .chunks(4)
+            .all(|c| bench_core::contract::Command::from_one_hot(c).is_some()),
+        "one-hot commands: {:?}",
+        o.command
+    );
     let frame = 96 * 96 * 3;
     for k in 1..5 {
         assert_eq!(
@@ -179,4 +188,58 @@ fn contract_steer_positive_turns_right_and_telemetry_sees_it() {
         "{} vs kinematic {v_lat}",
         t[24]
     );
+}
+
+#[test]
+fn the_route_input_is_the_route_while_the_expert_drives_it() {
+    // At a junction's entrance the lanes of every branch overlap and the lane tracker may
+    // hold one the route does not take; `route` must show the route's branch regardless.
+    let scene = town_a();
+    let config = EnvConfig {
+        inputs: Inputs {
+            route: true,
+            command: true,
+            ..Inputs::NONE
+        },
+        ..EnvConfig::default()
+    };
+    let mut turns_announced = 0;
+    for case in route_set(&scene.map, 4, 400.0) {
+        let path = Arc::new(RoutePath::new(&scene.map, &case.route));
+        let start = EpisodeStart {
+            route: path.clone(),
+            pose: case.spawn.pose,
+            speed_mps: 6.0,
+            seed: 0,
+        };
+        let mut env = Env::new(scene.clone(), config.clone(), &start);
+        let mut expert = Expert::new(ExpertConfig::default(), &VehicleSpec::default());
+        for step in 0..1200 {
+            if env.monitor().route_done() {
+                break;
+            }
+            let s_car = env.monitor().route_s_m();
+            for (k, p) in env.route_world().iter().enumerate() {
+                let s = s_car + 2.0 * k as f64;
+                if s > path.length_m() - 3.0 {
+                    break;
+                }
+                let off = path.project(p, Some(s)).e_y_m;
+                assert!(
+                    off.abs() < 0.6,
+                    "route {} step {step}: route point {k} lies {off:.2} m off the route",
+                    case.index
+                );
+            }
+            if matches!(
+                env.command(),
+                bench_core::contract::Command::Left | bench_core::contract::Command::Right
+            ) {
+                turns_announced += 1;
+            }
+            let a = expert.act(&[env.observation()]).unwrap()[0];
+            env.step(&a);
+        }
+    }
+    assert!(turns_announced > 0, "the routes turn somewhere");
 }

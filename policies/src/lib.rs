@@ -30,7 +30,9 @@ pub const BUNDLED_V1: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/bundled-v1/po
 #[derive(Debug, thiserror::Error)]
 pub enum LoadError {
     /// Neither a file nor a built-in name.
-    #[error("{0}: no such policy file, and not a built-in policy (built-in: expert, bundled, bundled-v1)")]
+    #[error(
+        "{0}: no such policy file, and not a built-in policy (built-in: expert, bundled, bundled-v1)"
+    )]
     Unknown(String),
     /// The file is not a policy the contract accepts.
     #[error("{}{message}", if path.is_empty() { String::new() } else { format!("{path}: ") })]

@@ -39,7 +39,10 @@ pub const FORMAT_FILE: &str = "dataset.toml";
 /// again otherwise). `creating`: a folder with no manifest yet is stamped with the format.
 pub fn check_format(dir: &Path, creating: bool) -> Result<(), String> {
     let path = dir.join(FORMAT_FILE);
-    let recollect = format!("re-collect it with `roadtest collect --out {}`", dir.display());
+    let recollect = format!(
+        "re-collect it with `roadtest collect --out {}`",
+        dir.display()
+    );
     match std::fs::read_to_string(&path) {
         Ok(text) => {
             let format = text
@@ -390,7 +393,9 @@ mod tests {
         for creating in [false, true] {
             let e = check_format(&dir, creating).unwrap_err();
             assert!(
-                e.contains("predates") && e.contains("route") && e.contains("roadtest collect --out"),
+                e.contains("predates")
+                    && e.contains("route")
+                    && e.contains("roadtest collect --out"),
                 "{e}"
             );
         }
@@ -398,7 +403,10 @@ mod tests {
         assert!(e.contains("re-collect"), "{e}");
         std::fs::write(dir.join(FORMAT_FILE), "format = \"roadtest.dataset.v1\"\n").unwrap();
         let e = check_format(&dir, false).unwrap_err();
-        assert!(e.contains("key `format`") && e.contains("re-collect"), "{e}");
+        assert!(
+            e.contains("key `format`") && e.contains("re-collect"),
+            "{e}"
+        );
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

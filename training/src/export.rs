@@ -15,6 +15,7 @@ use prost::Message;
 use crate::batch::{BEV_PX, K, RGB_PX};
 use crate::model::{Block, Encoder, Model, positional_code};
 use crate::onnx_proto::*;
+use bench_core::contract::Input;
 
 /// The ONNX opset written.
 pub const OPSET: i64 = 17;
@@ -292,27 +293,26 @@ pub fn onnx_bytes(model: &Model, metadata: &[(String, String)]) -> Vec<u8> {
         ));
         parts.push(g.encoder("lidar", "lidar", e, BEV_PX as i64, 1));
     }
-    if let Some(l) = &model.waypoints {
-        inputs.push(value_info("waypoints", &[None, Some(k), Some(25), Some(3)]));
-        let x = g.reshape("waypoints_flat", "waypoints", &[-1, k, 75]);
-        let y = g.linear("waypoints.dense", &x, l);
-        parts.push(g.relu("waypoints.relu", &y));
-    }
-    if let Some(l) = &model.telemetry {
-        inputs.push(value_info("telemetry", &[None, Some(k), Some(5)]));
-        let y = g.linear("telemetry.dense", "telemetry", l);
-        parts.push(g.relu("telemetry.relu", &y));
-    }
-    if let Some(l) = &model.route {
-        inputs.push(value_info("route", &[None, Some(k), Some(25), Some(3)]));
-        let x = g.reshape("route_flat", "route", &[-1, k, 75]);
-        let y = g.linear("route.dense", &x, l);
-        parts.push(g.relu("route.relu", &y));
-    }
-    if let Some(l) = &model.command {
-        inputs.push(value_info("command", &[None, Some(k), Some(4)]));
-        let y = g.linear("command.dense", "command", l);
-        parts.push(g.relu("command.relu", &y));
+    // The dense inputs, in the order `Model::forward` concatenates them.
+    for (input, layer) in [
+        (Input::Waypoints, &model.waypoints),
+        (Input::Telemetry, &model.telemetry),
+        (Input::Route, &model.route),
+        (Input::Command, &model.command),
+    ] {
+        let Some(l) = layer else { continue };
+        let (name, dims) = (input.name(), input.frame_dims());
+        let mut shape = vec![None, Some(k)];
+        shape.extend(dims.iter().map(|&d| Some(d as i64)));
+        inputs.push(value_info(name, &shape));
+        let x = if dims.len() > 1 {
+            let flat = [-1, k, input.frame_len() as i64];
+            g.reshape(&format!("{name}_flat"), name, &flat)
+        } else {
+            name.to_string()
+        };
+        let y = g.linear(&format!("{name}.dense"), &x, l);
+        parts.push(g.relu(&format!("{name}.relu"), &y));
     }
     let refs: Vec<&str> = parts.iter().map(|s| s.as_str()).collect();
     let x = g.node("Concat", "features", &refs, vec![attr_int("axis", 2)]);

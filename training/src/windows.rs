@@ -127,18 +127,22 @@ mod tests {
             w,
             padded
                 .chain([
-                Window {
-                    end: 4,
-                    direction: S
-                },
-                Window {
-                    end: 7,
-                    direction: R
-                }
-            ])
+                    Window {
+                        end: 4,
+                        direction: S
+                    },
+                    Window {
+                        end: 7,
+                        direction: R
+                    }
+                ])
                 .collect::<Vec<_>>()
         );
-        assert_eq!(windows(&labels[..1]).len(), 1, "one frame is a padded window");
+        assert_eq!(
+            windows(&labels[..1]).len(),
+            1,
+            "one frame is a padded window"
+        );
         assert!(windows(&[]).is_empty());
     }
 

@@ -5,7 +5,9 @@
 use std::collections::VecDeque;
 
 use super::frame as contract;
-use super::{BEV_CELLS, BEV_X_MAX_M, BEV_Y_HALF_M, COMMAND_LOOKAHEAD_M, Command, TELEMETRY_FEATURES};
+use super::{
+    BEV_CELLS, BEV_X_MAX_M, BEV_Y_HALF_M, COMMAND_LOOKAHEAD_M, Command, TELEMETRY_FEATURES,
+};
 use crate::geom::{Point2, Pose2, Vector2};
 use crate::world::map::RouteWalk;
 

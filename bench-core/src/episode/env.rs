@@ -8,8 +8,7 @@ use std::sync::Arc;
 use crate::contract;
 use crate::contract::encode::{self as obs, History};
 use crate::contract::{
-    CAMERA_OBS_PX, COMMANDS, Command, HISTORY_K, TELEMETRY_FEATURES, WAYPOINT_SPACING_M,
-    WAYPOINTS,
+    CAMERA_OBS_PX, COMMANDS, Command, HISTORY_K, TELEMETRY_FEATURES, WAYPOINT_SPACING_M, WAYPOINTS,
 };
 use crate::episode::monitor::{Monitor, MonitorStep};
 use crate::episode::policy::{Action, Inputs, Observation, Privileged};
@@ -33,6 +32,10 @@ pub struct EnvConfig {
     pub lidar_noise_std_m: f64,
     /// Draw the debug waypoints into the RGB image (the paper's privileged-RGB condition).
     pub debug_waypoints: bool,
+    /// The episode's route is the policy's to follow: `route` and `command` walk from the
+    /// route's own lane while the car is within [`ROUTE_ATTACH_M`] of it. Off (a free
+    /// drive), they walk from the tracked lane, as `waypoints` do.
+    pub route_known: bool,
     /// The ego vehicle.
     pub vehicle: VehicleSpec,
 }
@@ -45,10 +48,16 @@ impl Default for EnvConfig {
             vary_lighting: false,
             lidar_noise_std_m: 0.0,
             debug_waypoints: false,
+            route_known: true,
             vehicle: VehicleSpec::default(),
         }
     }
 }
+
+/// Within this distance of its route (about a lane width), a car's `route` walk starts on
+/// the route's own lane rather than the tracked one. At a junction's entrance the lanes
+/// of every branch overlap, and the tracker may hold a branch the route does not take.
+pub const ROUTE_ATTACH_M: f64 = 4.0;
 
 /// Where and how an episode starts.
 #[derive(Debug, Clone)]
@@ -331,11 +340,17 @@ impl Env {
             }
         }
         if need_route {
-            match at {
+            let path = self.monitor.path();
+            let proj = path.project(&state.pose.position_m, Some(self.monitor.route_s_m()));
+            let on_route = self.config.route_known && proj.e_y_m.abs() <= ROUTE_ATTACH_M;
+            let start = if on_route {
+                Some(path.lane_point_at(proj.s_m))
+            } else {
+                at
+            };
+            match start {
                 Some(at) => {
-                    let path = self.monitor.path();
-                    let s = self.monitor.route_s_m();
-                    let walk = map.route_walk(path, s, at, WAYPOINTS, WAYPOINT_SPACING_M);
+                    let walk = map.route_walk(path, proj.s_m, at, WAYPOINTS, WAYPOINT_SPACING_M);
                     self.route_world
                         .extend(walk.points.iter().map(|lp| map.pose_at(*lp).position_m));
                     self.command = obs::command(&walk);

@@ -269,7 +269,10 @@ mod tests {
     fn free_drive_never_deviates_and_never_completes() {
         let mut j = Judge::new(&protocol("free-drive", "intervene"));
         // A kilometre from the route the expert follows, at the route's end: carry on.
-        assert_eq!(j.judge(0, &step(1000.0, true, 5.0), true), Verdict::Continue);
+        assert_eq!(
+            j.judge(0, &step(1000.0, true, 5.0), true),
+            Verdict::Continue
+        );
         let slow = step(1000.0, true, 0.1);
         let verdicts: Vec<Verdict> = (1..6).map(|t| j.judge(t, &slow, true)).collect();
         assert_eq!(verdicts[4], Verdict::Intervene(FailureCause::Stuck));

@@ -7,7 +7,7 @@
 //! Derived columns are written but never read: reading recomputes them from the raw
 //! columns, so a single run, a resumed run and merged shards aggregate the same numbers.
 //! Floats are written with six fixed decimals (bytes independent of float printing); a
-//! value that is not finite is written empty.
+//! value that is not a number is written empty, an infinite one `inf`.
 
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
@@ -15,10 +15,14 @@ use super::metrics;
 use super::outcome::{CollisionKind, FailureCause, Outcome};
 use super::protocol::{EpisodeSpec, Protocol};
 
-/// Fixed six decimals (so CSV bytes do not depend on float printing); empty if not finite.
+/// Fixed six decimals (so CSV bytes do not depend on float printing); `inf` if infinite,
+/// empty if not a number.
 pub fn f6(v: f64) -> String {
     if v.is_finite() {
         format!("{v:.6}")
+    } else if v.is_infinite() {
+        // pandas and Rust both read `inf` back as infinity (km per intervention with none).
+        if v > 0.0 { "inf" } else { "-inf" }.to_string()
     } else {
         String::new()
     }

@@ -225,7 +225,9 @@ pub fn write_run_toml(dir: &Path, p: &Provenance) -> Result<(), RunError> {
         q(&id.policy_sha256),
         q(&id.engine),
         id.knows_route,
-        p.note.map(|n| format!("note = {}\n", q(n))).unwrap_or_default(),
+        p.note
+            .map(|n| format!("note = {}\n", q(n)))
+            .unwrap_or_default(),
         q(&id.vehicle_sha256),
     );
     write_file(&dir.join(RUN_FILE), text.as_bytes())

@@ -136,6 +136,7 @@ fn episode_env(
         vary_lighting: protocol.perturb.lighting,
         lidar_noise_std_m: protocol.perturb.lidar_noise_std_m,
         debug_waypoints: protocol.perturb.debug_waypoints,
+        route_known: !protocol.is_free_drive(),
         vehicle: vehicle.clone(),
     };
     let start = EpisodeStart {

@@ -272,8 +272,8 @@ pub fn summary_columns() -> Vec<String> {
         "km",
         "hours",
     ]
-        .map(String::from)
-        .to_vec();
+    .map(String::from)
+    .to_vec();
     for m in METRICS {
         match m.statistic {
             Statistic::Proportion {

@@ -454,8 +454,17 @@ fn free_drive_never_records_a_deviation() {
             (rec.progress_m - 1000.0 * rec.distance_km).abs() < 1e-6,
             "a free drive's progress is its odometer"
         );
-        let as_route = run_episode(&routes, &t, &spec, &mut contrarian(), &VehicleSpec::default());
+        let as_route = run_episode(
+            &routes,
+            &t,
+            &spec,
+            &mut contrarian(),
+            &VehicleSpec::default(),
+        );
         deviations_as_routes += as_route.interventions_deviation;
     }
-    assert!(deviations_as_routes > 0, "the contrarian does leave the path");
+    assert!(
+        deviations_as_routes > 0,
+        "the contrarian does leave the path"
+    );
 }

@@ -65,7 +65,9 @@ pub fn is_continuous(map: &RoadMap, route: &Route) -> bool {
 /// `count` routes of `length_m`, or fewer if the map does not have that many spawn points
 /// with a continuous route of that length. The same map always gives the same set.
 pub fn route_set(map: &RoadMap, count: usize, length_m: f64) -> Vec<RouteCase> {
-    route_set_with(map, count, |spawn, i| rotated_route(map, spawn, i, length_m))
+    route_set_with(map, count, |spawn, i| {
+        rotated_route(map, spawn, i, length_m)
+    })
 }
 
 /// A free drive's starts: `count` spawn points spread as [`route_set`] spreads them, each

@@ -118,6 +118,28 @@ impl RoutePath {
         }
     }
 
+    /// The lane point of the route at arc length `s_m` (clamped to the route).
+    pub fn lane_point_at(&self, s_m: f64) -> LanePoint {
+        let i = self.segment_at(s_m);
+        let Some(&here) = self.lane_points.get(i) else {
+            return LanePoint {
+                lane: self
+                    .route
+                    .lanes
+                    .first()
+                    .copied()
+                    .unwrap_or(super::LaneIx(0)),
+                s_m: self.route.start_s_m,
+            };
+        };
+        let ahead = (s_m - self.cum_s_m[i]).max(0.0);
+        // Within a segment that crosses a lane join, stay on the segment's own lane.
+        LanePoint {
+            lane: here.lane,
+            s_m: here.s_m + ahead.min(ROUTE_STEP_M),
+        }
+    }
+
     /// Index of the segment containing arc length `s_m` (clamped).
     pub fn segment_at(&self, s_m: f64) -> usize {
         let i = self

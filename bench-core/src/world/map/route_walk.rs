@@ -134,7 +134,10 @@ impl RoadMap {
                     lane,
                     s_m: here.length_m(),
                 };
-                let first = LanePoint { lane: next, s_m: 0.0 };
+                let first = LanePoint {
+                    lane: next,
+                    s_m: 0.0,
+                };
                 fork = Some(ForkTaken {
                     ahead_m: walked_m + step_m - (s - here.length_m()),
                     maneuver: self.classify_branch(end, first).0,
@@ -171,7 +174,15 @@ impl RoadMap {
                 };
                 return Some(ForkTaken {
                     ahead_m: walked_m + step_m - (s - here.length_m()),
-                    maneuver: self.classify_branch(end, LanePoint { lane: next, s_m: 0.0 }).0,
+                    maneuver: self
+                        .classify_branch(
+                            end,
+                            LanePoint {
+                                lane: next,
+                                s_m: 0.0,
+                            },
+                        )
+                        .0,
                 });
             }
             s -= here.length_m();
@@ -258,17 +269,23 @@ mod tests {
             v.dedup();
             v
         };
-        assert_eq!(lanes_of(&walk.points)[..2], other.lanes[..2], "route's branch");
-        assert_eq!(lanes_of(&seed)[1], first, "the seed's walk takes the first successor");
+        assert_eq!(
+            lanes_of(&walk.points)[..2],
+            other.lanes[..2],
+            "route's branch"
+        );
+        assert_eq!(
+            lanes_of(&seed)[1],
+            first,
+            "the seed's walk takes the first successor"
+        );
         // The fork is 16 m ahead: within the look-ahead, so the command announces it.
         let fork = walk.first_fork.unwrap();
         assert!((fork.ahead_m - 16.0).abs() < 1e-6, "{fork:?}");
         assert_eq!(fork.maneuver, maneuver);
         assert_eq!(command(&walk), Command::at_fork(maneuver));
         // With a route that IS the first-successor path, both walks agree point for point.
-        let along = map
-            .plan_route_with(start, 80.0, |_, b| Ok(b[0].0))
-            .unwrap();
+        let along = map.plan_route_with(start, 80.0, |_, b| Ok(b[0].0)).unwrap();
         let along = RoutePath::new(&map, &along);
         assert_eq!(map.route_walk(&along, 0.0, start, 25, 2.0).points, seed);
     }
@@ -277,7 +294,9 @@ mod tests {
     fn the_command_switches_before_a_turn_and_back_after_it() {
         let (map, _) = crate::testutil::grid_town();
         let east = east_lane(&map);
-        let route = map.plan_route(at(east, 10.0), &[Maneuver::Left], 150.0).unwrap();
+        let route = map
+            .plan_route(at(east, 10.0), &[Maneuver::Left], 150.0)
+            .unwrap();
         let path = RoutePath::new(&map, &route);
         let cmd = |lp: LanePoint, s: f64| command(&map.route_walk(&path, s, lp, 25, 2.0));
         // 66 m before the fork: beyond the 30 m look-ahead.

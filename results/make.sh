@@ -1,0 +1,31 @@
+#!/bin/sh
+# Re-make the reference runs under results/ (from the repository root, after
+# `cargo build --release`): `sh results/make.sh [RUN...]`, where RUN is a directory name
+# below (default: all). CARLA runs need the town maps in $CARLA_MAPS (default
+# ../shared/carla-maps: a CARLA install's CarlaUE4/Content/Carla/Maps/OpenDrive/ or the
+# carla-simulator/carla repository's maps). Each run replaces its directory and appends
+# its row to results/leaderboard.csv.
+set -eu
+bin=${ROADTEST:-target/release/roadtest}
+maps=${CARLA_MAPS:-../shared/carla-maps}
+jobs=${JOBS:-2}
+all="recovery-expert in-distribution-expert unseen-town-expert unseen-town-carla-expert free-drive-expert
+recovery-bundled in-distribution-bundled unseen-town-bundled unseen-town-carla-bundled free-drive-bundled
+recovery-bundled-v1 in-distribution-bundled-v1 unseen-town-bundled-v1 unseen-town-carla-bundled-v1 free-drive-bundled-v1"
+for run in ${*:-$all}; do
+  case $run in
+    *-bundled-v1) policy=bundled-v1; protocol=${run%-bundled-v1} ;;
+    *-bundled) policy=bundled; protocol=${run%-bundled} ;;
+    *-expert) policy=expert; protocol=${run%-expert} ;;
+    *) echo "unknown run $run" >&2; exit 2 ;;
+  esac
+  extra=""
+  case $protocol in
+    unseen-town-carla) protocol=unseen-town-maps; extra="--maps-dir $maps" ;;
+  esac
+  rm -rf "results/$run"
+  # shellcheck disable=SC2086
+  "$bin" evaluate --protocol "$protocol" --policy "$policy" --jobs "$jobs" $extra \
+    --out "results/$run" --leaderboard results/leaderboard.csv \
+    --carla-json "results/$run/carla.json"
+done
