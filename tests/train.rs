@@ -174,8 +174,8 @@ fn bad_configs_name_the_file_and_key() {
         (
             "no-inputs.toml",
             good.replace(
-                "rgb = true\nlidar = true\nwaypoints = true\ntelemetry = true",
-                "rgb = false\nlidar = false\nwaypoints = false\ntelemetry = false",
+                "rgb = true\nlidar = true\nwaypoints = true\ntelemetry = true\nroute = true\ncommand = true",
+                "rgb = false\nlidar = false\nwaypoints = false\ntelemetry = false\nroute = false\ncommand = false",
             ),
             "every input",
         ),

@@ -396,6 +396,8 @@ mod tests {
             lidar: (0..frames * BEV_PX * BEV_PX).map(|i| i as f32).collect(),
             telemetry: (0..frames * 5).map(|i| i as f32).collect(),
             waypoints: (0..frames * 75).map(|i| i as f32).collect(),
+            route: (0..frames * 75).map(|i| -(i as f32)).collect(),
+            command: (0..frames * 4).map(|i| (i % 4) as f32).collect(),
             actions: (0..frames * 3).map(|i| i as f32).collect(),
             directions: vec![Direction::Straight; frames],
         }
@@ -409,6 +411,29 @@ mod tests {
                 direction: Direction::Straight,
             },
         }
+    }
+
+    #[test]
+    fn early_windows_repeat_the_first_frame_as_the_deployment_history_does() {
+        assert_eq!(window_frames(2).collect::<Vec<_>>(), vec![0, 0, 0, 1, 2]);
+        assert_eq!(window_frames(0).collect::<Vec<_>>(), vec![0; 5]);
+        assert_eq!(window_frames(9).collect::<Vec<_>>(), vec![5, 6, 7, 8, 9]);
+        let ds = Dataset {
+            dir: PathBuf::new(),
+            rows: vec![],
+            recordings: vec![recording(6)],
+        };
+        let images = Images {
+            rgb: false,
+            lidar: false,
+        };
+        let b = build(&ds, &[w(0, 1)], images);
+        assert_eq!(b.frames, 2, "frames 0 and 1 once each");
+        assert_eq!(b.gather, vec![0, 0, 0, 0, 1]);
+        // Route and command ride along per window slot, like telemetry.
+        assert_eq!(&b.command[16..20], &[0.0, 1.0, 2.0, 3.0]);
+        assert_eq!(b.route.len(), 5 * 75);
+        assert_eq!(b.route[4 * 75 + 1], -76.0, "frame 1, value 1");
     }
 
     #[test]

@@ -343,6 +343,8 @@ mod tests {
             lidar: true,
             waypoints: true,
             telemetry: true,
+            route: false,
+            command: false,
             conv_channels: [32, 64, 128],
             dense_units: 32,
             d_model: 256,

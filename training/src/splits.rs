@@ -145,17 +145,20 @@ mod tests {
     fn splits_per_recording_and_by_route() {
         let labels = vec![vec![S; 14], [vec![S; 9], vec![L; 5]].concat()];
         let s = per_recording_split(&labels, &[0, 1]);
-        // Recording 0: 10 straight windows -> 7 train. Recording 1: windows ending 4..=10
-        // are straight (at 10: S S S L L, 60 %), 11..=13 left -> floor(4.9) = 4 and
+        // Every frame ends a window (the first four padded with frame 0). Recording 0: 14
+        // straight windows -> floor(9.8) = 9 train. Recording 1: windows ending 0..=10 are
+        // straight (at 10: S S S L L, 60 %), 11..=13 left -> floor(7.7) = 7 and
         // floor(2.1) = 2 train.
-        assert_eq!(s.train.iter().filter(|w| w.recording == 0).count(), 7);
+        assert_eq!(s.train.iter().filter(|w| w.recording == 0).count(), 9);
         let r1: Vec<_> = s
             .train
             .iter()
             .filter(|w| w.recording == 1)
             .map(|w| (w.window.end, w.window.direction))
             .collect();
-        assert_eq!(r1, vec![(4, S), (5, S), (6, S), (7, S), (11, L), (12, L)]);
+        let mut want: Vec<_> = (0..7).map(|end| (end, S)).collect();
+        want.extend([(11, L), (12, L)]);
+        assert_eq!(r1, want);
         let rows: Vec<ManifestRow> = (0..40).map(|i| row(&format!("t_{i:04}"), 14)).collect();
         let labels: Vec<Vec<Direction>> = (0..40).map(|_| vec![S; 14]).collect();
         let all: Vec<usize> = (0..40).collect();
