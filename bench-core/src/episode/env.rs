@@ -340,17 +340,19 @@ impl Env {
             }
         }
         if need_route {
+            // The monitor has just projected this very state onto the route.
             let path = self.monitor.path();
-            let proj = path.project(&state.pose.position_m, Some(self.monitor.route_s_m()));
-            let on_route = self.config.route_known && proj.e_y_m.abs() <= ROUTE_ATTACH_M;
+            let s_m = self.monitor.route_s_m();
+            let on_route =
+                self.config.route_known && self.monitor.route_e_y_m().abs() <= ROUTE_ATTACH_M;
             let start = if on_route {
-                Some(path.lane_point_at(proj.s_m))
+                Some(path.lane_point_at(s_m))
             } else {
                 at
             };
             match start {
                 Some(at) => {
-                    let walk = map.route_walk(path, proj.s_m, at, WAYPOINTS, WAYPOINT_SPACING_M);
+                    let walk = map.route_walk(path, s_m, at, WAYPOINTS, WAYPOINT_SPACING_M);
                     self.route_world
                         .extend(walk.points.iter().map(|lp| map.pose_at(*lp).position_m));
                     self.command = obs::command(&walk);

@@ -38,6 +38,7 @@ pub struct MonitorStep {
 pub struct Monitor {
     path: Arc<RoutePath>,
     s_m: f64,
+    e_y_m: f64,
     last_position: Point2,
     /// Steps observed.
     pub steps: u64,
@@ -60,10 +61,12 @@ pub struct Monitor {
 impl Monitor {
     /// Start monitoring an episode whose vehicle starts at `start`.
     pub fn new(path: Arc<RoutePath>, map: &RoadMap, start: &Pose2) -> Self {
-        let s = path.project(&start.position_m, Some(0.0)).s_m;
+        let proj = path.project(&start.position_m, Some(0.0));
+        let s = proj.s_m;
         Self {
             path,
             s_m: s,
+            e_y_m: proj.e_y_m,
             last_position: start.position_m,
             steps: 0,
             distance_m: 0.0,
@@ -84,6 +87,12 @@ impl Monitor {
     /// Arc length along the route of the vehicle's current projection.
     pub fn route_s_m(&self) -> f64 {
         self.s_m
+    }
+
+    /// Signed distance of the vehicle from the route at [`Self::route_s_m`], positive to
+    /// the left.
+    pub fn route_e_y_m(&self) -> f64 {
+        self.e_y_m
     }
 
     /// The route is done when its end is within [`ROUTE_DONE_M`].
@@ -115,6 +124,7 @@ impl Monitor {
         self.last_position = p;
         let proj = self.path.project(&p, Some(self.s_m));
         self.s_m = proj.s_m;
+        self.e_y_m = proj.e_y_m;
         self.progress_m = self.progress_m.max(proj.s_m);
         let route_heading = self.path.pose_at(proj.s_m).heading_rad;
         let on = map.surface_at(&p) == Surface::Driving;
@@ -144,7 +154,8 @@ impl Monitor {
 
     /// Re-anchor after a safety driver put the car back at `pose` on the route.
     pub fn reset_to(&mut self, map: &RoadMap, pose: &Pose2) {
-        self.s_m = self.path.project(&pose.position_m, Some(self.s_m)).s_m;
+        let proj = self.path.project(&pose.position_m, Some(self.s_m));
+        (self.s_m, self.e_y_m) = (proj.s_m, proj.e_y_m);
         self.last_position = pose.position_m;
         self.on_driving_lane = map.surface_at(&pose.position_m) == Surface::Driving;
     }
