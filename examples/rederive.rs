@@ -1,15 +1,29 @@
-//! Re-derive a finished run's outputs from its own `episodes.csv` (what `tests/results.rs`
-//! checks): `cargo run --release --example rederive -- results/RUN...`. The outputs are a
-//! pure function of the rows, so a change of output format (a new summary column, how
-//! infinity is written) is applied to the reference runs without driving them again.
+//! Re-derive finished runs' outputs from their own `episodes.csv` (what `tests/results.rs`
+//! checks): `cargo run --release --example rederive -- [--leaderboard FILE] results/RUN...`.
+//! The outputs are a pure function of the rows, so a change of output format (a new
+//! summary column, another interval) is applied to the reference runs without driving
+//! them again. With `--leaderboard FILE`, FILE is written anew with one row per run, in
+//! the order the runs were made, each row as `evaluate --leaderboard` appends it.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
-use bench_core::eval::{Protocol, carla_json, parse_episodes_csv, rundir};
+use bench_core::eval::leaderboard::{self, LeaderboardRow};
+use bench_core::eval::{Protocol, RunReport, carla_json, parse_episodes_csv, rundir};
 
 fn main() -> Result<(), String> {
-    for dir in std::env::args().skip(1) {
-        let dir = Path::new(&dir);
+    let mut args: Vec<String> = std::env::args().skip(1).collect();
+    let board = match args.iter().position(|a| a == "--leaderboard") {
+        Some(i) if i + 1 < args.len() => {
+            let file = PathBuf::from(args.remove(i + 1));
+            args.remove(i);
+            Some(file)
+        }
+        Some(_) => return Err("--leaderboard needs a file".into()),
+        None => None,
+    };
+    let mut rows = Vec::new();
+    for dir in &args {
+        let dir = Path::new(dir);
         let (id, _) = rundir::read_run_toml(dir).map_err(|e| e.to_string())?;
         let file = Path::new("scenarios/protocols").join(
             Path::new(&id.protocol_file)
@@ -27,7 +41,29 @@ fn main() -> Result<(), String> {
             std::fs::write(dir.join("carla.json"), carla_json(&records))
                 .map_err(|e| e.to_string())?;
         }
+        let run: toml::Table = std::fs::read_to_string(dir.join("run.toml"))
+            .map_err(|e| e.to_string())?
+            .parse()
+            .map_err(|e| format!("{}: {e}", dir.display()))?;
+        let field = |key: &str| run["run"][key].as_str().unwrap_or_default().to_string();
+        let report = RunReport::new(&protocol, &records);
+        rows.push(LeaderboardRow::new(
+            &id,
+            protocol.protocol.kind.as_str(),
+            report.overall(),
+            &field("git_revision"),
+            &field("created_utc"),
+            dir,
+        ));
         println!("{}: {} episodes re-derived", dir.display(), records.len());
+    }
+    if let Some(board) = board {
+        rows.sort_by(|a, b| a.created_utc.cmp(&b.created_utc));
+        let _ = std::fs::remove_file(&board);
+        for row in &rows {
+            leaderboard::append(&board, row).map_err(|e| e.to_string())?;
+        }
+        println!("{}: {} rows", board.display(), rows.len());
     }
     Ok(())
 }

@@ -246,7 +246,7 @@ fn bad_protocols_towns_and_policies_are_clear_errors() {
 }
 
 #[test]
-fn fail_under_sets_the_exit_code_and_the_leaderboard_ranks_runs() {
+fn gates_set_the_exit_code_and_the_leaderboard_and_compare_read_runs() {
     let root = scratch("eval-ci");
     let board = root.join("leaderboard.csv");
     let b = board.to_str().unwrap();
@@ -274,6 +274,44 @@ fn fail_under_sets_the_exit_code_and_the_leaderboard_ranks_runs() {
         &["--fail-under", "speed=1"],
     );
     assert_eq!(unknown.status.code(), Some(2));
+    // Gates with a direction: an upper bound on a rate, on the point and on the bound.
+    let upper = evaluate(
+        &data("mini-routes.toml"),
+        &root.join("e"),
+        &[
+            "--require",
+            "collisions_per_km<=0",
+            "--require",
+            "route_completion>=0.5",
+        ],
+    );
+    let said = String::from_utf8_lossy(&upper.stderr).to_string();
+    assert!(
+        upper.status.success() && said.contains("gate collisions_per_km<=0: point 0.0000"),
+        "{said}"
+    );
+    let bound = evaluate(
+        &data("mini-routes.toml"),
+        &root.join("f"),
+        &["--require", "collisions_per_km<=0", "--gate-on", "bound"],
+    );
+    let said = String::from_utf8_lossy(&bound.stderr).to_string();
+    assert_eq!(
+        bound.status.code(),
+        Some(1),
+        "no collision, but the interval reaches above 0: {said}"
+    );
+    assert!(
+        said.contains("upper bound") && said.contains("FAILED"),
+        "{said}"
+    );
+    let bad = evaluate(
+        &data("mini-routes.toml"),
+        &root.join("g"),
+        &["--require", "collisions_per_km=<0.1"],
+    );
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("\"collisions_per_km=<0.1\""));
     ok(&evaluate(
         &data("mini-recovery.toml"),
         &root.join("d"),
@@ -283,10 +321,41 @@ fn fail_under_sets_the_exit_code_and_the_leaderboard_ranks_runs() {
     assert_eq!(text.lines().count(), 3, "{text}");
     let shown = ok(&roadtest(&["leaderboard", "--file", b]));
     assert!(
-        shown.contains("mini-routes (ranked by driving score)")
-            && shown.contains("mini-recovery (ranked by recovery rate)"),
+        shown.contains("(current; ranked by driving score)")
+            && shown.contains("(current; ranked by recovery rate)")
+            && shown.contains("mini-routes, protocol "),
         "{shown}"
     );
+    let md = ok(&roadtest(&["leaderboard", "--file", b, "--format", "md"]));
+    assert!(
+        md.contains("### mini-recovery — protocol `") && md.contains("|---:|"),
+        "{md}"
+    );
+    // A run compared with itself: every difference 0, exit 0; with a run of another
+    // protocol: refused.
+    let (a, e) = (root.join("a"), root.join("e"));
+    let same = ok(&roadtest(&[
+        "compare",
+        a.to_str().unwrap(),
+        e.to_str().unwrap(),
+        "--max-regression",
+        "route_completion=0",
+    ]));
+    assert!(
+        same.contains("route_completion") && same.contains("+0.000 [+0.000, +0.000]"),
+        "{same}"
+    );
+    assert!(
+        !same.contains("+0.001") && !same.contains("-0.001"),
+        "{same}"
+    );
+    let other = roadtest(&[
+        "compare",
+        a.to_str().unwrap(),
+        root.join("d").to_str().unwrap(),
+    ]);
+    assert_eq!(other.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&other.stderr).contains("only runs of the same protocol"));
     let run = std::fs::read_to_string(root.join("a/run.toml")).unwrap();
     for key in [
         "suite_version",

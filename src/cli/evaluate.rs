@@ -8,6 +8,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
 use anyhow::{Result, bail};
+use bench_core::eval::gate::{Gate, GateOn};
 use bench_core::eval::leaderboard::{self, LeaderboardRow};
 use bench_core::eval::rundir::{self, Provenance, RunIdentity};
 use bench_core::eval::{self, Aggregate, EpisodeRecord, EpisodeSpec, Protocol, Town};
@@ -19,7 +20,7 @@ use super::{BadInput, Context};
 
 #[derive(Args)]
 #[command(
-    after_help = "Examples:\n  roadtest evaluate --protocol recovery\n  roadtest evaluate --protocol recovery --policy expert\n  roadtest evaluate --protocol in-distribution --policy my.onnx --jobs 2 --fail-under route_completion=0.9\n  roadtest evaluate --protocol unseen-town-maps --maps-dir ../shared/carla-maps --policy expert\n  roadtest evaluate --protocol recovery --shard 0/4 --out runs/rec-0   (then: roadtest merge --out runs/rec runs/rec-*)"
+    after_help = "Examples:\n  roadtest evaluate --protocol recovery\n  roadtest evaluate --protocol recovery --policy expert\n  roadtest evaluate --protocol in-distribution --policy my.onnx --jobs 2 --require 'route_completion>=0.9' --require 'collisions_per_km<=0.5' --gate-on bound\n  roadtest evaluate --protocol unseen-town-maps --maps-dir ../shared/carla-maps --policy expert\n  roadtest evaluate --protocol recovery --shard 0/4 --out runs/rec-0   (then: roadtest merge --out runs/rec runs/rec-*)"
 )]
 pub struct EvaluateArgs {
     /// A protocol name (scenarios/protocols/NAME.toml) or a protocol file.
@@ -46,9 +47,17 @@ pub struct EvaluateArgs {
     /// Continue an interrupted run in --out: only missing episodes run.
     #[arg(long)]
     resume: bool,
-    /// Exit 1 if an overall metric is below a value (repeatable), e.g. route_completion=0.9.
-    #[arg(long, value_parser = parse_threshold)]
-    fail_under: Vec<(String, f64)>,
+    /// Exit 1 unless an overall metric meets a bound (repeatable), e.g.
+    /// 'collisions_per_km<=0.1' or 'route_completion>=0.9' (operators <=, <, >=, >).
+    #[arg(long, value_parser = Gate::parse)]
+    require: Vec<Gate>,
+    /// What --require tests: the point estimate, or the interval's bound on the failing
+    /// side (the whole 95 % interval must pass: a gate that does not flip with noise).
+    #[arg(long, value_enum, default_value = "point")]
+    gate_on: GateOnArg,
+    /// The same as --require 'METRIC>=VALUE' (repeatable), e.g. route_completion=0.9.
+    #[arg(long, value_parser = Gate::fail_under)]
+    fail_under: Vec<Gate>,
     /// Append a row per protocol to this leaderboard CSV.
     #[arg(long)]
     leaderboard: Option<PathBuf>,
@@ -86,25 +95,13 @@ fn parse_shard(s: &str) -> Result<(usize, usize), String> {
     Ok((i, n))
 }
 
-fn parse_threshold(s: &str) -> Result<(String, f64), String> {
-    let (k, v) = s
-        .split_once('=')
-        .ok_or("expected metric=value, e.g. route_completion=0.9")?;
-    let k = k.trim().to_string();
-    let known = eval::summary::threshold_metrics();
-    if !known.contains(&k.as_str()) {
-        return Err(format!(
-            "unknown metric {k:?}: expected one of {}",
-            known.join(", ")
-        ));
-    }
-    let v: f64 = v
-        .trim()
-        .parse()
-        .ok()
-        .filter(|x: &f64| x.is_finite())
-        .ok_or_else(|| format!("{v:?} is not a finite number"))?;
-    Ok((k, v))
+/// `--gate-on`.
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum GateOnArg {
+    /// The point estimate.
+    Point,
+    /// The interval's bound on the failing side.
+    Bound,
 }
 
 fn protocol_path(ctx: &Context, name: &str) -> PathBuf {
@@ -389,7 +386,7 @@ pub fn run(ctx: &Context, args: EvaluateArgs) -> Result<ExitCode> {
         plan.out.display()
     );
     write_extras(&args, &plan, &report)?;
-    check_thresholds(report.overall(), &args.fail_under)
+    check_gates(report.overall(), &args)
 }
 
 /// `name` as one safe path component: letters, digits, `.`, `_` and `-`; anything else
@@ -490,8 +487,10 @@ fn write_extras(args: &EvaluateArgs, plan: &Plan, report: &eval::RunReport) -> R
     if let Some(board) = &args.leaderboard {
         let row = LeaderboardRow::new(
             &plan.id,
+            plan.protocol.protocol.kind.as_str(),
             report.overall(),
             &super::git_revision(),
+            &rundir::utc_now(),
             &plan.out,
         );
         leaderboard::append(board, &row)?;
@@ -500,21 +499,17 @@ fn write_extras(args: &EvaluateArgs, plan: &Plan, report: &eval::RunReport) -> R
     Ok(())
 }
 
-fn check_thresholds(overall: &Aggregate, thresholds: &[(String, f64)]) -> Result<ExitCode> {
+/// Exit 1 if a gate fails; a gate on a metric the protocol does not produce is bad input.
+fn check_gates(overall: &Aggregate, args: &EvaluateArgs) -> Result<ExitCode> {
+    let on = match args.gate_on {
+        GateOnArg::Point => GateOn::Point,
+        GateOnArg::Bound => GateOn::Bound,
+    };
     let mut failed = false;
-    for (metric, min) in thresholds {
-        let v = overall.estimate(metric).value;
-        if v.is_nan() {
-            bail!(BadInput(format!(
-                "--fail-under {metric}: this protocol produces no {metric} (a recovery rate needs a recovery protocol)"
-            )));
-        }
-        if v < *min {
-            eprintln!("fail-under: {metric} = {v:.4} is below {min}");
-            failed = true;
-        } else {
-            eprintln!("fail-under: {metric} = {v:.4} >= {min}: ok");
-        }
+    for gate in args.fail_under.iter().chain(&args.require) {
+        let verdict = gate.check(overall, on).map_err(BadInput)?;
+        eprintln!("{}", verdict.line);
+        failed |= !verdict.passed;
     }
     Ok(if failed {
         ExitCode::from(1)
@@ -536,15 +531,5 @@ mod tests {
         assert_eq!(path_safe("../../x"), "___x");
         assert!(!path_safe("/tmp/x").contains('/'));
         assert!(!path_safe("..hidden").starts_with('.'));
-        assert!(parse_threshold("route_completion=nan").is_err());
-        assert!(parse_threshold("route_completion=inf").is_err());
-        assert!(
-            parse_threshold("collisions_per_km=0.1").is_err(),
-            "not a lower bound"
-        );
-        assert_eq!(
-            parse_threshold("route_completion=0.9").unwrap(),
-            ("route_completion".to_string(), 0.9)
-        );
     }
 }

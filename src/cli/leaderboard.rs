@@ -78,14 +78,20 @@ pub fn merge(ctx: &Context, args: MergeArgs) -> Result<ExitCode> {
 }
 
 #[derive(Args)]
+#[command(
+    after_help = "Examples:\n  roadtest leaderboard\n  roadtest leaderboard --file runs/board.csv --format md > LEADERBOARD.md"
+)]
 pub struct LeaderboardArgs {
     /// The leaderboard CSV.
     #[arg(long, default_value = "results/leaderboard.csv")]
     file: PathBuf,
+    /// text (a terminal) or md (Markdown tables).
+    #[arg(long, value_enum, default_value = "text")]
+    format: super::compare::FormatArg,
 }
 
 pub fn leaderboard(args: LeaderboardArgs) -> Result<ExitCode> {
     let rows = leaderboard::read(&args.file)?;
-    print!("{}", leaderboard::ranked_table(&rows));
+    print!("{}", leaderboard::ranked(&rows, args.format.into()));
     Ok(ExitCode::SUCCESS)
 }

@@ -5,6 +5,7 @@ mod bench_eval;
 mod bench_sim;
 mod bench_train;
 mod collect;
+mod compare;
 mod evaluate;
 mod leaderboard;
 mod render;
@@ -21,7 +22,7 @@ use clap::{Parser, Subcommand};
     name = "roadtest",
     version,
     about = "Closed-loop benchmark and evaluation suite for learned driving policies",
-    after_help = "Examples:\n  roadtest evaluate --protocol recovery --policy expert\n  roadtest evaluate --protocol in-distribution --policy my.onnx --fail-under route_completion=0.9\n  roadtest towns list\n  roadtest towns check ../shared/carla-maps/Town03.xodr\n  roadtest towns show town-a --png town-a.png\n  roadtest bench map\n  roadtest render --town town-a --spawn 3 --out render/\n  roadtest bench sim\n  roadtest collect --out data/demos\n  roadtest train --config training/configs/compact.toml --export policies/bundled"
+    after_help = "Examples:\n  roadtest evaluate --protocol recovery --policy expert\n  roadtest evaluate --protocol in-distribution --policy my.onnx --require 'route_completion>=0.9'\n  roadtest compare results/recovery-bundled-v1 results/recovery-bundled\n  roadtest towns list\n  roadtest towns check ../shared/carla-maps/Town03.xodr\n  roadtest towns show town-a --png town-a.png\n  roadtest bench map\n  roadtest render --town town-a --spawn 3 --out render/\n  roadtest bench sim\n  roadtest collect --out data/demos\n  roadtest train --config training/configs/compact.toml --export policies/bundled"
 )]
 pub struct Cli {
     /// Folder holding protocols/ and towns/ (default: the repository's scenarios/).
@@ -43,8 +44,10 @@ enum Command {
     Evaluate(evaluate::EvaluateArgs),
     /// Join shard run directories into the files a single run would have written.
     Merge(leaderboard::MergeArgs),
-    /// Print a leaderboard CSV ranked per protocol.
+    /// Print a leaderboard CSV ranked per protocol version, with intervals.
     Leaderboard(leaderboard::LeaderboardArgs),
+    /// Is policy B better than A? Paired differences of two runs of one protocol.
+    Compare(compare::CompareArgs),
     /// The paper's route generator: verified expert demonstrations as a dataset.
     Collect(collect::CollectArgs),
     /// Drive the expert from a spawn point and write what a policy sees (PNG).
@@ -143,6 +146,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Evaluate(args) => evaluate::run(&ctx, args),
         Command::Merge(args) => leaderboard::merge(&ctx, args),
         Command::Leaderboard(args) => leaderboard::leaderboard(args),
+        Command::Compare(args) => compare::run(args),
         Command::Train(args) => train::run(args),
     }
 }

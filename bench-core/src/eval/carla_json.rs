@@ -1,9 +1,15 @@
 //! Results in the CARLA Leaderboard's results-JSON shape (`_checkpoint.global_record`,
 //! `records`, `values`/`labels`), so tools written for CARLA read roadtest runs. Scores
-//! are percentages as CARLA writes them; the global infractions are per km. Mapped:
-//! collisions with props -> `collisions_layout`, off-road events ->
-//! `outside_route_lanes`; classes roadtest does not simulate (pedestrians, vehicles,
-//! traffic lights, stop signs) are 0. Interventions have no CARLA field.
+//! are percentages as CARLA writes them and CARLA's: a CARLA route ends at its first
+//! deviation or block, so `score_route` is the route completion before the first
+//! intervention and the penalty counts the collisions before it. A record's status is
+//! what ended that CARLA route (the first intervention's cause, else the outcome).
+//! Infraction lists hold every event of the whole episode, so a CARLA tool sees the
+//! failures `episodes.csv` shows: collisions with props -> `collisions_layout`, off-road
+//! events -> `outside_route_lanes`, deviation interventions (or a terminating deviation)
+//! -> `route_dev`, stuck ones -> `vehicle_blocked`, a time-out -> `route_timeout`; the
+//! global infractions are per km. Classes roadtest does not simulate (pedestrians,
+//! vehicles, traffic lights, stop signs) are 0.
 
 use super::metrics;
 use super::outcome::{FailureCause, Outcome};
@@ -47,6 +53,12 @@ const INFRACTIONS: [&str; 12] = [
 ];
 
 fn status(r: &EpisodeRecord) -> &'static str {
+    match r.first_intervention {
+        Some(FailureCause::Deviation) => return "Failed - Agent deviated from the route",
+        Some(FailureCause::Stuck) => return "Failed - Agent got blocked",
+        Some(FailureCause::Collision | FailureCause::OffRoad) => return "Failed",
+        None => {}
+    }
     match r.outcome {
         Outcome::Completed | Outcome::Recovered => "Completed",
         Outcome::Failed(FailureCause::Stuck) => "Failed - Agent got blocked",
@@ -55,6 +67,26 @@ fn status(r: &EpisodeRecord) -> &'static str {
         Outcome::PolicyFailure => "Failed - Agent crashed",
         Outcome::NotRecovered
         | Outcome::Failed(FailureCause::Collision | FailureCause::OffRoad) => "Failed",
+    }
+}
+
+/// An episode's events of infraction class `key`, as CARLA lists them.
+fn events(r: &EpisodeRecord, key: &str) -> Vec<String> {
+    let n = |count: u64, text: &str| (0..count).map(|_| s(text)).collect::<Vec<_>>();
+    let ended = |cause| u64::from(r.outcome == Outcome::Failed(cause));
+    match key {
+        "collisions_layout" => n(r.collisions, "Agent collided against a static object"),
+        "outside_route_lanes" => n(r.off_road_events, "Agent went off the driving lanes"),
+        "route_dev" => n(
+            r.interventions_deviation + ended(FailureCause::Deviation),
+            "Agent deviated from the route",
+        ),
+        "vehicle_blocked" => n(
+            r.interventions_stuck + ended(FailureCause::Stuck),
+            "Agent got blocked",
+        ),
+        "route_timeout" => n(u64::from(r.outcome == Outcome::Timeout), "Route timeout"),
+        _ => Vec::new(),
     }
 }
 
@@ -78,11 +110,12 @@ pub fn carla_json(records: &[EpisodeRecord]) -> String {
     let km: f64 = rs.iter().map(|r| r.distance_km).sum();
     let collisions: u64 = rs.iter().map(|r| r.collisions).sum();
     let off_road: u64 = rs.iter().map(|r| r.off_road_events).sum();
+    let count = |key: &str| rs.iter().map(|r| events(r, key).len() as u64).sum::<u64>();
     let composed: Vec<f64> = rs.iter().map(|r| 100.0 * r.driving_score).collect();
     let route: Vec<f64> = rs.iter().map(|r| 100.0 * r.route_completion).collect();
     let penalty: Vec<f64> = rs
         .iter()
-        .map(|r| metrics::driving_score(1.0, r.collisions))
+        .map(|r| metrics::driving_score(1.0, r.collisions_unassisted))
         .collect();
     let (cm, cs) = mean_std(&composed);
     let (rm, rsd) = mean_std(&route);
@@ -90,41 +123,25 @@ pub fn carla_json(records: &[EpisodeRecord]) -> String {
     let game_s: f64 = rs.iter().map(|r| r.duration_s).sum();
     let global_inf: Vec<String> = INFRACTIONS
         .iter()
-        .map(|k| {
-            let v = match *k {
-                "collisions_layout" => metrics::per_km(collisions, km),
-                "outside_route_lanes" => metrics::per_km(off_road, km),
-                _ => 0.0,
-            };
-            format!("{}: {}", s(k), n(v))
-        })
+        .map(|k| format!("{}: {}", s(k), n(metrics::per_km(count(k), km))))
         .collect();
     let mut records_json = Vec::new();
     for r in &rs {
+        let lists: Vec<Vec<String>> = INFRACTIONS.iter().map(|k| events(r, k)).collect();
         let inf: Vec<String> = INFRACTIONS
             .iter()
-            .map(|k| {
-                let items: Vec<String> = match *k {
-                    "collisions_layout" => (0..r.collisions)
-                        .map(|_| s("Agent collided against a static object"))
-                        .collect(),
-                    "outside_route_lanes" => (0..r.off_road_events)
-                        .map(|_| s("Agent went off the driving lanes"))
-                        .collect(),
-                    _ => Vec::new(),
-                };
-                format!("{}: [{}]", s(k), items.join(", "))
-            })
+            .zip(&lists)
+            .map(|(k, items)| format!("{}: [{}]", s(k), items.join(", ")))
             .collect();
         records_json.push(format!(
             "{{\"index\": {}, \"route_id\": {}, \"status\": {}, \"num_infractions\": {}, \"infractions\": {{{}}}, \"scores\": {{\"score_route\": {}, \"score_penalty\": {}, \"score_composed\": {}}}, \"meta\": {{\"route_length\": {}, \"duration_game\": {}, \"duration_system\": 0.0}}, \"town_name\": {}, \"condition\": {}, \"seed\": {}}}",
             r.index,
             s(&format!("RouteScenario_{}", r.index)),
             s(status(r)),
-            r.collisions + r.off_road_events,
+            lists.iter().map(Vec::len).sum::<usize>(),
             inf.join(", "),
             n(100.0 * r.route_completion),
-            n(metrics::driving_score(1.0, r.collisions)),
+            n(metrics::driving_score(1.0, r.collisions_unassisted)),
             n(100.0 * r.driving_score),
             n(r.route_length_m),
             n(r.duration_s),
@@ -182,13 +199,16 @@ mod tests {
         let specs = p.episodes(&["t".into()]);
         let mut a = EpisodeRecord::new(&p, &specs[0], 100.0);
         a.progress_m = 100.0;
+        a.progress_unassisted_m = 100.0;
         a.distance_km = 1.0;
         a.outcome = Outcome::Completed;
         a.finish();
         let mut b = EpisodeRecord::new(&p, &specs[1], 100.0);
         b.progress_m = 50.0;
+        b.progress_unassisted_m = 50.0;
         b.distance_km = 1.0;
         b.collisions_wall = 1;
+        b.collisions_unassisted = 1;
         b.outcome = Outcome::Failed(FailureCause::Collision);
         b.finish();
         let j = carla_json(&[b, a]);
@@ -205,5 +225,45 @@ mod tests {
             "records in episode order"
         );
         assert!(j.contains("\"collisions_layout\": [\"Agent collided against a static object\"]"));
+    }
+
+    #[test]
+    fn interventions_are_carla_infractions_and_end_the_carla_route() {
+        let p = crate::eval::Protocol::from_toml(
+            "p.toml",
+            "[protocol]\nname = \"p\"\nkind = \"routes\"\ntowns = [\"t\"]\nseeds = [0]\nepisode_s = 10.0\ninitial_speed_mps = 0.0\non_failure = \"intervene\"\n[routes]\nper_town = 1\nlength_m = 100.0\n",
+        )
+        .unwrap();
+        let specs = p.episodes(&["t".into()]);
+        // Deviated at 40 m after one collision, put back, later blocked, then a second
+        // collision and time ran out at 90 m.
+        let mut r = EpisodeRecord::new(&p, &specs[0], 100.0);
+        r.progress_m = 90.0;
+        r.progress_unassisted_m = 40.0;
+        r.collisions_pole = 2;
+        r.collisions_unassisted = 1;
+        r.interventions_deviation = 1;
+        r.interventions_stuck = 1;
+        r.first_intervention = Some(FailureCause::Deviation);
+        r.distance_km = 0.1;
+        r.outcome = Outcome::Timeout;
+        r.finish();
+        assert!((r.route_completion - 0.4).abs() < 1e-12);
+        assert!((r.route_completion_assisted - 0.9).abs() < 1e-12);
+        assert!((r.driving_score - 0.4 * 0.65).abs() < 1e-12);
+        assert!((r.driving_score_assisted - 0.9 * 0.65 * 0.65).abs() < 1e-12);
+        let j = carla_json(&[r]);
+        for want in [
+            "\"status\": \"Failed - Agent deviated from the route\"",
+            "\"num_infractions\": 5",
+            "\"route_dev\": [\"Agent deviated from the route\"]",
+            "\"vehicle_blocked\": [\"Agent got blocked\"]",
+            "\"route_timeout\": [\"Route timeout\"]",
+            "\"score_route\": 40.000000, \"score_penalty\": 0.650000, \"score_composed\": 26.000000",
+            // Global infractions per km: one deviation over 0.1 km.
+            "\"route_dev\": 10.000000",
+        ] {
+            assert!(j.contains(want), "{want} in {j}");
+        }
     }
 }

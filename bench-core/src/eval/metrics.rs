@@ -11,8 +11,9 @@
 //!   static objects (x 0.60^vehicle collisions once traffic exists: none yet).
 //! - recovery success and time-to-recover: see [`super::runner`].
 //!
-//! Intervals (all two-sided, 95 % by default, from statrs): Wilson score for rates,
-//! Student t over episodes for means, exact Poisson (Garwood) for per-km counts.
+//! Classical intervals (all two-sided, 95 %, from statrs): Wilson score for rates,
+//! Student t for means, exact Poisson (Garwood) for per-km counts. Headline intervals
+//! resample clusters ([`super::bootstrap`]); [`super::summary`] says which applies where.
 
 use statrs::distribution::{ChiSquared, ContinuousCDF, Normal, StudentsT};
 
@@ -36,7 +37,13 @@ pub struct Estimate {
 
 /// Wilson score interval for `successes` of `trials`. NaN for no trials.
 pub fn wilson(successes: u64, trials: u64, confidence: f64) -> Estimate {
-    if trials == 0 {
+    wilson_of(successes as f64 / trials as f64, trials as f64, confidence)
+}
+
+/// Wilson score interval of a share `p` observed over `n` units (`n` may be any positive
+/// count: the fallback over clusters uses a mean fraction as `p`). NaN for `n` = 0.
+pub fn wilson_of(p: f64, n: f64, confidence: f64) -> Estimate {
+    if !(n > 0.0) || p.is_nan() {
         return Estimate {
             value: f64::NAN,
             lo: f64::NAN,
@@ -44,8 +51,6 @@ pub fn wilson(successes: u64, trials: u64, confidence: f64) -> Estimate {
         };
     }
     let z = Normal::standard().inverse_cdf(0.5 + 0.5 * confidence);
-    let n = trials as f64;
-    let p = successes as f64 / n;
     let denom = 1.0 + z * z / n;
     let centre = (p + z * z / (2.0 * n)) / denom;
     let half = z * (p * (1.0 - p) / n + z * z / (4.0 * n * n)).sqrt() / denom;

@@ -4,7 +4,11 @@
 //! leaderboard row, the CARLA results JSON) and the run directory (atomic episode files,
 //! resume, merge). Progress bars and exit codes belong to the CLI.
 
+pub mod bootstrap;
 pub mod carla_json;
+pub mod compare;
+pub mod gate;
+pub mod interval;
 pub mod judge;
 pub mod leaderboard;
 pub mod metrics;
@@ -29,4 +33,4 @@ pub use recovery::{RecoveryCell, RecoveryGrid};
 pub use report::RunReport;
 pub use rundir::{RunError, RunIdentity};
 pub use runner::{PolicyFactory, Town, run_all, run_episode};
-pub use summary::{Aggregate, METRICS, Metric};
+pub use summary::{Aggregate, IntervalMethod, METRICS, Metric};

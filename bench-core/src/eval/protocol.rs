@@ -19,6 +19,17 @@ pub enum Kind {
     FreeDrive,
 }
 
+impl Kind {
+    /// As the protocol file (and a leaderboard row) writes it.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Routes => "routes",
+            Self::Recovery => "recovery",
+            Self::FreeDrive => "free-drive",
+        }
+    }
+}
+
 /// What happens at a failure.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "kebab-case")]

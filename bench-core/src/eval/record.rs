@@ -89,9 +89,19 @@ pub struct EpisodeRecord {
     /// Arc length of the route progressed (the whole route when completed).
     #[serde(serialize_with = "ser_f6")]
     pub progress_m: f64,
-    /// Derived: progress / route length, in [0, 1].
+    /// Arc length of the route progressed before the first intervention (all of
+    /// `progress_m` when there was none): where a CARLA route would have ended, since
+    /// CARLA ends a route at its first deviation or block.
+    #[serde(serialize_with = "ser_f6")]
+    pub progress_unassisted_m: f64,
+    /// Derived: CARLA's route completion, progress before the first intervention / route
+    /// length, in [0, 1].
     #[serde(serialize_with = "ser_f6", skip_deserializing)]
     pub route_completion: f64,
+    /// Derived: route completion with the safety driver, all progress / route length (it
+    /// keeps counting after every intervention), in [0, 1].
+    #[serde(serialize_with = "ser_f6", skip_deserializing)]
+    pub route_completion_assisted: f64,
     /// Distance the vehicle centre travelled.
     #[serde(serialize_with = "ser_f6")]
     pub distance_km: f64,
@@ -106,6 +116,9 @@ pub struct EpisodeRecord {
     pub collisions_pole: u64,
     /// Contact starts with trees.
     pub collisions_tree: u64,
+    /// Contact starts before the first intervention (all of them when there was none),
+    /// the collision that called the safety driver included.
+    pub collisions_unassisted: u64,
     /// Transitions of the vehicle centre out of the driving lanes.
     pub off_road_events: u64,
     /// Derived: safety-driver interventions of any cause.
@@ -119,6 +132,8 @@ pub struct EpisodeRecord {
     pub interventions_stuck: u64,
     /// Interventions after leaving the route.
     pub interventions_deviation: u64,
+    /// What called the safety driver first (empty: nobody did).
+    pub first_intervention: Option<FailureCause>,
     /// Derived: collisions per km driven.
     #[serde(serialize_with = "ser_f6", skip_deserializing)]
     pub collisions_per_km: f64,
@@ -131,9 +146,14 @@ pub struct EpisodeRecord {
     /// Derived: PilotNet's autonomy, 1 - interventions x 6 s / elapsed.
     #[serde(serialize_with = "ser_f6", skip_deserializing)]
     pub autonomy: f64,
-    /// Derived: route completion x 0.65^collisions.
+    /// Derived: CARLA's driving score, route completion x 0.65^collisions before the
+    /// first intervention.
     #[serde(serialize_with = "ser_f6", skip_deserializing)]
     pub driving_score: f64,
+    /// Derived: driving score with the safety driver, assisted route completion x
+    /// 0.65^all collisions.
+    #[serde(serialize_with = "ser_f6", skip_deserializing)]
+    pub driving_score_assisted: f64,
     /// Steps whose action lay outside the contract's ranges and was clipped before it
     /// actuated (throttle and brake to [0, 1], steer to [-1, 1]).
     pub clamped_steps: u64,
@@ -188,18 +208,27 @@ impl EpisodeRecord {
         }
     }
 
+    /// Contact starts with any prop counted so far (`collisions` once finished).
+    pub fn collisions_so_far(&self) -> u64 {
+        self.collisions_building
+            + self.collisions_wall
+            + self.collisions_pole
+            + self.collisions_tree
+    }
+
     /// Compute the derived columns from the raw ones.
     pub fn finish(&mut self) {
         self.duration_s = self.steps as f64 * crate::world::sim::STEP_S;
-        self.route_completion = if self.route_length_m > 0.0 {
-            (self.progress_m / self.route_length_m).clamp(0.0, 1.0)
-        } else {
-            1.0
+        let completion = |progress_m: f64| {
+            if self.route_length_m > 0.0 {
+                (progress_m / self.route_length_m).clamp(0.0, 1.0)
+            } else {
+                1.0
+            }
         };
-        self.collisions = self.collisions_building
-            + self.collisions_wall
-            + self.collisions_pole
-            + self.collisions_tree;
+        self.route_completion = completion(self.progress_unassisted_m);
+        self.route_completion_assisted = completion(self.progress_m);
+        self.collisions = self.collisions_so_far();
         self.interventions = self.interventions_collision
             + self.interventions_off_road
             + self.interventions_stuck
@@ -209,7 +238,10 @@ impl EpisodeRecord {
         self.off_road_events_per_km = metrics::per_km(self.off_road_events, km);
         self.interventions_per_km = metrics::per_km(self.interventions, km);
         self.autonomy = metrics::autonomy(self.interventions, self.duration_s);
-        self.driving_score = metrics::driving_score(self.route_completion, self.collisions);
+        self.driving_score =
+            metrics::driving_score(self.route_completion, self.collisions_unassisted);
+        self.driving_score_assisted =
+            metrics::driving_score(self.route_completion_assisted, self.collisions);
     }
 
     /// Whether the policy, not the driving, ended the episode.

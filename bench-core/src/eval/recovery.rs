@@ -1,5 +1,8 @@
 //! The recovery grid: success rate and time-to-recover per (dy, dpsi) offset, as one
-//! value that feeds `recovery.csv`, the SVG and PNG pictures and the terminal table.
+//! value that feeds `recovery.csv`, the SVG and PNG pictures and the terminal table. A
+//! cell's interval is Wilson's over its trials (one per base point and seed, so per
+//! cell); the grid's `all` row carries the run's headline interval, which resamples base
+//! points ([`super::bootstrap`]).
 
 use std::collections::BTreeMap;
 
@@ -7,6 +10,7 @@ use serde::Serialize;
 
 use super::metrics::{self, CONFIDENCE, Estimate};
 use super::record::{EpisodeRecord, csv_text, ser_f6};
+use super::summary::Aggregate;
 use crate::viz;
 
 /// One cell of the recovery grid.
@@ -43,6 +47,7 @@ struct RecoveryRow {
     rate_hi: f64,
     #[serde(serialize_with = "ser_f6")]
     median_time_to_recover_s: f64,
+    interval: &'static str,
 }
 
 /// The grid: its axes (sorted) and its cells (sorted by dy, then dpsi).
@@ -54,11 +59,18 @@ pub struct RecoveryGrid {
     pub dpsis_deg: Vec<f64>,
     /// Every cell with at least one trial.
     pub cells: Vec<RecoveryCell>,
+    /// All trials (its offsets NaN), with the run's headline interval.
+    pub overall: RecoveryCell,
+    /// How the overall interval was made (`summary.csv`'s `interval`).
+    pub overall_interval: &'static str,
 }
 
+/// How a cell's interval is made, as `recovery.csv` writes it.
+pub const CELL_INTERVAL: &str = "wilson-per-cell";
+
 impl RecoveryGrid {
-    /// The grid of the recovery trials among `records`.
-    pub fn of(records: &[EpisodeRecord]) -> Self {
+    /// The grid of the recovery trials among `records`; `overall` aggregates them all.
+    pub fn of(records: &[EpisodeRecord], overall: &Aggregate) -> Self {
         let mut groups: BTreeMap<(i64, i64), Vec<&EpisodeRecord>> = BTreeMap::new();
         for r in records {
             if let (Some(dy), Some(dpsi), Some(_)) = (r.dy_m, r.dpsi_deg, r.recovered) {
@@ -90,10 +102,24 @@ impl RecoveryGrid {
             v.sort_by(f64::total_cmp);
             v.dedup();
         }
+        let trials = overall
+            .value("recovery_rate")
+            .and_then(|v| v.count)
+            .unwrap_or(0);
+        let rate = overall.estimate("recovery_rate");
         Self {
             dys_m,
             dpsis_deg,
             cells,
+            overall: RecoveryCell {
+                dy_m: f64::NAN,
+                dpsi_deg: f64::NAN,
+                trials,
+                successes: records.iter().filter(|r| r.recovered == Some(true)).count() as u64,
+                rate,
+                median_time_to_recover_s: overall.estimate("time_to_recover_median_s").value,
+            },
+            overall_interval: overall.interval.as_str(),
         }
     }
 
@@ -106,7 +132,7 @@ impl RecoveryGrid {
 
     /// `recovery.csv`.
     pub fn csv(&self) -> String {
-        let rows = self.cells.iter().map(|c| RecoveryRow {
+        let row = |c: &RecoveryCell, interval| RecoveryRow {
             dy_m: c.dy_m,
             dpsi_deg: c.dpsi_deg,
             trials: c.trials,
@@ -115,7 +141,12 @@ impl RecoveryGrid {
             rate_lo: c.rate.lo,
             rate_hi: c.rate.hi,
             median_time_to_recover_s: c.median_time_to_recover_s,
-        });
+            interval,
+        };
+        let rows =
+            self.cells.iter().map(|c| row(c, CELL_INTERVAL)).chain(
+                (self.overall.trials > 0).then(|| row(&self.overall, self.overall_interval)),
+            );
         csv_text(rows, RecoveryRow::default())
     }
 

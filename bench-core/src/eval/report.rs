@@ -7,7 +7,7 @@ use super::metrics::Estimate;
 use super::protocol::Protocol;
 use super::record::{EpisodeRecord, episodes_csv};
 use super::recovery::RecoveryGrid;
-use super::summary::{Aggregate, by_condition, summary_columns, summary_row};
+use super::summary::{Aggregate, IntervalMethod, by_condition, summary_columns, summary_row};
 
 /// What a run's outputs say, derived from its records.
 #[derive(Debug, Clone)]
@@ -28,16 +28,28 @@ pub struct RunReport {
 impl RunReport {
     /// The report of `records` under `protocol`.
     pub fn new(protocol: &Protocol, records: &[EpisodeRecord]) -> Self {
-        let groups = by_condition(records)
+        // A recovery condition is one offset: one trial per base point and seed, so its
+        // interval is per cell (Wilson over its trials); every other group resamples
+        // clusters.
+        let per_cell = protocol.recovery().is_some();
+        let groups: Vec<(String, Aggregate)> = by_condition(records)
             .into_iter()
-            .map(|(c, g)| (c, Aggregate::of(&g)))
+            .map(|(c, g)| {
+                let by_cluster = !per_cell || c == "all";
+                let a = Aggregate::of(&g, by_cluster);
+                (c, a)
+            })
             .collect();
         let mut sorted = records.to_vec();
         sorted.sort_by_key(|r| r.index);
+        let recovery = protocol.recovery().map(|_| {
+            let overall = groups.last().expect("the `all` group is always there");
+            RecoveryGrid::of(records, &overall.1)
+        });
         Self {
             protocol: protocol.protocol.name.clone(),
             groups,
-            recovery: protocol.recovery().map(|_| RecoveryGrid::of(records)),
+            recovery,
             free_drive: protocol.is_free_drive(),
             records: sorted,
         }
@@ -78,23 +90,26 @@ impl RunReport {
                 .and_then(|v| v.count)
                 .unwrap_or(0);
             return format!(
-                "{}overall recovery rate {} over {} trials; median time-to-recover {:.2} s; {} policy failures\n",
+                "{}overall recovery rate {} over {} trials; median time-to-recover {:.2} s; {} policy failures\n{}",
                 grid.table(),
                 fmt_est(&overall.estimate("recovery_rate"), 3),
                 trials,
                 overall.estimate("time_to_recover_median_s").value,
-                overall.policy_failures
+                overall.policy_failures,
+                interval_line(overall, "base points")
             );
         }
         if self.free_drive {
             return self.free_drive_table();
         }
         let mut s = format!(
-            "{:<14} {:>5} {:>7}  {:<24} {:<22} {:<22} {:<22} {:<24}\n",
+            "{:<14} {:>5} {:>4} {:>7}  {:<24} {:<24} {:<22} {:<22} {:<22} {:<24}\n",
             "condition",
             "eps",
+            "clus",
             "km",
             "route completion",
+            "completion w/ driver",
             "collisions/km",
             "off-road/km",
             "interventions/km",
@@ -102,17 +117,20 @@ impl RunReport {
         );
         for (condition, a) in &self.groups {
             s.push_str(&format!(
-                "{:<14} {:>5} {:>7.2}  {:<24} {:<22} {:<22} {:<22} {:<24}\n",
+                "{:<14} {:>5} {:>4} {:>7.2}  {:<24} {:<24} {:<22} {:<22} {:<22} {:<24}\n",
                 condition,
                 a.episodes,
+                a.clusters,
                 a.km,
                 fmt_est(&a.estimate("route_completion"), 3),
+                fmt_est(&a.estimate("route_completion_assisted"), 3),
                 fmt_est(&a.estimate("collisions_per_km"), 2),
                 fmt_est(&a.estimate("off_road_events_per_km"), 2),
                 fmt_est(&a.estimate("interventions_per_km"), 2),
                 fmt_est(&a.estimate("driving_score"), 3)
             ));
         }
+        s.push_str(&interval_line(overall, "routes"));
         s.push_str(&policy_failures_line(overall));
         s
     }
@@ -142,9 +160,25 @@ impl RunReport {
                 fmt_est(&a.estimate("off_road_events_per_km"), 2),
             ));
         }
+        s.push_str(&interval_line(self.overall(), "starts"));
         s.push_str(&policy_failures_line(self.overall()));
         s
     }
+}
+
+/// Which interval the table shows, and over what.
+fn interval_line(a: &Aggregate, clusters: &str) -> String {
+    let how = match a.interval {
+        IntervalMethod::ClusterBootstrap => {
+            format!("cluster bootstrap over {} {clusters}, by town", a.clusters)
+        }
+        IntervalMethod::ClassicalOverClusters => format!(
+            "classical over {} {clusters} (too few to resample)",
+            a.clusters
+        ),
+        IntervalMethod::PerEpisode => "per episode".to_string(),
+    };
+    format!("95 % intervals: {how} (docs/evaluation.md)\n")
 }
 
 fn policy_failures_line(a: &Aggregate) -> String {

@@ -21,7 +21,7 @@ use crate::geom::Pose2;
 use crate::panic_text;
 use crate::world::map::RoadMap;
 use crate::world::map::RoutePath;
-use crate::world::routes::{RouteCase, free_drive_set, route_set};
+use crate::world::routes::{RouteCase, free_drive_set, recovery_set, route_set};
 use crate::world::scene::Scene;
 use crate::world::sim::VehicleSpec;
 
@@ -44,6 +44,8 @@ impl Town {
         let (count, length_m) = (protocol.routes.per_town, protocol.routes.length_m);
         let routes = if protocol.is_free_drive() {
             free_drive_set(&map, count, length_m)
+        } else if protocol.recovery().is_some() {
+            recovery_set(&map, count, length_m)
         } else {
             route_set(&map, count, length_m)
         };
@@ -184,6 +186,12 @@ pub fn run_episode(
                 break;
             }
             Verdict::Intervene(cause) => {
+                if rec.first_intervention.is_none() {
+                    // Where a CARLA route would have ended: before the car is put back.
+                    rec.first_intervention = Some(cause);
+                    rec.progress_unassisted_m = progress_m(&rec, &judge, env.monitor());
+                    rec.collisions_unassisted = rec.collisions_so_far();
+                }
                 *rec.interventions_after(cause) += 1;
                 if protocol.is_free_drive() {
                     env.intervene_on_lane();
@@ -199,22 +207,31 @@ pub fn run_episode(
     rec
 }
 
-/// Fill in what the monitor and the judge measured over the episode.
-fn record_measurements(rec: &mut EpisodeRecord, judge: &Judge, m: &Monitor) {
+/// Progress so far: the odometer in free drive, else arc length along the route (the
+/// whole route once completed: "done" is declared ROUTE_DONE_M before its end).
+fn progress_m(rec: &EpisodeRecord, judge: &Judge, m: &Monitor) -> f64 {
     let length_m = m.path().length_m();
     if judge.is_free_drive() {
-        // No route to complete: the "route" is what the odometer says was driven.
-        rec.route_length_m = m.distance_m;
-    }
-    rec.steps = m.steps;
-    // A completed route counts whole: "done" is declared ROUTE_DONE_M before its end.
-    rec.progress_m = if judge.is_free_drive() {
         m.distance_m
     } else if rec.outcome == Outcome::Completed {
         length_m
     } else {
         m.progress_m.min(length_m)
-    };
+    }
+}
+
+/// Fill in what the monitor and the judge measured over the episode.
+fn record_measurements(rec: &mut EpisodeRecord, judge: &Judge, m: &Monitor) {
+    if judge.is_free_drive() {
+        // No route to complete: the "route" is what the odometer says was driven.
+        rec.route_length_m = m.distance_m;
+    }
+    rec.steps = m.steps;
+    rec.progress_m = progress_m(rec, judge, m);
+    if rec.first_intervention.is_none() {
+        rec.progress_unassisted_m = rec.progress_m;
+        rec.collisions_unassisted = rec.collisions_so_far();
+    }
     rec.distance_km = m.distance_m / 1000.0;
     rec.off_road_events = m.off_road_events as u64;
     rec.recovered = judge

@@ -1,35 +1,41 @@
 //! Aggregation: the metrics a run reports, declared once in [`METRICS`], and the
 //! [`Aggregate`] of a group of episodes that every output reads (`summary.csv`, the
-//! terminal table, the leaderboard row, `--fail-under`). Fractions and rates are in
-//! [0, 1]; names carry their units.
+//! terminal table, the leaderboard row, the gates). Fractions and rates are in [0, 1];
+//! names carry their units.
+//!
+//! A group's point estimates pool its episodes; how its intervals are made is
+//! [`super::interval`]'s.
 
-use super::metrics::{self, CONFIDENCE, Estimate};
+use super::bootstrap::{Design, MIN_CLUSTERS};
+use super::interval;
+pub use super::interval::IntervalMethod;
+use super::metrics::Estimate;
 use super::outcome::Outcome;
 use super::record::{EpisodeRecord, f6};
 
 /// How a metric aggregates its episodes.
 #[derive(Clone, Copy)]
 pub enum Statistic {
-    /// The mean of a per-episode fraction with a Student t interval clipped to [0, 1].
+    /// The mean of a per-episode fraction in [0, 1].
     MeanFraction(fn(&EpisodeRecord) -> f64),
-    /// The share of episodes where a predicate holds, over those where it is defined,
-    /// with a Wilson interval; `trials` names a column counting those episodes.
+    /// The share of episodes where a predicate holds, over those where it is defined;
+    /// `trials` names a column counting those episodes.
     Proportion {
         /// The per-episode success (None: not a trial).
         of: fn(&EpisodeRecord) -> Option<bool>,
         /// A column counting the trials, written before the rate.
         trials: Option<&'static str>,
     },
-    /// Events per km driven with Garwood's exact Poisson interval; `count` names a column
-    /// holding the total, written before the rate.
+    /// Events per km driven; `count` names a column holding the total, written before
+    /// the rate.
     PerKm {
         /// The per-episode count.
         of: fn(&EpisodeRecord) -> u64,
         /// The column of the total count.
         count: &'static str,
     },
-    /// km driven per event (the inverse of [`Statistic::PerKm`], its interval the inverse
-    /// of Garwood's; infinite where no event happened).
+    /// km driven per event (the inverse of [`Statistic::PerKm`] and of its interval;
+    /// infinite where no event happened).
     KmPer(fn(&EpisodeRecord) -> u64),
     /// The median of the defined per-episode values; no interval.
     Median(fn(&EpisodeRecord) -> Option<f64>),
@@ -42,7 +48,7 @@ pub struct Metric {
     pub name: &'static str,
     /// How it aggregates.
     pub statistic: Statistic,
-    /// Whether more is better (these may be `--fail-under` thresholds).
+    /// Whether more is better (`--fail-under` takes these; comparisons read it).
     pub higher_is_better: bool,
 }
 
@@ -56,6 +62,16 @@ pub const METRICS: &[Metric] = &[
     Metric {
         name: "driving_score",
         statistic: Statistic::MeanFraction(|r| r.driving_score),
+        higher_is_better: true,
+    },
+    Metric {
+        name: "route_completion_assisted",
+        statistic: Statistic::MeanFraction(|r| r.route_completion_assisted),
+        higher_is_better: true,
+    },
+    Metric {
+        name: "driving_score_assisted",
+        statistic: Statistic::MeanFraction(|r| r.driving_score_assisted),
         higher_is_better: true,
     },
     Metric {
@@ -115,15 +131,6 @@ pub const METRICS: &[Metric] = &[
     },
 ];
 
-/// Names of the metrics that may be `--fail-under` thresholds.
-pub fn threshold_metrics() -> Vec<&'static str> {
-    METRICS
-        .iter()
-        .filter(|m| m.higher_is_better)
-        .map(|m| m.name)
-        .collect()
-}
-
 /// One metric's value over a group.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Value {
@@ -138,6 +145,10 @@ pub struct Value {
 pub struct Aggregate {
     /// Episodes in the group.
     pub episodes: usize,
+    /// Clusters (independent routes, base points or starts) in the group.
+    pub clusters: usize,
+    /// How its intervals were made.
+    pub interval: IntervalMethod,
     /// Episodes a policy failure ended.
     pub policy_failures: usize,
     /// km driven in all.
@@ -148,80 +159,29 @@ pub struct Aggregate {
     pub values: Vec<Value>,
 }
 
-/// A t interval of a fraction, clipped to [0, 1] where it can lie.
-fn unit(e: Estimate) -> Estimate {
-    Estimate {
-        value: e.value,
-        lo: e.lo.max(0.0),
-        hi: e.hi.min(1.0),
-    }
-}
-
-fn aggregate(statistic: Statistic, records: &[&EpisodeRecord], km: f64) -> Value {
-    match statistic {
-        Statistic::MeanFraction(f) => {
-            let v: Vec<f64> = records.iter().map(|r| f(r)).collect();
-            Value {
-                estimate: unit(metrics::t_interval(&v, CONFIDENCE)),
-                count: None,
-            }
-        }
-        Statistic::Proportion { of, trials } => {
-            let outcomes: Vec<bool> = records.iter().filter_map(|r| of(r)).collect();
-            let n = outcomes.len() as u64;
-            let k = outcomes.iter().filter(|&&b| b).count() as u64;
-            Value {
-                estimate: metrics::wilson(k, n, CONFIDENCE),
-                count: trials.map(|_| n),
-            }
-        }
-        Statistic::PerKm { of, .. } => {
-            let total: u64 = records.iter().map(|r| of(r)).sum();
-            Value {
-                estimate: metrics::garwood(total, km, CONFIDENCE),
-                count: Some(total),
-            }
-        }
-        Statistic::KmPer(of) => {
-            let total: u64 = records.iter().map(|r| of(r)).sum();
-            let rate = metrics::garwood(total, km, CONFIDENCE);
-            Value {
-                estimate: Estimate {
-                    value: 1.0 / rate.value,
-                    lo: 1.0 / rate.hi,
-                    hi: 1.0 / rate.lo,
-                },
-                count: None,
-            }
-        }
-        Statistic::Median(f) => {
-            let v: Vec<f64> = records.iter().filter_map(|r| f(r)).collect();
-            let m = metrics::median(&v);
-            Value {
-                estimate: Estimate {
-                    value: m,
-                    lo: f64::NAN,
-                    hi: f64::NAN,
-                },
-                count: None,
-            }
-        }
-    }
-}
-
 impl Aggregate {
-    /// Aggregate `records`.
-    pub fn of(records: &[&EpisodeRecord]) -> Self {
+    /// Aggregate `records`, their intervals over clusters (`by_cluster`) or over episodes.
+    pub fn of(records: &[&EpisodeRecord], by_cluster: bool) -> Self {
         let km: f64 = records.iter().map(|r| r.distance_km).sum();
+        let design = Design::of(records);
+        let interval = if !by_cluster {
+            IntervalMethod::PerEpisode
+        } else if design.clusters() < MIN_CLUSTERS {
+            IntervalMethod::ClassicalOverClusters
+        } else {
+            IntervalMethod::ClusterBootstrap
+        };
         Self {
             episodes: records.len(),
+            clusters: design.clusters(),
+            interval,
             policy_failures: records.iter().filter(|r| r.policy_failed()).count(),
             km,
             hours: records.iter().map(|r| r.steps as f64).sum::<f64>() * crate::world::sim::STEP_S
                 / 3600.0,
             values: METRICS
                 .iter()
-                .map(|m| aggregate(m.statistic, records, km))
+                .map(|m| interval::value(m.statistic, records, km, &design, interval))
                 .collect(),
         }
     }
@@ -268,6 +228,8 @@ pub fn summary_columns() -> Vec<String> {
         "protocol",
         "condition",
         "episodes",
+        "clusters",
+        "interval",
         "policy_failures",
         "km",
         "hours",
@@ -297,6 +259,8 @@ pub fn summary_row(protocol: &str, condition: &str, a: &Aggregate) -> Vec<String
         protocol.to_string(),
         condition.to_string(),
         a.episodes.to_string(),
+        a.clusters.to_string(),
+        a.interval.as_str().to_string(),
         a.policy_failures.to_string(),
         f6(a.km),
         f6(a.hours),
@@ -317,6 +281,7 @@ pub fn summary_row(protocol: &str, condition: &str, a: &Aggregate) -> Vec<String
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::eval::metrics::{self, CONFIDENCE};
 
     fn rec(index: usize, completion: f64, collisions: u64, km: f64) -> EpisodeRecord {
         let mut r = EpisodeRecord {
@@ -324,8 +289,10 @@ mod tests {
             condition: "c".into(),
             route_length_m: 100.0,
             progress_m: 100.0 * completion,
+            progress_unassisted_m: 100.0 * completion,
             distance_km: km,
             collisions_pole: collisions,
+            collisions_unassisted: collisions,
             steps: 200,
             outcome: if completion == 1.0 {
                 Outcome::Completed
@@ -342,7 +309,7 @@ mod tests {
     fn aggregates_of_hand_built_episodes() {
         let rs = [rec(0, 1.0, 0, 0.5), rec(1, 0.5, 2, 1.5)];
         let refs: Vec<&EpisodeRecord> = rs.iter().collect();
-        let a = Aggregate::of(&refs);
+        let a = Aggregate::of(&refs, false);
         assert_eq!((a.episodes, a.km), (2, 2.0));
         assert!((a.estimate("route_completion").value - 0.75).abs() < 1e-12);
         // Driving scores 1 and 0.5 x 0.65^2.
@@ -361,7 +328,7 @@ mod tests {
         let mut r = rec(2, 1.0, 0, 4.0);
         r.interventions_deviation = 2;
         r.finish();
-        let b = Aggregate::of(&[&r]);
+        let b = Aggregate::of(&[&r], false);
         let rate = b.estimate("interventions_per_km");
         let per = b.estimate("km_per_intervention");
         assert_eq!(per.value, 2.0, "4 km over 2 interventions");
@@ -374,18 +341,97 @@ mod tests {
     fn summary_columns_keep_their_published_order() {
         assert_eq!(
             summary_columns().join(","),
-            "protocol,condition,episodes,policy_failures,km,hours,route_completion,route_completion_lo,route_completion_hi,driving_score,driving_score_lo,driving_score_hi,autonomy,autonomy_lo,autonomy_hi,completed_rate,completed_rate_lo,completed_rate_hi,collisions,collisions_per_km,collisions_per_km_lo,collisions_per_km_hi,off_road_events,off_road_events_per_km,off_road_events_per_km_lo,off_road_events_per_km_hi,interventions,interventions_per_km,interventions_per_km_lo,interventions_per_km_hi,km_per_intervention,km_per_intervention_lo,km_per_intervention_hi,recovery_trials,recovery_rate,recovery_rate_lo,recovery_rate_hi,time_to_recover_median_s"
+            "protocol,condition,episodes,clusters,interval,policy_failures,km,hours,route_completion,route_completion_lo,route_completion_hi,driving_score,driving_score_lo,driving_score_hi,route_completion_assisted,route_completion_assisted_lo,route_completion_assisted_hi,driving_score_assisted,driving_score_assisted_lo,driving_score_assisted_hi,autonomy,autonomy_lo,autonomy_hi,completed_rate,completed_rate_lo,completed_rate_hi,collisions,collisions_per_km,collisions_per_km_lo,collisions_per_km_hi,off_road_events,off_road_events_per_km,off_road_events_per_km_lo,off_road_events_per_km_hi,interventions,interventions_per_km,interventions_per_km_lo,interventions_per_km_hi,km_per_intervention,km_per_intervention_lo,km_per_intervention_hi,recovery_trials,recovery_rate,recovery_rate_lo,recovery_rate_hi,time_to_recover_median_s"
         );
+    }
+
+    /// `n` routes in each of two towns, route `i` completed when `done(town, i)`, each
+    /// driven under two seeds with the same result.
+    fn design(n: usize, done: impl Fn(usize, usize) -> bool) -> Vec<EpisodeRecord> {
+        let mut out = Vec::new();
+        for town in 0..2 {
+            for route in 0..n {
+                for seed in 0..2 {
+                    let mut r = rec(out.len(), if done(town, route) { 1.0 } else { 0.5 }, 0, 0.4);
+                    (r.town, r.route, r.seed) = (format!("t{town}"), route, seed);
+                    out.push(r);
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn headline_intervals_resample_routes_not_episodes() {
+        // 12 routes per town, 3 of each town's routes fail under both seeds: 48
+        // episodes but 24 independent routes, so the interval is wider than Wilson's
+        // over 48 episodes and near Wilson's over 24 routes.
+        let rs = design(12, |_, i| i >= 3);
+        let refs: Vec<&EpisodeRecord> = rs.iter().collect();
+        let a = Aggregate::of(&refs, true);
         assert_eq!(
-            threshold_metrics(),
-            [
-                "route_completion",
-                "driving_score",
-                "autonomy",
-                "completed_rate",
-                "km_per_intervention",
-                "recovery_rate"
-            ]
+            (a.episodes, a.clusters, a.interval),
+            (48, 24, IntervalMethod::ClusterBootstrap)
         );
+        let e = a.estimate("completed_rate");
+        assert_eq!(e.value, 0.75);
+        let episodes = metrics::wilson(36, 48, CONFIDENCE);
+        let routes = metrics::wilson(18, 24, CONFIDENCE);
+        assert!(
+            e.hi - e.lo > 1.2 * (episodes.hi - episodes.lo),
+            "{e:?} vs {episodes:?}"
+        );
+        assert!(
+            ((e.hi - e.lo) - (routes.hi - routes.lo)).abs() < 0.1,
+            "{e:?} vs {routes:?}"
+        );
+        // Per episode, as for a recovery cell: the classical interval.
+        let p = Aggregate::of(&refs, false).estimate("completed_rate");
+        assert_eq!((p.lo, p.hi), (episodes.lo, episodes.hi));
+    }
+
+    #[test]
+    fn without_spread_or_clusters_the_interval_falls_back_to_clusters() {
+        // Every route completed: the resamples never vary, so the interval is Wilson's
+        // over the 24 routes, not [1, 1] and not Wilson's over 48 episodes.
+        let rs = design(12, |_, _| true);
+        let refs: Vec<&EpisodeRecord> = rs.iter().collect();
+        let a = Aggregate::of(&refs, true);
+        let z2 = 1.959964f64.powi(2);
+        for name in ["completed_rate", "route_completion"] {
+            let e = a.estimate(name);
+            assert!(
+                e.value == 1.0 && e.hi == 1.0 && (e.lo - 24.0 / (24.0 + z2)).abs() < 1e-5,
+                "{name} {e:?}"
+            );
+        }
+        // No collision in 19.2 km: Garwood's exact interval, not [0, 0].
+        let c = a.estimate("collisions_per_km");
+        let g = metrics::garwood(0, 19.2, CONFIDENCE);
+        assert!(
+            c.value == 0.0 && c.lo == 0.0 && (c.hi - g.hi).abs() < 1e-9,
+            "{c:?}"
+        );
+        // Two routes in all: too few clusters to resample.
+        let few = design(1, |t, _| t == 0);
+        let refs: Vec<&EpisodeRecord> = few.iter().collect();
+        let f = Aggregate::of(&refs, true);
+        assert_eq!(
+            (f.clusters, f.interval),
+            (2, IntervalMethod::ClassicalOverClusters)
+        );
+        let w = metrics::wilson_of(0.5, 2.0, CONFIDENCE);
+        assert_eq!(f.estimate("completed_rate"), w);
+    }
+
+    #[test]
+    fn per_km_intervals_are_never_narrower_than_garwood() {
+        let mut rs = design(12, |_, _| true);
+        rs[0].collisions_pole = 1;
+        rs[0].finish();
+        let refs: Vec<&EpisodeRecord> = rs.iter().collect();
+        let e = Aggregate::of(&refs, true).estimate("collisions_per_km");
+        let g = metrics::garwood(1, 19.2, CONFIDENCE);
+        assert!(e.lo <= g.lo && e.hi >= g.hi, "{e:?} vs {g:?}");
     }
 }

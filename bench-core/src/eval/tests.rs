@@ -259,6 +259,10 @@ fn records_survive_their_csv_row() {
     rec.collisions_building = 1;
     rec.collisions_pole = 2;
     rec.interventions_stuck = 4;
+    // Stuck first at 5 m, with one collision before.
+    rec.first_intervention = Some(FailureCause::Stuck);
+    rec.progress_unassisted_m = 5.0;
+    rec.collisions_unassisted = 1;
     rec.recovered = Some(false);
     rec.outcome = Outcome::Failed(FailureCause::Collision);
     rec.failure_reason = "a, \"b\"\nc".into();
@@ -272,7 +276,9 @@ fn records_survive_their_csv_row() {
     );
     assert_eq!(back[0].town, "t,own");
     assert_eq!((back[0].collisions, back[0].interventions), (3, 4));
-    assert!((back[0].driving_score - 12.5 / 80.0 * 0.65f64.powi(3)).abs() < 1e-12);
+    assert!((back[0].driving_score_assisted - 12.5 / 80.0 * 0.65f64.powi(3)).abs() < 1e-12);
+    assert!((back[0].driving_score - 5.0 / 80.0 * 0.65).abs() < 1e-12);
+    assert_eq!(back[0].first_intervention, Some(FailureCause::Stuck));
     assert!((back[0].interventions_per_km - 4.0 / 0.01825).abs() < 1e-9);
     assert!(
         parse_episodes_csv("nope\n", "e.csv")
@@ -299,13 +305,13 @@ fn the_episode_columns_are_the_record_fields() {
     let header = record::episode_header();
     assert_eq!(
         header,
-        "episode,protocol,town,condition,route,seed,dy_m,dpsi_deg,steps,duration_s,route_length_m,progress_m,route_completion,distance_km,collisions,collisions_building,collisions_wall,collisions_pole,collisions_tree,off_road_events,interventions,interventions_collision,interventions_off_road,interventions_stuck,interventions_deviation,collisions_per_km,off_road_events_per_km,interventions_per_km,autonomy,driving_score,clamped_steps,recovered,time_to_recover_s,outcome,failure_reason"
+        "episode,protocol,town,condition,route,seed,dy_m,dpsi_deg,steps,duration_s,route_length_m,progress_m,progress_unassisted_m,route_completion,route_completion_assisted,distance_km,collisions,collisions_building,collisions_wall,collisions_pole,collisions_tree,collisions_unassisted,off_road_events,interventions,interventions_collision,interventions_off_road,interventions_stuck,interventions_deviation,first_intervention,collisions_per_km,off_road_events_per_km,interventions_per_km,autonomy,driving_score,driving_score_assisted,clamped_steps,recovered,time_to_recover_s,outcome,failure_reason"
     );
     // With no rows, the files are their header alone.
     assert_eq!(episodes_csv(&[]), format!("{header}\n"));
     assert_eq!(
-        RecoveryGrid::of(&[]).csv(),
-        "dy_m,dpsi_deg,trials,successes,rate,rate_lo,rate_hi,median_time_to_recover_s\n"
+        RecoveryGrid::of(&[], &crate::eval::Aggregate::of(&[], true)).csv(),
+        "dy_m,dpsi_deg,trials,successes,rate,rate_lo,rate_hi,median_time_to_recover_s,interval\n"
     );
 }
 
@@ -440,7 +446,7 @@ fn free_drive_never_records_a_deviation() {
     .unwrap();
     let mut deviations_as_routes = 0;
     for spec in free.episodes(&["t".into()]) {
-        let mut contrarian = || Contrarian {
+        let contrarian = || Contrarian {
             expert: expert(),
             scene: t.scene.clone(),
             path: None,

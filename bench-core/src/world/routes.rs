@@ -70,6 +70,36 @@ pub fn route_set(map: &RoadMap, count: usize, length_m: f64) -> Vec<RouteCase> {
     })
 }
 
+/// Straight road a recovery base point needs ahead of it: the 5 s window and the 1 s
+/// hold at the trial's 8.05 m/s is 48 m; 60 m leaves a margin.
+pub const RECOVERY_STRAIGHT_M: f64 = 60.0;
+/// How far the lane's heading may turn over that stretch.
+pub const RECOVERY_MAX_TURN_DEG: f64 = 5.0;
+
+/// Recovery base points: spread as [`route_set`] spreads its starts, but only at starts
+/// whose route runs straight for [`RECOVERY_STRAIGHT_M`] (within
+/// [`RECOVERY_MAX_TURN_DEG`]). A trial judges the car against the lane's heading; a base
+/// point just before a turn would ask the car to hold a heading the lane leaves within the
+/// window, which no driver can (the expert recovered 6 of 30 offsets at such a start).
+pub fn recovery_set(map: &RoadMap, count: usize, length_m: f64) -> Vec<RouteCase> {
+    route_set_with(map, count, |spawn, i| {
+        rotated_route(map, spawn, i, length_m).filter(|(route, _)| {
+            let poses: Vec<_> = route
+                .sample(map, 1.0)
+                .iter()
+                .take(RECOVERY_STRAIGHT_M as usize + 1)
+                .map(|&p| map.pose_at(p))
+                .collect();
+            let h0 = poses.first().map_or(0.0, |p| p.heading_rad);
+            poses.len() > RECOVERY_STRAIGHT_M as usize
+                && poses.iter().all(|p| {
+                    crate::geom::wrap_angle_rad(p.heading_rad - h0).abs()
+                        <= RECOVERY_MAX_TURN_DEG.to_radians()
+                })
+        })
+    })
+}
+
 /// A free drive's starts: `count` spawn points spread as [`route_set`] spreads them, each
 /// with the first-successor path of `length_m` from it (what the seed's waypoint walk
 /// shows, and what the expert follows; a policy is not measured against it).
@@ -120,4 +150,48 @@ fn route_set_with(
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn recovery_base_points_lie_on_straight_road() {
+        let (map, _) = crate::testutil::grid_town();
+        let set = recovery_set(&map, 6, 120.0);
+        assert_eq!(set.len(), 6, "the grid town has six straight starts");
+        for case in &set {
+            let poses: Vec<_> = case
+                .route
+                .sample(&map, 1.0)
+                .iter()
+                .map(|&p| map.pose_at(p))
+                .collect();
+            let h0 = poses[0].heading_rad;
+            for p in &poses[..=RECOVERY_STRAIGHT_M as usize] {
+                let turn = crate::geom::wrap_angle_rad(p.heading_rad - h0).abs();
+                assert!(
+                    turn <= RECOVERY_MAX_TURN_DEG.to_radians(),
+                    "route {}: {turn}",
+                    case.index
+                );
+            }
+        }
+        // A route set spreads its starts without that rule, and some turn within 60 m.
+        let routes = route_set(&map, 12, 120.0);
+        let turns_early = routes.iter().any(|c| {
+            let poses: Vec<_> = c
+                .route
+                .sample(&map, 1.0)
+                .iter()
+                .take(61)
+                .map(|&p| map.pose_at(p))
+                .collect();
+            poses.iter().any(|p| {
+                crate::geom::wrap_angle_rad(p.heading_rad - poses[0].heading_rad).abs() > 0.2
+            })
+        });
+        assert!(turns_early, "the rule is not vacuous on this town");
+    }
 }

@@ -1,6 +1,10 @@
 //! The leaderboard CSV: one row per evaluated run (`evaluate --leaderboard FILE`), read
-//! back and ranked per protocol. Rows are serde records through the `csv` crate; a file
-//! that does not parse is refused, never rewritten.
+//! back and ranked per protocol version ([`ranked`]). Rows are serde records through the
+//! `csv` crate; a file that does not parse is refused, never rewritten.
+
+mod rank;
+
+pub use rank::{Format, ranked};
 
 use std::path::Path;
 
@@ -9,11 +13,19 @@ use serde::{Deserialize, Serialize};
 use super::rundir::{RunError, RunIdentity, io, write_file};
 use super::summary::Aggregate;
 
-/// One run on the leaderboard.
+/// One run on the leaderboard: what ran (suite, protocol and policy by hash, engine), its
+/// headline metrics with their 95 % intervals, and where its files are. Rows of
+/// different protocol hashes are never ranked together.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct LeaderboardRow {
+    /// roadtest's version.
+    pub suite_version: String,
     /// The protocol's name.
     pub protocol: String,
+    /// SHA-256 of the protocol file: its version.
+    pub protocol_sha256: String,
+    /// `routes`, `recovery` or `free-drive` (decides the ranking).
+    pub kind: String,
     /// The policy's name.
     pub policy: String,
     /// SHA-256 of the policy's files.
@@ -22,32 +34,70 @@ pub struct LeaderboardRow {
     pub engine: String,
     /// Episodes in the run.
     pub episodes: usize,
+    /// Clusters (independent routes, base points or starts) the intervals resample.
+    pub clusters: usize,
     /// km driven.
     #[serde(with = "opt6")]
     pub km: Option<f64>,
-    /// Mean route completion.
+    /// Route completion (CARLA's: before the first intervention).
     #[serde(with = "opt6")]
     pub route_completion: Option<f64>,
-    /// Mean driving score.
+    /// Its interval's lower end.
+    #[serde(with = "opt6")]
+    pub route_completion_lo: Option<f64>,
+    /// Its interval's upper end.
+    #[serde(with = "opt6")]
+    pub route_completion_hi: Option<f64>,
+    /// Driving score (CARLA's).
     #[serde(with = "opt6")]
     pub driving_score: Option<f64>,
+    /// Its interval's lower end.
+    #[serde(with = "opt6")]
+    pub driving_score_lo: Option<f64>,
+    /// Its interval's upper end.
+    #[serde(with = "opt6")]
+    pub driving_score_hi: Option<f64>,
     /// Collisions per km.
     #[serde(with = "opt6")]
     pub collisions_per_km: Option<f64>,
+    /// Its interval's lower end.
+    #[serde(with = "opt6")]
+    pub collisions_per_km_lo: Option<f64>,
+    /// Its interval's upper end.
+    #[serde(with = "opt6")]
+    pub collisions_per_km_hi: Option<f64>,
     /// Off-road events per km.
     #[serde(with = "opt6")]
     pub off_road_events_per_km: Option<f64>,
+    /// Its interval's lower end.
+    #[serde(with = "opt6")]
+    pub off_road_events_per_km_lo: Option<f64>,
+    /// Its interval's upper end.
+    #[serde(with = "opt6")]
+    pub off_road_events_per_km_hi: Option<f64>,
     /// Interventions per km.
     #[serde(with = "opt6")]
     pub interventions_per_km: Option<f64>,
+    /// Its interval's lower end.
+    #[serde(with = "opt6")]
+    pub interventions_per_km_lo: Option<f64>,
+    /// Its interval's upper end.
+    #[serde(with = "opt6")]
+    pub interventions_per_km_hi: Option<f64>,
     /// Recovery rate (recovery protocols).
     #[serde(with = "opt6")]
     pub recovery_rate: Option<f64>,
+    /// Its interval's lower end.
+    #[serde(with = "opt6")]
+    pub recovery_rate_lo: Option<f64>,
+    /// Its interval's upper end.
+    #[serde(with = "opt6")]
+    pub recovery_rate_hi: Option<f64>,
     /// Episodes ended by a policy failure.
     pub policy_failures: usize,
     /// The program's source revision.
     pub git_revision: String,
-    /// When the row was written.
+    /// When the run was made.
     pub created_utc: String,
     /// Where the run's files are.
     pub run_dir: String,
@@ -73,25 +123,61 @@ mod opt6 {
 }
 
 impl LeaderboardRow {
-    /// The row of a finished run.
-    pub fn new(id: &RunIdentity, overall: &Aggregate, git_revision: &str, run_dir: &Path) -> Self {
-        let v = |name: &str| Some(overall.estimate(name).value).filter(|x| x.is_finite());
+    /// The row of a finished run of a protocol of `kind`, made at `created_utc`.
+    pub fn new(
+        id: &RunIdentity,
+        kind: &str,
+        overall: &Aggregate,
+        git_revision: &str,
+        created_utc: &str,
+        run_dir: &Path,
+    ) -> Self {
+        let finite = |x: f64| Some(x).filter(|x| x.is_finite());
+        let e = |name: &str| {
+            let e = overall.estimate(name);
+            (finite(e.value), finite(e.lo), finite(e.hi))
+        };
+        let (route_completion, route_completion_lo, route_completion_hi) = e("route_completion");
+        let (driving_score, driving_score_lo, driving_score_hi) = e("driving_score");
+        let (collisions_per_km, collisions_per_km_lo, collisions_per_km_hi) =
+            e("collisions_per_km");
+        let (off_road_events_per_km, off_road_events_per_km_lo, off_road_events_per_km_hi) =
+            e("off_road_events_per_km");
+        let (interventions_per_km, interventions_per_km_lo, interventions_per_km_hi) =
+            e("interventions_per_km");
+        let (recovery_rate, recovery_rate_lo, recovery_rate_hi) = e("recovery_rate");
         Self {
+            suite_version: id.suite_version.clone(),
             protocol: id.protocol_name.clone(),
+            protocol_sha256: id.protocol_sha256.clone(),
+            kind: kind.to_string(),
             policy: id.policy_name.clone(),
             policy_sha256: id.policy_sha256.clone(),
             engine: id.engine.clone(),
             episodes: overall.episodes,
-            km: Some(overall.km).filter(|x| x.is_finite()),
-            route_completion: v("route_completion"),
-            driving_score: v("driving_score"),
-            collisions_per_km: v("collisions_per_km"),
-            off_road_events_per_km: v("off_road_events_per_km"),
-            interventions_per_km: v("interventions_per_km"),
-            recovery_rate: v("recovery_rate"),
+            clusters: overall.clusters,
+            km: finite(overall.km),
+            route_completion,
+            route_completion_lo,
+            route_completion_hi,
+            driving_score,
+            driving_score_lo,
+            driving_score_hi,
+            collisions_per_km,
+            collisions_per_km_lo,
+            collisions_per_km_hi,
+            off_road_events_per_km,
+            off_road_events_per_km_lo,
+            off_road_events_per_km_hi,
+            interventions_per_km,
+            interventions_per_km_lo,
+            interventions_per_km_hi,
+            recovery_rate,
+            recovery_rate_lo,
+            recovery_rate_hi,
             policy_failures: overall.policy_failures,
             git_revision: git_revision.to_string(),
-            created_utc: super::rundir::utc_now(),
+            created_utc: created_utc.to_string(),
             run_dir: run_dir.display().to_string(),
         }
     }
@@ -113,7 +199,7 @@ fn parse(bytes: &[u8], shown: &str) -> Result<Vec<LeaderboardRow>, RunError> {
         .map_err(|e| RunError::Invalid(format!("{shown}: not UTF-8 text ({e})")))?;
     if text.lines().next() != Some(header().as_str()) {
         return Err(RunError::Invalid(format!(
-            "{shown}: not a roadtest leaderboard (header differs)"
+            "{shown}: not a leaderboard of this roadtest version (header differs; rows now carry protocol hashes and intervals): start a new file, or remake its rows with `cargo run --release --example rederive` for runs under results/"
         )));
     }
     let mut reader = csv::Reader::from_reader(text.as_bytes());
@@ -177,59 +263,6 @@ fn append_locked(path: &Path, row: &LeaderboardRow) -> Result<(), RunError> {
     write_file(path, &bytes)
 }
 
-/// The rows ranked per protocol (by recovery rate for recovery protocols, else by
-/// driving score), as a readable table.
-pub fn ranked_table(rows: &[LeaderboardRow]) -> String {
-    let mut protocols: Vec<&str> = rows.iter().map(|r| r.protocol.as_str()).collect();
-    protocols.sort();
-    protocols.dedup();
-    let short = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.3}"));
-    let mut s = String::new();
-    for p in protocols {
-        let mut ranked: Vec<&LeaderboardRow> = rows.iter().filter(|r| r.protocol == p).collect();
-        let recovery = ranked.iter().any(|r| r.recovery_rate.is_some());
-        let key = |r: &LeaderboardRow| {
-            if recovery {
-                r.recovery_rate
-            } else {
-                r.driving_score
-            }
-            .unwrap_or(f64::NEG_INFINITY)
-        };
-        ranked.sort_by(|a, b| key(b).total_cmp(&key(a)));
-        let by = if recovery {
-            "recovery rate"
-        } else {
-            "driving score"
-        };
-        s.push_str(&format!("{p} (ranked by {by})\n"));
-        s.push_str(&format!(
-            "  {:<4} {:<20} {:<12} {:>6} {:>8} {:>8} {:>8} {:>10}  created\n",
-            "rank", "policy", "engine", "eps", "score", "compl.", "coll/km", "offrd/km"
-        ));
-        for (k, r) in ranked.iter().enumerate() {
-            let score = if recovery {
-                r.recovery_rate
-            } else {
-                r.driving_score
-            };
-            s.push_str(&format!(
-                "  {:<4} {:<20} {:<12} {:>6} {:>8} {:>8} {:>8} {:>10}  {}\n",
-                k + 1,
-                r.policy,
-                r.engine,
-                r.episodes,
-                short(score),
-                short(r.route_completion),
-                short(r.collisions_per_km),
-                short(r.off_road_events_per_km),
-                r.created_utc
-            ));
-        }
-    }
-    s
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -238,9 +271,12 @@ mod tests {
     fn header_keeps_its_published_order_and_bad_files_are_refused() {
         assert_eq!(
             header(),
-            "protocol,policy,policy_sha256,engine,episodes,km,route_completion,driving_score,collisions_per_km,off_road_events_per_km,interventions_per_km,recovery_rate,policy_failures,git_revision,created_utc,run_dir"
+            "suite_version,protocol,protocol_sha256,kind,policy,policy_sha256,engine,episodes,clusters,km,route_completion,route_completion_lo,route_completion_hi,driving_score,driving_score_lo,driving_score_hi,collisions_per_km,collisions_per_km_lo,collisions_per_km_hi,off_road_events_per_km,off_road_events_per_km_lo,off_road_events_per_km_hi,interventions_per_km,interventions_per_km_lo,interventions_per_km_hi,recovery_rate,recovery_rate_lo,recovery_rate_hi,policy_failures,git_revision,created_utc,run_dir"
         );
-        let good = format!("{}\np,x,ab,tract,3,1.000000,0.5,,,,,,0,r,t,d\n", header());
+        let good = format!(
+            "{}\n0.1.0,p,cd,routes,x,ab,tract,3,3,1.000000,0.5,0.4,0.6,,,,,,,,,,,,,,,,0,r,t,d\n",
+            header()
+        );
         let rows = parse(good.as_bytes(), "lb.csv").unwrap();
         assert_eq!(rows[0].route_completion, Some(0.5));
         assert_eq!(rows[0].driving_score, None);
@@ -259,20 +295,11 @@ mod tests {
         let row = |i: usize| LeaderboardRow {
             protocol: "p".into(),
             policy: format!("policy-{i}"),
-            policy_sha256: "ab".into(),
-            engine: "tract".into(),
             episodes: i,
             km: Some(1.0),
             route_completion: Some(0.5),
-            driving_score: None,
-            collisions_per_km: None,
-            off_road_events_per_km: None,
-            interventions_per_km: None,
-            recovery_rate: None,
-            policy_failures: 0,
-            git_revision: "r".into(),
-            created_utc: "t".into(),
             run_dir: "runs/a,b".into(),
+            ..LeaderboardRow::default()
         };
         std::thread::scope(|s| {
             for i in 0..12 {

@@ -1,0 +1,180 @@
+//! How a group's intervals are made (docs/evaluation.md). Point estimates pool the
+//! group's episodes; intervals resample its clusters ([`super::bootstrap`]). Where the
+//! resamples cannot show the spread — fewer than [`MIN_CLUSTERS`] clusters, or every
+//! resample giving the same value (all routes completed, no event) — a share falls back
+//! to Wilson's interval over clusters (the worst case: episodes of a cluster agree), and
+//! a per-km rate is never narrower than Garwood's exact Poisson interval (the bootstrap
+//! cannot see rare events it did not draw).
+
+#[cfg(doc)]
+use super::bootstrap::MIN_CLUSTERS;
+use super::bootstrap::{self, Design, Sums};
+use super::metrics::{self, CONFIDENCE, Estimate};
+use super::record::EpisodeRecord;
+use super::summary::{Statistic, Value};
+
+/// How a group's intervals were made.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum IntervalMethod {
+    /// Clusters resampled within towns ([`super::bootstrap`]).
+    ClusterBootstrap,
+    /// Fewer than [`MIN_CLUSTERS`] clusters: Wilson over clusters for shares, Garwood for
+    /// per-km rates, Student t for nothing.
+    ClassicalOverClusters,
+    /// Episodes as independent trials (Wilson, Student t, Garwood): a recovery cell, one
+    /// episode per base point.
+    PerEpisode,
+}
+
+impl IntervalMethod {
+    /// As `summary.csv` writes it.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::ClusterBootstrap => "cluster-bootstrap",
+            Self::ClassicalOverClusters => "classical-over-clusters",
+            Self::PerEpisode => "per-episode",
+        }
+    }
+}
+
+/// A t interval of a fraction, clipped to [0, 1] where it can lie.
+fn unit(e: Estimate) -> Estimate {
+    Estimate {
+        value: e.value,
+        lo: e.lo.max(0.0),
+        hi: e.hi.min(1.0),
+    }
+}
+
+/// An episode's contribution to a ratio statistic (None: it has none, e.g. a median).
+pub(crate) fn sums(statistic: Statistic, r: &EpisodeRecord) -> Option<Sums> {
+    let s = |num: f64, den: f64| Some(Sums { num, den });
+    match statistic {
+        Statistic::MeanFraction(f) => s(f(r), 1.0),
+        Statistic::Proportion { of, .. } => match of(r) {
+            Some(b) => s(f64::from(u8::from(b)), 1.0),
+            None => s(0.0, 0.0),
+        },
+        Statistic::PerKm { of, .. } => s(of(r) as f64, r.distance_km),
+        Statistic::KmPer(of) => s(r.distance_km, of(r) as f64),
+        Statistic::Median(_) => None,
+    }
+}
+
+/// The point estimate and the classical interval over episodes.
+fn per_episode(statistic: Statistic, records: &[&EpisodeRecord], km: f64) -> Value {
+    match statistic {
+        Statistic::MeanFraction(f) => {
+            let v: Vec<f64> = records.iter().map(|r| f(r)).collect();
+            Value {
+                estimate: unit(metrics::t_interval(&v, CONFIDENCE)),
+                count: None,
+            }
+        }
+        Statistic::Proportion { of, trials } => {
+            let outcomes: Vec<bool> = records.iter().filter_map(|r| of(r)).collect();
+            let n = outcomes.len() as u64;
+            let k = outcomes.iter().filter(|&&b| b).count() as u64;
+            Value {
+                estimate: metrics::wilson(k, n, CONFIDENCE),
+                count: trials.map(|_| n),
+            }
+        }
+        Statistic::PerKm { of, .. } => {
+            let total: u64 = records.iter().map(|r| of(r)).sum();
+            Value {
+                estimate: metrics::garwood(total, km, CONFIDENCE),
+                count: Some(total),
+            }
+        }
+        Statistic::KmPer(of) => {
+            let total: u64 = records.iter().map(|r| of(r)).sum();
+            Value {
+                estimate: inverse(metrics::garwood(total, km, CONFIDENCE)),
+                count: None,
+            }
+        }
+        Statistic::Median(f) => {
+            let v: Vec<f64> = records.iter().filter_map(|r| f(r)).collect();
+            Value {
+                estimate: Estimate {
+                    value: metrics::median(&v),
+                    lo: f64::NAN,
+                    hi: f64::NAN,
+                },
+                count: None,
+            }
+        }
+    }
+}
+
+fn inverse(rate: Estimate) -> Estimate {
+    Estimate {
+        value: 1.0 / rate.value,
+        lo: 1.0 / rate.hi,
+        hi: 1.0 / rate.lo,
+    }
+}
+
+/// Wilson's interval with clusters as the trials: the fallback for a share.
+fn wilson_over_clusters(value: f64, clusters: &[Sums]) -> (f64, f64) {
+    let n = clusters.iter().filter(|c| c.den > 0.0).count();
+    let w = metrics::wilson_of(value, n as f64, CONFIDENCE);
+    (w.lo, w.hi)
+}
+
+/// Replace `v`'s interval by the one `method` makes from `design`'s clusters.
+fn over_clusters(statistic: Statistic, design: &Design, method: IntervalMethod, v: &mut Value) {
+    let Some(clusters): Option<Vec<Sums>> = design
+        .flat()
+        .iter()
+        .map(|c| {
+            c.iter().try_fold(Sums::default(), |acc, r| {
+                sums(statistic, r).map(|s| Sums {
+                    num: acc.num + s.num,
+                    den: acc.den + s.den,
+                })
+            })
+        })
+        .collect()
+    else {
+        return;
+    };
+    let e = &mut v.estimate;
+    if e.value.is_nan() {
+        return;
+    }
+    let classical = (e.lo, e.hi);
+    let (lo, hi) = match method {
+        IntervalMethod::PerEpisode => return,
+        IntervalMethod::ClassicalOverClusters => match statistic {
+            Statistic::PerKm { .. } | Statistic::KmPer(_) => classical,
+            _ => wilson_over_clusters(e.value, &clusters),
+        },
+        IntervalMethod::ClusterBootstrap => {
+            let (lo, hi) = bootstrap::ratio_interval(&design.resampler(), &clusters, CONFIDENCE);
+            match statistic {
+                // Never narrower than the exact Poisson interval.
+                Statistic::PerKm { .. } | Statistic::KmPer(_) => {
+                    (lo.min(classical.0), hi.max(classical.1))
+                }
+                _ if lo == hi => wilson_over_clusters(e.value, &clusters),
+                _ => (lo, hi),
+            }
+        }
+    };
+    e.lo = lo;
+    e.hi = hi;
+}
+
+pub(crate) fn value(
+    statistic: Statistic,
+    records: &[&EpisodeRecord],
+    km: f64,
+    design: &Design,
+    method: IntervalMethod,
+) -> Value {
+    let mut v = per_episode(statistic, records, km);
+    over_clusters(statistic, design, method, &mut v);
+    v
+}
