@@ -114,6 +114,8 @@ fn a_killed_run_resumes_to_the_same_files() {
     let root = scratch("eval-resume");
     let (full, killed) = (root.join("full"), root.join("killed"));
     let protocol = "in-distribution";
+    // 26 routes x 1 seed in each of two towns.
+    let total = 52;
     ok(&evaluate(protocol, &full, &["--jobs", "2"]));
     let mut child = Command::new(env!("CARGO_BIN_EXE_roadtest"))
         .args([
@@ -145,7 +147,7 @@ fn a_killed_run_resumes_to_the_same_files() {
     assert!(!status.success(), "the run was killed before it finished");
     let left = finished(&episodes);
     assert!(
-        left >= 3 && left < 48,
+        left >= 3 && left < total,
         "{left} episode files after the kill"
     );
     assert!(!killed.join("summary.csv").exists());
@@ -166,7 +168,7 @@ fn a_killed_run_resumes_to_the_same_files() {
     let stderr = String::from_utf8_lossy(&resumed.stderr).into_owned();
     ok(&resumed);
     assert!(
-        stderr.contains(&format!("{} to run", 48 - left)),
+        stderr.contains(&format!("{} to run", total - left)),
         "{stderr}"
     );
     for f in OUTPUTS {

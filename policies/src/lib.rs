@@ -9,7 +9,6 @@
 
 pub mod onnx;
 
-use std::path::Path;
 use std::sync::Arc;
 
 use bench_core::episode::expert::{Expert, ExpertConfig};
@@ -19,12 +18,48 @@ use bench_core::world::sim::VehicleSpec;
 
 pub use bench_core::episode::policy::{Action, Inputs, Observation, PolicyError};
 
-/// The bundled behavioural-cloning policy's manifest (`--policy bundled`), trained by
-/// `roadtest train --config training/configs/compact.toml`; its model card is beside it.
-pub const BUNDLED: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/bundled/policy.toml");
-/// The first bundled policy (`--policy bundled-v1`): contract v1, first-successor
-/// waypoints, no route; kept so that every result can be shown beside it.
-pub const BUNDLED_V1: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/bundled-v1/policy.toml");
+/// The bundled policies, compiled into the binary so that it runs away from its source
+/// tree: `bundled` (trained by `roadtest train --config training/configs/compact.toml`;
+/// its model card is `policies/bundled/model_card.md`) and `bundled-v1` (contract v1,
+/// first-successor waypoints, no route; kept so that every result can be shown beside
+/// it). Written to the cache on first use ([`bench_core::fsutil::materialize`]).
+pub const BUNDLED_FILES: &bench_core::fsutil::Embedded = &[
+    (
+        "bundled/policy.toml",
+        include_bytes!("../bundled/policy.toml"),
+    ),
+    (
+        "bundled/policy.onnx",
+        include_bytes!("../bundled/policy.onnx"),
+    ),
+    (
+        "bundled/model_card.md",
+        include_bytes!("../bundled/model_card.md"),
+    ),
+    (
+        "bundled-v1/policy.toml",
+        include_bytes!("../bundled-v1/policy.toml"),
+    ),
+    (
+        "bundled-v1/policy.onnx",
+        include_bytes!("../bundled-v1/policy.onnx"),
+    ),
+    (
+        "bundled-v1/model_card.md",
+        include_bytes!("../bundled-v1/model_card.md"),
+    ),
+];
+
+/// The manifest of bundled policy `name` (`bundled`, `bundled-v1`) on disk.
+pub fn bundled_manifest(name: &str) -> Result<std::path::PathBuf, LoadError> {
+    let root = bench_core::fsutil::materialize("policies", BUNDLED_FILES).map_err(|e| {
+        LoadError::Invalid {
+            path: name.to_string(),
+            message: format!("cannot write the bundled policy to the cache: {e}"),
+        }
+    })?;
+    Ok(root.join(name).join("policy.toml"))
+}
 
 /// Why a policy could not be loaded.
 #[derive(Debug, thiserror::Error)]
@@ -76,11 +111,11 @@ pub fn load(
             }),
         });
     }
-    let path = Path::new(match spec {
-        "bundled" => BUNDLED,
-        "bundled-v1" => BUNDLED_V1,
-        _ => spec,
-    });
+    let owned = match spec {
+        "bundled" | "bundled-v1" => bundled_manifest(spec)?,
+        _ => std::path::PathBuf::from(spec),
+    };
+    let path = owned.as_path();
     if !path.exists() {
         return Err(LoadError::Unknown(spec.to_string()));
     }

@@ -206,7 +206,11 @@ fn tract_and_onnxruntime_agree_within_1e4() {
     // The PyTorch export and the bundled policy (written by roadtest's own exporter).
     for m in [
         Manifest::for_model(&example("tiny.onnx")),
-        Manifest::from_file(Path::new(policies::BUNDLED)).unwrap(),
+        Manifest::from_file(Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/bundled/policy.toml"
+        )))
+        .unwrap(),
     ] {
         let mut ort = OnnxPolicy::new(
             &m,
@@ -237,7 +241,11 @@ fn tract_and_onnxruntime_agree_within_1e4() {
 
 #[test]
 fn the_bundled_policy_meets_the_contract_and_steers_toward_its_route() {
-    let m = Manifest::from_file(Path::new(policies::BUNDLED)).unwrap();
+    let m = Manifest::from_file(Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/bundled/policy.toml"
+    )))
+    .unwrap();
     let mut p = tract_policy(&m).unwrap();
     let i = p.inputs();
     assert!(i.rgb && i.lidar && i.telemetry && i.route && i.command && !i.waypoints);
@@ -252,7 +260,11 @@ fn the_bundled_policy_meets_the_contract_and_steers_toward_its_route() {
 
 #[test]
 fn the_v1_policy_still_runs_unchanged_and_steers_toward_its_waypoints() {
-    let m = Manifest::from_file(Path::new(policies::BUNDLED_V1)).unwrap();
+    let m = Manifest::from_file(Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/bundled-v1/policy.toml"
+    )))
+    .unwrap();
     let mut p = tract_policy(&m).unwrap();
     let i = p.inputs();
     assert!(i.rgb && i.lidar && i.telemetry && i.waypoints);

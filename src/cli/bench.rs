@@ -93,8 +93,13 @@ pub fn run(ctx: &Context, cmd: BenchCommand) -> Result<ExitCode> {
             run,
         } => {
             if configs.is_empty() {
+                let root = super::builtin::root()?;
                 configs = ["seed", "compact"]
-                    .map(|n| format!("{}/training/configs/{n}.toml", env!("CARGO_MANIFEST_DIR")))
+                    .map(|n| {
+                        root.join(format!("training/configs/{n}.toml"))
+                            .display()
+                            .to_string()
+                    })
                     .to_vec();
             }
             super::bench_train::bench_train(&configs, batch.max(1), steps.max(1), run)

@@ -255,7 +255,7 @@ fn plan(ctx: &Context, args: &EvaluateArgs) -> Result<Plan> {
         vehicle_sha256: bench_core::fsutil::sha256_hex(format!("{vehicle:?}").as_bytes()),
         maps,
         protocol_name: protocol.protocol.name.clone(),
-        protocol_file: protocol_file.display().to_string(),
+        protocol_file: super::builtin::label(&protocol_file),
         protocol_sha256: protocol_sha,
         policy_name: policy.name.clone(),
         policy_sha256: policy.sha256.clone(),

@@ -35,7 +35,8 @@ pub fn merge(ctx: &Context, args: MergeArgs) -> Result<ExitCode> {
         )));
     }
     let (first, records) = rundir::join_shards(&args.dirs)?;
-    let (protocol, _, sha) = load_protocol(ctx, &first.protocol_file)?;
+    let file = super::builtin::resolve(&first.protocol_file)?;
+    let (protocol, _, sha) = load_protocol(ctx, &file.display().to_string())?;
     if sha != first.protocol_sha256 {
         bail!(BadInput(format!(
             "{}: the protocol file changed since the shards ran",

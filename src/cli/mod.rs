@@ -4,6 +4,7 @@ mod bench;
 mod bench_eval;
 mod bench_sim;
 mod bench_train;
+mod builtin;
 mod collect;
 mod compare;
 mod evaluate;
@@ -25,7 +26,8 @@ use clap::{Parser, Subcommand};
     after_help = "Examples:\n  roadtest evaluate --protocol recovery --policy expert\n  roadtest evaluate --protocol in-distribution --policy my.onnx --require 'route_completion>=0.9'\n  roadtest compare results/recovery-bundled-v1 results/recovery-bundled\n  roadtest towns list\n  roadtest towns check ../shared/carla-maps/Town03.xodr\n  roadtest towns show town-a --png town-a.png\n  roadtest bench map\n  roadtest render --town town-a --spawn 3 --out render/\n  roadtest bench sim\n  roadtest collect --out data/demos\n  roadtest train --config training/configs/compact.toml --export policies/bundled"
 )]
 pub struct Cli {
-    /// Folder holding protocols/ and towns/ (default: the repository's scenarios/).
+    /// Folder holding protocols/, towns/ and vehicles/ (default: the built-in ones this
+    /// binary carries; `roadtest scenarios export DIR` writes them out to edit).
     #[arg(long, global = true, env = "ROADTEST_SCENARIOS")]
     scenarios: Option<PathBuf>,
     #[command(subcommand)]
@@ -48,6 +50,9 @@ enum Command {
     Leaderboard(leaderboard::LeaderboardArgs),
     /// Is policy B better than A? Paired differences of two runs of one protocol.
     Compare(compare::CompareArgs),
+    /// The built-in protocols, towns and vehicle this binary carries: export them to edit.
+    #[command(subcommand)]
+    Scenarios(builtin::ScenariosCommand),
     /// The paper's route generator: verified expert demonstrations as a dataset.
     Collect(collect::CollectArgs),
     /// Drive the expert from a spawn point and write what a policy sees (PNG).
@@ -123,7 +128,10 @@ pub fn jobs_or_all_cores(jobs: Option<usize>) -> usize {
 }
 
 pub struct Context {
+    /// The folder protocols, towns and vehicles are read from.
     pub scenarios: PathBuf,
+    /// Whether that folder holds the built-ins (no --scenarios given).
+    pub builtin: bool,
 }
 
 impl Context {
@@ -133,10 +141,15 @@ impl Context {
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
-    let ctx = Context {
-        scenarios: cli
-            .scenarios
-            .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios")),
+    let ctx = match cli.scenarios {
+        Some(scenarios) => Context {
+            scenarios,
+            builtin: false,
+        },
+        None => Context {
+            scenarios: builtin::root()?.join("scenarios"),
+            builtin: true,
+        },
     };
     match cli.command {
         Command::Towns(cmd) => towns::run(&ctx, cmd),
@@ -147,6 +160,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Merge(args) => leaderboard::merge(&ctx, args),
         Command::Leaderboard(args) => leaderboard::leaderboard(args),
         Command::Compare(args) => compare::run(args),
+        Command::Scenarios(cmd) => builtin::run(cmd),
         Command::Train(args) => train::run(args),
     }
 }

@@ -269,6 +269,12 @@ fn show(
 }
 
 fn generate(ctx: &Context, check_only: bool) -> Result<ExitCode> {
+    if ctx.builtin && !check_only {
+        return Err(BadInput(
+            "towns generate writes the towns' .xodr files: pass --scenarios DIR (scenarios/ of a checkout, or a folder from `roadtest scenarios export`)".into(),
+        )
+        .into());
+    }
     let mut differs = 0;
     for town in builtins(ctx)? {
         let generated = towns::generate(&town.spec, &town.spec_path.display().to_string())?;
