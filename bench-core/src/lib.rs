@@ -8,7 +8,8 @@
 //! 3. [`episode`] — one episode in the loop: the environment, the monitor, the policy
 //!    interface and the privileged expert.
 //! 4. [`eval`] — protocols, the parallel runner and its judge, records, metrics with
-//!    intervals, the run's report and every file a run writes.
+//!    intervals that resample routes, the run's report and every file a run writes; gates,
+//!    paired comparisons and the leaderboard over finished runs.
 //!
 //! Beside them: planar geometry in the internal frame ([`geom`]), stable hashes and
 //! random streams ([`seed`]), atomic files ([`fsutil`]) and pictures ([`viz`]).

@@ -1,8 +1,11 @@
 //! The evaluation engine, from a protocol file to the files of a run: protocols, the
-//! parallel runner and its judge, episode records, metrics with intervals, the run's
+//! parallel runner and its judge, episode records, metrics, their intervals (the cluster
+//! bootstrap over routes in `bootstrap`, the choice per group in `interval`), the run's
 //! report with its sinks (`summary.csv`, the recovery grid, the terminal table, the
-//! leaderboard row, the CARLA results JSON) and the run directory (atomic episode files,
-//! resume, merge). Progress bars and exit codes belong to the CLI.
+//! leaderboard row, the CARLA results JSON), the run directory (atomic episode files,
+//! resume, merge), and what reads finished runs: gates (`gate`), the paired comparison of
+//! two runs (`compare`) and the versioned leaderboard. Progress bars and exit codes belong
+//! to the CLI.
 
 pub mod bootstrap;
 pub mod carla_json;
