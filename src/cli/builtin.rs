@@ -7,6 +7,7 @@
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::sync::OnceLock;
 
 use anyhow::{Context as _, Result};
 use bench_core::fsutil::Embedded;
@@ -88,17 +89,25 @@ pub const FILES: &Embedded = &[
     ),
 ];
 
-/// The folder the built-in files are in (scenarios/ and training/configs/ below it).
+static ROOT: OnceLock<PathBuf> = OnceLock::new();
+
+/// The folder the built-in files are in (scenarios/ and training/configs/ below it),
+/// written to the cache on the first call and remembered for the rest of the process.
 pub fn root() -> Result<PathBuf> {
-    bench_core::fsutil::materialize("builtin", FILES)
-        .context("cannot write the built-in scenarios to the cache (set XDG_CACHE_HOME to a writable folder, or pass --scenarios DIR)")
+    if let Some(root) = ROOT.get() {
+        return Ok(root.clone());
+    }
+    let root = bench_core::fsutil::materialize("builtin", FILES)
+        .context("cannot write the built-in scenarios to the cache (set XDG_CACHE_HOME to a writable folder, or pass --scenarios DIR)")?;
+    Ok(ROOT.get_or_init(|| root).clone())
 }
 
 /// How run.toml names a file: `builtin:PATH` for one of the built-ins (its bytes are the
-/// binary's, whichever cache folder they were read from), else the path as given.
+/// binary's, whichever cache folder they were read from), else the path as given. Only a
+/// process that read the built-ins can hold one, so this never writes them.
 pub fn label(path: &Path) -> String {
-    if let Ok(root) = root()
-        && let Ok(rel) = path.strip_prefix(&root)
+    if let Some(root) = ROOT.get()
+        && let Ok(rel) = path.strip_prefix(root)
     {
         return format!("builtin:{}", rel.display());
     }

@@ -54,12 +54,11 @@ fn parse_regression(s: &str) -> Result<(String, f64), String> {
     let (k, v) = s.split_once('=').ok_or_else(|| {
         format!("--max-regression {s:?}: expected METRIC=DELTA, e.g. recovery_rate=0.02")
     })?;
-    let known: Vec<&str> = bench_core::eval::METRICS.iter().map(|m| m.name).collect();
     let k = k.trim();
-    if !known.contains(&k) {
+    if bench_core::eval::summary::metric(k).is_none() {
         return Err(format!(
             "--max-regression {s:?}: unknown metric {k:?}: expected one of {}",
-            known.join(", ")
+            bench_core::eval::summary::metric_names()
         ));
     }
     let delta: f64 = v

@@ -104,21 +104,26 @@ enum GateOnArg {
     Bound,
 }
 
-fn protocol_path(ctx: &Context, name: &str) -> PathBuf {
+fn protocol_path(ctx: &Context, name: &str) -> Result<PathBuf> {
     let p = Path::new(name);
     if p.exists() || name.ends_with(".toml") {
-        p.to_path_buf()
+        Ok(p.to_path_buf())
     } else {
-        ctx.scenarios.join("protocols").join(format!("{name}.toml"))
+        Ok(ctx
+            .scenarios()?
+            .join("protocols")
+            .join(format!("{name}.toml")))
     }
 }
 
 /// Load and validate a protocol; a missing file names the protocols that exist.
 pub fn load_protocol(ctx: &Context, name: &str) -> Result<(Protocol, PathBuf, String)> {
-    let path = protocol_path(ctx, name);
+    let path = protocol_path(ctx, name)?;
     let bytes = std::fs::read(&path).map_err(|e| {
-        let dir = ctx.scenarios.join("protocols");
-        let mut known: Vec<String> = std::fs::read_dir(&dir)
+        let mut known: Vec<String> = ctx
+            .scenarios()
+            .ok()
+            .and_then(|dir| std::fs::read_dir(dir.join("protocols")).ok())
             .map(|d| {
                 d.filter_map(|e| e.ok().map(|e| e.path()))
                     .filter(|p| p.extension().is_some_and(|x| x == "toml"))

@@ -128,28 +128,33 @@ pub fn jobs_or_all_cores(jobs: Option<usize>) -> usize {
 }
 
 pub struct Context {
-    /// The folder protocols, towns and vehicles are read from.
-    pub scenarios: PathBuf,
-    /// Whether that folder holds the built-ins (no --scenarios given).
-    pub builtin: bool,
+    /// `--scenarios`; None: the built-ins, written to the cache only once a command reads
+    /// them (so `compare` or `leaderboard` never need a writable cache).
+    given: Option<PathBuf>,
 }
 
 impl Context {
-    pub fn towns_dir(&self) -> PathBuf {
-        self.scenarios.join("towns")
+    /// The folder protocols, towns and vehicles are read from.
+    pub fn scenarios(&self) -> anyhow::Result<PathBuf> {
+        match &self.given {
+            Some(dir) => Ok(dir.clone()),
+            None => Ok(builtin::root()?.join("scenarios")),
+        }
+    }
+
+    /// Whether that folder holds the built-ins (no --scenarios given).
+    pub fn builtin(&self) -> bool {
+        self.given.is_none()
+    }
+
+    pub fn towns_dir(&self) -> anyhow::Result<PathBuf> {
+        Ok(self.scenarios()?.join("towns"))
     }
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
-    let ctx = match cli.scenarios {
-        Some(scenarios) => Context {
-            scenarios,
-            builtin: false,
-        },
-        None => Context {
-            scenarios: builtin::root()?.join("scenarios"),
-            builtin: true,
-        },
+    let ctx = Context {
+        given: cli.scenarios,
     };
     match cli.command {
         Command::Towns(cmd) => towns::run(&ctx, cmd),

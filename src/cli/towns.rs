@@ -78,7 +78,7 @@ pub fn run(ctx: &Context, cmd: TownsCommand) -> Result<ExitCode> {
 }
 
 pub fn builtins(ctx: &Context) -> Result<Vec<BuiltinTown>> {
-    towns::builtin_towns(&ctx.towns_dir()).map_err(Into::into)
+    towns::builtin_towns(&ctx.towns_dir()?).map_err(Into::into)
 }
 
 /// Whether `name_or_path` names a map file (it holds a path separator or ends in
@@ -269,7 +269,7 @@ fn show(
 }
 
 fn generate(ctx: &Context, check_only: bool) -> Result<ExitCode> {
-    if ctx.builtin && !check_only {
+    if ctx.builtin() && !check_only {
         return Err(BadInput(
             "towns generate writes the towns' .xodr files: pass --scenarios DIR (scenarios/ of a checkout, or a folder from `roadtest scenarios export`)".into(),
         )

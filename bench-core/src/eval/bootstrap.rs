@@ -132,18 +132,41 @@ pub struct Sums {
     pub den: f64,
 }
 
+impl std::ops::Add for Sums {
+    type Output = Self;
+
+    fn add(self, other: Self) -> Self {
+        Self {
+            num: self.num + other.num,
+            den: self.den + other.den,
+        }
+    }
+}
+
+impl Sums {
+    /// num / den (NaN for 0 / 0).
+    pub fn ratio(self) -> f64 {
+        self.num / self.den
+    }
+}
+
+/// The sums of a resample: cluster `i` counted `counts[i]` times.
+pub fn drawn(clusters: &[Sums], counts: &[u32]) -> Sums {
+    let (mut num, mut den) = (0.0, 0.0);
+    for (c, &k) in clusters.iter().zip(counts) {
+        num += c.num * k as f64;
+        den += c.den * k as f64;
+    }
+    Sums { num, den }
+}
+
 /// The `(lo, hi)` percentile interval of sum(num) / sum(den) over stratified resamples of
 /// `clusters` (a resample with a zero denominator gives NaN and is left out; one with a
 /// zero numerator over a zero denominator too).
 pub fn ratio_interval(resampler: &Resampler, clusters: &[Sums], confidence: f64) -> (f64, f64) {
     let mut stats = Vec::with_capacity(RESAMPLES);
     resampler.for_each(RESAMPLES, SEED, |counts| {
-        let (mut num, mut den) = (0.0, 0.0);
-        for (c, &k) in clusters.iter().zip(counts) {
-            num += c.num * k as f64;
-            den += c.den * k as f64;
-        }
-        let v = num / den;
+        let v = drawn(clusters, counts).ratio();
         if !v.is_nan() {
             stats.push(v);
         }
@@ -297,9 +320,7 @@ mod tests {
         let interval = |seed| {
             let mut v = Vec::new();
             r.for_each(RESAMPLES, seed, |c| {
-                let num: f64 = clusters.iter().zip(c).map(|(s, &k)| s.num * k as f64).sum();
-                let den: f64 = clusters.iter().zip(c).map(|(s, &k)| s.den * k as f64).sum();
-                v.push(num / den);
+                v.push(drawn(&clusters, c).ratio());
             });
             percentiles(&mut v, 0.95)
         };

@@ -110,7 +110,11 @@ pub fn carla_json(records: &[EpisodeRecord]) -> String {
     let km: f64 = rs.iter().map(|r| r.distance_km).sum();
     let collisions: u64 = rs.iter().map(|r| r.collisions).sum();
     let off_road: u64 = rs.iter().map(|r| r.off_road_events).sum();
-    let count = |key: &str| rs.iter().map(|r| events(r, key).len() as u64).sum::<u64>();
+    // Each record's events of each infraction class, listed once for both records and totals.
+    let lists: Vec<Vec<Vec<String>>> = rs
+        .iter()
+        .map(|r| INFRACTIONS.iter().map(|k| events(r, k)).collect())
+        .collect();
     let composed: Vec<f64> = rs.iter().map(|r| 100.0 * r.driving_score).collect();
     let route: Vec<f64> = rs.iter().map(|r| 100.0 * r.route_completion).collect();
     let penalty: Vec<f64> = rs
@@ -123,14 +127,17 @@ pub fn carla_json(records: &[EpisodeRecord]) -> String {
     let game_s: f64 = rs.iter().map(|r| r.duration_s).sum();
     let global_inf: Vec<String> = INFRACTIONS
         .iter()
-        .map(|k| format!("{}: {}", s(k), n(metrics::per_km(count(k), km))))
+        .enumerate()
+        .map(|(i, k)| {
+            let count: u64 = lists.iter().map(|l| l[i].len() as u64).sum();
+            format!("{}: {}", s(k), n(metrics::per_km(count, km)))
+        })
         .collect();
     let mut records_json = Vec::new();
-    for r in &rs {
-        let lists: Vec<Vec<String>> = INFRACTIONS.iter().map(|k| events(r, k)).collect();
+    for (r, lists) in rs.iter().zip(&lists) {
         let inf: Vec<String> = INFRACTIONS
             .iter()
-            .zip(&lists)
+            .zip(lists)
             .map(|(k, items)| format!("{}: [{}]", s(k), items.join(", ")))
             .collect();
         records_json.push(format!(

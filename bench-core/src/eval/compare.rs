@@ -11,7 +11,7 @@ use super::bootstrap::{self, Design, RESAMPLES, SEED, Sums};
 use super::interval;
 use super::metrics::CONFIDENCE;
 use super::record::EpisodeRecord;
-use super::summary::{self, Aggregate, METRICS, Metric, Statistic};
+use super::summary::{self, METRICS, Metric, Statistic};
 
 /// Power at which [`MetricComparison::detectable`] is stated.
 pub const POWER: f64 = 0.8;
@@ -93,29 +93,20 @@ pub fn headline(records: &[EpisodeRecord]) -> &'static str {
 /// Compare `a` with `b`, episode by episode.
 pub fn compare(a: &[EpisodeRecord], b: &[EpisodeRecord]) -> Result<Comparison, CompareError> {
     let pairs = pair(a, b)?;
-    let (ra, rb): (Vec<&EpisodeRecord>, Vec<&EpisodeRecord>) = pairs.iter().copied().unzip();
-    let design = Design::of(&ra);
-    let overall = METRICS.iter().filter_map(|m| metric(m, &ra, &rb)).collect();
-    let head = headline(a);
-    let m = METRICS
-        .iter()
-        .find(|m| m.name == head)
-        .expect("headline metrics are declared");
+    let all = Matched::of(pairs.iter().copied());
+    let overall = METRICS.iter().filter_map(|m| metric(m, &all)).collect();
+    let m = summary::metric(headline(a)).expect("headline metrics are declared");
     let by_condition = summary::by_condition(a)
         .into_iter()
         .filter(|(c, _)| c != "all")
-        .filter_map(|(c, group)| {
-            let (ga, gb): (Vec<&EpisodeRecord>, Vec<&EpisodeRecord>) = pairs
-                .iter()
-                .filter(|(x, _)| group.iter().any(|g| g.index == x.index))
-                .copied()
-                .unzip();
-            metric(m, &ga, &gb).map(|mc| (c, mc))
+        .filter_map(|(c, _)| {
+            let group = Matched::of(pairs.iter().copied().filter(|(x, _)| x.condition == c));
+            metric(m, &group).map(|mc| (c, mc))
         })
         .collect();
     Ok(Comparison {
         episodes: pairs.len(),
-        clusters: design.clusters(),
+        clusters: all.da.clusters(),
         overall,
         by_condition,
     })
@@ -157,54 +148,46 @@ fn pair<'a>(
     Ok(sa.into_iter().zip(sb).collect())
 }
 
-fn cluster_sums(m: &Metric, design: &Design) -> Option<Vec<Sums>> {
-    design
-        .flat()
-        .iter()
-        .map(|c| {
-            c.iter().try_fold(Sums::default(), |acc, r| {
-                interval::sums(m.statistic, r).map(|s| Sums {
-                    num: acc.num + s.num,
-                    den: acc.den + s.den,
-                })
-            })
-        })
-        .collect()
+/// Matched episodes (A's and B's in the same order) with their cluster designs, made once
+/// for every metric compared over them.
+struct Matched<'a> {
+    ra: Vec<&'a EpisodeRecord>,
+    rb: Vec<&'a EpisodeRecord>,
+    da: Design<'a>,
+    db: Design<'a>,
 }
 
-/// A metric of matched episodes `ra`, `rb` (same order); None where the metric is not
-/// a ratio (a median) or either run leaves it undefined.
-fn metric(m: &Metric, ra: &[&EpisodeRecord], rb: &[&EpisodeRecord]) -> Option<MetricComparison> {
+impl<'a> Matched<'a> {
+    fn of(pairs: impl Iterator<Item = (&'a EpisodeRecord, &'a EpisodeRecord)>) -> Self {
+        let (ra, rb): (Vec<&EpisodeRecord>, Vec<&EpisodeRecord>) = pairs.unzip();
+        let (da, db) = (Design::of(&ra), Design::of(&rb));
+        Self { ra, rb, da, db }
+    }
+}
+
+/// A metric of matched episodes; None where the metric is not a ratio (a median) or
+/// either run leaves it undefined.
+fn metric(m: &Metric, g: &Matched) -> Option<MetricComparison> {
     if matches!(m.statistic, Statistic::KmPer(_)) {
         // The inverse of interventions/km, compared there (an infinite value has no
         // difference).
         return None;
     }
-    let (da, db) = (Design::of(ra), Design::of(rb));
-    let (sa, sb) = (cluster_sums(m, &da)?, cluster_sums(m, &db)?);
-    let ratio = |s: &[Sums]| {
-        let (num, den) = s
-            .iter()
-            .fold((0.0, 0.0), |(n, d), c| (n + c.num, d + c.den));
-        num / den
-    };
-    let (a, b) = (ratio(&sa), ratio(&sb));
+    let sa = interval::cluster_sums(m.statistic, &g.da)?;
+    let sb = interval::cluster_sums(m.statistic, &g.db)?;
+    let pooled = |s: &[Sums]| s.iter().fold(Sums::default(), |acc, &c| acc + c).ratio();
+    let (a, b) = (pooled(&sa), pooled(&sb));
     if a.is_nan() || b.is_nan() {
         return None;
     }
     let mut diffs = Vec::with_capacity(RESAMPLES);
-    let mut own_a = Vec::with_capacity(RESAMPLES);
-    da.resampler().for_each(RESAMPLES, SEED, |counts| {
-        let drawn = |s: &[Sums]| {
-            let (num, den) = s.iter().zip(counts).fold((0.0, 0.0), |(n, d), (c, &k)| {
-                (n + c.num * k as f64, d + c.den * k as f64)
-            });
-            num / den
-        };
-        let (x, y) = (drawn(&sa), drawn(&sb));
+    g.da.resampler().for_each(RESAMPLES, SEED, |counts| {
+        let (x, y) = (
+            bootstrap::drawn(&sa, counts).ratio(),
+            bootstrap::drawn(&sb, counts).ratio(),
+        );
         if !(x - y).is_nan() {
             diffs.push(y - x);
-            own_a.push(x);
         }
     });
     let sd_diff = sd(&diffs);
@@ -214,20 +197,21 @@ fn metric(m: &Metric, ra: &[&EpisodeRecord], rb: &[&EpisodeRecord]) -> Option<Me
     let se = if sd_diff > 0.0 {
         sd_diff
     } else {
-        let e = Aggregate::of(ra, true).estimate(m.name);
+        let km: f64 = g.ra.iter().map(|r| r.distance_km).sum();
+        let method = interval::method_for(&g.da, true);
+        let e = interval::value(m.statistic, &g.ra, km, &g.da, method).estimate;
         let z = Normal::standard().inverse_cdf(0.5 + 0.5 * CONFIDENCE);
         let half = 0.5 * (e.hi - e.lo);
-        if half.is_finite() && half > 0.0 {
+        if half.is_finite() {
             std::f64::consts::SQRT_2 * half / z
         } else {
-            std::f64::consts::SQRT_2 * sd(&own_a)
+            0.0
         }
     };
-    let per_episode = |f: fn(&EpisodeRecord) -> Option<f64>| p_improvement(&da, &db, f);
     let (mcnemar_p, p_improvement) = match m.statistic {
         Statistic::Proportion { of, .. } => {
             let (mut only_a, mut only_b) = (0u64, 0u64);
-            for (x, y) in ra.iter().zip(rb) {
+            for (x, y) in g.ra.iter().zip(&g.rb) {
                 match (of(x), of(y)) {
                     (Some(true), Some(false)) => only_a += 1,
                     (Some(false), Some(true)) => only_b += 1,
@@ -236,10 +220,10 @@ fn metric(m: &Metric, ra: &[&EpisodeRecord], rb: &[&EpisodeRecord]) -> Option<Me
             }
             (
                 Some(mcnemar(only_a, only_b)),
-                per_episode(proportion_value(m)),
+                p_improvement(&g.da, &g.db, m.statistic),
             )
         }
-        Statistic::MeanFraction(_) => (None, per_episode(proportion_value(m))),
+        Statistic::MeanFraction(_) => (None, p_improvement(&g.da, &g.db, m.statistic)),
         _ => (None, None),
     };
     let z = |p: f64| Normal::standard().inverse_cdf(p);
@@ -257,25 +241,6 @@ fn metric(m: &Metric, ra: &[&EpisodeRecord], rb: &[&EpisodeRecord]) -> Option<Me
     })
 }
 
-/// The per-episode value of a share or mean metric.
-fn proportion_value(m: &Metric) -> fn(&EpisodeRecord) -> Option<f64> {
-    // Function pointers cannot capture; look the metric up by name instead.
-    match m.name {
-        "route_completion" => |r| Some(r.route_completion),
-        "driving_score" => |r| Some(r.driving_score),
-        "route_completion_assisted" => |r| Some(r.route_completion_assisted),
-        "driving_score_assisted" => |r| Some(r.driving_score_assisted),
-        "autonomy" => |r| Some(r.autonomy),
-        "completed_rate" => |r| {
-            Some(f64::from(u8::from(
-                r.outcome == super::outcome::Outcome::Completed,
-            )))
-        },
-        "recovery_rate" => |r| r.recovered.map(|b| f64::from(u8::from(b))),
-        _ => |_| None,
-    }
-}
-
 fn sd(v: &[f64]) -> f64 {
     if v.len() < 2 {
         return 0.0;
@@ -287,11 +252,14 @@ fn sd(v: &[f64]) -> f64 {
 /// rliable's probability of improvement with clusters as its tasks: per cluster, the
 /// Mann-Whitney share of (B, A) episode pairs where B is higher (ties count half), then
 /// the mean over clusters. Clusters of `da` and `db` correspond (matched episodes).
-fn p_improvement(
-    da: &Design,
-    db: &Design,
-    value: fn(&EpisodeRecord) -> Option<f64>,
-) -> Option<f64> {
+fn p_improvement(da: &Design, db: &Design, statistic: Statistic) -> Option<f64> {
+    // An episode's own value: its share of the statistic (a mean's value, a trial's 1 or
+    // 0); none where it is not a trial.
+    let value = |r: &EpisodeRecord| {
+        interval::sums(statistic, r)
+            .filter(|s| s.den > 0.0)
+            .map(Sums::ratio)
+    };
     let mut shares = Vec::new();
     for (ca, cb) in da.flat().iter().zip(db.flat()) {
         let xa: Vec<f64> = ca.iter().filter_map(|r| value(r)).collect();

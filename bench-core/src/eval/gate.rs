@@ -3,7 +3,7 @@
 //! whole interval must lie on the passing side, so a gate does not flip with noise).
 
 use super::metrics::Estimate;
-use super::summary::{Aggregate, METRICS, Statistic};
+use super::summary::{self, Aggregate, METRICS, Statistic};
 
 /// A comparison a gate makes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -69,14 +69,6 @@ pub struct GateResult {
     pub line: String,
 }
 
-fn known() -> String {
-    METRICS
-        .iter()
-        .map(|m| m.name)
-        .collect::<Vec<_>>()
-        .join(", ")
-}
-
 impl Gate {
     /// Parse `metric<=x` (or `<`, `>=`, `>`); the error names the expression and what
     /// was expected.
@@ -90,10 +82,10 @@ impl Gate {
                 bad("expected METRIC<=VALUE, METRIC>=VALUE, METRIC<VALUE or METRIC>VALUE, e.g. 'collisions_per_km<=0.1'".into())
             })?;
         let name = expr[..at.0].trim();
-        let metric = METRICS.iter().find(|m| m.name == name).ok_or_else(|| {
+        let metric = summary::metric(name).ok_or_else(|| {
             bad(format!(
                 "unknown metric {name:?}: expected one of {}",
-                known()
+                summary::metric_names()
             ))
         })?;
         let text = expr[at.0 + at.1..].trim();
@@ -116,7 +108,7 @@ impl Gate {
             .split_once('=')
             .ok_or("expected metric=value, e.g. route_completion=0.9")?;
         let k = k.trim();
-        let m = METRICS.iter().find(|m| m.name == k && m.higher_is_better).ok_or_else(|| {
+        let m = summary::metric(k).filter(|m| m.higher_is_better).ok_or_else(|| {
             let lower: Vec<&str> =
                 METRICS.iter().filter(|m| m.higher_is_better).map(|m| m.name).collect();
             format!(
@@ -150,9 +142,7 @@ impl Gate {
         let (tested, what) = match on {
             GateOn::Point => (e.value, "point"),
             GateOn::Bound => {
-                let has_interval = METRICS
-                    .iter()
-                    .find(|d| d.name == m)
+                let has_interval = summary::metric(m)
                     .is_some_and(|d| !matches!(d.statistic, Statistic::Median(_)));
                 if !has_interval || e.lo.is_nan() {
                     return Err(format!(

@@ -6,9 +6,7 @@
 //! a per-km rate is never narrower than Garwood's exact Poisson interval (the bootstrap
 //! cannot see rare events it did not draw).
 
-#[cfg(doc)]
-use super::bootstrap::MIN_CLUSTERS;
-use super::bootstrap::{self, Design, Sums};
+use super::bootstrap::{self, Design, MIN_CLUSTERS, Sums};
 use super::metrics::{self, CONFIDENCE, Estimate};
 use super::record::EpisodeRecord;
 use super::summary::{Statistic, Value};
@@ -58,6 +56,32 @@ pub(crate) fn sums(statistic: Statistic, r: &EpisodeRecord) -> Option<Sums> {
         Statistic::PerKm { of, .. } => s(of(r) as f64, r.distance_km),
         Statistic::KmPer(of) => s(r.distance_km, of(r) as f64),
         Statistic::Median(_) => None,
+    }
+}
+
+/// Each cluster of `design` (in [`Design::flat`] order) reduced to its sums; None for a
+/// statistic that is not a ratio (a median).
+pub(crate) fn cluster_sums(statistic: Statistic, design: &Design) -> Option<Vec<Sums>> {
+    design
+        .flat()
+        .iter()
+        .map(|c| {
+            c.iter().try_fold(Sums::default(), |acc, r| {
+                sums(statistic, r).map(|s| acc + s)
+            })
+        })
+        .collect()
+}
+
+/// How a group of `design`'s clusters gets its intervals: over episodes unless
+/// `by_cluster`, over clusters classically when they are too few to resample.
+pub(crate) fn method_for(design: &Design, by_cluster: bool) -> IntervalMethod {
+    if !by_cluster {
+        IntervalMethod::PerEpisode
+    } else if design.clusters() < MIN_CLUSTERS {
+        IntervalMethod::ClassicalOverClusters
+    } else {
+        IntervalMethod::ClusterBootstrap
     }
 }
 
@@ -125,19 +149,7 @@ fn wilson_over_clusters(value: f64, clusters: &[Sums]) -> (f64, f64) {
 
 /// Replace `v`'s interval by the one `method` makes from `design`'s clusters.
 fn over_clusters(statistic: Statistic, design: &Design, method: IntervalMethod, v: &mut Value) {
-    let Some(clusters): Option<Vec<Sums>> = design
-        .flat()
-        .iter()
-        .map(|c| {
-            c.iter().try_fold(Sums::default(), |acc, r| {
-                sums(statistic, r).map(|s| Sums {
-                    num: acc.num + s.num,
-                    den: acc.den + s.den,
-                })
-            })
-        })
-        .collect()
-    else {
+    let Some(clusters) = cluster_sums(statistic, design) else {
         return;
     };
     let e = &mut v.estimate;

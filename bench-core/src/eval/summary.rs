@@ -6,7 +6,7 @@
 //! A group's point estimates pool its episodes; how its intervals are made is
 //! [`super::interval`]'s.
 
-use super::bootstrap::{Design, MIN_CLUSTERS};
+use super::bootstrap::Design;
 use super::interval;
 pub use super::interval::IntervalMethod;
 use super::metrics::Estimate;
@@ -131,6 +131,20 @@ pub const METRICS: &[Metric] = &[
     },
 ];
 
+/// The declared metric called `name`.
+pub fn metric(name: &str) -> Option<&'static Metric> {
+    METRICS.iter().find(|m| m.name == name)
+}
+
+/// Every metric's name, comma-separated (for errors that say what is known).
+pub fn metric_names() -> String {
+    METRICS
+        .iter()
+        .map(|m| m.name)
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
 /// One metric's value over a group.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Value {
@@ -164,13 +178,7 @@ impl Aggregate {
     pub fn of(records: &[&EpisodeRecord], by_cluster: bool) -> Self {
         let km: f64 = records.iter().map(|r| r.distance_km).sum();
         let design = Design::of(records);
-        let interval = if !by_cluster {
-            IntervalMethod::PerEpisode
-        } else if design.clusters() < MIN_CLUSTERS {
-            IntervalMethod::ClassicalOverClusters
-        } else {
-            IntervalMethod::ClusterBootstrap
-        };
+        let interval = interval::method_for(&design, by_cluster);
         Self {
             episodes: records.len(),
             clusters: design.clusters(),

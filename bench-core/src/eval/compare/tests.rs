@@ -64,9 +64,8 @@ fn probability_of_improvement_is_mann_whitney_per_cluster() {
     let a = [mk(0.0, 0), mk(1.0, 1)];
     let b = [mk(1.0, 0), mk(1.0, 1)];
     let (ra, rb): (Vec<_>, Vec<_>) = (a.iter().collect(), b.iter().collect());
-    let p = p_improvement(&Design::of(&ra), &Design::of(&rb), |r| {
-        Some(r.route_completion)
-    });
+    let completion = summary::metric("route_completion").unwrap().statistic;
+    let p = p_improvement(&Design::of(&ra), &Design::of(&rb), completion);
     assert_eq!(p, Some(0.75));
 }
 
