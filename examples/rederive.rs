@@ -4,6 +4,8 @@
 //! summary column, another interval) is applied to the reference runs without driving
 //! them again. With `--leaderboard FILE`, FILE is written anew with one row per run, in
 //! the order the runs were made, each row as `evaluate --leaderboard` appends it.
+//! A policy folder (`policy.toml` and `metrics.csv`, no `episodes.csv`) gets its training
+//! curve redrawn from `metrics.csv`.
 
 use std::path::{Path, PathBuf};
 
@@ -24,6 +26,10 @@ fn main() -> Result<(), String> {
     let mut rows = Vec::new();
     for dir in &args {
         let dir = Path::new(dir);
+        if !dir.join("episodes.csv").is_file() && dir.join("metrics.csv").is_file() {
+            redraw_curve(dir)?;
+            continue;
+        }
         let (id, _) = rundir::read_run_toml(dir).map_err(|e| e.to_string())?;
         let file = Path::new("scenarios/protocols").join(
             Path::new(&id.protocol_file)
@@ -36,7 +42,7 @@ fn main() -> Result<(), String> {
             Protocol::from_toml(&file.display().to_string(), &text).map_err(|e| e.to_string())?;
         let csv = std::fs::read_to_string(dir.join("episodes.csv")).map_err(|e| e.to_string())?;
         let records = parse_episodes_csv(&csv, "episodes.csv").map_err(|e| e.to_string())?;
-        rundir::write_outputs(dir, &protocol, &records).map_err(|e| e.to_string())?;
+        rundir::write_outputs(dir, &protocol, &records, &id.policy_name).map_err(|e| e.to_string())?;
         if dir.join("carla.json").is_file() {
             std::fs::write(dir.join("carla.json"), carla_json(&records))
                 .map_err(|e| e.to_string())?;
@@ -65,5 +71,25 @@ fn main() -> Result<(), String> {
         }
         println!("{}: {} rows", board.display(), rows.len());
     }
+    Ok(())
+}
+
+/// `curve.svg` and `curve.png` of a policy folder, from its `metrics.csv`, titled as
+/// `train --export` titles them.
+fn redraw_curve(dir: &Path) -> Result<(), String> {
+    let read = |f: &str| {
+        std::fs::read_to_string(dir.join(f)).map_err(|e| format!("{}: {e}", dir.join(f).display()))
+    };
+    let manifest: toml::Table = read("policy.toml")?
+        .parse()
+        .map_err(|e| format!("{}: {e}", dir.display()))?;
+    let name = manifest["policy"]["name"].as_str().ok_or("policy.toml: no [policy] name")?;
+    let rows = training::train::parse_history_csv(&read("metrics.csv")?, "metrics.csv")?;
+    let title = training::curve::title(name);
+    let svg = training::curve::svg(&title, &rows).map_err(|e| e.to_string())?;
+    std::fs::write(dir.join("curve.svg"), svg).map_err(|e| e.to_string())?;
+    let png = training::curve::png(&title, &rows).map_err(|e| e.to_string())?;
+    std::fs::write(dir.join("curve.png"), png).map_err(|e| e.to_string())?;
+    println!("{}: curve redrawn from {} evaluations", dir.display(), rows.len());
     Ok(())
 }

@@ -53,6 +53,10 @@ const RECOVERY_OUTPUTS: &[&str] = &[
     "recovery.csv",
     "recovery.png",
     "recovery.svg",
+    "recovery_curve.png",
+    "recovery_curve.svg",
+    "time_to_recover.png",
+    "time_to_recover.svg",
 ];
 
 #[test]

@@ -380,7 +380,7 @@ pub fn run(ctx: &Context, args: EvaluateArgs) -> Result<ExitCode> {
             plan.specs.len()
         );
     }
-    let report = rundir::write_outputs(&plan.out, &plan.protocol, &records)?;
+    let report = rundir::write_outputs(&plan.out, &plan.protocol, &records, &plan.id.policy_name)?;
     let secs = started.elapsed().as_secs_f64();
     print!("{}", report.table());
     println!(

@@ -67,7 +67,7 @@ pub fn merge(ctx: &Context, args: MergeArgs) -> Result<ExitCode> {
             note: rundir::route_note(&protocol, first.knows_route),
         },
     )?;
-    let report = rundir::write_outputs(&args.out, &protocol, &records)?;
+    let report = rundir::write_outputs(&args.out, &protocol, &records, &first.policy_name)?;
     print!("{}", report.table());
     println!(
         "merged {} episodes from {} shards into {}",

@@ -92,12 +92,11 @@ pub fn package(out: &Path, p: &PackageInputs) -> Result<Packaged, PackageError> 
         &out.join("metrics.csv"),
         train::history_csv(history).as_bytes(),
     )?;
-    let title = format!("{}: the paper's loss", p.name);
-    write(
-        &out.join("curve.svg"),
-        crate::curve::svg(&title, history).as_bytes(),
-    )?;
-    let png = crate::curve::png(history).map_err(PackageError::Failed)?;
+    let title = crate::curve::title(&p.name);
+    let failed = |e: bench_core::viz::VizError| PackageError::Failed(format!("curve: {e}"));
+    let svg = crate::curve::svg(&title, history).map_err(failed)?;
+    write(&out.join("curve.svg"), svg.as_bytes())?;
+    let png = crate::curve::png(&title, history).map_err(failed)?;
     write(&out.join("curve.png"), &png)?;
     let checkpoint = out.join("model.bpk");
     p.outcome

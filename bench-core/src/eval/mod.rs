@@ -19,6 +19,7 @@ pub mod outcome;
 pub mod protocol;
 pub mod record;
 pub mod recovery;
+mod recovery_charts;
 pub mod report;
 pub mod rundir;
 pub mod runner;

@@ -1,6 +1,6 @@
 //! A run directory on disk: `run.toml` (provenance), `episodes/` (one file per finished
 //! episode, written atomically: what a resumed run and a merge read), and the outputs
-//! (`episodes.csv`, `summary.csv`, `recovery.csv`, `recovery.png`, `recovery.svg`)
+//! (`episodes.csv`, `summary.csv`, `recovery.csv` and the recovery charts, PNG and SVG)
 //! written from the episode files, so single, resumed and merged runs write the same bytes.
 
 use std::path::{Path, PathBuf};
@@ -338,11 +338,20 @@ pub fn read_episodes(dir: &Path) -> Result<Vec<EpisodeRecord>, RunError> {
     Ok(out)
 }
 
-/// Write every output of `records` into `dir`; returns the report they came from.
+/// `STEM.png` and `STEM.svg` of `chart` in `dir`.
+fn write_chart(dir: &Path, stem: &str, chart: &impl crate::viz::Chart) -> Result<(), RunError> {
+    let failed = |e: crate::viz::VizError| RunError::Invalid(format!("{stem}: {e}"));
+    write_file(&dir.join(format!("{stem}.svg")), crate::viz::chart::svg(chart).map_err(failed)?.as_bytes())?;
+    write_file(&dir.join(format!("{stem}.png")), &crate::viz::chart::png(chart).map_err(failed)?)
+}
+
+/// Write every output of `records` of `policy_name`'s run into `dir`; returns the report
+/// they came from.
 pub fn write_outputs(
     dir: &Path,
     protocol: &Protocol,
     records: &[EpisodeRecord],
+    policy_name: &str,
 ) -> Result<RunReport, RunError> {
     let mut seen = std::collections::BTreeSet::new();
     for r in records {
@@ -356,18 +365,12 @@ pub fn write_outputs(
     let report = RunReport::new(protocol, records);
     write_file(&dir.join("episodes.csv"), report.episodes_csv().as_bytes())?;
     write_file(&dir.join("summary.csv"), report.summary_csv().as_bytes())?;
-    if let Some(grid) = &report.recovery {
+    if let (Some(grid), Some(rule)) = (&report.recovery, protocol.recovery()) {
         write_file(&dir.join("recovery.csv"), grid.csv().as_bytes())?;
-        let title = format!(
-            "{}: recovery rate by offset ({} trials)",
-            report.protocol,
-            records.len()
-        );
-        write_file(&dir.join("recovery.svg"), grid.svg(&title).as_bytes())?;
-        let png = grid
-            .png()
-            .map_err(|e| RunError::Invalid(format!("recovery.png: {e}")))?;
-        write_file(&dir.join("recovery.png"), &png)?;
+        let name = format!("{policy_name} on {}", report.protocol);
+        write_chart(dir, "recovery", &grid.heatmap(&name, rule))?;
+        write_chart(dir, "recovery_curve", &grid.curve(&name, rule))?;
+        write_chart(dir, "time_to_recover", &grid.time_to_recover(&name, rule))?;
     }
     Ok(report)
 }

@@ -1,12 +1,17 @@
-//! Top-down pictures of a map: lanes coloured by type, lane markings, junction lanes,
-//! numbered spawn points and an optional route. Drawn with tiny-skia, written as PNG.
+//! Pictures: top-down maps (lanes coloured by type, lane markings, junction lanes,
+//! numbered spawn points, an optional route; drawn with tiny-skia), sensor images, and
+//! the charts of results (heat maps and line charts through plotters, [`chart`]), each
+//! chart written as PNG and SVG from one drawing.
 
-pub mod digits;
+pub mod chart;
 mod heatmap;
 mod image;
+mod lines;
 
-pub use heatmap::heatmap_png;
+pub use chart::{Chart, rate_rgb};
+pub use heatmap::{HeatCell, Heatmap};
 pub use image::{bev_png, rgb_png, waypoints_png};
+pub use lines::{Legend, LineChart, Series};
 
 use tiny_skia::{FillRule, PathBuilder, Pixmap, Stroke, Transform};
 
@@ -41,6 +46,9 @@ pub enum VizError {
     /// The PNG encoder failed.
     #[error("PNG encoding failed: {0}")]
     Encode(String),
+    /// plotters could not draw the chart.
+    #[error("drawing the chart failed: {0}")]
+    Draw(String),
 }
 
 fn lane_color(kind: xodr::LaneType, junction: bool) -> [u8; 3] {
@@ -138,7 +146,8 @@ pub fn draw_map(map: &RoadMap, overlay: &Overlay, max_px: u32) -> Result<Vec<u8>
         );
     }
     let dot = (0.9 * scale).max(2.5) as f32;
-    let glyph_px = ((0.35 * scale).round() as u32).clamp(1, 3);
+    let label_px = (9.0 + 2.0 * (0.35 * scale).round().clamp(1.0, 3.0)) as f64;
+    let mut labels = Vec::with_capacity(overlay.spawn_points.len());
     for sp in overlay.spawn_points {
         let (x, y) = to_px(sp.pose.position_m.x, sp.pose.position_m.y);
         let tip = sp.pose.from_local(3.0, 0.0);
@@ -157,8 +166,9 @@ pub fn draw_map(map: &RoadMap, overlay: &Overlay, max_px: u32) -> Result<Vec<u8>
                 None,
             );
         }
-        digits::draw_number(&mut pix, sp.index, x + dot + 1.0, y - dot - 1.0, glyph_px);
+        labels.push((x + dot + 1.0, y - dot - label_px as f32, sp.index.to_string()));
     }
+    chart::label_pixmap(&mut pix, &labels, label_px);
     pix.encode_png()
         .map_err(|e| VizError::Encode(e.to_string()))
 }
