@@ -42,7 +42,8 @@ fn main() -> Result<(), String> {
             Protocol::from_toml(&file.display().to_string(), &text).map_err(|e| e.to_string())?;
         let csv = std::fs::read_to_string(dir.join("episodes.csv")).map_err(|e| e.to_string())?;
         let records = parse_episodes_csv(&csv, "episodes.csv").map_err(|e| e.to_string())?;
-        rundir::write_outputs(dir, &protocol, &records, &id.policy_name).map_err(|e| e.to_string())?;
+        rundir::write_outputs(dir, &protocol, &records, &id.policy_name)
+            .map_err(|e| e.to_string())?;
         if dir.join("carla.json").is_file() {
             std::fs::write(dir.join("carla.json"), carla_json(&records))
                 .map_err(|e| e.to_string())?;
@@ -83,13 +84,19 @@ fn redraw_curve(dir: &Path) -> Result<(), String> {
     let manifest: toml::Table = read("policy.toml")?
         .parse()
         .map_err(|e| format!("{}: {e}", dir.display()))?;
-    let name = manifest["policy"]["name"].as_str().ok_or("policy.toml: no [policy] name")?;
+    let name = manifest["policy"]["name"]
+        .as_str()
+        .ok_or("policy.toml: no [policy] name")?;
     let rows = training::train::parse_history_csv(&read("metrics.csv")?, "metrics.csv")?;
     let title = training::curve::title(name);
     let svg = training::curve::svg(&title, &rows).map_err(|e| e.to_string())?;
     std::fs::write(dir.join("curve.svg"), svg).map_err(|e| e.to_string())?;
     let png = training::curve::png(&title, &rows).map_err(|e| e.to_string())?;
     std::fs::write(dir.join("curve.png"), png).map_err(|e| e.to_string())?;
-    println!("{}: curve redrawn from {} evaluations", dir.display(), rows.len());
+    println!(
+        "{}: curve redrawn from {} evaluations",
+        dir.display(),
+        rows.len()
+    );
     Ok(())
 }

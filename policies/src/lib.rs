@@ -7,6 +7,7 @@
 
 #![warn(missing_docs)]
 
+pub mod npy;
 pub mod onnx;
 
 use std::sync::Arc;

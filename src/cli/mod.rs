@@ -9,6 +9,7 @@ mod collect;
 mod compare;
 mod evaluate;
 mod leaderboard;
+mod policy;
 mod render;
 mod towns;
 mod train;
@@ -23,7 +24,7 @@ use clap::{Parser, Subcommand};
     name = "roadtest",
     version,
     about = "Closed-loop benchmark and evaluation suite for learned driving policies",
-    after_help = "Examples:\n  roadtest evaluate --protocol recovery --policy expert\n  roadtest evaluate --protocol in-distribution --policy my.onnx --require 'route_completion>=0.9'\n  roadtest compare results/recovery-bundled-v1 results/recovery-bundled\n  roadtest towns list\n  roadtest towns check ../shared/carla-maps/Town03.xodr\n  roadtest towns show town-a --png town-a.png\n  roadtest bench map\n  roadtest render --town town-a --spawn 3 --out render/\n  roadtest bench sim\n  roadtest collect --out data/demos\n  roadtest train --config training/configs/compact.toml --export policies/bundled"
+    after_help = "Examples:\n  roadtest evaluate --protocol recovery --policy expert\n  roadtest evaluate --protocol in-distribution --policy my.onnx --require 'route_completion>=0.9'\n  roadtest compare results/recovery-bundled-v1 results/recovery-bundled\n  roadtest towns list\n  roadtest towns check ../shared/carla-maps/Town03.xodr\n  roadtest towns show town-a --png town-a.png\n  roadtest bench map\n  roadtest render --town town-a --spawn 3 --out render/\n  roadtest bench sim\n  roadtest collect --out data/demos\n  roadtest train --config training/configs/compact.toml --export policies/bundled\n  roadtest policy check my.onnx"
 )]
 pub struct Cli {
     /// Folder holding protocols/, towns/ and vehicles/ (default: the built-in ones this
@@ -59,6 +60,9 @@ enum Command {
     Render(render::RenderArgs),
     /// Behavioural cloning from a collected dataset; exports a checked ONNX policy.
     Train(train::TrainArgs),
+    /// Check an ONNX policy before evaluating it: contract, real inputs, engines, cases.
+    #[command(subcommand)]
+    Policy(policy::PolicyCommand),
 }
 
 /// A failure caused by what the user gave us (exit code 2).
@@ -167,5 +171,6 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Compare(args) => compare::run(args),
         Command::Scenarios(cmd) => builtin::run(cmd),
         Command::Train(args) => train::run(args),
+        Command::Policy(cmd) => policy::run(&ctx, cmd),
     }
 }

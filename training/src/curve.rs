@@ -19,7 +19,9 @@ pub fn chart(title: &str, rows: &[HistoryRow]) -> LineChart {
         ..Series::default()
     };
     let series = vec![
-        line("train loss (mean since the last evaluation)", |r| r.train_loss),
+        line("train loss (mean since the last evaluation)", |r| {
+            r.train_loss
+        }),
         line("validation loss", |r| r.val_loss),
     ];
     let last_step = rows.last().map_or(1.0, |r| r.step as f64).max(1.0);

@@ -87,8 +87,7 @@ impl RecoveryGrid {
             .into_iter()
             .map(|((dy, dpsi), rs)| {
                 let successes = rs.iter().filter(|r| r.recovered == Some(true)).count() as u64;
-                let mut times: Vec<f64> =
-                    rs.iter().filter_map(|r| r.time_to_recover_s).collect();
+                let mut times: Vec<f64> = rs.iter().filter_map(|r| r.time_to_recover_s).collect();
                 times.sort_by(f64::total_cmp);
                 RecoveryCell {
                     dy_m: dy as f64 / 1000.0,

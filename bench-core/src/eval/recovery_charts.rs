@@ -123,7 +123,10 @@ impl RecoveryGrid {
             })
             .collect();
         LineChart {
-            title: format!("{name}: time to recover, median {:.2} s", self.overall.median_time_to_recover_s),
+            title: format!(
+                "{name}: time to recover, median {:.2} s",
+                self.overall.median_time_to_recover_s
+            ),
             x_label: "time since the offset start (s)".into(),
             y_label: "share of trials recovered".into(),
             x_range: 0.0..rule.window_s,
@@ -168,7 +171,10 @@ mod tests {
             dys_m: vec![-1.0, 1.0],
             dpsis_deg: vec![0.0],
             cells,
-            overall: RecoveryCell { trials: 8, ..overall },
+            overall: RecoveryCell {
+                trials: 8,
+                ..overall
+            },
             overall_interval: "cluster-bootstrap",
         }
     }

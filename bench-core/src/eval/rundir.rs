@@ -341,8 +341,14 @@ pub fn read_episodes(dir: &Path) -> Result<Vec<EpisodeRecord>, RunError> {
 /// `STEM.png` and `STEM.svg` of `chart` in `dir`.
 fn write_chart(dir: &Path, stem: &str, chart: &impl crate::viz::Chart) -> Result<(), RunError> {
     let failed = |e: crate::viz::VizError| RunError::Invalid(format!("{stem}: {e}"));
-    write_file(&dir.join(format!("{stem}.svg")), crate::viz::chart::svg(chart).map_err(failed)?.as_bytes())?;
-    write_file(&dir.join(format!("{stem}.png")), &crate::viz::chart::png(chart).map_err(failed)?)
+    write_file(
+        &dir.join(format!("{stem}.svg")),
+        crate::viz::chart::svg(chart).map_err(failed)?.as_bytes(),
+    )?;
+    write_file(
+        &dir.join(format!("{stem}.png")),
+        &crate::viz::chart::png(chart).map_err(failed)?,
+    )
 }
 
 /// Write every output of `records` of `policy_name`'s run into `dir`; returns the report

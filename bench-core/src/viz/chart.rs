@@ -16,8 +16,7 @@ use super::VizError;
 pub const FONT: &str = "sans-serif";
 
 /// The error a drawing call on backend `DB` returns.
-pub type DrawResult<DB> =
-    Result<(), DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
+pub type DrawResult<DB> = Result<(), DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
 
 /// Something that draws itself at a fixed size.
 pub trait Chart {
@@ -133,7 +132,11 @@ pub fn rate_rgb(rate: f64) -> [u8; 3] {
         return [200, 200, 200];
     }
     let r = rate.clamp(0.0, 1.0);
-    let (lo, mid, hi) = ([215.0, 70.0, 60.0], [240.0, 210.0, 90.0], [70.0, 170.0, 90.0]);
+    let (lo, mid, hi) = (
+        [215.0, 70.0, 60.0],
+        [240.0, 210.0, 90.0],
+        [70.0, 170.0, 90.0],
+    );
     let (a, b, t) = if r < 0.5 {
         (lo, mid, r / 0.5)
     } else {

@@ -99,20 +99,26 @@ impl Chart for Heatmap {
             chart.draw_series(std::iter::once(Rectangle::new(
                 [
                     (SegmentValue::Exact(c.col), SegmentValue::Exact(c.row)),
-                    (SegmentValue::Exact(c.col + 1), SegmentValue::Exact(c.row + 1)),
+                    (
+                        SegmentValue::Exact(c.col + 1),
+                        SegmentValue::Exact(c.row + 1),
+                    ),
                 ],
                 RGBColor(r, g, b).filled(),
             )))?;
-            let (x, y) = chart.backend_coord(&(
-                SegmentValue::CenterOf(c.col),
-                SegmentValue::CenterOf(c.row),
-            ));
+            let (x, y) = chart
+                .backend_coord(&(SegmentValue::CenterOf(c.col), SegmentValue::CenterOf(c.row)));
             plot.draw(&Text::new(c.label.as_str(), (x, y - 7), big.clone()))?;
             plot.draw(&Text::new(c.detail.as_str(), (x, y + 11), small.clone()))?;
         }
         let note = (FONT, 11).into_font().color(&BLACK);
         root.draw(&Text::new(self.note.as_str(), (12, h as i32 - 18), note))?;
-        draw_scale(&bar, &self.scale_label, TOP as i32 + 10, (h - BOTTOM) as i32)
+        draw_scale(
+            &bar,
+            &self.scale_label,
+            TOP as i32 + 10,
+            (h - BOTTOM) as i32,
+        )
     }
 }
 
@@ -140,12 +146,19 @@ fn draw_scale<DB: DrawingBackend>(
             RGBColor(r, g, b).filled(),
         ))?;
     }
-    area.draw(&Rectangle::new([(x0, top), (x1, bottom)], BLACK.stroke_width(1)))?;
+    area.draw(&Rectangle::new(
+        [(x0, top), (x1, bottom)],
+        BLACK.stroke_width(1),
+    ))?;
     let style = (FONT, 12).into_font().color(&BLACK);
     for pct in [0, 25, 50, 75, 100] {
         let y = bottom - (bottom - top) * pct / 100;
         area.draw(&PathElement::new(vec![(x1, y), (x1 + 4, y)], BLACK))?;
-        area.draw(&Text::new(format!("{pct} %"), (x1 + 7, y - 6), style.clone()))?;
+        area.draw(&Text::new(
+            format!("{pct} %"),
+            (x1 + 7, y - 6),
+            style.clone(),
+        ))?;
     }
     area.draw(&Text::new(label, (x0 - 4, top - 22), style))
 }
@@ -177,8 +190,21 @@ mod tests {
     #[test]
     fn the_svg_carries_title_axes_ticks_cell_words_and_scale() {
         let svg = chart::svg(&two_by_one()).unwrap();
-        for words in ["rates", "dy (m)", "dpsi (deg)", "-1", "+1", "50 %", "1/2", "100 %", "a note"] {
-            assert!(svg.contains(&format!(">\n{words}\n<")), "{words} missing in {svg}");
+        for words in [
+            "rates",
+            "dy (m)",
+            "dpsi (deg)",
+            "-1",
+            "+1",
+            "50 %",
+            "1/2",
+            "100 %",
+            "a note",
+        ] {
+            assert!(
+                svg.contains(&format!(">\n{words}\n<")),
+                "{words} missing in {svg}"
+            );
         }
     }
 
@@ -192,6 +218,9 @@ mod tests {
         let dark_in_title = (0..40 * pix.width())
             .filter(|&i| pix.data()[i as usize * 4] < 80)
             .count();
-        assert!(dark_in_title > 30, "{dark_in_title} dark pixels in the title band");
+        assert!(
+            dark_in_title > 30,
+            "{dark_in_title} dark pixels in the title band"
+        );
     }
 }

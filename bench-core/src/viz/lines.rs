@@ -142,7 +142,11 @@ where
                 .collect();
             chart.draw_series(std::iter::once(Polygon::new(outline, color.mix(0.08))))?;
         }
-        let line = if s.steps { steps(&s.points) } else { s.points.clone() };
+        let line = if s.steps {
+            steps(&s.points)
+        } else {
+            s.points.clone()
+        };
         let drawn = chart.draw_series(LineSeries::new(line, color.stroke_width(2)))?;
         if !s.name.is_empty() {
             drawn.label(s.name.as_str()).legend(move |(x, y)| {
@@ -150,11 +154,7 @@ where
             });
         }
         if s.markers {
-            chart.draw_series(
-                s.points
-                    .iter()
-                    .map(|p| Circle::new(*p, 3, color.filled())),
-            )?;
+            chart.draw_series(s.points.iter().map(|p| Circle::new(*p, 3, color.filled())))?;
         }
     }
     if c.series.iter().filter(|s| !s.name.is_empty()).count() > 1 {
@@ -178,7 +178,11 @@ where
 fn tick_text(v: f64) -> String {
     let text = format!("{v:.6}");
     let text = text.trim_end_matches('0').trim_end_matches('.');
-    if text == "-0" { "0".into() } else { text.into() }
+    if text == "-0" {
+        "0".into()
+    } else {
+        text.into()
+    }
 }
 
 /// A right-continuous step function through `points`: flat until the next x, then up.
@@ -255,7 +259,10 @@ mod tests {
     fn the_svg_has_title_axis_names_tick_values_and_a_legend() {
         let svg = chart::svg(&two_series(true)).unwrap();
         for words in ["loss", "step", "loss (log)", "train", "validation"] {
-            assert!(svg.contains(&format!(">\n{words}\n<")), "{words} missing in {svg}");
+            assert!(
+                svg.contains(&format!(">\n{words}\n<")),
+                "{words} missing in {svg}"
+            );
         }
         // Tick values on both axes: numbers, not just lines.
         let ticks: Vec<&str> = svg

@@ -166,7 +166,11 @@ pub fn draw_map(map: &RoadMap, overlay: &Overlay, max_px: u32) -> Result<Vec<u8>
                 None,
             );
         }
-        labels.push((x + dot + 1.0, y - dot - label_px as f32, sp.index.to_string()));
+        labels.push((
+            x + dot + 1.0,
+            y - dot - label_px as f32,
+            sp.index.to_string(),
+        ));
     }
     chart::label_pixmap(&mut pix, &labels, label_px);
     pix.encode_png()

@@ -45,6 +45,8 @@ pub struct Manifest {
     pub name: String,
     /// The ONNX file.
     pub model: PathBuf,
+    /// The contract it declares (a bare `.onnx`: the current one).
+    pub contract: String,
     /// Frames of history the model takes.
     pub history_k: usize,
     /// Contract input -> ONNX input name.
@@ -65,6 +67,7 @@ impl Manifest {
         Self {
             name,
             model: model.to_path_buf(),
+            contract: contract::NAME.to_string(),
             history_k: contract::HISTORY_K,
             inputs: default_inputs(),
             action_output: None,
@@ -137,6 +140,7 @@ impl Manifest {
         Ok(Self {
             name: p.name,
             model: dir.join(&p.model),
+            contract: p.contract,
             history_k: p.history_k,
             inputs,
             action_output: f.outputs.get(contract::ACTION).cloned(),

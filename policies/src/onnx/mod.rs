@@ -229,37 +229,51 @@ impl Policy for OnnxPolicy {
     fn reset(&mut self, _slot: usize) {}
 
     fn act(&mut self, batch: &[&Observation]) -> Result<Vec<Action>, PolicyError> {
-        let mut out = Vec::with_capacity(batch.len());
-        for o in batch {
-            let mut inputs = Vec::with_capacity(self.feeds.len());
-            for &feed in &self.feeds {
-                let data = o.input(feed);
-                let mut shape = vec![1];
-                shape.extend(feed.dims(self.k));
-                if data.len() != shape.iter().product::<usize>() {
-                    return Err(PolicyError::MissingInput(feed.name()));
-                }
-                inputs.push((shape, data.to_vec()));
+        batch
+            .iter()
+            .map(|o| {
+                let feeds: Vec<&[f32]> = self.feeds.iter().map(|&f| o.input(f)).collect();
+                self.act_on(&feeds)
+            })
+            .collect()
+    }
+}
+
+impl OnnxPolicy {
+    /// The contract input each model input reads, in the model's input order.
+    pub fn feeds(&self) -> &[Input] {
+        &self.feeds
+    }
+
+    /// The action for one sample: `values[i]` is the `[K, ...]` tensor of model input
+    /// `i` (contract input `feeds()[i]`), run at batch 1.
+    pub fn act_on(&mut self, values: &[&[f32]]) -> Result<Action, PolicyError> {
+        let mut inputs = Vec::with_capacity(self.feeds.len());
+        for (&feed, data) in self.feeds.iter().zip(values) {
+            let mut shape = vec![1];
+            shape.extend(feed.dims(self.k));
+            if data.len() != shape.iter().product::<usize>() {
+                return Err(PolicyError::MissingInput(feed.name()));
             }
-            let outputs = self.engine.run(inputs).map_err(PolicyError::Failed)?;
-            let (shape, values) = &outputs[self.action_output];
-            if shape.as_slice() != [1, contract::ACTION_WIDTH] {
-                return Err(PolicyError::Shape {
-                    expected: vec![1, contract::ACTION_WIDTH],
-                    actual: shape.clone(),
-                });
-            }
-            let a = Action {
-                throttle: values[0],
-                brake: values[1],
-                steer: values[2],
-            };
-            if !a.is_finite() {
-                return Err(PolicyError::NonFinite([a.throttle, a.brake, a.steer]));
-            }
-            out.push(a);
+            inputs.push((shape, data.to_vec()));
         }
-        Ok(out)
+        let outputs = self.engine.run(inputs).map_err(PolicyError::Failed)?;
+        let (shape, values) = &outputs[self.action_output];
+        if shape.as_slice() != [1, contract::ACTION_WIDTH] {
+            return Err(PolicyError::Shape {
+                expected: vec![1, contract::ACTION_WIDTH],
+                actual: shape.clone(),
+            });
+        }
+        let a = Action {
+            throttle: values[0],
+            brake: values[1],
+            steer: values[2],
+        };
+        if !a.is_finite() {
+            return Err(PolicyError::NonFinite([a.throttle, a.brake, a.steer]));
+        }
+        Ok(a)
     }
 }
 
