@@ -74,8 +74,18 @@ fn write_pictures(dir: &Path, env: &Env, path: &RoutePath, trajectory: Vec<Point
         .chunks(3)
         .map(|c| [c[0], c[1], c[2]])
         .collect();
-    write(dir, "waypoints.png", &viz::waypoints_png(&wp, 320)?)?;
+    let chart = viz::waypoints_chart(
+        &wp,
+        &format!("{}: the waypoints the policy sees", scene.map.name),
+    );
+    write(dir, "waypoints.png", &viz::chart::png(&chart)?)?;
+    write(dir, "waypoints.svg", viz::chart::svg(&chart)?.as_bytes())?;
     let overlay = viz::Overlay {
+        title: format!(
+            "{}: the expert's drive ({:.0} s) along its planned route",
+            scene.map.name,
+            trajectory.len().saturating_sub(1) as f64 * bench_core::world::sim::STEP_S
+        ),
         spawn_points: &[],
         route: path.points.clone(),
         paths: vec![trajectory],
@@ -152,7 +162,7 @@ pub fn run(ctx: &Context, args: RenderArgs) -> Result<ExitCode> {
         m.off_road_events
     );
     println!(
-        "wrote rgb.png (96x96), rgb_x4.png, rgb_224.png, lidar_bev.png, waypoints.png, trajectory.png to {}",
+        "wrote rgb.png (96x96), rgb_x4.png, rgb_224.png, lidar_bev.png, waypoints.png/.svg, trajectory.png to {}",
         args.out.display()
     );
     Ok(ExitCode::SUCCESS)

@@ -246,6 +246,7 @@ fn show(
     let map = resolve_map(ctx, name)?;
     let spawns = map.spawn_points(&SpawnRules::default());
     let mut overlay = Overlay {
+        title: format!("{}: {} spawn points", map.name, spawns.len()),
         spawn_points: &spawns,
         ..Overlay::default()
     };
@@ -261,6 +262,11 @@ fn show(
             .plan_route(sp.at, turns, route_length_m)
             .map_err(|e| BadInput(format!("route from spawn {k}: {e}")))?;
         overlay.route = viz::lane_points_to_world(&map, &route.sample(&map, 2.0));
+        overlay.title = format!(
+            "{}: {} spawn points; a {route_length_m:.0} m route from spawn {k}",
+            map.name,
+            spawns.len(),
+        );
     }
     let bytes = viz::draw_map(&map, &overlay, max_px)?;
     bench_core::fsutil::write(png, &bytes)?;

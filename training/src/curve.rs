@@ -34,6 +34,7 @@ pub fn chart(title: &str, rows: &[HistoryRow]) -> LineChart {
         y_log: true,
         series,
         legend: Legend::UpperRight,
+        size_px: None,
         note: "the paper's loss: Huber (delta 1) on throttle and brake plus squared error on steer, mean over windows".into(),
     }
 }

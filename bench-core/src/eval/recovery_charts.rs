@@ -92,6 +92,7 @@ impl RecoveryGrid {
             series,
             legend: Legend::LowerMiddle,
             note: definition(rule),
+            size_px: None,
         }
     }
 
@@ -135,6 +136,7 @@ impl RecoveryGrid {
             series,
             legend: Legend::LowerRight,
             note: definition(rule),
+            size_px: None,
         }
     }
 }

@@ -78,9 +78,26 @@ pub fn rgb_png(rgb: &[u8], width: u32, height: u32) -> Result<Vec<u8>, VizError>
         .map_err(|e| VizError::Encode(e.to_string()))
 }
 
-/// Write `labels` (top-left corner in px, text) onto an opaque pixmap, white on a dark
-/// backing so they read on any colour beneath: the map pictures' spawn-point numbers.
-pub fn label_pixmap(pix: &mut Pixmap, labels: &[(f32, f32, String)], size_px: f64) {
+/// Text to put on a picture: top-left corner (px), words, size (px), colour, and
+/// whether it sits on a dark backing (to read on any colour beneath).
+pub struct Label {
+    /// Left edge, px.
+    pub x: f32,
+    /// Top edge, px.
+    pub y: f32,
+    /// The words.
+    pub text: String,
+    /// Font size, px.
+    pub size_px: f64,
+    /// Text colour.
+    pub rgb: [u8; 3],
+    /// Draw a dark backing under it.
+    pub backing: bool,
+}
+
+/// Write `labels` onto an opaque pixmap: the map pictures' title, legend, scale and
+/// spawn-point numbers.
+pub fn label_pixmap(pix: &mut Pixmap, labels: &[Label]) {
     register_font();
     let (width, height) = (pix.width(), pix.height());
     // Premultiplied RGBA of an opaque picture is plain RGBA: drop alpha, draw, put back.
@@ -91,18 +108,21 @@ pub fn label_pixmap(pix: &mut Pixmap, labels: &[(f32, f32, String)], size_px: f6
         .collect();
     {
         let root = BitMapBackend::with_buffer(&mut rgb, (width, height)).into_drawing_area();
-        let style = (FONT, size_px).into_font().color(&WHITE);
-        for (x, y, text) in labels {
-            let (w, h) = root.estimate_text_size(text, &style).unwrap_or((0, 0));
-            let (x, y) = (*x as i32, *y as i32);
-            let backing = Rectangle::new(
-                [(x - 1, y - 1), (x + w as i32 + 1, y + h as i32 + 1)],
-                RGBColor(20, 20, 20).mix(0.75).filled(),
-            );
-            // Labels past the edge are clipped by the backend; nothing here can fail
-            // but a font lookup, which register_font has made certain.
-            let _ = root.draw(&backing);
-            let _ = root.draw(&Text::new(text.as_str(), (x, y), style.clone()));
+        for l in labels {
+            let [r, g, b] = l.rgb;
+            let style = (FONT, l.size_px).into_font().color(&RGBColor(r, g, b));
+            let (x, y) = (l.x as i32, l.y as i32);
+            // Drawing past the edge is clipped by the backend; nothing here can fail but
+            // a font lookup, which register_font has made certain.
+            if l.backing {
+                let (w, h) = root.estimate_text_size(&l.text, &style).unwrap_or((0, 0));
+                let backing = Rectangle::new(
+                    [(x - 1, y - 1), (x + w as i32 + 1, y + h as i32 + 1)],
+                    RGBColor(20, 20, 20).mix(0.75).filled(),
+                );
+                let _ = root.draw(&backing);
+            }
+            let _ = root.draw(&Text::new(l.text.as_str(), (x, y), style));
         }
         let _ = root.present();
     }

@@ -1,9 +1,11 @@
-//! Sensor arrays as pictures: RGB images, the LiDAR BEV and the waypoint encoding, as
-//! PNG bytes for `roadtest render` and for people checking what a policy sees.
+//! Sensor arrays as pictures: RGB images and the LiDAR BEV as the policy gets them (no
+//! words: they are the observation), and the waypoint encoding as a chart, for
+//! `roadtest render` and for people checking what a policy sees.
 
-use tiny_skia::{Paint, PathBuilder, Pixmap, Stroke, Transform};
+use tiny_skia::Pixmap;
 
 use super::VizError;
+use super::lines::{Legend, LineChart, Series};
 
 fn png(pix: &Pixmap) -> Result<Vec<u8>, VizError> {
     pix.encode_png()
@@ -55,61 +57,38 @@ pub fn bev_png(bev: &[f32], cells: usize, zoom: usize) -> Result<Vec<u8>, VizErr
 }
 
 /// The encoded waypoints (x/d, y/d, d/50 in the contract frame: x forward, y right)
-/// decoded back to metres and drawn from above, vehicle at the bottom centre.
-pub fn waypoints_png(encoded: &[[f32; 3]], px: u32) -> Result<Vec<u8>, VizError> {
-    let mut pix = pixmap(px, px)?;
-    pix.fill(tiny_skia::Color::from_rgba8(250, 250, 248, 255));
-    let scale = px as f32 / 60.0; // 60 m across
-    let to_px = |fwd: f32, right: f32| {
-        (
-            0.5 * px as f32 + right * scale,
-            px as f32 - 5.0 - fwd * scale,
-        )
+/// decoded back to metres, as seen from above: lateral offset across, distance ahead up,
+/// the vehicle at the origin.
+pub fn waypoints_chart(encoded: &[[f32; 3]], title: &str) -> LineChart {
+    let points: Vec<(f64, f64)> = encoded
+        .iter()
+        .map(|w| {
+            let d = 50.0 * w[2] as f64;
+            (w[1] as f64 * d, w[0] as f64 * d)
+        })
+        .collect();
+    let vehicle = Series {
+        name: "vehicle (origin)".into(),
+        points: vec![(0.0, 0.0)],
+        markers: true,
+        ..Series::default()
     };
-    let mut grid = Paint::default();
-    grid.set_color_rgba8(215, 215, 215, 255);
-    for k in 0..=6 {
-        let mut pb = PathBuilder::new();
-        let (x0, y0) = to_px(10.0 * k as f32, -30.0);
-        let (x1, y1) = to_px(10.0 * k as f32, 30.0);
-        pb.move_to(x0, y0);
-        pb.line_to(x1, y1);
-        if let Some(path) = pb.finish() {
-            pix.stroke_path(
-                &path,
-                &grid,
-                &Stroke::default(),
-                Transform::identity(),
-                None,
-            );
-        }
+    let waypoints = Series {
+        name: format!("lane waypoints ({}, 2 m apart)", points.len()),
+        points,
+        markers: true,
+        ..Series::default()
+    };
+    LineChart {
+        title: title.into(),
+        x_label: "lateral offset, right positive (m)".into(),
+        y_label: "distance ahead (m)".into(),
+        x_range: -30.0..30.0,
+        y_range: -5.0..55.0,
+        series: vec![waypoints, vehicle],
+        legend: Legend::LowerRight,
+        note: "the newest frame's `waypoints` input decoded from (x/d, y/d, min(d, 50)/50)".into(),
+        size_px: Some((560, 600)),
+        ..LineChart::default()
     }
-    let mut dot = Paint::default();
-    dot.set_color_rgba8(30, 110, 200, 255);
-    dot.anti_alias = true;
-    for w in encoded {
-        let d = 50.0 * w[2];
-        let (x, y) = to_px(w[0] * d, w[1] * d);
-        if let Some(path) = PathBuilder::from_circle(x, y, 3.0) {
-            pix.fill_path(
-                &path,
-                &dot,
-                tiny_skia::FillRule::Winding,
-                Transform::identity(),
-                None,
-            );
-        }
-    }
-    let mut ego = Paint::default();
-    ego.set_color_rgba8(200, 40, 40, 255);
-    let (x, y) = to_px(0.0, 0.0);
-    if let Some(rect) = tiny_skia::Rect::from_xywh(
-        x - 0.925 * scale,
-        y - 2.35 * scale,
-        1.85 * scale,
-        4.7 * scale,
-    ) {
-        pix.fill_rect(rect, &ego, Transform::identity(), None);
-    }
-    png(&pix)
 }

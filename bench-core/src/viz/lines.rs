@@ -58,6 +58,8 @@ pub struct LineChart {
     pub legend: Legend,
     /// A line of small print under the plot.
     pub note: String,
+    /// Width and height, px (None: 760 x 460).
+    pub size_px: Option<(u32, u32)>,
 }
 
 impl LineChart {
@@ -91,12 +93,12 @@ const HEIGHT: u32 = 460;
 
 impl Chart for LineChart {
     fn size_px(&self) -> (u32, u32) {
-        (WIDTH, HEIGHT)
+        self.size_px.unwrap_or((WIDTH, HEIGHT))
     }
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
         root.fill(&WHITE)?;
-        let (plot, foot) = root.split_vertically(HEIGHT - 26);
+        let (plot, foot) = root.split_vertically(self.size_px().1 - 26);
         let note = (FONT, 11).into_font().color(&BLACK);
         foot.draw(&Text::new(self.note.as_str(), (12, 4), note))?;
         if self.y_log {

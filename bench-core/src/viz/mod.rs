@@ -10,7 +10,7 @@ mod lines;
 
 pub use chart::{Chart, rate_rgb};
 pub use heatmap::{HeatCell, Heatmap};
-pub use image::{bev_png, rgb_png, waypoints_png};
+pub use image::{bev_png, rgb_png, waypoints_chart};
 pub use lines::{Legend, LineChart, Series};
 
 use tiny_skia::{FillRule, PathBuilder, Pixmap, Stroke, Transform};
@@ -22,6 +22,8 @@ use crate::world::scene::ground::{fill_polygon, paint};
 /// What to draw on top of the road network.
 #[derive(Debug, Default, Clone)]
 pub struct Overlay<'a> {
+    /// The picture's title, in the header above the map.
+    pub title: String,
     /// Spawn points to mark.
     pub spawn_points: &'a [SpawnPoint],
     /// A route or trajectory, as points in the world frame.
@@ -70,13 +72,25 @@ pub fn draw_map(map: &RoadMap, overlay: &Overlay, max_px: u32) -> Result<Vec<u8>
     let margin = 12.0;
     let (w_m, h_m) = (hi.x - lo.x + 2.0 * margin, hi.y - lo.y + 2.0 * margin);
     let scale = (max_px as f64 / w_m.max(h_m)).min(6.0);
-    let (width, height) = ((w_m * scale).ceil() as u32, (h_m * scale).ceil() as u32);
+    let (width, map_h) = ((w_m * scale).ceil() as u32, (h_m * scale).ceil() as u32);
+    // Words scale with the picture, so a 2000 px map reads as a 1000 px one does.
+    let k = (width as f32 / 1000.0).max(1.0);
+    let header_px = (HEADER_PX as f32 * k).round() as u32;
+    let height = map_h + header_px;
     let mut pix = Pixmap::new(width, height).ok_or(VizError::Size { width, height })?;
     pix.fill(tiny_skia::Color::from_rgba8(92, 122, 76, 255));
+    if let Some(header) = tiny_skia::Rect::from_xywh(0.0, 0.0, width as f32, header_px as f32) {
+        pix.fill_rect(
+            header,
+            &paint([255, 255, 255], 255),
+            Transform::identity(),
+            None,
+        );
+    }
     let to_px = |x: f64, y: f64| -> (f32, f32) {
         (
             ((x - lo.x + margin) * scale) as f32,
-            ((hi.y + margin - y) * scale) as f32,
+            ((hi.y + margin - y) * scale) as f32 + header_px as f32,
         )
     };
     crate::world::scene::paint_road(&mut pix, map, &to_px, &lane_color, &|yellow| {
@@ -147,7 +161,8 @@ pub fn draw_map(map: &RoadMap, overlay: &Overlay, max_px: u32) -> Result<Vec<u8>
     }
     let dot = (0.9 * scale).max(2.5) as f32;
     let label_px = (9.0 + 2.0 * (0.35 * scale).round().clamp(1.0, 3.0)) as f64;
-    let mut labels = Vec::with_capacity(overlay.spawn_points.len());
+    let mut labels = header(&mut pix, overlay, k);
+    labels.extend(scale_bar(&mut pix, scale, k));
     for sp in overlay.spawn_points {
         let (x, y) = to_px(sp.pose.position_m.x, sp.pose.position_m.y);
         let tip = sp.pose.from_local(3.0, 0.0);
@@ -166,15 +181,85 @@ pub fn draw_map(map: &RoadMap, overlay: &Overlay, max_px: u32) -> Result<Vec<u8>
                 None,
             );
         }
-        labels.push((
-            x + dot + 1.0,
-            y - dot - label_px as f32,
-            sp.index.to_string(),
-        ));
+        labels.push(chart::Label {
+            x: x + dot + 1.0,
+            y: y - dot - label_px as f32,
+            text: sp.index.to_string(),
+            size_px: label_px,
+            rgb: [255, 255, 255],
+            backing: true,
+        });
     }
-    chart::label_pixmap(&mut pix, &labels, label_px);
+    chart::label_pixmap(&mut pix, &labels);
     pix.encode_png()
         .map_err(|e| VizError::Encode(e.to_string()))
+}
+
+/// Height of the white strip above a 1000 px map: title, then the legend.
+const HEADER_PX: u32 = 50;
+
+/// The title and a legend of what the overlay draws, in the header strip; `k` scales
+/// every size.
+fn header(pix: &mut Pixmap, overlay: &Overlay, k: f32) -> Vec<chart::Label> {
+    let text = |x: f32, y: f32, text: &str, size_px: f64| chart::Label {
+        x: x * k,
+        y: y * k,
+        text: text.into(),
+        size_px: size_px * k as f64,
+        rgb: [0, 0, 0],
+        backing: false,
+    };
+    let mut labels = vec![text(10.0, 6.0, &overlay.title, 17.0)];
+    let mut entries: Vec<([u8; 3], &str)> = Vec::new();
+    if overlay.route.len() > 1 {
+        entries.extend([
+            ([40, 140, 255], "planned route"),
+            ([40, 220, 80], "start"),
+            ([230, 40, 40], "end"),
+        ]);
+    }
+    if !overlay.paths.is_empty() {
+        entries.push(([255, 150, 30], "driven path"));
+    }
+    if !overlay.boxes.is_empty() {
+        entries.push(([70, 62, 58], "props"));
+    }
+    if !overlay.spawn_points.is_empty() {
+        entries.push(([230, 60, 60], "spawn point: number, heading"));
+    }
+    let mut x = 10.0;
+    for (rgb, name) in entries {
+        if let Some(r) = tiny_skia::Rect::from_xywh(x * k, 33.0 * k, 16.0 * k, 8.0 * k) {
+            pix.fill_rect(r, &paint(rgb, 255), Transform::identity(), None);
+        }
+        labels.push(text(x + 20.0, 30.0, name, 12.0));
+        x += 28.0 + 7.0 * name.len() as f32;
+    }
+    labels
+}
+
+/// A scale bar in the bottom-left corner: the first round length of at least 80 px
+/// (times `k`), labelled in metres.
+fn scale_bar(pix: &mut Pixmap, px_per_m: f64, k: f32) -> Option<chart::Label> {
+    let length_m = [5.0, 10.0, 20.0, 50.0, 100.0, 200.0, 500.0, 1000.0]
+        .into_iter()
+        .find(|m| m * px_per_m >= 80.0 * k as f64)?;
+    let (x, y) = (12.0 * k, pix.height() as f32 - 16.0 * k);
+    let bar = tiny_skia::Rect::from_xywh(x, y, (length_m * px_per_m) as f32, 5.0 * k)?;
+    pix.fill_rect(
+        bar,
+        &paint([255, 255, 255], 255),
+        Transform::identity(),
+        None,
+    );
+    Some(chart::Label {
+        x,
+        y: y - 18.0 * k,
+        text: format!("{length_m} m"),
+        size_px: 13.0 * k as f64,
+        rgb: [255, 255, 255],
+        backing: true,
+    })
 }
 
 /// World points of a lane-point list (e.g. a sampled route).
