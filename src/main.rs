@@ -8,6 +8,13 @@
 
 mod cli;
 
+/// mimalloc instead of the system allocator: training allocates and frees tensors of tens
+/// of MB every step, which glibc's malloc hands back to the kernel and maps again (2.5 M
+/// page faults, as much system time as user time in `bench train`); mimalloc keeps them in
+/// its own pages. Measured in docs/training.md.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 use std::process::ExitCode;
 
 use clap::Parser;
