@@ -117,6 +117,56 @@ fn a_tiny_model_trains_exports_with_parity_and_drives_an_episode() {
         "same seed, same weights"
     );
 
+    // Killed after step 1 (between checkpoints), then resumed: the same losses and the same
+    // weights as the uninterrupted run.
+    let resumed = scratch("train-out-resumed");
+    let o = train(
+        &resumed,
+        &["--parity-windows", "2", "--stop-after-step", "1"],
+    );
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("stopped after step 1"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(resumed.join("checkpoints/step_000001.state.toml").is_file());
+    let o = train(&resumed, &["--parity-windows", "2", "--resume"]);
+    assert!(o.status.success(), "{}\n{}", stdout(&o), stderr(&o));
+    assert!(
+        stdout(&o).contains("resumed from the checkpoint of step 1"),
+        "{}",
+        stdout(&o)
+    );
+    assert_eq!(losses(&out), losses(&resumed), "resumed, same losses");
+    assert_eq!(
+        std::fs::read(out.join("policy.onnx")).unwrap(),
+        std::fs::read(resumed.join("policy.onnx")).unwrap(),
+        "resumed, same weights"
+    );
+    // A checkpoint of another configuration is refused, not silently continued.
+    let other = std::fs::read_to_string("tests/data/tiny-train.toml")
+        .unwrap()
+        .replace("learning_rate = 3e-3", "learning_rate = 1e-3");
+    let other_cfg = resumed.join("other.toml");
+    std::fs::write(&other_cfg, other).unwrap();
+    let o = roadtest(&[
+        "train",
+        "--config",
+        other_cfg.to_str().unwrap(),
+        "--dataset",
+        data.to_str().unwrap(),
+        "--out",
+        resumed.to_str().unwrap(),
+        "--resume",
+    ]);
+    assert_ne!(o.status.code(), Some(0));
+    assert!(
+        stderr(&o).contains("another configuration"),
+        "{}",
+        stderr(&o)
+    );
+
     // A missing dataset and an empty split are errors that say what to do.
     let o = roadtest(&[
         "train",

@@ -15,7 +15,7 @@ use super::BadInput;
 
 #[derive(Args)]
 #[command(
-    after_help = "Examples:\n  roadtest collect --out data/demos\n  roadtest train --config training/configs/compact.toml\n  roadtest train --config training/configs/compact.toml --export policies/bundled\n  roadtest train --config training/configs/seed.toml --steps 50 --out runs/train/seed-smoke"
+    after_help = "Examples:\n  roadtest collect --out data/demos\n  roadtest train --config training/configs/compact.toml\n  roadtest train --config training/configs/compact.toml --export policies/bundled\n  roadtest train --config training/configs/seed.toml --steps 50 --out runs/train/seed-smoke\n  roadtest train --config training/configs/seed.toml --resume   # continue a killed run"
 )]
 pub struct TrainArgs {
     /// A training configuration (TOML: `[data]`, `[model]`, `[train]`).
@@ -37,8 +37,16 @@ pub struct TrainArgs {
     #[arg(long, default_value_t = 64)]
     parity_windows: usize,
     /// Replace a training run already in --out.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "resume")]
     force: bool,
+    /// Continue from the latest checkpoint in --out (weights, optimiser, data order,
+    /// history); start from scratch when there is none. Long runs go in resumable pieces.
+    #[arg(long)]
+    resume: bool,
+    /// Stop once the checkpoint of this step is written (exit 1): an interruption at a
+    /// known step, for testing --resume.
+    #[arg(long, hide = true)]
+    stop_after_step: Option<usize>,
 }
 
 pub fn run(args: TrainArgs) -> Result<ExitCode> {
@@ -62,9 +70,9 @@ pub fn run(args: TrainArgs) -> Result<ExitCode> {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("runs/train").join(&name));
-    if out.join("metrics.csv").exists() && !args.force {
+    if out.join("metrics.csv").exists() && !args.force && !args.resume {
         return Err(BadInput(format!(
-            "{}: holds a training run already; pass --force to replace it, or choose another --out",
+            "{}: holds a training run already; pass --resume to continue it, --force to replace it, or choose another --out",
             out.display()
         ))
         .into());
@@ -79,7 +87,11 @@ pub fn run(args: TrainArgs) -> Result<ExitCode> {
         prepared.split.train.len(),
         prepared.split.val.len()
     );
-    let outcome = train_with_progress(&cfg, &prepared, &out)?;
+    let control = train::RunControl {
+        resume: args.resume,
+        stop_after: args.stop_after_step,
+    };
+    let outcome = train_with_progress(&cfg, &prepared, &out, control)?;
     let config_text = std::fs::read_to_string(&args.config)
         .with_context(|| format!("{}: cannot read", args.config.display()))?;
     let packaged = training::package::package(
@@ -114,6 +126,7 @@ fn train_with_progress(
     cfg: &TrainConfig,
     prepared: &Prepared,
     out: &std::path::Path,
+    control: train::RunControl,
 ) -> Result<Outcome> {
     // burn's default device: a GPU backend when the training crate is built with `cuda` or
     // `wgpu` (or BURN_DEVICE names one), else the flex CPU backend.
@@ -127,7 +140,7 @@ fn train_with_progress(
         .expect("template"),
     );
     let mut last_val = String::new();
-    let outcome = train::train(cfg, prepared, &device, out, &mut |p| {
+    let outcome = train::train(cfg, prepared, &device, out, control, &mut |p| {
         if let Some(r) = p.evaluated {
             last_val = format!("val {:.4}", r.val_loss);
             let line = format!(
@@ -141,8 +154,14 @@ fn train_with_progress(
                 bar.println(line);
             }
         }
+        if bar.position() == 0 && p.step > 1 {
+            bar.println(format!("resumed from the checkpoint of step {}", p.step - 1));
+            if bar.is_hidden() {
+                println!("resumed from the checkpoint of step {}", p.step - 1);
+            }
+        }
         bar.set_message(format!("loss {:.4}  {last_val}", p.train_loss));
-        bar.inc(1);
+        bar.set_position(p.step as u64);
     })
     .map_err(|e| anyhow::anyhow!(e))?;
     bar.finish_and_clear();

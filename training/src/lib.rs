@@ -20,6 +20,7 @@ pub use burn;
 
 pub mod batch;
 pub mod capture;
+pub mod checkpoint;
 pub mod collect;
 pub mod curve;
 pub mod dataset;

@@ -368,69 +368,104 @@ fn evaluate(
     (loss as f64, crate::offline::mae(&pred, &target))
 }
 
-/// Train from scratch. Checkpoints go to `out/checkpoints/step_NNNNNN.bpk`.
+/// How a call to [`train`] begins and ends.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct RunControl {
+    /// Continue from the latest checkpoint in `out/checkpoints` when there is one.
+    pub resume: bool,
+    /// Stop (with an error) once the checkpoint of this step is written: an interruption
+    /// at a known place, for the resume test.
+    pub stop_after: Option<usize>,
+}
+
+/// Train, from scratch or (`control.resume`) from the latest checkpoint. Checkpoints go
+/// to `out/checkpoints/step_NNNNNN.*` ([`crate::checkpoint`]).
 pub fn train(
     c: &TrainConfig,
     p: &Prepared,
     device: &Device,
     out: &Path,
+    control: RunControl,
     on_step: &mut dyn FnMut(&Progress),
 ) -> Result<Outcome, String> {
     device.seed(c.train.seed);
-    let mut model = Model::new(&c.model, device);
-    let mut optim = AdamConfig::new().init();
-    let mut sampler = Sampler::new(&p.split.train, c.train.run, c.train.seed);
-    let eval_set = eval_windows(c, &p.split.val);
     let checkpoints = out.join("checkpoints");
     std::fs::create_dir_all(&checkpoints)
         .map_err(|e| format!("{}: cannot create: {e}", checkpoints.display()))?;
-    let mut history = Vec::new();
-    let (mut train_seconds, mut windows_done) = (0.0f64, 0usize);
-    let (mut loss_sum, mut loss_n) = (0.0f64, 0usize);
-    for step in 1..=c.train.steps {
+    let restored = if control.resume {
+        crate::checkpoint::latest(&checkpoints, c, device)?
+    } else {
+        None
+    };
+    let (mut model, mut optim, mut st) = match restored {
+        Some(r) => (r.model, r.optim, r.state),
+        None => (
+            Model::new(&c.model, device),
+            AdamConfig::new().init(),
+            crate::checkpoint::LoopState {
+                step: 0,
+                train_seconds: 0.0,
+                windows_done: 0,
+                loss_sum: 0.0,
+                loss_n: 0,
+                history: Vec::new(),
+            },
+        ),
+    };
+    let mut sampler = Sampler::new(&p.split.train, c.train.run, c.train.seed);
+    // The data order of the steps done: replayed from the seed (indices only, no data).
+    for _ in 0..st.step {
+        sampler.next_batch(c.train.batch);
+    }
+    let eval_set = eval_windows(c, &p.split.val);
+    for step in st.step + 1..=c.train.steps {
         let t0 = Instant::now();
         let ws = sampler.next_batch(c.train.batch);
         let b = batch::build(&p.dataset, &ws, c.images());
         let loss_value;
         (model, loss_value) = self::step(model, &mut optim, &b, c.train.learning_rate, device);
-        train_seconds += t0.elapsed().as_secs_f64();
-        windows_done += ws.len();
+        st.train_seconds += t0.elapsed().as_secs_f64();
+        st.windows_done += ws.len();
+        st.step = step;
         if !loss_value.is_finite() {
             return Err(format!(
                 "training diverged at step {step}: the loss is {loss_value}; lower train.learning_rate"
             ));
         }
-        loss_sum += loss_value;
-        loss_n += 1;
-        let mut evaluated = None;
+        st.loss_sum += loss_value;
+        st.loss_n += 1;
+        let mut evaluated = false;
         if step % c.train.eval_every == 0 || step == c.train.steps {
             let (val_loss, val_mae) = evaluate(&model, &p.dataset, &eval_set, c);
-            history.push(HistoryRow {
+            st.history.push(HistoryRow {
                 step,
                 epoch: sampler.epoch,
-                train_loss: loss_sum / loss_n as f64,
+                train_loss: st.loss_sum / st.loss_n as f64,
                 val_loss,
                 val_mae,
-                elapsed_s: train_seconds,
-                windows_per_s: windows_done as f64 / train_seconds,
+                elapsed_s: st.train_seconds,
+                windows_per_s: st.windows_done as f64 / st.train_seconds,
             });
-            (loss_sum, loss_n) = (0.0, 0);
-            evaluated = history.last();
+            (st.loss_sum, st.loss_n) = (0.0, 0);
+            evaluated = true;
         }
-        if step % c.train.checkpoint_every == 0 || step == c.train.steps {
-            let path = checkpoints.join(format!("step_{step:06}.bpk"));
-            model
-                .clone()
-                .save_file(&path)
-                .map_err(|e| format!("{}: cannot write checkpoint: {e:?}", path.display()))?;
+        let stop = control.stop_after == Some(step);
+        if step % c.train.checkpoint_every == 0 || step == c.train.steps || stop {
+            crate::checkpoint::save(&checkpoints, c, &model, &optim, &st)?;
         }
         on_step(&Progress {
             step,
             steps: c.train.steps,
             train_loss: loss_value,
-            evaluated,
+            evaluated: if evaluated { st.history.last() } else { None },
         });
+        if stop {
+            return Err(format!(
+                "stopped after step {step} as asked (--stop-after-step); `--resume` continues"
+            ));
+        }
     }
+    let (history, train_seconds, windows_done) = (st.history, st.train_seconds, st.windows_done);
     Ok(Outcome {
         model,
         history,
