@@ -56,6 +56,26 @@ pub enum BenchCommand {
         #[arg(long, default_value_t = 3)]
         rounds: usize,
     },
+    /// The main job as users run it (evaluate in a child process) per --jobs: wall time,
+    /// steps/s and peak memory, against the first --jobs value.
+    #[command(
+        after_help = "Examples:\n  roadtest bench protocol\n  roadtest bench protocol --jobs 1,2 --shard 0/4\n  roadtest bench protocol --protocol in-distribution --policy bundled --engine onnxruntime"
+    )]
+    Protocol {
+        #[arg(long, default_value = "recovery")]
+        protocol: String,
+        /// `expert`, `bundled`, an .onnx file or a policy.toml manifest.
+        #[arg(long, default_value = "bundled")]
+        policy: String,
+        #[arg(long, default_value = "tract")]
+        engine: String,
+        /// Worker counts to measure, the first being the baseline.
+        #[arg(long, value_delimiter = ',', default_value = "1,2")]
+        jobs: Vec<usize>,
+        /// Run one shard only (a quicker look), as evaluate's --shard i/N.
+        #[arg(long)]
+        shard: Option<String>,
+    },
     /// Training windows/s of the committed configurations (synthetic data, no dataset needed).
     #[command(
         after_help = "Examples:\n  roadtest bench train\n  roadtest bench train --config training/configs/seed.toml --batch 64 --steps 5"
@@ -83,6 +103,19 @@ pub fn run(ctx: &Context, cmd: BenchCommand) -> Result<ExitCode> {
             map,
             steps,
         } => super::bench_eval::bench_eval(ctx, &policy, engine, &map, steps),
+        BenchCommand::Protocol {
+            protocol,
+            policy,
+            engine,
+            jobs,
+            shard,
+        } => super::bench_protocol::bench_protocol(
+            &protocol,
+            &policy,
+            &engine,
+            &jobs,
+            shard.as_deref(),
+        ),
         BenchCommand::Sim { map, steps, rounds } => {
             super::bench_sim::bench_sim(ctx, &map, steps, rounds)
         }

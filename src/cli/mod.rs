@@ -2,6 +2,7 @@
 
 mod bench;
 mod bench_eval;
+mod bench_protocol;
 mod bench_sim;
 mod bench_train;
 mod builtin;
