@@ -117,6 +117,26 @@ fn a_tiny_model_trains_exports_with_parity_and_drives_an_episode() {
         "same seed, same weights"
     );
 
+    // `bench train --dataset` measures the real path beside the synthetic one.
+    let o = roadtest(&[
+        "bench",
+        "train",
+        "--config",
+        "tests/data/tiny-train.toml",
+        "--batch",
+        "8",
+        "--steps",
+        "1",
+        "--dataset",
+        data.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stdout(&o).contains("on --dataset") && stdout(&o).contains("recordings loaded"),
+        "{}",
+        stdout(&o)
+    );
+
     // Killed after step 1 (between checkpoints), then resumed: the same losses and the same
     // weights as the uninterrupted run.
     let resumed = scratch("train-out-resumed");

@@ -78,7 +78,7 @@ pub enum BenchCommand {
     },
     /// Training windows/s of the committed configurations (synthetic data, no dataset needed).
     #[command(
-        after_help = "Examples:\n  roadtest bench train\n  roadtest bench train --config training/configs/seed.toml --batch 64 --steps 5"
+        after_help = "Examples:\n  roadtest bench train\n  roadtest bench train --config training/configs/seed.toml --batch 64 --steps 5\n  roadtest bench train --config training/configs/compact.toml --batch 409 --dataset data/demos"
     )]
     Train {
         /// Training configurations to measure (default: seed and compact).
@@ -91,6 +91,10 @@ pub enum BenchCommand {
         /// Consecutive windows per run (default: each config's train.run).
         #[arg(long)]
         run: Option<usize>,
+        /// Also measure the real path on this collection: loading it, building batches
+        /// from its recordings, the step.
+        #[arg(long)]
+        dataset: Option<std::path::PathBuf>,
     },
 }
 
@@ -124,6 +128,7 @@ pub fn run(ctx: &Context, cmd: BenchCommand) -> Result<ExitCode> {
             batch,
             steps,
             run,
+            dataset,
         } => {
             if configs.is_empty() {
                 let root = super::builtin::root()?;
@@ -135,7 +140,13 @@ pub fn run(ctx: &Context, cmd: BenchCommand) -> Result<ExitCode> {
                     })
                     .to_vec();
             }
-            super::bench_train::bench_train(&configs, batch.max(1), steps.max(1), run)
+            super::bench_train::bench_train(
+                &configs,
+                batch.max(1),
+                steps.max(1),
+                run,
+                dataset.as_deref(),
+            )
         }
     }
 }

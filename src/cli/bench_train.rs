@@ -1,6 +1,8 @@
 //! `roadtest bench train`: training throughput (windows/s, forward + backward + Adam) of
 //! the committed configurations on synthetic recordings, each against the same model fed
-//! independent windows (run 1: every window encodes its five frames) in the same run.
+//! independent windows (run 1: every window encodes its five frames) in the same run;
+//! with `--dataset`, also the real path on a collection (loading, batch building from its
+//! recordings, the step), next to the synthetic figure.
 
 use std::path::Path;
 use std::process::ExitCode;
@@ -61,7 +63,8 @@ fn synthetic(recordings: usize, frames: usize) -> Dataset {
     }
 }
 
-/// Median windows/s over `steps` timed steps (after one warm-up step).
+/// Median windows/s over `steps` timed steps (after one warm-up step), and the median
+/// share of a step spent building its batch.
 fn windows_per_s(
     c: &TrainConfig,
     ds: &Dataset,
@@ -69,24 +72,30 @@ fn windows_per_s(
     batch_n: usize,
     run: usize,
     steps: usize,
-) -> f64 {
+) -> (f64, f64) {
     let device = Device::default().autodiff();
     device.seed(1);
     let mut model = Model::new(&c.model, &device);
     let mut optim = AdamConfig::new().init();
     let mut sampler = Sampler::new(windows, run, 1);
-    let mut rates = Vec::new();
+    let (mut rates, mut build_shares) = (Vec::new(), Vec::new());
     for i in 0..=steps {
         let t = Instant::now();
         let ws = sampler.next_batch(batch_n);
         let b = batch::build(ds, &ws, c.images());
+        let built_s = t.elapsed().as_secs_f64();
         (model, _) = train::step(model, &mut optim, &b, c.train.learning_rate, &device);
         if i > 0 {
-            rates.push(batch_n as f64 / t.elapsed().as_secs_f64());
+            let total_s = t.elapsed().as_secs_f64();
+            rates.push(batch_n as f64 / total_s);
+            build_shares.push(built_s / total_s);
         }
     }
-    rates.sort_by(f64::total_cmp);
-    rates[rates.len() / 2]
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    (median(rates), median(build_shares))
 }
 
 pub fn bench_train(
@@ -94,6 +103,7 @@ pub fn bench_train(
     batch_n: usize,
     steps: usize,
     run: Option<usize>,
+    dataset: Option<&Path>,
 ) -> Result<ExitCode> {
     let ds = synthetic(4, 300);
     let windows: Vec<WindowRef> = (0..4)
@@ -124,8 +134,8 @@ pub fn bench_train(
             use training::burn::module::Module;
             Model::new(&c.model, &Device::flex()).num_params()
         };
-        let base = windows_per_s(&c, &ds, &windows, batch_n, 1, steps);
-        let shared = windows_per_s(&c, &ds, &windows, batch_n, c.train.run, steps);
+        let (base, _) = windows_per_s(&c, &ds, &windows, batch_n, 1, steps);
+        let (shared, _) = windows_per_s(&c, &ds, &windows, batch_n, c.train.run, steps);
         println!(
             "{:<22} {:>10} {:>16.1} {:>14.1} {:>10.2}",
             format!(
@@ -140,6 +150,32 @@ pub fn bench_train(
             shared,
             shared / base
         );
+        if let Some(dir) = dataset {
+            let t = Instant::now();
+            let prepared = train::prepare(&c, dir).map_err(BadInput)?;
+            let load_s = t.elapsed().as_secs_f64();
+            let (real, build_share) = windows_per_s(
+                &c,
+                &prepared.dataset,
+                &prepared.split.train,
+                batch_n,
+                c.train.run,
+                steps,
+            );
+            println!(
+                "{:<22} {:>10} {:>16} {:>14.1} {:>10.2}   real data: {} recordings loaded in {load_s:.1} s, batch building {:.0} % of a step",
+                "  on --dataset",
+                "",
+                "",
+                real,
+                real / shared,
+                prepared.recordings.len(),
+                100.0 * build_share
+            );
+        }
+    }
+    if dataset.is_some() {
+        println!("(the --dataset row's ratio is against the synthetic run-N row above it)");
     }
     Ok(ExitCode::SUCCESS)
 }
