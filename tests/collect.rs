@@ -100,6 +100,40 @@ fn collections_are_deterministic_resumable_and_respect_quotas() {
             .count();
         assert!(n <= 1, "{m}: {n} captures with quota 1\n{rows}");
     }
+    // A second pass grows the collection: pass 0 is the one-pass collection's bytes, pass 1
+    // adds recordings named _p1 (for any --jobs), and resuming with more passes keeps both.
+    let (p2, p2j) = (scratch("collect-p2"), scratch("collect-p2j"));
+    assert!(
+        collect(&p2, &["--passes", "2", "--jobs", "2"])
+            .status
+            .success()
+    );
+    assert!(
+        collect(&p2j, &["--passes", "2", "--jobs", "1"])
+            .status
+            .success()
+    );
+    let two = files(&p2);
+    assert!(
+        two == files(&p2j),
+        "passes: the same bytes for --jobs 1 and 2"
+    );
+    let pass0: Vec<_> = two
+        .iter()
+        .filter(|(n, _)| !n.contains("_p1"))
+        .cloned()
+        .collect();
+    assert!(pass0 == fa, "pass 0 is the one-pass collection");
+    assert!(
+        two.iter().any(|(n, _)| n.contains("_p1.safetensors")),
+        "pass 1 recorded something: {:?}",
+        two.iter().map(|(n, _)| n).collect::<Vec<_>>()
+    );
+    assert!(collect(&a, &["--resume", "--passes", "2"]).status.success());
+    assert!(
+        files(&a) == two,
+        "a one-pass collection resumed with --passes 2"
+    );
     let bad = roadtest(&[
         "collect",
         "--towns",

@@ -17,7 +17,7 @@ use super::{BadInput, Context};
 
 #[derive(Args)]
 #[command(
-    after_help = "Examples:\n  roadtest collect --out data/demos\n  roadtest collect --towns town-a --frames 200 --retries 5 --out data/small\n  roadtest collect --out data/demos --resume"
+    after_help = "Examples:\n  roadtest collect --out data/demos\n  roadtest collect --towns town-a --frames 200 --retries 5 --out data/small\n  roadtest collect --out data/demos --resume\n  roadtest collect --out data/seed-scale --passes 5 --resume   # the seed's scale, in resumable pieces"
 )]
 pub struct CollectArgs {
     /// Comma-separated towns (built-in names or .xodr files); default: the training towns.
@@ -44,6 +44,10 @@ pub struct CollectArgs {
     /// Use only the first N spawn points of each town (quick looks).
     #[arg(long)]
     max_spawns: Option<usize>,
+    /// Captures per spawn point, one per pass, each with its own draws and, where the fork
+    /// allows, a maneuver not yet recorded there (1: the paper's generator).
+    #[arg(long, default_value_t = 1)]
+    passes: usize,
     /// Continue a collection in --out (finished recordings are kept).
     #[arg(long)]
     resume: bool,
@@ -59,6 +63,9 @@ pub fn run(ctx: &Context, args: CollectArgs) -> Result<ExitCode> {
     } else {
         args.towns.clone()
     };
+    if !(1..=64).contains(&args.passes) {
+        return Err(BadInput(format!("--passes {}: expected 1..=64", args.passes)).into());
+    }
     if !(1..=100_000).contains(&args.frames) || args.retries == 0 {
         return Err(
             BadInput("--frames must be in 1..=100000 and --retries at least 1".into()).into(),
@@ -89,6 +96,7 @@ pub fn run(ctx: &Context, args: CollectArgs) -> Result<ExitCode> {
         quota: args.quota,
         jobs,
         max_spawns: args.max_spawns,
+        passes: args.passes,
     };
     let mut scenes = Vec::new();
     let mut total = 0u64;
@@ -98,7 +106,8 @@ pub fn run(ctx: &Context, args: CollectArgs) -> Result<ExitCode> {
         total += map
             .spawn_points(&SpawnRules::default())
             .len()
-            .min(args.max_spawns.unwrap_or(usize::MAX)) as u64;
+            .min(args.max_spawns.unwrap_or(usize::MAX)) as u64
+            * args.passes as u64;
         scenes.push((name, Arc::new(Scene::new(map))));
     }
     let bar = ProgressBar::new(total);

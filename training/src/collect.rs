@@ -8,6 +8,13 @@
 //! the result is the same for any number of workers. Each kept capture is written as one
 //! safetensors file plus a one-row CSV, atomically; a spawn point whose row exists is done
 //! (resume).
+//!
+//! `passes` > 1 visits every spawn point again, each pass with its own draws (pass 0 draws
+//! exactly as a one-pass collection, so a collection grows by adding passes) and, where
+//! the fork offers one, a maneuver the spawn point has not yet been recorded with: the
+//! seed's 448 captures from two towns' 118 spawn points need several per spawn point, and
+//! other maneuvers add turns rather than repeats. Pass p's recordings are named
+//! `TOWN_SPAWN_pP`; quotas count every pass.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -38,6 +45,8 @@ pub struct CollectConfig {
     pub jobs: usize,
     /// Use only the first this many spawn points of each town (smoke tests, quick looks).
     pub max_spawns: Option<usize>,
+    /// Captures sought per spawn point, one per pass (1: the paper's generator).
+    pub passes: usize,
 }
 
 /// What happened at one spawn point.
@@ -47,6 +56,8 @@ pub struct SpawnOutcome {
     pub town: String,
     /// The spawn point.
     pub spawn_index: usize,
+    /// The pass (0 first).
+    pub pass: usize,
     /// Maneuvers its next fork offers.
     pub feasible: Vec<Maneuver>,
     /// The kept capture's manifest row, if any.
@@ -55,8 +66,12 @@ pub struct SpawnOutcome {
     pub attempts: usize,
 }
 
-fn attempt_seed(seed: u64, town: &str, spawn: usize, attempt: usize) -> u64 {
-    let key = format!("{seed}|{town}|{spawn}|{attempt}");
+fn attempt_seed(seed: u64, town: &str, spawn: usize, pass: usize, attempt: usize) -> u64 {
+    // Pass 0 keeps the one-pass key, so its captures are those of a one-pass collection.
+    let key = match pass {
+        0 => format!("{seed}|{town}|{spawn}|{attempt}"),
+        p => format!("{seed}|{town}|{spawn}|p{p}|{attempt}"),
+    };
     bench_core::seed::fnv1a(key.as_bytes())
 }
 
@@ -75,6 +90,7 @@ fn try_spawn(
     scene: &Arc<Scene>,
     town: &str,
     spawn: &SpawnPoint,
+    pass: usize,
     cfg: &CollectConfig,
     excluded: &[Maneuver],
 ) -> (Option<Capture>, usize) {
@@ -86,7 +102,8 @@ fn try_spawn(
         return (None, 0);
     }
     for attempt in 0..cfg.retries {
-        let mut rng = ChaCha8Rng::seed_from_u64(attempt_seed(cfg.seed, town, spawn.index, attempt));
+        let mut rng =
+            ChaCha8Rng::seed_from_u64(attempt_seed(cfg.seed, town, spawn.index, pass, attempt));
         let planned = choices[rng.random_range(0..choices.len())];
         let start = StartPerturbation::draw(&mut rng);
         let Ok(c) = roll_out(scene, spawn, planned, &start, &cfg.capture, rng.random()) else {
@@ -99,13 +116,32 @@ fn try_spawn(
     (None, cfg.retries)
 }
 
-/// Run the generator over one town, writing into `out`. `on_spawn` sees every settled
-/// spawn point (for progress).
+/// Run the generator over one town, writing into `out`: `cfg.passes` passes over its
+/// spawn points. `on_spawn` sees every settled spawn point of every pass (for progress).
 pub fn collect_town(
     scene: &Arc<Scene>,
     town: &str,
     out: &Path,
     cfg: &CollectConfig,
+    on_spawn: &(dyn Fn(&SpawnOutcome) + Sync),
+) -> Result<Vec<SpawnOutcome>, String> {
+    let mut all: Vec<SpawnOutcome> = Vec::new();
+    for pass in 0..cfg.passes.max(1) {
+        let outcomes = collect_pass(scene, town, out, cfg, pass, &all, on_spawn)?;
+        all.extend(outcomes);
+    }
+    Ok(all)
+}
+
+/// One pass over the town's spawn points; `before` are the earlier passes' outcomes
+/// (their maneuvers are avoided where the fork allows, and their captures fill quotas).
+fn collect_pass(
+    scene: &Arc<Scene>,
+    town: &str,
+    out: &Path,
+    cfg: &CollectConfig,
+    pass: usize,
+    before: &[SpawnOutcome],
     on_spawn: &(dyn Fn(&SpawnOutcome) + Sync),
 ) -> Result<Vec<SpawnOutcome>, String> {
     let mut spawns = scene.map.spawn_points(&SpawnRules::default());
@@ -115,21 +151,22 @@ pub fn collect_town(
     // truncated or corrupt file is removed and collected again).
     for sp in &spawns {
         let row =
-            dataset::read_row(out, town, sp.index)?.filter(
-                |row| match crate::batch::load_recording(out, row) {
+            dataset::read_row(out, &dataset::recording_name(town, sp.index, pass))?.filter(|row| {
+                match crate::batch::load_recording(out, row) {
                     Ok(_) => true,
                     Err(_) => {
                         dataset::remove_recording(out, &row.recording);
                         false
                     }
-                },
-            );
+                }
+            });
         if let Some(row) = row {
             outcomes.insert(
                 sp.index,
                 SpawnOutcome {
                     town: town.into(),
                     spawn_index: sp.index,
+                    pass,
                     feasible: feasible(scene, sp),
                     row: Some(row),
                     attempts: 0,
@@ -137,7 +174,19 @@ pub fn collect_town(
             );
         }
     }
+    // A maneuver this spawn point already has from an earlier pass is left out while the
+    // fork offers another.
     let mut excluded: BTreeMap<usize, Vec<Maneuver>> = BTreeMap::new();
+    for sp in &spawns {
+        let had: Vec<Maneuver> = before
+            .iter()
+            .filter(|o| o.spawn_index == sp.index)
+            .filter_map(|o| o.row.as_ref().map(|r| r.verified))
+            .collect();
+        if feasible(scene, sp).iter().any(|m| !had.contains(m)) && !had.is_empty() {
+            excluded.insert(sp.index, had);
+        }
+    }
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(cfg.jobs.max(1))
         .build()
@@ -158,11 +207,12 @@ pub fn collect_town(
                     .with_max_len(1)
                     .map(|sp| {
                         let ex = excluded.get(&sp.index).cloned().unwrap_or_default();
-                        let (capture, attempts) = try_spawn(scene, town, sp, cfg, &ex);
+                        let (capture, attempts) = try_spawn(scene, town, sp, pass, cfg, &ex);
                         match capture {
                             Some(c) => {
                                 let row = dataset::ManifestRow::of(
                                     town,
+                                    pass,
                                     &c,
                                     &feasible(scene, sp),
                                     attempts,
@@ -181,6 +231,7 @@ pub fn collect_town(
             let accept = row.as_ref().is_some_and(|r| {
                 let used = outcomes
                     .values()
+                    .chain(before)
                     .filter(|o| o.row.as_ref().is_some_and(|x| x.verified == r.verified))
                     .count();
                 cfg.quota.is_none_or(|q| used < q)
@@ -197,6 +248,7 @@ pub fn collect_town(
             let o = SpawnOutcome {
                 town: town.into(),
                 spawn_index: index,
+                pass,
                 feasible: feasible(scene, sp),
                 row: if accept { row } else { None },
                 attempts,

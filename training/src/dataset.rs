@@ -131,13 +131,19 @@ pub fn directions(actions: &[f32]) -> Vec<Direction> {
 
 impl ManifestRow {
     /// The row of capture `c`.
-    pub fn of(town: &str, c: &Capture, feasible: &[Maneuver], attempts: usize) -> Self {
+    pub fn of(
+        town: &str,
+        pass: usize,
+        c: &Capture,
+        feasible: &[Maneuver],
+        attempts: usize,
+    ) -> Self {
         let mut counts = [0usize; 3];
         for w in windows(&directions(&c.actions)) {
             counts[w.direction as usize] += 1;
         }
         Self {
-            recording: format!("{town}_{:04}", c.spawn_index),
+            recording: recording_name(town, c.spawn_index, pass),
             town: town.to_string(),
             spawn_index: c.spawn_index,
             feasible: feasible.to_vec(),
@@ -315,8 +321,18 @@ pub fn remove_recording(out: &Path, recording: &str) {
 }
 
 /// The row of a finished recording, if it exists.
-pub fn read_row(out: &Path, town: &str, spawn_index: usize) -> Result<Option<ManifestRow>, String> {
-    let path = recording_path(out, &format!("{town}_{spawn_index:04}"), "csv");
+/// The recording of `town`'s spawn point `spawn_index` in collection pass `pass`:
+/// `town-a_0012`, then `town-a_0012_p1`, ...
+pub fn recording_name(town: &str, spawn_index: usize, pass: usize) -> String {
+    match pass {
+        0 => format!("{town}_{spawn_index:04}"),
+        p => format!("{town}_{spawn_index:04}_p{p}"),
+    }
+}
+
+/// The row of recording `recording`, if it was committed.
+pub fn read_row(out: &Path, recording: &str) -> Result<Option<ManifestRow>, String> {
+    let path = recording_path(out, recording, "csv");
     let Ok(text) = std::fs::read_to_string(&path) else {
         return Ok(None);
     };

@@ -27,6 +27,17 @@ pub struct Split {
 }
 
 /// FNV-1a spread by SplitMix64: the held-out cut compares whole values.
+/// A recording's route: its name without a collection pass suffix (`town-a_0012_p2` ->
+/// `town-a_0012`).
+fn route_of(recording: &str) -> &str {
+    match recording.rsplit_once("_p") {
+        Some((route, pass)) if !pass.is_empty() && pass.bytes().all(|b| b.is_ascii_digit()) => {
+            route
+        }
+        _ => recording,
+    }
+}
+
 fn name_hash(name: &str) -> u64 {
     bench_core::seed::splitmix(bench_core::seed::fnv1a(name.as_bytes()))
 }
@@ -76,7 +87,8 @@ pub fn held_out_route_split(
     let mut s = Split::default();
     let cut = (val_share.clamp(0.0, 1.0) * u64::MAX as f64) as u64;
     for &r in recordings {
-        let target = if name_hash(&rows[r].recording) < cut {
+        // All passes at one spawn point drive from the same place: they validate together.
+        let target = if name_hash(route_of(&rows[r].recording)) < cut {
             &mut s.val
         } else {
             &mut s.train
@@ -174,5 +186,13 @@ mod tests {
             "about a quarter: {}",
             val_recs.len()
         );
+    }
+
+    #[test]
+    fn passes_of_one_spawn_point_share_a_route() {
+        assert_eq!(route_of("town-a_0012_p2"), "town-a_0012");
+        assert_eq!(route_of("town-a_0012"), "town-a_0012");
+        assert_eq!(route_of("my_port_0003"), "my_port_0003");
+        assert_eq!(route_of("my_port_0003_p1"), "my_port_0003");
     }
 }
