@@ -10,8 +10,8 @@
 //! (resume).
 //!
 //! `passes` > 1 visits every spawn point again, each pass with its own draws (pass 0 draws
-//! exactly as a one-pass collection, so a collection grows by adding passes) and, where
-//! the fork offers one, a maneuver the spawn point has not yet been recorded with: the
+//! exactly as a one-pass collection, so a collection grows by adding passes), its first
+//! attempts preferring a maneuver the spawn point has not yet been recorded with: the
 //! seed's 448 captures from two towns' 118 spawn points need several per spawn point, and
 //! other maneuvers add turns rather than repeats. Pass p's recordings are named
 //! `TOWN_SPAWN_pP`; quotas count every pass.
@@ -84,8 +84,11 @@ pub fn feasible(scene: &Scene, spawn: &SpawnPoint) -> Vec<Maneuver> {
         .unwrap_or_else(|| vec![Maneuver::Straight])
 }
 
-/// Attempts at one spawn point with `excluded` maneuvers left out; the first verified,
-/// clean capture and how many attempts it took.
+/// Attempts at one spawn point with `excluded` maneuvers left out (their quota is full);
+/// the first verified, clean capture and how many attempts it took. The first
+/// [`PREFER_ATTEMPTS`] attempts draw only from maneuvers not in `had` (recorded here in an
+/// earlier pass) when there are such; the rest from all that remain, so a rare maneuver
+/// (a straight that the next junction turns) costs a few attempts, not all of them.
 fn try_spawn(
     scene: &Arc<Scene>,
     town: &str,
@@ -93,6 +96,7 @@ fn try_spawn(
     pass: usize,
     cfg: &CollectConfig,
     excluded: &[Maneuver],
+    had: &[Maneuver],
 ) -> (Option<Capture>, usize) {
     let choices: Vec<Maneuver> = feasible(scene, spawn)
         .into_iter()
@@ -101,10 +105,20 @@ fn try_spawn(
     if choices.is_empty() {
         return (None, 0);
     }
+    let new: Vec<Maneuver> = choices
+        .iter()
+        .copied()
+        .filter(|m| !had.contains(m))
+        .collect();
     for attempt in 0..cfg.retries {
         let mut rng =
             ChaCha8Rng::seed_from_u64(attempt_seed(cfg.seed, town, spawn.index, pass, attempt));
-        let planned = choices[rng.random_range(0..choices.len())];
+        let pool = if attempt < PREFER_ATTEMPTS && !new.is_empty() {
+            &new
+        } else {
+            &choices
+        };
+        let planned = pool[rng.random_range(0..pool.len())];
         let start = StartPerturbation::draw(&mut rng);
         let Ok(c) = roll_out(scene, spawn, planned, &start, &cfg.capture, rng.random()) else {
             continue;
@@ -115,6 +129,9 @@ fn try_spawn(
     }
     (None, cfg.retries)
 }
+
+/// Attempts that prefer a maneuver a spawn point has not been recorded with.
+pub const PREFER_ATTEMPTS: usize = 3;
 
 /// Run the generator over one town, writing into `out`: `cfg.passes` passes over its
 /// spawn points. `on_spawn` sees every settled spawn point of every pass (for progress).
@@ -174,19 +191,19 @@ fn collect_pass(
             );
         }
     }
-    // A maneuver this spawn point already has from an earlier pass is left out while the
-    // fork offers another.
+    // The maneuvers each spawn point has from earlier passes: preferred against.
+    let had: BTreeMap<usize, Vec<Maneuver>> = spawns
+        .iter()
+        .map(|sp| {
+            let ms = before
+                .iter()
+                .filter(|o| o.spawn_index == sp.index)
+                .filter_map(|o| o.row.as_ref().map(|r| r.verified))
+                .collect();
+            (sp.index, ms)
+        })
+        .collect();
     let mut excluded: BTreeMap<usize, Vec<Maneuver>> = BTreeMap::new();
-    for sp in &spawns {
-        let had: Vec<Maneuver> = before
-            .iter()
-            .filter(|o| o.spawn_index == sp.index)
-            .filter_map(|o| o.row.as_ref().map(|r| r.verified))
-            .collect();
-        if feasible(scene, sp).iter().any(|m| !had.contains(m)) && !had.is_empty() {
-            excluded.insert(sp.index, had);
-        }
-    }
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(cfg.jobs.max(1))
         .build()
@@ -207,7 +224,8 @@ fn collect_pass(
                     .with_max_len(1)
                     .map(|sp| {
                         let ex = excluded.get(&sp.index).cloned().unwrap_or_default();
-                        let (capture, attempts) = try_spawn(scene, town, sp, pass, cfg, &ex);
+                        let had = had.get(&sp.index).map_or(&[][..], Vec::as_slice);
+                        let (capture, attempts) = try_spawn(scene, town, sp, pass, cfg, &ex, had);
                         match capture {
                             Some(c) => {
                                 let row = dataset::ManifestRow::of(
