@@ -7,7 +7,7 @@ use std::time::Instant;
 
 use anyhow::Result;
 use bench_core::episode::env::{Env, EnvConfig, EpisodeStart};
-use bench_core::episode::policy::Observation;
+use bench_core::episode::policy::{Inputs, Observation};
 use bench_core::world::map::RoutePath;
 use bench_core::world::routes::route_set;
 use bench_core::world::scene::Scene;
@@ -15,6 +15,35 @@ use bench_core::world::sim::VehicleSpec;
 
 use super::towns::resolve_map;
 use super::{BadInput, Context};
+
+/// An environment at the start of the first `length_m` route of `map` (a built-in town
+/// or an OpenDRIVE file), at `speed_mps`, observing `inputs` with `history_k` frames.
+pub fn env_on_route(
+    ctx: &Context,
+    map: &str,
+    length_m: f64,
+    speed_mps: f64,
+    inputs: Inputs,
+    history_k: usize,
+) -> Result<Env> {
+    let scene = Arc::new(Scene::new(resolve_map(ctx, map)?));
+    scene.ground();
+    let case = route_set(&scene.map, 1, length_m)
+        .pop()
+        .ok_or_else(|| BadInput(format!("{map}: no {length_m} m route")))?;
+    let start = EpisodeStart {
+        route: Arc::new(RoutePath::new(&scene.map, &case.route)),
+        pose: case.spawn.pose,
+        speed_mps,
+        seed: 0,
+    };
+    let config = EnvConfig {
+        inputs,
+        history_k,
+        ..EnvConfig::default()
+    };
+    Ok(Env::new(scene, config, &start))
+}
 
 pub fn bench_eval(
     ctx: &Context,
@@ -26,23 +55,8 @@ pub fn bench_eval(
     let loaded = policies::load(policy, &VehicleSpec::default(), engine)
         .map_err(|e| BadInput(e.to_string()))?;
     let mut p = (loaded.factory)().map_err(BadInput)?;
-    let scene = Arc::new(Scene::new(resolve_map(ctx, map)?));
-    scene.ground();
-    let case = route_set(&scene.map, 1, 600.0)
-        .pop()
-        .ok_or_else(|| BadInput(format!("{map}: no 600 m route")))?;
-    let start = EpisodeStart {
-        route: Arc::new(RoutePath::new(&scene.map, &case.route)),
-        pose: case.spawn.pose,
-        speed_mps: 8.0,
-        seed: 0,
-    };
-    let config = EnvConfig {
-        inputs: p.inputs(),
-        history_k: p.history_k(),
-        ..EnvConfig::default()
-    };
-    let mut env = Env::new(scene.clone(), config, &start);
+    let mut env = env_on_route(ctx, map, 600.0, 8.0, p.inputs(), p.history_k())?;
+    let scene = env.scene().clone();
     // Warm up (first calls allocate), then the loop, keeping every observation.
     for _ in 0..5 {
         p.act(&[env.observation()])?;

@@ -8,23 +8,17 @@
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::Result;
 use bench_core::contract::{self, Input};
-use bench_core::episode::env::{Env, EnvConfig, EpisodeStart};
 use bench_core::episode::expert::{Expert, ExpertConfig};
 use bench_core::episode::policy::{Inputs, Observation, Policy};
-use bench_core::world::map::RoutePath;
-use bench_core::world::routes::route_set;
-use bench_core::world::scene::Scene;
 use bench_core::world::sim::VehicleSpec;
 use clap::{Args, Subcommand};
 use policies::npy;
 use policies::onnx::{self, EngineKind, Manifest, OnnxPolicy};
 
-use super::towns::resolve_map;
 use super::{BadInput, Context};
 
 #[derive(Subcommand)]
@@ -137,7 +131,7 @@ fn print_contract(m: &Manifest, feeds: &[Input]) {
         contract::DTYPE
     );
     for &f in feeds {
-        let onnx_name = m.inputs.get(f.name()).map_or(f.name(), String::as_str);
+        let onnx_name = m.onnx_name(f);
         let dims: Vec<String> = f.dims(m.history_k).iter().map(|d| d.to_string()).collect();
         println!(
             "  {:<12} <- contract `{}` [B, {}]",
@@ -176,23 +170,7 @@ fn observations(
     k: usize,
     n: usize,
 ) -> Result<Vec<Observation>> {
-    let scene = Arc::new(Scene::new(resolve_map(ctx, town)?));
-    scene.ground();
-    let case = route_set(&scene.map, 1, 400.0)
-        .pop()
-        .ok_or_else(|| BadInput(format!("{town}: no 400 m route")))?;
-    let start = EpisodeStart {
-        route: Arc::new(RoutePath::new(&scene.map, &case.route)),
-        pose: case.spawn.pose,
-        speed_mps: 6.0,
-        seed: 0,
-    };
-    let config = EnvConfig {
-        inputs,
-        history_k: k,
-        ..EnvConfig::default()
-    };
-    let mut env = Env::new(scene.clone(), config, &start);
+    let mut env = super::bench_eval::env_on_route(ctx, town, 400.0, 6.0, inputs, k)?;
     let mut expert = Expert::new(ExpertConfig::default(), &VehicleSpec::default());
     let mut kept = Vec::with_capacity(n);
     for step in 0..10 * n {
@@ -250,16 +228,15 @@ fn check(ctx: &Context, args: &CheckArgs) -> Result<ExitCode> {
     for e in &mut engines {
         let mut these = Vec::with_capacity(obs.len());
         for o in &obs {
-            let values: Vec<&[f32]> = feeds.iter().map(|&f| o.input(f)).collect();
-            match e.policy.act_on(&values) {
-                Ok(a) => these.push([a.throttle, a.brake, a.steer]),
+            match e.policy.act(&[o]) {
+                Ok(a) => these.push([a[0].throttle, a[0].brake, a[0].steer]),
                 Err(err) => {
                     fails.push(format!("{}: on a real observation: {err}", e.kind.as_str()));
                     break;
                 }
             }
         }
-        let ms = latency_ms(&mut e.policy, &feeds, &obs, args.calls.max(1));
+        let ms = latency_ms(&mut e.policy, &obs, args.calls.max(1));
         let first = these.first().map_or("failed".into(), |a| {
             format!("{:.4}, {:.4}, {:+.4}", a[0], a[1], a[2])
         });
@@ -349,18 +326,12 @@ fn check(ctx: &Context, args: &CheckArgs) -> Result<ExitCode> {
 
 /// Median and 90th-percentile ms per call at batch 1, cycling through `obs` after a
 /// warm-up (first calls allocate).
-fn latency_ms(
-    p: &mut OnnxPolicy,
-    feeds: &[Input],
-    obs: &[Observation],
-    calls: usize,
-) -> (f64, f64) {
+fn latency_ms(p: &mut OnnxPolicy, obs: &[Observation], calls: usize) -> (f64, f64) {
     let mut times = Vec::with_capacity(calls);
     for i in 0..calls + 3 {
         let o = &obs[i % obs.len()];
-        let values: Vec<&[f32]> = feeds.iter().map(|&f| o.input(f)).collect();
         let t = Instant::now();
-        let _ = std::hint::black_box(p.act_on(&values));
+        let _ = std::hint::black_box(p.act(&[o]));
         if i >= 3 {
             times.push(t.elapsed().as_secs_f64() * 1e3);
         }
@@ -387,17 +358,9 @@ fn bind_cases(m: &Manifest, feeds: &[Input], given: &[String], expect: &str) -> 
             .ok_or_else(|| bad(format!("--case {spec}: expected NAME=FILE.npy")))?;
         let ix = feeds
             .iter()
-            .position(|f| m.inputs.get(f.name()).is_some_and(|n| n == name) || f.name() == name)
+            .position(|&f| m.onnx_name(f) == name || f.name() == name)
             .ok_or_else(|| {
-                let names: Vec<String> = feeds
-                    .iter()
-                    .map(|f| {
-                        m.inputs
-                            .get(f.name())
-                            .cloned()
-                            .unwrap_or_else(|| f.name().into())
-                    })
-                    .collect();
+                let names: Vec<&str> = feeds.iter().map(|&f| m.onnx_name(f)).collect();
                 bad(format!(
                     "--case {name}=...: the model has no input {name:?} (its inputs: {})",
                     names.join(", ")
@@ -414,7 +377,7 @@ fn bind_cases(m: &Manifest, feeds: &[Input], given: &[String], expect: &str) -> 
         let Some((file, a)) = a else {
             return Err(bad(format!(
                 "no --case for model input {:?} (contract `{}`)",
-                m.inputs.get(f.name()).map_or(f.name(), String::as_str),
+                m.onnx_name(*f),
                 f.name()
             )));
         };
@@ -483,7 +446,7 @@ fn save_inputs(dir: &Path, m: &Manifest, feeds: &[Input], obs: &[Observation]) -
             .iter()
             .flat_map(|o| o.input(f).iter().copied())
             .collect();
-        let name = m.inputs.get(f.name()).map_or(f.name(), String::as_str);
+        let name = m.onnx_name(f);
         let path = dir.join(format!("{name}.npy"));
         bench_core::fsutil::write(&path, &npy::to_bytes(&npy::Array { shape, data }))?;
         println!("wrote {}", path.display());

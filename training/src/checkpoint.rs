@@ -16,7 +16,7 @@ use crate::model::Model;
 use crate::train::{self, HistoryRow, TrainConfig};
 
 /// What the loop carries from step to step besides the weights and the optimiser.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct LoopState {
     /// Steps done.
     pub step: usize,

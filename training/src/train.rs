@@ -402,14 +402,7 @@ pub fn train(
         None => (
             Model::new(&c.model, device),
             AdamConfig::new().init(),
-            crate::checkpoint::LoopState {
-                step: 0,
-                train_seconds: 0.0,
-                windows_done: 0,
-                loss_sum: 0.0,
-                loss_n: 0,
-                history: Vec::new(),
-            },
+            crate::checkpoint::LoopState::default(),
         ),
     };
     let mut sampler = Sampler::new(&p.split.train, c.train.run, c.train.seed);

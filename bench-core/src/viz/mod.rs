@@ -160,7 +160,7 @@ pub fn draw_map(map: &RoadMap, overlay: &Overlay, max_px: u32) -> Result<Vec<u8>
         );
     }
     let dot = (0.9 * scale).max(2.5) as f32;
-    let label_px = (9.0 + 2.0 * (0.35 * scale).round().clamp(1.0, 3.0)) as f64;
+    let label_px = 9.0 + 2.0 * (0.35 * scale).round().clamp(1.0, 3.0);
     let mut labels = header(&mut pix, overlay, k);
     labels.extend(scale_bar(&mut pix, scale, k));
     for sp in overlay.spawn_points {

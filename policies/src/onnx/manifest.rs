@@ -148,6 +148,13 @@ impl Manifest {
         })
     }
 
+    /// The ONNX input name that carries contract input `input`.
+    pub fn onnx_name(&self, input: Input) -> &str {
+        self.inputs
+            .get(input.name())
+            .map_or(input.name(), String::as_str)
+    }
+
     /// The contract input an ONNX input name carries.
     pub fn contract_input_for(&self, onnx_name: &str) -> Option<Input> {
         self.inputs
