@@ -125,3 +125,68 @@ fn a_case_of_the_wrong_shape_is_exit_2_naming_the_file() {
         "{err}"
     );
 }
+
+#[test]
+fn policy_split_writes_the_split_form_declares_it_and_evaluate_runs_it() {
+    let dir = scratch("policy-split");
+    let bundled = Path::new(env!("CARGO_MANIFEST_DIR")).join("policies/bundled-v1");
+    std::fs::copy(bundled.join("policy.onnx"), dir.join("policy.onnx")).unwrap();
+    // The manifest as the exporter of its day wrote it, without [split].
+    let text = std::fs::read_to_string(bundled.join("policy.toml")).unwrap();
+    let head = &text[..text
+        .find("\n# Written by `roadtest policy split`")
+        .unwrap_or(text.len())];
+    assert!(!head.contains("[split]"));
+    let manifest = dir.join("policy.toml");
+    std::fs::write(&manifest, head).unwrap();
+    let o = roadtest(&[
+        "policy",
+        "split",
+        manifest.to_str().unwrap(),
+        "--steps",
+        "30",
+    ]);
+    assert!(o.status.success(), "{}\n{}", stdout(&o), stderr(&o));
+    assert!(stdout(&o).contains(": equal"), "{}", stdout(&o));
+    assert!(dir.join("encoder.onnx").is_file() && dir.join("head.onnx").is_file());
+    let declared = std::fs::read_to_string(&manifest).unwrap();
+    assert!(
+        declared.contains("[split]\nencoder = \"encoder.onnx\""),
+        "{declared}"
+    );
+
+    let run = dir.join("run");
+    let o = roadtest(&[
+        "evaluate",
+        "--protocol",
+        "tests/data/mini-routes.toml",
+        "--policy",
+        manifest.to_str().unwrap(),
+        "--engine",
+        "tract",
+        "--out",
+        run.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let toml = std::fs::read_to_string(run.join("run.toml")).unwrap();
+    assert!(toml.contains("engine = \"tract/split\""), "{toml}");
+}
+
+#[test]
+fn a_model_roadtest_did_not_export_cannot_be_split_exit_2() {
+    let dir = scratch("policy-split-foreign");
+    std::fs::copy(examples().join("tiny.onnx"), dir.join("tiny.onnx")).unwrap();
+    let manifest = dir.join("policy.toml");
+    std::fs::write(
+        &manifest,
+        "[policy]\nname = \"tiny\"\nmodel = \"tiny.onnx\"\ncontract = \"roadtest.obs.v2\"\n",
+    )
+    .unwrap();
+    let o = roadtest(&["policy", "split", manifest.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("tiny.onnx") && stderr(&o).contains("only those can be split"),
+        "{}",
+        stderr(&o)
+    );
+}

@@ -64,8 +64,11 @@ fn a_tiny_model_trains_exports_with_parity_and_drives_an_episode() {
     let lines: Vec<&str> = metrics.lines().collect();
     assert_eq!(lines[0], training::train::HISTORY_COLUMNS);
     assert_eq!(lines.len(), 3, "evaluated at steps 2 and 4: {metrics}");
+    assert!(text.contains("split form"), "{text}");
     for f in [
         "policy.onnx",
+        "encoder.onnx",
+        "head.onnx",
         "policy.toml",
         "model_card.md",
         "offline.csv",
@@ -97,6 +100,11 @@ fn a_tiny_model_trains_exports_with_parity_and_drives_an_episode() {
     let episodes = std::fs::read_to_string(run.join("episodes.csv")).unwrap();
     assert!(episodes.lines().count() > 1, "{episodes}");
     assert!(!episodes.contains("policy-failure"), "{episodes}");
+    let toml = std::fs::read_to_string(run.join("run.toml")).unwrap();
+    assert!(
+        toml.contains("engine = \"tract/split\""),
+        "the split form runs: {toml}"
+    );
 
     // The same config and data give the same weights: the exported files are equal.
     let again = scratch("train-out-again");

@@ -38,6 +38,11 @@ pub const BUNDLED_FILES: &bench_core::fsutil::Embedded = &[
         include_bytes!("../bundled/model_card.md"),
     ),
     (
+        "bundled/encoder.onnx",
+        include_bytes!("../bundled/encoder.onnx"),
+    ),
+    ("bundled/head.onnx", include_bytes!("../bundled/head.onnx")),
+    (
         "bundled-v1/policy.toml",
         include_bytes!("../bundled-v1/policy.toml"),
     ),
@@ -48,6 +53,14 @@ pub const BUNDLED_FILES: &bench_core::fsutil::Embedded = &[
     (
         "bundled-v1/model_card.md",
         include_bytes!("../bundled-v1/model_card.md"),
+    ),
+    (
+        "bundled-v1/encoder.onnx",
+        include_bytes!("../bundled-v1/encoder.onnx"),
+    ),
+    (
+        "bundled-v1/head.onnx",
+        include_bytes!("../bundled-v1/head.onnx"),
     ),
 ];
 
@@ -95,11 +108,22 @@ pub struct LoadedPolicy {
     pub factory: Factory,
 }
 
-/// Load `spec`: `expert`, an `.onnx` file or a `policy.toml` manifest, to run on `engine`.
+/// Load `spec`: `expert`, an `.onnx` file or a `policy.toml` manifest, to run on `engine`
+/// (in its split form when the manifest declares one).
 pub fn load(
     spec: &str,
     vehicle: &VehicleSpec,
     engine: onnx::EngineChoice,
+) -> Result<LoadedPolicy, LoadError> {
+    load_with(spec, vehicle, engine, onnx::Graphs::Auto)
+}
+
+/// [`load`], choosing which form of the policy runs.
+pub fn load_with(
+    spec: &str,
+    vehicle: &VehicleSpec,
+    engine: onnx::EngineChoice,
+    graphs: onnx::Graphs,
 ) -> Result<LoadedPolicy, LoadError> {
     if spec == "expert" {
         let vehicle = vehicle.clone();
@@ -142,17 +166,28 @@ pub fn load(
     if let Some(src) = &manifest.source {
         hashed.extend(std::fs::read(src).unwrap_or_default());
     }
+    if let Some(split) = manifest
+        .split
+        .as_ref()
+        .filter(|_| graphs == onnx::Graphs::Auto)
+    {
+        for f in [&split.encoder, &split.head] {
+            hashed.extend(std::fs::read(f).map_err(|e| {
+                invalid(format!("cannot read the split graph {}: {e}", f.display()))
+            })?);
+        }
+    }
     let sha256 = sha256_hex(&hashed);
     let name = manifest.name.clone();
-    let (kind, factory) =
-        onnx::open(Arc::new(manifest), engine).map_err(|m| LoadError::Invalid {
+    let (engine, factory) =
+        onnx::open(Arc::new(manifest), engine, graphs).map_err(|m| LoadError::Invalid {
             path: String::new(),
             message: m,
         })?;
     Ok(LoadedPolicy {
         name,
         sha256,
-        engine: kind.as_str().to_string(),
+        engine,
         factory,
     })
 }

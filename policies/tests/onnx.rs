@@ -64,6 +64,7 @@ fn observation(right_m: f32, speed_mps: f32) -> Observation {
             route: Arc::new(RoutePath::new(&map, &route)),
             route_s_m: 0.0,
         },
+        frames: Default::default(),
     }
 }
 

@@ -59,7 +59,7 @@ pub enum BenchCommand {
     /// The main job as users run it (evaluate in a child process) per --jobs: wall time,
     /// steps/s and peak memory, against the first --jobs value.
     #[command(
-        after_help = "Examples:\n  roadtest bench protocol\n  roadtest bench protocol --jobs 1,2 --shard 0/4\n  roadtest bench protocol --protocol in-distribution --policy bundled --engine onnxruntime"
+        after_help = "Examples:\n  roadtest bench protocol\n  roadtest bench protocol --jobs 1,2 --shard 0/4\n  roadtest bench protocol --jobs 2 --with-single-graph\n  roadtest bench protocol --protocol in-distribution --policy bundled --engine onnxruntime"
     )]
     Protocol {
         #[arg(long, default_value = "recovery")]
@@ -75,6 +75,10 @@ pub enum BenchCommand {
         /// Run one shard only (a quicker look), as evaluate's --shard i/N.
         #[arg(long)]
         shard: Option<String>,
+        /// Measure the policy's single graph first (evaluate --single-graph), the baseline
+        /// for its split form.
+        #[arg(long)]
+        with_single_graph: bool,
     },
     /// Training windows/s of the committed configurations (synthetic data, no dataset needed).
     #[command(
@@ -113,12 +117,14 @@ pub fn run(ctx: &Context, cmd: BenchCommand) -> Result<ExitCode> {
             engine,
             jobs,
             shard,
+            with_single_graph,
         } => super::bench_protocol::bench_protocol(
             &protocol,
             &policy,
             &engine,
             &jobs,
             shard.as_deref(),
+            with_single_graph,
         ),
         BenchCommand::Sim { map, steps, rounds } => {
             super::bench_sim::bench_sim(ctx, &map, steps, rounds)

@@ -79,6 +79,27 @@ pub fn bench_eval(
         std::hint::black_box(p.act(&[o])?);
     }
     let infer_s = t.elapsed().as_secs_f64();
+    // A split policy's single graph on the same observations, for comparison.
+    let single_s = if loaded.engine.ends_with("/split") {
+        let single = policies::load_with(
+            policy,
+            &VehicleSpec::default(),
+            engine,
+            policies::onnx::Graphs::Single,
+        )
+        .map_err(|e| BadInput(e.to_string()))?;
+        let mut p = (single.factory)().map_err(BadInput)?;
+        for o in seen.iter().take(5) {
+            p.act(&[o])?;
+        }
+        let t = Instant::now();
+        for o in &seen {
+            std::hint::black_box(p.act(&[o])?);
+        }
+        Some(t.elapsed().as_secs_f64())
+    } else {
+        None
+    };
     let n = steps as f64;
     println!(
         "bench eval: policy {} ({}), {} steps on {}, one thread, batch 1",
@@ -101,6 +122,9 @@ pub fn bench_eval(
     row("full loop: sensors + policy + physics", loop_s);
     row("  of which the policy call", act_in_loop_s);
     row("  of which the environment", loop_s - act_in_loop_s);
+    if let Some(single_s) = single_s {
+        row("pure inference, single graph", single_s);
+    }
     println!(
         "overhead ratio (full loop / pure inference): {:.2}",
         loop_s / infer_s

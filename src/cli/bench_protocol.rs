@@ -100,6 +100,7 @@ pub fn bench_protocol(
     engine: &str,
     jobs: &[usize],
     shard: Option<&str>,
+    with_single_graph: bool,
 ) -> Result<ExitCode> {
     if jobs.is_empty() || jobs.contains(&0) {
         return Err(BadInput("--jobs: a comma-separated list of positive counts".into()).into());
@@ -118,10 +119,22 @@ pub fn bench_protocol(
         args.extend(["--shard".to_string(), s.to_string()]);
     }
     let dir = std::env::temp_dir().join(format!("roadtest-bench-protocol-{}", std::process::id()));
+    // The single graph first (the baseline), then the policy as evaluate runs it.
+    let forms: &[&str] = if with_single_graph {
+        &["single", "as run"]
+    } else {
+        &["as run"]
+    };
     let mut rows = Vec::new();
-    for &j in jobs {
-        eprintln!("bench protocol: evaluate --jobs {j} ...");
-        rows.push(run_once(&args, j, &dir.join(format!("jobs-{j}")))?);
+    for &form in forms {
+        let mut these = args.clone();
+        if form == "single" {
+            these.push("--single-graph".into());
+        }
+        for &j in jobs {
+            eprintln!("bench protocol: evaluate --jobs {j} ({form}) ...");
+            rows.push((form, run_once(&these, j, &dir.join(format!("jobs-{j}")))?));
+        }
     }
     let _ = std::fs::remove_dir_all(&dir);
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
@@ -130,18 +143,19 @@ pub fn bench_protocol(
         shard.map_or(String::new(), |s| format!(" --shard {s}"))
     );
     println!(
-        "{:>5} {:>10} {:>10} {:>12} {:>10} {:>14} {:>12}",
-        "jobs", "episodes", "wall s", "steps/s", "x first", "peak RSS MB", "RSS x first"
+        "{:>8} {:>5} {:>10} {:>10} {:>12} {:>10} {:>14} {:>12}",
+        "graphs", "jobs", "episodes", "wall s", "steps/s", "x first", "peak RSS MB", "RSS x first"
     );
-    let base = &rows[0];
-    for r in &rows {
+    let base = &rows[0].1;
+    for (form, r) in &rows {
         let rss = r.peak_rss_mb.map_or("n/a".into(), |m| format!("{m:.0}"));
         let rss_ratio = match (r.peak_rss_mb, base.peak_rss_mb) {
             (Some(a), Some(b)) if b > 0.0 => format!("{:.2}", a / b),
             _ => "n/a".into(),
         };
         println!(
-            "{:>5} {:>10} {:>10.1} {:>12.0} {:>10.2} {:>14} {:>12}",
+            "{:>8} {:>5} {:>10} {:>10.1} {:>12.0} {:>10.2} {:>14} {:>12}",
+            form,
             r.jobs,
             r.episodes,
             r.wall_s,

@@ -34,6 +34,10 @@ pub struct EvaluateArgs {
     /// tract or onnxruntime.
     #[arg(long, default_value = "auto")]
     engine: policies::onnx::EngineChoice,
+    /// Run the policy's single graph even when its manifest declares a split form
+    /// (`[split]`: a frame encoder and a temporal head, the default when present).
+    #[arg(long)]
+    single_graph: bool,
     /// Worker threads, one environment and one policy each (default: all cores).
     #[arg(long)]
     jobs: Option<usize>,
@@ -228,8 +232,13 @@ struct Plan {
 fn plan(ctx: &Context, args: &EvaluateArgs) -> Result<Plan> {
     let (protocol, protocol_file, protocol_sha) = load_protocol(ctx, &args.protocol)?;
     let vehicle = super::load_vehicle(args.vehicle.as_deref())?;
-    let policy =
-        policies::load(&args.policy, &vehicle, args.engine).map_err(|e| BadInput(e.to_string()))?;
+    let policy = policies::load_with(
+        &args.policy,
+        &vehicle,
+        args.engine,
+        graphs(args.single_graph),
+    )
+    .map_err(|e| BadInput(e.to_string()))?;
     // Build one instance now: a policy that cannot load fails before any episode.
     let probe = (policy.factory)().map_err(|e| BadInput(format!("{}: {e}", args.policy)))?;
     let knows_route = probe.knows_route();
@@ -536,5 +545,14 @@ mod tests {
         assert_eq!(path_safe("../../x"), "___x");
         assert!(!path_safe("/tmp/x").contains('/'));
         assert!(!path_safe("..hidden").starts_with('.'));
+    }
+}
+
+/// `--single-graph` as the policy loader's choice.
+pub fn graphs(single_graph: bool) -> policies::onnx::Graphs {
+    if single_graph {
+        policies::onnx::Graphs::Single
+    } else {
+        policies::onnx::Graphs::Auto
     }
 }

@@ -11,6 +11,7 @@ mod compare;
 mod evaluate;
 mod leaderboard;
 mod policy;
+mod policy_split;
 mod render;
 mod towns;
 mod train;

@@ -28,6 +28,11 @@ pub enum PolicyCommand {
         after_help = "Examples:\n  roadtest policy check policies/examples/tiny.onnx\n  roadtest policy check my.onnx --save-inputs cases/\n  roadtest policy check policies/examples/tiny.onnx \\\n      --case rgb=policies/examples/tiny_cases/rgb.npy --case lidar=policies/examples/tiny_cases/lidar.npy \\\n      --case telemetry=policies/examples/tiny_cases/telemetry.npy --case waypoints=policies/examples/tiny_cases/waypoints.npy \\\n      --expect action=policies/examples/tiny_cases/action.npy\n\nExit codes: 0 everything fits; 1 a reference case or the engine agreement fails; 2 the model cannot be used."
     )]
     Check(CheckArgs),
+    /// Write a roadtest-exported policy also as a frame encoder and a temporal head.
+    #[command(
+        after_help = "Examples:\n  roadtest policy split runs/train/compact/policy.toml\n  roadtest evaluate --protocol recovery --policy runs/train/compact/policy.toml\n\nThe split form computes the same actions (checked on a drive, --atol) while encoding one\nnew frame per step instead of K. Exit codes: 0 written and equal; 1 the forms differ; 2 the policy cannot be split."
+    )]
+    Split(super::policy_split::SplitArgs),
 }
 
 #[derive(Args)]
@@ -62,6 +67,7 @@ pub struct CheckArgs {
 pub fn run(ctx: &Context, cmd: PolicyCommand) -> Result<ExitCode> {
     match cmd {
         PolicyCommand::Check(args) => check(ctx, &args),
+        PolicyCommand::Split(args) => super::policy_split::split(ctx, &args),
     }
 }
 

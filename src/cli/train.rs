@@ -111,10 +111,10 @@ pub fn run(args: TrainArgs) -> Result<ExitCode> {
         training::package::export(&out, dir)?;
     }
     print_result(&outcome, &packaged);
-    if packaged.parity_max_abs >= PARITY_LIMIT {
+    let worst = packaged.parity_max_abs.max(packaged.split_parity_max_abs);
+    if worst >= PARITY_LIMIT {
         eprintln!(
-            "error: the exported policy differs from the trainer by {:.2e} (limit {PARITY_LIMIT:.0e})",
-            packaged.parity_max_abs
+            "error: the exported policy differs from the trainer by {worst:.2e} (limit {PARITY_LIMIT:.0e})"
         );
         return Ok(ExitCode::from(1));
     }
@@ -192,8 +192,8 @@ fn print_result(outcome: &Outcome, p: &Packaged) {
         (
             "export parity max |diff|",
             format!(
-                "{:.2e} over {} windows (tract)",
-                p.parity_max_abs, p.parity_windows
+                "{:.2e} over {} windows (tract); split form {:.2e}",
+                p.parity_max_abs, p.parity_windows, p.split_parity_max_abs
             ),
         ),
         ("model card", p.card_path.display().to_string()),

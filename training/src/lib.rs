@@ -9,7 +9,8 @@
 //! [`dataset`]; [`windows`] and [`splits`] choose what trains and validates; [`batch`]
 //! loads it and builds batches; [`model`] is the network, [`train`] the loop, [`offline`]
 //! the paper's offline metrics ([`report`]: with the model card), [`export`] the ONNX file
-//! (`onnx_proto` its messages), [`package`] the policy folder (export checked in the
+//! (`onnx_proto` its messages; [`split`] cuts it into a frame encoder and a temporal
+//! head), [`package`] the policy folder (export checked in the
 //! evaluation engine, manifest, card). The CLI calls [`collect::collect_town`],
 //! [`train::prepare`] and [`train::train`], then [`package::package`].
 
@@ -30,6 +31,7 @@ pub mod offline;
 mod onnx_proto;
 pub mod package;
 pub mod report;
+pub mod split;
 pub mod splits;
 pub mod train;
 pub mod windows;

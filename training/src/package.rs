@@ -5,7 +5,7 @@
 use std::path::{Path, PathBuf};
 
 use burn::module::Module;
-use policies::onnx::{EngineKind, Manifest, load_engine};
+use policies::onnx::{EngineKind, Manifest, SplitPolicy, load_engine};
 
 use crate::batch::{Dataset, contract_inputs};
 use crate::report::{CardInputs, OfflineReport, model_card, offline_report};
@@ -16,8 +16,10 @@ use crate::train::{self, Outcome, Prepared, TrainConfig};
 pub const PARITY_LIMIT: f64 = 1e-5;
 
 /// The files a policy folder holds, as `--export` copies them.
-pub const POLICY_FILES: [&str; 7] = [
+pub const POLICY_FILES: [&str; 9] = [
     "policy.onnx",
+    "encoder.onnx",
+    "head.onnx",
     "policy.toml",
     "model_card.md",
     "metrics.csv",
@@ -81,6 +83,9 @@ pub struct Packaged {
     pub parity_max_abs: f64,
     /// Windows the parity check ran.
     pub parity_windows: usize,
+    /// Max |trainer - engine| of the split form (`encoder.onnx`, `head.onnx`) over the
+    /// same windows.
+    pub split_parity_max_abs: f64,
     /// The model card.
     pub card_path: PathBuf,
 }
@@ -134,7 +139,13 @@ pub fn package(out: &Path, p: &PackageInputs) -> Result<Packaged, PackageError> 
     let sample: Vec<WindowRef> = picked.iter().map(|&i| val[i]).collect();
     let sample_pred: Vec<[f32; 3]> = picked.iter().map(|&i| pred[i]).collect();
     let parity_max_abs = parity(&onnx_path, &p.prepared.dataset, &sample, &sample_pred)?;
-    write(&out.join("policy.toml"), manifest(p).as_bytes())?;
+    let graphs = crate::split::split(&onnx).map_err(PackageError::Failed)?;
+    write(&out.join("encoder.onnx"), &graphs.encoder)?;
+    write(&out.join("head.onnx"), &graphs.head)?;
+    let manifest_path = out.join("policy.toml");
+    write(&manifest_path, manifest(p).as_bytes())?;
+    let split_parity_max_abs =
+        split_parity(&manifest_path, &p.prepared.dataset, &sample, &sample_pred)?;
     let card = model_card(&CardInputs {
         name: p.name,
         config_path: p.config_path,
@@ -157,6 +168,7 @@ pub fn package(out: &Path, p: &PackageInputs) -> Result<Packaged, PackageError> 
         report,
         parity_max_abs,
         parity_windows: sample.len(),
+        split_parity_max_abs,
         card_path,
     })
 }
@@ -164,7 +176,7 @@ pub fn package(out: &Path, p: &PackageInputs) -> Result<Packaged, PackageError> 
 /// The exported policy's `policy.toml`.
 fn manifest(p: &PackageInputs) -> String {
     format!(
-        "# The policy `roadtest train --config {}` exported.\n[policy]\nname = \"{}\"\nmodel = \"policy.onnx\"\ncontract = \"{}\"\nhistory_k = {}\n",
+        "# The policy `roadtest train --config {}` exported.\n[policy]\nname = \"{}\"\nmodel = \"policy.onnx\"\ncontract = \"{}\"\nhistory_k = {}\n\n# The same policy as a per-frame encoder and a temporal head; evaluate runs this form\n# (`--single-graph` runs policy.onnx).\n[split]\nencoder = \"encoder.onnx\"\nhead = \"head.onnx\"\n",
         p.config_path.display(),
         p.name,
         bench_core::contract::NAME,
@@ -216,6 +228,39 @@ fn parity(
         }
         let out = engine.run(feed).map_err(PackageError::Failed)?;
         for (a, b) in out[0].1.iter().zip(want) {
+            max_diff = max_diff.max((*a as f64 - *b as f64).abs());
+        }
+    }
+    Ok(max_diff)
+}
+
+/// [`parity`] of the split form the manifest at `manifest_path` declares.
+fn split_parity(
+    manifest_path: &Path,
+    ds: &Dataset,
+    windows: &[WindowRef],
+    reference: &[[f32; 3]],
+) -> Result<f64, PackageError> {
+    let manifest = Manifest::from_file(manifest_path).map_err(PackageError::Failed)?;
+    let mut split =
+        SplitPolicy::load(&manifest, EngineKind::Tract).map_err(PackageError::Failed)?;
+    let mut max_diff = 0f64;
+    for (w, want) in windows.iter().zip(reference) {
+        let inputs = contract_inputs(ds, w);
+        let mut values = Vec::with_capacity(split.feeds().len());
+        for feed in split.feeds() {
+            let Some((_, _, v)) = inputs.iter().find(|(name, _, _)| *name == feed.name()) else {
+                return Err(PackageError::Failed(format!(
+                    "the encoder reads {}, which the dataset lacks",
+                    feed.name()
+                )));
+            };
+            values.push(v.as_slice());
+        }
+        let a = split
+            .act_on(&values)
+            .map_err(|e| PackageError::Failed(e.to_string()))?;
+        for (a, b) in [a.throttle, a.brake, a.steer].iter().zip(want) {
             max_diff = max_diff.max((*a as f64 - *b as f64).abs());
         }
     }

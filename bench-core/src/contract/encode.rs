@@ -152,6 +152,11 @@ impl<T: Clone> History<T> {
         }
     }
 
+    /// Whether no frame was pushed since the last reset.
+    pub fn is_empty(&self) -> bool {
+        self.frames.is_empty()
+    }
+
     /// Oldest first; empty before the first push.
     pub fn frames(&self) -> impl Iterator<Item = &T> {
         self.frames.iter()

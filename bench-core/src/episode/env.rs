@@ -11,7 +11,7 @@ use crate::contract::{
     CAMERA_OBS_PX, COMMANDS, Command, HISTORY_K, TELEMETRY_FEATURES, WAYPOINT_SPACING_M, WAYPOINTS,
 };
 use crate::episode::monitor::{Monitor, MonitorStep};
-use crate::episode::policy::{Action, Inputs, Observation, Privileged};
+use crate::episode::policy::{Action, FrameIds, Inputs, Observation, Privileged};
 use crate::geom::{Point2, Pose2, Vector3};
 use crate::world::map::LaneTracker;
 use crate::world::map::RoutePath;
@@ -165,6 +165,7 @@ impl Env {
             route: Vec::new(),
             command: Vec::new(),
             privileged: privileged(&world.state(), &start.route, monitor.route_s_m()),
+            frames: FrameIds::default(),
         };
         let mut env = Self {
             lidar: Lidar::new(config.lidar_noise_std_m, 0),
@@ -392,8 +393,14 @@ impl Env {
         if inputs.command {
             frame.command = Some(self.command.one_hot());
         }
+        let restarted = self.history.is_empty();
         self.history.push(frame);
         let o = &mut self.observation;
+        o.frames = if restarted {
+            FrameIds::start()
+        } else {
+            o.frames.next()
+        };
         o.rgb.clear();
         o.lidar.clear();
         o.telemetry.clear();

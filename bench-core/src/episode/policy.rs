@@ -132,6 +132,40 @@ pub struct Observation {
     pub command: Vec<f32>,
     /// What only a privileged driver may read.
     pub privileged: Privileged,
+    /// Which frames the history holds, so a policy can keep per-frame work (a frame
+    /// encoder's output) from one step to the next instead of redoing it.
+    pub frames: FrameIds,
+}
+
+/// Names the frames of one observation's history: `history` is unique in the process for
+/// every history (re)start (an episode, an intervention), `newest` counts the frames
+/// captured since it (0: the history is the first frame repeated K times). Consecutive
+/// observations of one environment have the same `history` and `newest` one apart.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct FrameIds {
+    /// The history's id (0: unnamed, never matches a kept state).
+    pub history: u64,
+    /// The newest frame's index since the history started.
+    pub newest: u64,
+}
+
+impl FrameIds {
+    /// A fresh id for a history that starts now.
+    pub fn start() -> Self {
+        static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1);
+        Self {
+            history: NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed),
+            newest: 0,
+        }
+    }
+
+    /// The ids after one more frame.
+    pub fn next(self) -> Self {
+        Self {
+            newest: self.newest + 1,
+            ..self
+        }
+    }
 }
 
 impl Observation {

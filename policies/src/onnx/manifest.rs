@@ -16,6 +16,25 @@ struct File {
     inputs: BTreeMap<String, String>,
     #[serde(default)]
     outputs: BTreeMap<String, String>,
+    split: Option<SplitSection>,
+}
+
+/// The same policy as two graphs (`roadtest policy split` writes them).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SplitSection {
+    encoder: String,
+    head: String,
+}
+
+/// A policy shipped also as a per-frame encoder and a temporal head: the runner encodes
+/// only the newest frame each step and keeps the last K encodings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SplitFiles {
+    /// One frame of every input (`[B, 1, ...]`) -> `encoding [B, 1, d]`.
+    pub encoder: PathBuf,
+    /// `encodings [B, K, d]` -> the action.
+    pub head: PathBuf,
 }
 
 #[derive(Debug, Deserialize)]
@@ -55,6 +74,8 @@ pub struct Manifest {
     pub action_output: Option<String>,
     /// The manifest file, if there was one.
     pub source: Option<PathBuf>,
+    /// The split form, if the policy ships one (`[split]`).
+    pub split: Option<SplitFiles>,
 }
 
 impl Manifest {
@@ -72,6 +93,7 @@ impl Manifest {
             inputs: default_inputs(),
             action_output: None,
             source: None,
+            split: None,
         }
     }
 
@@ -145,7 +167,19 @@ impl Manifest {
             inputs,
             action_output: f.outputs.get(contract::ACTION).cloned(),
             source: Some(path.to_path_buf()),
+            split: f.split.map(|s| SplitFiles {
+                encoder: dir.join(s.encoder),
+                head: dir.join(s.head),
+            }),
         })
+    }
+
+    /// This manifest without its split form (the single graph only).
+    pub fn single_graph(&self) -> Self {
+        Self {
+            split: None,
+            ..self.clone()
+        }
     }
 
     /// The ONNX input name that carries contract input `input`.

@@ -5,6 +5,7 @@
 
 mod manifest;
 mod ort_engine;
+mod split;
 mod tract_engine;
 
 use std::path::{Path, PathBuf};
@@ -13,7 +14,8 @@ use std::sync::Arc;
 use bench_core::contract::{self, Input};
 use bench_core::episode::policy::{Action, Inputs, Observation, Policy, PolicyError};
 
-pub use manifest::Manifest;
+pub use manifest::{Manifest, SplitFiles};
+pub use split::SplitPolicy;
 
 /// Which engine runs a model.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -104,16 +106,56 @@ fn show(dims: &Option<Vec<Option<i64>>>) -> String {
     }
 }
 
-/// Check a declared tensor against `[B, expected...]` (B symbolic or 1).
-fn check_decl(path: &str, what: &str, decl: &TensorDecl, expected: &[usize]) -> Result<(), String> {
-    let want = format!(
-        "[B, {}]",
-        expected
+/// What a graph must be fed and what it gives, at batch 1, as its check found them.
+pub struct GraphShapes {
+    /// Each input's batch-1 shape, in the graph's input order.
+    pub inputs: Vec<Vec<usize>>,
+    /// The output read.
+    pub output: usize,
+    /// Its batch-1 shape.
+    pub output_shape: Vec<usize>,
+}
+
+/// Checks a graph's declared inputs and outputs; gives the shapes to run it at.
+pub type GraphCheck<'a> = &'a dyn Fn(&[TensorDecl], &[TensorDecl]) -> Result<GraphShapes, String>;
+
+/// A batch-1 shape written with its batch axis as `B`: `[1, 3]` -> `[B, 3]`.
+fn batch_shape(shape: &[usize]) -> String {
+    let rest: Vec<String> = shape.iter().skip(1).map(|d| d.to_string()).collect();
+    format!("[B, {}]", rest.join(", "))
+}
+
+/// The output to read: the manifest's name, `preferred`, or the only one.
+fn pick_output(
+    path: &str,
+    outputs: &[TensorDecl],
+    named: Option<&str>,
+    preferred: &str,
+) -> Result<usize, String> {
+    let names = || {
+        outputs
             .iter()
-            .map(|d| d.to_string())
+            .map(|o| format!("{:?}", o.name))
             .collect::<Vec<_>>()
             .join(", ")
-    );
+    };
+    match named {
+        Some(name) => outputs
+            .iter()
+            .position(|o| o.name == name)
+            .ok_or_else(|| format!("{path}: no output {name:?} (the model has {})", names())),
+        None if outputs.len() == 1 => Ok(0),
+        None => outputs.iter().position(|o| o.name == preferred).ok_or_else(|| {
+            format!("{path}: outputs {} and none is named {preferred:?}; name the action output in policy.toml [outputs]", names())
+        }),
+    }
+}
+
+/// Check a declared tensor against `[B, expected...]` (B symbolic or 1).
+fn check_decl(path: &str, what: &str, decl: &TensorDecl, expected: &[usize]) -> Result<(), String> {
+    let mut batch1 = vec![1];
+    batch1.extend(expected);
+    let want = batch_shape(&batch1);
     if !decl.is_f32 {
         return Err(format!(
             "{path}: {what} {:?} is not float32; the contract expects float32 {want}",
@@ -174,23 +216,8 @@ impl OnnxPolicy {
         if feeds.is_empty() {
             return Err(format!("{path}: the model has no inputs"));
         }
-        let names = || {
-            outputs
-                .iter()
-                .map(|o| format!("{:?}", o.name))
-                .collect::<Vec<_>>()
-                .join(", ")
-        };
-        let action_output = match &manifest.action_output {
-            Some(name) => outputs
-                .iter()
-                .position(|o| &o.name == name)
-                .ok_or_else(|| format!("{path}: no output {name:?} (the model has {})", names()))?,
-            None if outputs.len() == 1 => 0,
-            None => outputs.iter().position(|o| o.name == "action").ok_or_else(|| {
-                format!("{path}: outputs {} and none is named \"action\"; name the action output in policy.toml [outputs]", names())
-            })?,
-        };
+        let action_output =
+            pick_output(&path, outputs, manifest.action_output.as_deref(), "action")?;
         check_decl(
             &path,
             "output",
@@ -198,6 +225,23 @@ impl OnnxPolicy {
             &[contract::ACTION_WIDTH],
         )?;
         Ok((feeds, action_output))
+    }
+
+    /// [`Self::check_io`] as a [`GraphCheck`]: the shapes to run the policy graph at.
+    pub fn shapes(
+        manifest: &Manifest,
+        inputs: &[TensorDecl],
+        outputs: &[TensorDecl],
+    ) -> Result<GraphShapes, String> {
+        let (feeds, output) = Self::check_io(manifest, inputs, outputs)?;
+        Ok(GraphShapes {
+            inputs: feeds
+                .iter()
+                .map(|f| [vec![1], f.dims(manifest.history_k)].concat())
+                .collect(),
+            output,
+            output_shape: vec![1, contract::ACTION_WIDTH],
+        })
     }
 
     /// Wrap an engine after checking it against the manifest.
@@ -277,11 +321,24 @@ impl OnnxPolicy {
     }
 }
 
-/// Load the engine for `manifest` once to check it; returns a factory for workers.
+/// Which form of a policy runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Graphs {
+    /// The split form when the manifest declares one (`[split]`), else the single graph.
+    #[default]
+    Auto,
+    /// The single graph, even when a split form exists.
+    Single,
+}
+
+/// Load the engine for `manifest` once to check it; returns the engine's name as runs
+/// record it (`tract`, `onnxruntime`, with `/split` for the split form) and a factory for
+/// workers.
 pub fn open(
     manifest: Arc<Manifest>,
     choice: EngineChoice,
-) -> Result<(EngineKind, super::Factory), String> {
+    graphs: Graphs,
+) -> Result<(String, super::Factory), String> {
     let kind = match choice {
         EngineChoice::Tract => EngineKind::Tract,
         EngineChoice::OnnxRuntime => {
@@ -298,26 +355,55 @@ pub fn open(
             }
         }
     };
-    let make = move |m: &Manifest| load_engine(m, kind);
     // Load and check once, so a bad model fails before any episode.
-    OnnxPolicy::new(&manifest, make(&manifest)?)?;
+    let single = OnnxPolicy::new(&manifest, load_engine(&manifest, kind)?)?;
+    if manifest.split.is_none() || graphs == Graphs::Single {
+        let factory: super::Factory = Box::new(move || {
+            let engine = load_engine(&manifest, kind)?;
+            OnnxPolicy::new(&manifest, engine).map(|p| Box::new(p) as Box<dyn Policy>)
+        });
+        return Ok((kind.as_str().to_string(), factory));
+    }
+    let split = SplitPolicy::load(&manifest, kind)?;
+    if split.inputs() != single.inputs() {
+        return Err(format!(
+            "{}: the split encoder reads {:?} but the single graph reads {:?}",
+            manifest
+                .source
+                .as_deref()
+                .map_or_else(String::new, path_str),
+            split.inputs(),
+            single.inputs()
+        ));
+    }
     let factory: super::Factory = Box::new(move || {
-        let engine = make(&manifest)?;
-        OnnxPolicy::new(&manifest, engine).map(|p| Box::new(p) as Box<dyn Policy>)
+        SplitPolicy::load(&manifest, kind).map(|p| Box::new(p) as Box<dyn Policy>)
     });
-    Ok((kind, factory))
+    Ok((format!("{}/split", kind.as_str()), factory))
 }
 
-/// Load a model directly with a given engine (tests, benchmarks).
-pub fn load_engine(manifest: &Manifest, kind: EngineKind) -> Result<Box<dyn Engine>, String> {
+/// Load the graph at `path` with a given engine, checked by `check` (tract applies it
+/// at load; ONNX Runtime's tensors are checked by the policy that wraps it).
+pub fn load_graph(
+    path: &Path,
+    kind: EngineKind,
+    check: GraphCheck,
+) -> Result<Box<dyn Engine>, String> {
     match kind {
         EngineKind::Tract => {
-            tract_engine::TractEngine::load(manifest).map(|e| Box::new(e) as Box<dyn Engine>)
+            tract_engine::TractEngine::load(path, check).map(|e| Box::new(e) as Box<dyn Engine>)
         }
         EngineKind::OnnxRuntime => {
-            ort_engine::OrtEngine::load(manifest).map(|e| Box::new(e) as Box<dyn Engine>)
+            ort_engine::OrtEngine::load(path).map(|e| Box::new(e) as Box<dyn Engine>)
         }
     }
+}
+
+/// Load a manifest's (single) policy graph with a given engine (tests, benchmarks).
+pub fn load_engine(manifest: &Manifest, kind: EngineKind) -> Result<Box<dyn Engine>, String> {
+    load_graph(&manifest.model, kind, &|i, o| {
+        OnnxPolicy::shapes(manifest, i, o)
+    })
 }
 
 pub(crate) fn path_str(p: &Path) -> String {

@@ -8,7 +8,9 @@ use std::sync::OnceLock;
 use ort::session::{Session, SessionInputValue};
 use ort::value::{Tensor, TensorElementType, ValueType};
 
-use super::{Engine, Manifest, TensorDecl, path_str};
+use std::path::Path;
+
+use super::{Engine, TensorDecl, path_str};
 
 static ENV: OnceLock<Result<ort::environment::Environment, String>> = OnceLock::new();
 
@@ -48,14 +50,15 @@ fn decl(name: &str, ty: &ValueType) -> TensorDecl {
 }
 
 impl OrtEngine {
-    pub fn load(m: &Manifest) -> Result<Self, String> {
-        let path = path_str(&m.model);
+    /// Load the graph at `model` (its tensors are checked by the policy that wraps it).
+    pub fn load(model: &Path) -> Result<Self, String> {
+        let path = path_str(model);
         let env = environment()?;
         let session = Session::builder(env)
             .and_then(|b| Ok(b.with_intra_threads(1)?))
             .and_then(|b| Ok(b.with_inter_threads(1)?))
             .and_then(|b| Ok(b.with_intra_op_spinning(false)?))
-            .and_then(|mut b| b.commit_from_file(&m.model))
+            .and_then(|mut b| b.commit_from_file(model))
             .map_err(|e| format!("{path}: ONNX Runtime cannot load the model: {e}"))?;
         let inputs = session
             .inputs()

@@ -6,7 +6,9 @@ use std::sync::Arc;
 use tract_onnx::prelude::*;
 use tract_onnx::tract_hir::infer::Factoid;
 
-use super::{Engine, Manifest, TensorDecl, path_str};
+use std::path::Path;
+
+use super::{Engine, GraphCheck, TensorDecl, batch_shape, path_str};
 
 pub struct TractEngine {
     inputs: Vec<TensorDecl>,
@@ -30,23 +32,26 @@ fn decl(name: String, fact: &InferenceFact) -> TensorDecl {
 }
 
 impl TractEngine {
-    /// Load and check `m`'s model; a model tract panics on while optimising (a constant
-    /// index out of bounds, say) is an error naming the file, not a crash.
-    pub fn load(m: &Manifest) -> Result<Self, String> {
-        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| Self::load_unguarded(m)))
-            .unwrap_or_else(|panic| {
-                Err(format!(
-                    "{}: tract failed on this model: {}",
-                    path_str(&m.model),
-                    bench_core::panic_text(&panic)
-                ))
-            })
+    /// Load the graph at `path`, checked by `check`, with its inputs fixed at the batch-1
+    /// shapes `check` gives; a model tract panics on while optimising (a constant index
+    /// out of bounds, say) is an error naming the file, not a crash.
+    pub fn load(path: &Path, check: GraphCheck) -> Result<Self, String> {
+        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            Self::load_unguarded(path, check)
+        }))
+        .unwrap_or_else(|panic| {
+            Err(format!(
+                "{}: tract failed on this model: {}",
+                path_str(path),
+                bench_core::panic_text(&panic)
+            ))
+        })
     }
 
-    fn load_unguarded(m: &Manifest) -> Result<Self, String> {
-        let path = path_str(&m.model);
+    fn load_unguarded(model_path: &Path, check: GraphCheck) -> Result<Self, String> {
+        let path = path_str(model_path);
         let mut model = tract_onnx::onnx()
-            .model_for_path(&m.model)
+            .model_for_path(model_path)
             .map_err(|e| format!("{path}: not a loadable ONNX model: {e}"))?;
         let mut inputs = Vec::new();
         for (i, outlet) in model
@@ -72,19 +77,17 @@ impl TractEngine {
         }
         // Check names and shapes before asking tract to type the graph, so a mismatch
         // reads as a contract error rather than an inference failure.
-        let (_, action_output) = super::OnnxPolicy::check_io(m, &inputs, &outputs)?;
-        for (i, d) in inputs.iter().enumerate() {
-            let contract = m.contract_input_for(&d.name).expect("checked");
-            let mut shape = vec![1usize];
-            shape.extend(contract.dims(m.history_k));
+        let shapes = check(&inputs, &outputs)?;
+        for (i, (d, shape)) in inputs.iter().zip(&shapes.inputs).enumerate() {
             model
-                .set_input_fact(i, f32::fact(shape).into())
+                .set_input_fact(i, f32::fact(shape.clone()).into())
                 .map_err(|e| format!("{path}: input {:?}: {e}", d.name))?;
         }
         let typed = model
             .into_optimized()
             .map_err(|e| format!("{path}: tract cannot run this model: {e}"))?;
-        check_typed_output(&path, &typed, action_output, &outputs[action_output].name)?;
+        let read = &outputs[shapes.output].name;
+        check_typed_output(&path, &typed, shapes.output, read, &shapes.output_shape)?;
         let plan = typed
             .into_runnable()
             .map_err(|e| format!("{path}: tract cannot run this model: {e}"))?;
@@ -98,23 +101,31 @@ impl TractEngine {
     }
 }
 
-/// The action output as tract types it at batch 1: float32 `[1, 3]`, checked before the
-/// first episode (a declared `[B, 2]` would otherwise fail every episode at run time).
-fn check_typed_output(path: &str, typed: &TypedModel, ix: usize, name: &str) -> Result<(), String> {
+/// The output read as tract types it at batch 1 (float32 `[1, 3]` for an action), checked
+/// before the first episode (a declared `[B, 2]` would otherwise fail every episode).
+fn check_typed_output(
+    path: &str,
+    typed: &TypedModel,
+    ix: usize,
+    name: &str,
+    want: &[usize],
+) -> Result<(), String> {
     let fact = typed
         .output_fact(ix)
         .map_err(|e| format!("{path}: output {name:?}: {e}"))?;
     if fact.datum_type != f32::datum_type() {
         return Err(format!(
-            "{path}: output {name:?} is {:?}; the contract expects float32 [B, 3]",
-            fact.datum_type
+            "{path}: output {name:?} is {:?}; expected float32 {}",
+            fact.datum_type,
+            batch_shape(want)
         ));
     }
     if let Some(dims) = fact.shape.as_concrete()
-        && dims != [1, bench_core::contract::ACTION_WIDTH]
+        && dims != want
     {
         return Err(format!(
-            "{path}: output {name:?} has shape {dims:?} at batch 1; the contract expects [B, 3]"
+            "{path}: output {name:?} has shape {dims:?} at batch 1; expected {}",
+            batch_shape(want)
         ));
     }
     Ok(())
