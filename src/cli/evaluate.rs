@@ -532,6 +532,15 @@ fn check_gates(overall: &Aggregate, args: &EvaluateArgs) -> Result<ExitCode> {
     })
 }
 
+/// `--single-graph` as the policy loader's choice.
+pub fn graphs(single_graph: bool) -> policies::onnx::Graphs {
+    if single_graph {
+        policies::onnx::Graphs::Single
+    } else {
+        policies::onnx::Graphs::Auto
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -545,14 +554,5 @@ mod tests {
         assert_eq!(path_safe("../../x"), "___x");
         assert!(!path_safe("/tmp/x").contains('/'));
         assert!(!path_safe("..hidden").starts_with('.'));
-    }
-}
-
-/// `--single-graph` as the policy loader's choice.
-pub fn graphs(single_graph: bool) -> policies::onnx::Graphs {
-    if single_graph {
-        policies::onnx::Graphs::Single
-    } else {
-        policies::onnx::Graphs::Auto
     }
 }
