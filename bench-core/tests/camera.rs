@@ -22,8 +22,11 @@ use bench_core::world::sim::VehicleSpec;
 const PX: usize = 224;
 
 /// (town, route index, steps driven before each capture).
-const VIEWS: [(&str, usize, [usize; 2]); 3] =
-    [("town-a", 0, [0, 60]), ("town-a", 2, [30, 90]), ("town-b", 1, [10, 70])];
+const VIEWS: [(&str, usize, [usize; 2]); 3] = [
+    ("town-a", 0, [0, 60]),
+    ("town-a", 2, [30, 90]),
+    ("town-b", 1, [10, 70]),
+];
 
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -105,6 +108,10 @@ fn the_camera_renders_the_reference_pictures_within_tolerance() {
             .filter(|d| d.iter().any(|&x| x > 3))
             .count();
         let mean = diffs.iter().map(|&d| d as f64).sum::<f64>() / diffs.len() as f64;
+        let max = diffs.iter().copied().max().unwrap_or(0);
+        eprintln!(
+            "{name}: {pixels_off} pixels off by more than 3/255, mean |diff| {mean:.4}/255, max {max}/255"
+        );
         assert!(
             pixels_off as f64 <= 0.005 * (PX * PX) as f64 && mean <= 0.25,
             "{name}: {pixels_off} pixels off by more than 3/255, mean |diff| {mean:.3}/255"

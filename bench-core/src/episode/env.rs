@@ -148,7 +148,6 @@ pub struct Env {
     /// World points of the last route walk, and the command it gave.
     route_world: Vec<Point2>,
     command: Command,
-    last_rgb_224: Vec<f32>,
 }
 
 impl Env {
@@ -181,7 +180,6 @@ impl Env {
             waypoints_world: Vec::new(),
             route_world: Vec::new(),
             command: Command::FollowLane,
-            last_rgb_224: Vec::new(),
         };
         env.begin(start);
         env
@@ -272,7 +270,11 @@ impl Env {
 
     /// The current 224x224 camera image (before the resize), if the camera is on.
     pub fn rgb_224(&self) -> &[f32] {
-        &self.last_rgb_224
+        if self.config.inputs.rgb {
+            self.camera.image()
+        } else {
+            &[]
+        }
     }
 
     /// World positions of the current frame's 25 lane waypoints.
@@ -369,8 +371,6 @@ impl Env {
                 .then_some(&self.waypoints_world[..]);
             let px = self.camera.px;
             let img = self.camera.render(&self.scene, &cam, &self.lighting, dots);
-            self.last_rgb_224.clear();
-            self.last_rgb_224.extend_from_slice(img);
             frame.rgb = obs::resize_bilinear(img, px, CAMERA_OBS_PX);
         }
         if inputs.lidar {

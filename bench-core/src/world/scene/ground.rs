@@ -2,6 +2,7 @@
 //! sidewalks, shoulders, the map's own road marks, grass) into a texture with a mip
 //! chain, so a far pixel reads a pre-averaged texel instead of aliasing on the markings.
 
+use rayon::prelude::*;
 use tiny_skia::{FillRule, Paint, PathBuilder, Pixmap, Transform};
 
 use crate::geom::Point2;
@@ -91,21 +92,26 @@ impl GroundTexture {
             }
         });
         let (cols, rows) = (cols as usize, rows as usize);
-        let mut base = Vec::with_capacity(cols * rows);
-        for (i, px) in pix.pixels().iter().enumerate() {
-            let c = px.demultiply();
-            let (x, y) = ((i % cols) as u32, (i / cols) as u32);
-            // Grain on the texel scale plus blotches on a 2.5 m scale, like worn asphalt
-            // and patchy grass; road marks stay clean.
-            let is_mark = c.red() > 200 && c.green() > 160;
-            let n = if is_mark {
-                0.0
-            } else {
-                0.10 * hash_noise(x, y) + 0.08 * hash_noise(x / 32, y / 32)
-            };
-            let f = |v: u8| (v as f32 * (1.0 + n)).clamp(0.0, 255.0) as u8;
-            base.push([f(c.red()), f(c.green()), f(c.blue()), 255]);
-        }
+        // Texel by texel, in parallel (the order of the result is the texels' order).
+        let base: Vec<[u8; 4]> = pix
+            .pixels()
+            .par_iter()
+            .enumerate()
+            .map(|(i, px)| {
+                let c = px.demultiply();
+                let (x, y) = ((i % cols) as u32, (i / cols) as u32);
+                // Grain on the texel scale plus blotches on a 2.5 m scale, like worn
+                // asphalt and patchy grass; road marks stay clean.
+                let is_mark = c.red() > 200 && c.green() > 160;
+                let n = if is_mark {
+                    0.0
+                } else {
+                    0.10 * hash_noise(x, y) + 0.08 * hash_noise(x / 32, y / 32)
+                };
+                let f = |v: u8| (v as f32 * (1.0 + n)).clamp(0.0, 255.0) as u8;
+                [f(c.red()), f(c.green()), f(c.blue()), 255]
+            })
+            .collect();
         let mut levels = vec![Level {
             texel_m: texel,
             inv_texel_m: 1.0 / texel,
@@ -116,9 +122,10 @@ impl GroundTexture {
         while levels.len() < LEVELS {
             let prev = levels.last().unwrap();
             let (c2, r2) = (prev.cols.div_ceil(2), prev.rows.div_ceil(2));
-            let mut rgba = Vec::with_capacity(c2 * r2);
-            for r in 0..r2 {
-                for c in 0..c2 {
+            let rgba: Vec<[u8; 4]> = (0..r2 * c2)
+                .into_par_iter()
+                .map(|i| {
+                    let (r, c) = (i / c2, i % c2);
                     let mut acc = [0u32; 3];
                     for (dr, dc) in [(0, 0), (0, 1), (1, 0), (1, 1)] {
                         let rr = (2 * r + dr).min(prev.rows - 1);
@@ -128,14 +135,14 @@ impl GroundTexture {
                             acc[k] += t[k] as u32;
                         }
                     }
-                    rgba.push([
+                    [
                         (acc[0] / 4) as u8,
                         (acc[1] / 4) as u8,
                         (acc[2] / 4) as u8,
                         255,
-                    ]);
-                }
-            }
+                    ]
+                })
+                .collect();
             let texel_m = prev.texel_m * 2.0;
             levels.push(Level {
                 texel_m,

@@ -99,6 +99,73 @@ pub struct Camera {
     rgb: Vec<f32>,
     depth: Vec<f32>,
     near: Vec<(u32, u8)>,
+    rays: RowRays,
+}
+
+/// One image row's rays to the ground (z = 0), structure of arrays so that
+/// [`RowRays::trace`] vectorises.
+#[derive(Default)]
+struct RowRays {
+    /// Ray parameter of the ground hit (= camera depth: the ray's forward component is 1);
+    /// infinite for rays that never reach the ground.
+    t: Vec<f32>,
+    /// The hit's world offset from the eye, metres.
+    dx: Vec<f32>,
+    dy: Vec<f32>,
+    /// Distance to the hit, metres.
+    dist: Vec<f32>,
+    /// The pixel's squared ground footprint, m^2 (for the mip level).
+    footprint2: Vec<f32>,
+    /// Sine of the ray's elevation, floored at 0 (the sky gradient).
+    elevation: Vec<f32>,
+}
+
+impl RowRays {
+    fn resize(&mut self, n: usize) {
+        for v in [
+            &mut self.t,
+            &mut self.dx,
+            &mut self.dy,
+            &mut self.dist,
+            &mut self.footprint2,
+            &mut self.elevation,
+        ] {
+            v.resize(n, 0.0);
+        }
+    }
+
+    /// Column c's ray is `row_base + step * (c + 0.5 - half)` (world frame) from an eye
+    /// `eye_z_m` above the ground.
+    fn trace(&mut self, row_base: &Vector3, step: &Vector3, half: f64, eye_z_m: f64, inv_f2: f32) {
+        let (bx, by, bz) = (row_base.x as f32, row_base.y as f32, row_base.z as f32);
+        let (sx, sy, sz) = (step.x as f32, step.y as f32, step.z as f32);
+        let (half, eye_z) = (half as f32, eye_z_m as f32);
+        let n = self.t.len();
+        let (t, dx, dy) = (&mut self.t[..n], &mut self.dx[..n], &mut self.dy[..n]);
+        let (dist, fp2, elev) = (
+            &mut self.dist[..n],
+            &mut self.footprint2[..n],
+            &mut self.elevation[..n],
+        );
+        for c in 0..n {
+            let a = c as f32 + 0.5 - half;
+            let (x, y, z) = (bx + sx * a, by + sy * a, bz + sz * a);
+            let len = (x * x + y * y + z * z).sqrt();
+            let inv_len = 1.0 / len;
+            let hit = -eye_z / z;
+            let ground = z < -1e-9;
+            let tc = if ground { hit } else { f32::INFINITY };
+            let d = hit * len;
+            // Footprint dist / f / sqrt(graze), graze = -z / len (at least 0.02).
+            let inv_graze = (len / -z).min(50.0);
+            t[c] = tc;
+            dx[c] = hit * x;
+            dy[c] = hit * y;
+            dist[c] = d;
+            fp2[c] = d * d * inv_f2 * inv_graze;
+            elev[c] = (z * inv_len).max(0.0);
+        }
+    }
 }
 
 impl Default for Camera {
@@ -117,7 +184,13 @@ impl Camera {
             rgb: vec![0.0; px * px * 3],
             depth: vec![f32::INFINITY; px * px],
             near: Vec::new(),
+            rays: RowRays::default(),
         }
+    }
+
+    /// The last image rendered (as [`Self::render`] returned it).
+    pub fn image(&self) -> &[f32] {
+        &self.rgb
     }
 
     /// Camera space (x right, y up, z forward) of a world point seen from `cam`.
@@ -158,7 +231,13 @@ impl Camera {
     fn draw_props(&mut self, scene: &Scene, cam: &Frame3, light: &Lighting) {
         let eye = Point2::new(cam.origin_m.x, cam.origin_m.y);
         scene.grid.near(&eye, VIEW_M, &mut self.near);
-        let near = std::mem::take(&mut self.near);
+        let mut near = std::mem::take(&mut self.near);
+        // Nearest first: farther faces then fail the depth test cheaply (raster).
+        let d2 = |&(pi, bi): &(u32, u8)| {
+            let b = &scene.props[pi as usize].boxes[bi as usize];
+            (b.center_m - eye).norm_squared()
+        };
+        near.sort_by(|a, b| d2(a).total_cmp(&d2(b)).then(a.cmp(b)));
         let mut target = Target {
             px: self.px,
             f_px: self.f_px,
@@ -229,43 +308,36 @@ impl Camera {
         let haze_lut: Vec<f32> = (0..HAZE_LUT)
             .map(|j| (1.0 - (-(j as f64 / lut_per_m) / light.haze_m).exp()) as f32)
             .collect();
-        let inv_f2 = 1.0 / (self.f_px * self.f_px);
+        let lut_per_m = lut_per_m as f32;
+        let inv_f2 = (1.0 / (self.f_px * self.f_px)) as f32;
+        let rays = &mut self.rays;
+        rays.resize(n);
+        let step = -left / self.f_px;
         for r in 0..n {
             let b = -(r as f64 + 0.5 - half) / self.f_px;
             let row_base = fwd + up * b;
-            let step = -left / self.f_px;
+            // The row's rays in one branch-free f32 pass (the compiler vectorises it):
+            // ground hit offsets from the eye, distance, squared footprint, elevation.
+            rays.trace(&row_base, &step, half, o.z, inv_f2);
             for c in 0..n {
-                let a = c as f64 + 0.5 - half;
-                // Ray through the pixel: forward component 1, so the ground hit's
-                // parameter t equals its camera depth.
-                let d = row_base + step * a;
                 let i = r * n + c;
-                let len = d.norm();
-                let t = if d.z < -1e-9 {
-                    -o.z / d.z
-                } else {
-                    f64::INFINITY
-                };
-                if t < GROUND_FAR_M {
-                    if t as f32 >= self.depth[i] {
+                let t = rays.t[c];
+                if t < GROUND_FAR_M as f32 {
+                    if t >= self.depth[i] {
                         continue;
                     }
-                    let (x, y) = (o.x + t * d.x, o.y + t * d.y);
-                    let dist = t * len;
-                    // Footprint dist / f / sqrt(graze), graze = -d.z / len, squared so that
-                    // the pixel needs one square root, not two.
-                    let graze = (-d.z / len).max(0.02);
-                    let footprint2 = dist * dist * inv_f2 / graze;
-                    let tex = ground.sample_sq(x, y, footprint2);
+                    let (x, y) = (o.x + rays.dx[c] as f64, o.y + rays.dy[c] as f64);
+                    let dist = rays.dist[c];
+                    let tex = ground.sample_sq(x, y, rays.footprint2[c] as f64);
                     let lit = [
                         tex[0] * ground_shade,
                         tex[1] * ground_shade,
                         tex[2] * ground_shade,
                     ];
                     let k = {
-                        let u = (dist * lut_per_m).min((HAZE_LUT - 1) as f64 - 1e-9);
+                        let u = (dist * lut_per_m).min((HAZE_LUT - 1) as f32 - 1e-3);
                         let i = u as usize;
-                        let f = (u - i as f64) as f32;
+                        let f = u - i as f32;
                         haze_lut[i] + (haze_lut[i + 1] - haze_lut[i]) * f
                     };
                     let h = light.sky_horizon;
@@ -275,10 +347,9 @@ impl Camera {
                         lit[2] + (h[2] - lit[2]) * k,
                     ];
                     self.rgb[3 * i..3 * i + 3].copy_from_slice(&rgb.map(|v| v.clamp(0.0, 1.0)));
-                    self.depth[i] = t as f32;
+                    self.depth[i] = t;
                 } else if self.depth[i].is_infinite() {
-                    let elev = (d.z / len).max(0.0) as f32;
-                    let k = (elev * 2.2).min(1.0);
+                    let k = (rays.elevation[c] * 2.2).min(1.0);
                     let (z, h) = (light.sky_zenith, light.sky_horizon);
                     self.rgb[3 * i..3 * i + 3].copy_from_slice(&[
                         h[0] + (z[0] - h[0]) * k,

@@ -77,6 +77,10 @@ impl Target<'_> {
             return;
         }
         let inv_z = [1.0 / v[0][2], 1.0 / v[1][2], 1.0 / v[2][2]];
+        // No pixel of the triangle is nearer than its nearest vertex: a pixel already
+        // that near is occluded without computing its depth (props are drawn nearest
+        // first, so most occluded pixels stop here).
+        let nearest = v[0][2].min(v[1][2]).min(v[2][2]) as f32;
         let (c0, c1) = (
             (min_x - 0.5).ceil() as usize,
             ((max_x - 0.5).floor() as usize).min(self.px - 1),
@@ -92,9 +96,33 @@ impl Target<'_> {
             (dy * sign > 0.0) || (dy == 0.0 && dx * sign < 0.0)
         };
         let own = [owns(&v[1], &v[2]), owns(&v[2], &v[0]), owns(&v[0], &v[1])];
+        // Edge k's (sign-adjusted) function along a row is w = a_k + b_k * x: each row's
+        // candidate columns are where all three can be >= 0, widened by a pixel so the
+        // exact test below (unchanged) decides every pixel that could be inside.
+        let edges = [(&v[1], &v[2]), (&v[2], &v[0]), (&v[0], &v[1])];
         for r in r0..=r1 {
             let y = r as f64 + 0.5;
-            for c in c0..=c1 {
+            let (mut lo, mut hi) = (c0 as f64, c1 as f64);
+            for (a, b) in edges {
+                let slope = -(b[1] - a[1]) * sign;
+                let at0 = ((b[0] - a[0]) * (y - a[1]) + (b[1] - a[1]) * a[0]) * sign;
+                if slope > 0.0 {
+                    lo = lo.max((-at0 / slope - 0.5).floor() - 1.0);
+                } else if slope < 0.0 {
+                    hi = hi.min((-at0 / slope - 0.5).ceil() + 1.0);
+                } else if at0 < 0.0 {
+                    hi = -1.0;
+                }
+            }
+            if hi < lo || hi < 0.0 {
+                continue;
+            }
+            let (span0, span1) = ((lo.max(0.0) as usize).max(c0), (hi as usize).min(c1));
+            for c in span0..=span1 {
+                let i = r * self.px + c;
+                if nearest >= self.depth[i] {
+                    continue;
+                }
                 let p = [c as f64 + 0.5, y, 0.0];
                 let w = [
                     edge(&v[1], &v[2], &p) * sign,
@@ -105,9 +133,7 @@ impl Target<'_> {
                     continue;
                 }
                 let total = w[0] + w[1] + w[2];
-                let iz = (w[0] * inv_z[0] + w[1] * inv_z[1] + w[2] * inv_z[2]) / total;
-                let z = (1.0 / iz) as f32;
-                let i = r * self.px + c;
+                let z = (total / (w[0] * inv_z[0] + w[1] * inv_z[1] + w[2] * inv_z[2])) as f32;
                 if z < self.depth[i] {
                     self.depth[i] = z;
                     self.rgb[3 * i..3 * i + 3].copy_from_slice(&rgb);
