@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use bench_core::contract::Command;
+use bench_core::contract::encode::FrameRing;
 use bench_core::episode::policy::{Observation, Policy, PolicyError, Privileged};
 use bench_core::geom::Pose2;
 use bench_core::world::map::RoutePath;
@@ -44,18 +45,23 @@ fn observation(right_m: f32, speed_mps: f32) -> Observation {
     let route = map
         .plan_route(map.spawn_points(&Default::default())[0].at, &[], 50.0)
         .unwrap();
+    let ring = |v: Vec<f32>| FrameRing::from_window(k, v);
     Observation {
         k,
-        rgb: (0..k * 96 * 96 * 3)
-            .map(|i| ((i * 7919) % 1000) as f32 / 1000.0)
-            .collect(),
-        lidar: (0..k * 64 * 64)
-            .map(|i| ((i * 104_729) % 97) as f32 / 97.0)
-            .collect(),
-        telemetry,
-        route: waypoints.clone(),
-        waypoints,
-        command: (0..k).flat_map(|_| Command::FollowLane.one_hot()).collect(),
+        rgb: ring(
+            (0..k * 96 * 96 * 3)
+                .map(|i| ((i * 7919) % 1000) as f32 / 1000.0)
+                .collect(),
+        ),
+        lidar: ring(
+            (0..k * 64 * 64)
+                .map(|i| ((i * 104_729) % 97) as f32 / 97.0)
+                .collect(),
+        ),
+        telemetry: ring(telemetry),
+        route: ring(waypoints.clone()),
+        waypoints: ring(waypoints),
+        command: ring((0..k).flat_map(|_| Command::FollowLane.one_hot()).collect()),
         privileged: Privileged {
             pose: Pose2::new(0.0, 0.0, 0.0),
             velocity_mps: Default::default(),

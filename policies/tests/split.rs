@@ -5,6 +5,7 @@
 use std::path::PathBuf;
 use std::sync::Arc;
 
+use bench_core::contract::encode::FrameRing;
 use bench_core::contract::{Command, Input};
 use bench_core::episode::policy::{FrameIds, Observation, Policy, Privileged};
 use bench_core::geom::Pose2;
@@ -62,12 +63,12 @@ fn observation(history: u64, start: usize, newest: usize) -> Observation {
         .unwrap();
     Observation {
         k: K,
-        rgb: all(0),
-        lidar: all(1),
-        telemetry: all(2),
-        waypoints: all(3),
-        route: all(4),
-        command: all(5),
+        rgb: FrameRing::from_window(K, all(0)),
+        lidar: FrameRing::from_window(K, all(1)),
+        telemetry: FrameRing::from_window(K, all(2)),
+        waypoints: FrameRing::from_window(K, all(3)),
+        route: FrameRing::from_window(K, all(4)),
+        command: FrameRing::from_window(K, all(5)),
         privileged: Privileged {
             pose: Pose2::new(0.0, 0.0, 0.0),
             velocity_mps: Default::default(),

@@ -2,8 +2,6 @@
 //! quantities to the arrays a policy receives; every sign conversion goes through
 //! [`super::frame`].
 
-use std::collections::VecDeque;
-
 use super::frame as contract;
 use super::{
     BEV_CELLS, BEV_X_MAX_M, BEV_Y_HALF_M, COMMAND_LOOKAHEAD_M, Command, TELEMETRY_FEATURES,
@@ -119,47 +117,94 @@ pub fn resize_bilinear(src: &[f32], src_px: usize, dst_px: usize) -> Vec<f32> {
     out
 }
 
-/// The last K frames of one input, oldest first; after a reset the first frame is
-/// repeated to fill the history, as the paper's deployment loop does.
-#[derive(Debug, Clone, PartialEq)]
-pub struct History<T> {
-    frames: VecDeque<T>,
+/// The last K frames of one input, oldest first, readable as one slice without a copy:
+/// each frame is written twice, at slot j and slot j + K of a 2K-frame buffer, so the last
+/// K frames always lie side by side (a step copies the new frame twice instead of all K).
+/// After a reset the first frame fills the history, as the paper's deployment loop does.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct FrameRing {
     k: usize,
+    frame_len: usize,
+    buf: Vec<f32>,
+    /// The slot the next frame goes to (and the window's first slot).
+    next: usize,
+    empty: bool,
 }
 
-impl<T: Clone> History<T> {
+impl FrameRing {
     /// An empty history of `k` frames.
     pub fn new(k: usize) -> Self {
         assert!(k > 0, "history needs at least one frame");
         Self {
-            frames: VecDeque::with_capacity(k),
             k,
+            frame_len: 0,
+            buf: Vec::new(),
+            next: 0,
+            empty: true,
+        }
+    }
+
+    /// A history holding exactly `window` (`k` frames, oldest first), as a hand-made
+    /// observation or a replay has it.
+    pub fn from_window(k: usize, window: Vec<f32>) -> Self {
+        assert!(k > 0 && window.len() % k == 0, "k frames of equal length");
+        let frame_len = window.len() / k;
+        let mut buf = window;
+        buf.resize(2 * k * frame_len, 0.0);
+        Self {
+            k,
+            frame_len,
+            buf,
+            next: 0,
+            empty: frame_len == 0,
         }
     }
 
     /// Forget every frame (a new episode or an intervention).
     pub fn reset(&mut self) {
-        self.frames.clear();
-    }
-
-    /// Add the newest frame; the first after a reset fills the whole history.
-    pub fn push(&mut self, frame: T) {
-        if self.frames.is_empty() {
-            self.frames.extend(std::iter::repeat_n(frame, self.k));
-        } else {
-            self.frames.pop_front();
-            self.frames.push_back(frame);
-        }
+        self.empty = true;
     }
 
     /// Whether no frame was pushed since the last reset.
     pub fn is_empty(&self) -> bool {
-        self.frames.is_empty()
+        self.empty
     }
 
-    /// Oldest first; empty before the first push.
-    pub fn frames(&self) -> impl Iterator<Item = &T> {
-        self.frames.iter()
+    /// Add the newest frame; the first after a reset fills the whole history.
+    pub fn push(&mut self, frame: &[f32]) {
+        let (k, n) = (self.k, frame.len());
+        if self.empty {
+            self.frame_len = n;
+            self.buf.resize(2 * k * n, 0.0);
+            for slot in self.buf[..k * n].chunks_exact_mut(n.max(1)) {
+                slot.copy_from_slice(frame);
+            }
+            self.next = 0;
+            self.empty = false;
+            return;
+        }
+        assert_eq!(n, self.frame_len, "every frame of one input has one length");
+        let j = self.next;
+        self.buf[j * n..(j + 1) * n].copy_from_slice(frame);
+        self.buf[(j + k) * n..(j + k + 1) * n].copy_from_slice(frame);
+        self.next = (j + 1) % k;
+    }
+
+    /// The K frames, oldest first, flattened; empty before the first push.
+    pub fn window(&self) -> &[f32] {
+        if self.empty {
+            return &[];
+        }
+        let n = self.frame_len;
+        &self.buf[self.next * n..(self.next + self.k) * n]
+    }
+}
+
+/// Reads as its window: `ring.len()`, `ring[..]`, `ring.iter()` see the K frames.
+impl std::ops::Deref for FrameRing {
+    type Target = [f32];
+    fn deref(&self) -> &[f32] {
+        self.window()
     }
 }
 
@@ -264,15 +309,28 @@ mod tests {
     }
 
     #[test]
-    fn history_pads_by_repetition_after_reset() {
-        let mut h = History::new(HISTORY_K);
-        h.push(7);
-        assert_eq!(h.frames().copied().collect::<Vec<_>>(), vec![7; 5]);
-        h.push(8);
-        h.push(9);
-        assert_eq!(h.frames().copied().collect::<Vec<_>>(), vec![7, 7, 7, 8, 9]);
+    fn history_pads_by_repetition_after_reset_and_slides_without_a_copy() {
+        let mut h = FrameRing::new(HISTORY_K);
+        assert!(h.is_empty() && h.window().is_empty());
+        h.push(&[7.0, 70.0]);
+        assert_eq!(h.window(), [7.0, 70.0].repeat(5));
+        h.push(&[8.0, 80.0]);
+        h.push(&[9.0, 90.0]);
+        assert_eq!(
+            h.window(),
+            [7.0, 70.0, 7.0, 70.0, 7.0, 70.0, 8.0, 80.0, 9.0, 90.0]
+        );
+        // Around the ring more than once: always the last five, oldest first.
+        for f in 10..23 {
+            h.push(&[f as f32, 10.0 * f as f32]);
+        }
+        let want: Vec<f32> = (18..23).flat_map(|f| [f as f32, 10.0 * f as f32]).collect();
+        assert_eq!(h.window(), want);
         h.reset();
-        h.push(1);
-        assert_eq!(h.frames().copied().collect::<Vec<_>>(), vec![1; 5]);
+        assert!(h.window().is_empty());
+        h.push(&[1.0, 10.0]);
+        assert_eq!(h.window(), [1.0, 10.0].repeat(5));
+        let hand = FrameRing::from_window(2, vec![1.0, 2.0, 3.0, 4.0]);
+        assert_eq!(hand.window(), [1.0, 2.0, 3.0, 4.0]);
     }
 }

@@ -6,7 +6,7 @@
 use std::sync::Arc;
 
 use crate::contract;
-use crate::contract::encode::{self as obs, History};
+use crate::contract::encode as obs;
 use crate::contract::{
     CAMERA_OBS_PX, COMMANDS, Command, HISTORY_K, TELEMETRY_FEATURES, WAYPOINT_SPACING_M, WAYPOINTS,
 };
@@ -140,7 +140,6 @@ pub struct Env {
     lidar: Lidar,
     lighting: Lighting,
     tracker: Option<LaneTracker>,
-    history: History<Frame>,
     monitor: Monitor,
     observation: Observation,
     /// World points of the last waypoint walk (for debug dots and pictures).
@@ -148,6 +147,8 @@ pub struct Env {
     /// World points of the last route walk, and the command it gave.
     route_world: Vec<Point2>,
     command: Command,
+    /// The next capture starts a new history (an episode or an intervention began).
+    fresh_history: bool,
 }
 
 impl Env {
@@ -155,20 +156,12 @@ impl Env {
     pub fn new(scene: Arc<Scene>, config: EnvConfig, start: &EpisodeStart) -> Self {
         let world = World::new(scene.clone(), &config.vehicle, &start.pose, start.speed_mps);
         let monitor = Monitor::new(start.route.clone(), &scene.map, &start.pose);
-        let observation = Observation {
-            k: config.history_k,
-            rgb: Vec::new(),
-            lidar: Vec::new(),
-            telemetry: Vec::new(),
-            waypoints: Vec::new(),
-            route: Vec::new(),
-            command: Vec::new(),
-            privileged: privileged(&world.state(), &start.route, monitor.route_s_m()),
-            frames: FrameIds::default(),
-        };
+        let observation = Observation::empty(
+            config.history_k,
+            privileged(&world.state(), &start.route, monitor.route_s_m()),
+        );
         let mut env = Self {
             lidar: Lidar::new(config.lidar_noise_std_m, 0),
-            history: History::new(config.history_k),
             scene,
             config,
             world,
@@ -180,6 +173,7 @@ impl Env {
             waypoints_world: Vec::new(),
             route_world: Vec::new(),
             command: Command::FollowLane,
+            fresh_history: true,
         };
         env.begin(start);
         env
@@ -206,7 +200,7 @@ impl Env {
             Lighting::default()
         };
         self.tracker = LaneTracker::acquire(&self.scene.map, &start.pose);
-        self.history.reset();
+        self.restart_history();
         self.capture();
     }
 
@@ -244,7 +238,7 @@ impl Env {
         self.world.teleport(pose, speed_mps);
         self.monitor.reset_to(&self.scene.map, pose);
         self.tracker = LaneTracker::acquire(&self.scene.map, pose);
-        self.history.reset();
+        self.restart_history();
         self.capture();
     }
 
@@ -308,7 +302,23 @@ impl Env {
         report
     }
 
-    /// Sense the current state into the history and rebuild the observation.
+    /// Forget the observation's frames: the next capture starts a new history.
+    fn restart_history(&mut self) {
+        self.fresh_history = true;
+        let o = &mut self.observation;
+        for ring in [
+            &mut o.rgb,
+            &mut o.lidar,
+            &mut o.telemetry,
+            &mut o.waypoints,
+            &mut o.route,
+            &mut o.command,
+        ] {
+            ring.reset();
+        }
+    }
+
+    /// Sense the current state and push it into the observation's history.
     fn capture(&mut self) {
         let state = self.world.state();
         let map = &self.scene.map;
@@ -393,29 +403,29 @@ impl Env {
         if inputs.command {
             frame.command = Some(self.command.one_hot());
         }
-        let restarted = self.history.is_empty();
-        self.history.push(frame);
         let o = &mut self.observation;
-        o.frames = if restarted {
+        o.frames = if std::mem::take(&mut self.fresh_history) {
             FrameIds::start()
         } else {
             o.frames.next()
         };
-        o.rgb.clear();
-        o.lidar.clear();
-        o.telemetry.clear();
-        o.waypoints.clear();
-        o.route.clear();
-        o.command.clear();
-        for f in self.history.frames() {
-            o.rgb.extend_from_slice(&f.rgb);
-            o.lidar.extend_from_slice(&f.lidar);
-            if inputs.telemetry {
-                o.telemetry.extend_from_slice(&f.telemetry);
-            }
-            o.waypoints.extend(f.waypoints.iter().flatten());
-            o.route.extend(f.route.iter().flatten());
-            o.command.extend(f.command.iter().flatten());
+        if inputs.rgb {
+            o.rgb.push(&frame.rgb);
+        }
+        if inputs.lidar {
+            o.lidar.push(&frame.lidar);
+        }
+        if inputs.telemetry {
+            o.telemetry.push(&frame.telemetry);
+        }
+        if inputs.waypoints {
+            o.waypoints.push(frame.waypoints.as_flattened());
+        }
+        if inputs.route {
+            o.route.push(frame.route.as_flattened());
+        }
+        if let Some(command) = &frame.command {
+            o.command.push(command);
         }
         o.privileged = privileged(&state, self.monitor.path(), self.monitor.route_s_m());
     }

@@ -5,6 +5,7 @@
 use std::sync::Arc;
 
 use crate::contract::Input;
+use crate::contract::encode::FrameRing;
 use crate::geom::{Pose2, Vector2};
 use crate::world::map::RoutePath;
 
@@ -112,24 +113,24 @@ pub struct Privileged {
 }
 
 /// One environment's observation: K frames of each input, oldest first, flattened
-/// channels-last exactly as the contract's tensors without the batch axis. Inputs the
-/// environment was not asked for are empty.
+/// channels-last exactly as the contract's tensors without the batch axis (read them with
+/// [`Observation::input`]). Inputs the environment was not asked for are empty.
 #[derive(Debug, Clone)]
 pub struct Observation {
     /// Frames of history.
     pub k: usize,
     /// `[K, 96, 96, 3]` in [0, 1].
-    pub rgb: Vec<f32>,
+    pub rgb: FrameRing,
     /// `[K, 64, 64, 1]`.
-    pub lidar: Vec<f32>,
+    pub lidar: FrameRing,
     /// `[K, 5]`.
-    pub telemetry: Vec<f32>,
+    pub telemetry: FrameRing,
     /// `[K, 25, 3]`.
-    pub waypoints: Vec<f32>,
+    pub waypoints: FrameRing,
     /// `[K, 25, 3]`, along the planned route.
-    pub route: Vec<f32>,
+    pub route: FrameRing,
     /// `[K, 4]`, one-hot.
-    pub command: Vec<f32>,
+    pub command: FrameRing,
     /// What only a privileged driver may read.
     pub privileged: Privileged,
     /// Which frames the history holds, so a policy can keep per-frame work (a frame
@@ -169,8 +170,23 @@ impl FrameIds {
 }
 
 impl Observation {
-    /// All K frames of `input`, oldest first (empty if the input was not computed).
-    pub fn input(&self, input: Input) -> &[f32] {
+    /// An observation without frames, for `k` frames of history.
+    pub fn empty(k: usize, privileged: Privileged) -> Self {
+        Self {
+            k,
+            rgb: FrameRing::new(k),
+            lidar: FrameRing::new(k),
+            telemetry: FrameRing::new(k),
+            waypoints: FrameRing::new(k),
+            route: FrameRing::new(k),
+            command: FrameRing::new(k),
+            privileged,
+            frames: FrameIds::default(),
+        }
+    }
+
+    /// The history of `input`.
+    pub fn ring(&self, input: Input) -> &FrameRing {
         match input {
             Input::Rgb => &self.rgb,
             Input::Lidar => &self.lidar,
@@ -179,6 +195,11 @@ impl Observation {
             Input::Route => &self.route,
             Input::Command => &self.command,
         }
+    }
+
+    /// All K frames of `input`, oldest first (empty if the input was not computed).
+    pub fn input(&self, input: Input) -> &[f32] {
+        self.ring(input).window()
     }
 
     /// The newest frame of `input` (empty if the input was not computed).

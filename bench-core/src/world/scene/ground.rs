@@ -30,7 +30,8 @@ fn lane_rgb(kind: xodr::LaneType, _junction: bool) -> [u8; 3] {
 
 const GRASS: [u8; 3] = [84, 110, 60];
 
-/// One mip level: RGB texels (linear in [0, 255]) packed as [u8; 4], row 0 at the
+/// One mip level: RGB texels (linear in [0, 255]), three bytes each (a fourth would be a
+/// quarter more memory per town for nothing the camera reads), row 0 at the
 /// texture's minimum y.
 #[derive(Debug, Clone)]
 struct Level {
@@ -38,7 +39,7 @@ struct Level {
     inv_texel_m: f64,
     cols: usize,
     rows: usize,
-    rgba: Vec<[u8; 4]>,
+    rgb: Vec<[u8; 3]>,
 }
 
 /// The town's ground painted once from its lanes (road, markings, kerb, grass), with mip levels, for the camera's ground rays.
@@ -93,7 +94,7 @@ impl GroundTexture {
         });
         let (cols, rows) = (cols as usize, rows as usize);
         // Texel by texel, in parallel (the order of the result is the texels' order).
-        let base: Vec<[u8; 4]> = pix
+        let base: Vec<[u8; 3]> = pix
             .pixels()
             .par_iter()
             .enumerate()
@@ -109,7 +110,7 @@ impl GroundTexture {
                     0.10 * hash_noise(x, y) + 0.08 * hash_noise(x / 32, y / 32)
                 };
                 let f = |v: u8| (v as f32 * (1.0 + n)).clamp(0.0, 255.0) as u8;
-                [f(c.red()), f(c.green()), f(c.blue()), 255]
+                [f(c.red()), f(c.green()), f(c.blue())]
             })
             .collect();
         let mut levels = vec![Level {
@@ -117,12 +118,12 @@ impl GroundTexture {
             inv_texel_m: 1.0 / texel,
             cols,
             rows,
-            rgba: base,
+            rgb: base,
         }];
         while levels.len() < LEVELS {
             let prev = levels.last().unwrap();
             let (c2, r2) = (prev.cols.div_ceil(2), prev.rows.div_ceil(2));
-            let rgba: Vec<[u8; 4]> = (0..r2 * c2)
+            let rgb: Vec<[u8; 3]> = (0..r2 * c2)
                 .into_par_iter()
                 .map(|i| {
                     let (r, c) = (i / c2, i % c2);
@@ -130,17 +131,12 @@ impl GroundTexture {
                     for (dr, dc) in [(0, 0), (0, 1), (1, 0), (1, 1)] {
                         let rr = (2 * r + dr).min(prev.rows - 1);
                         let cc = (2 * c + dc).min(prev.cols - 1);
-                        let t = prev.rgba[rr * prev.cols + cc];
+                        let t = prev.rgb[rr * prev.cols + cc];
                         for k in 0..3 {
                             acc[k] += t[k] as u32;
                         }
                     }
-                    [
-                        (acc[0] / 4) as u8,
-                        (acc[1] / 4) as u8,
-                        (acc[2] / 4) as u8,
-                        255,
-                    ]
+                    [(acc[0] / 4) as u8, (acc[1] / 4) as u8, (acc[2] / 4) as u8]
                 })
                 .collect();
             let texel_m = prev.texel_m * 2.0;
@@ -149,7 +145,7 @@ impl GroundTexture {
                 inv_texel_m: 1.0 / texel_m,
                 cols: c2,
                 rows: r2,
-                rgba,
+                rgb,
             });
         }
         let inv_texel2 = 1.0 / (levels[0].texel_m * levels[0].texel_m);
@@ -190,14 +186,14 @@ impl GroundTexture {
         if c < 0.0 || r < 0.0 || c >= l.cols as f64 || r >= l.rows as f64 {
             return self.grass;
         }
-        let t = l.rgba[r as usize * l.cols + c as usize];
+        let t = l.rgb[r as usize * l.cols + c as usize];
         const S: f32 = 1.0 / 255.0;
         [t[0] as f32 * S, t[1] as f32 * S, t[2] as f32 * S]
     }
 
     /// Memory the texture holds, bytes.
     pub fn bytes(&self) -> usize {
-        self.levels.iter().map(|l| l.rgba.len() * 4).sum()
+        self.levels.iter().map(|l| l.rgb.len() * 3).sum()
     }
 }
 /// Fill every lane (non-driving first, junction lanes on top) and every road-mark piece
