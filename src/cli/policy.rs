@@ -189,7 +189,7 @@ fn observations(
     Ok(kept)
 }
 
-fn max_abs_diff(a: &[[f32; 3]], b: &[[f32; 3]]) -> f64 {
+pub(super) fn max_abs_diff(a: &[[f32; 3]], b: &[[f32; 3]]) -> f64 {
     a.iter()
         .zip(b)
         .flat_map(|(x, y)| (0..3).map(move |i| (x[i] as f64 - y[i] as f64).abs()))

@@ -118,11 +118,7 @@ pub fn split(ctx: &Context, args: &SplitArgs) -> Result<ExitCode> {
     let obs = drive(ctx, &args.town, &single, args.steps.max(2))?;
     let (a, single_s) = actions(&mut single, &obs)?;
     let (b, split_s) = actions(&mut split, &obs)?;
-    let d = a
-        .iter()
-        .zip(&b)
-        .flat_map(|(x, y)| (0..3).map(move |i| (x[i] as f64 - y[i] as f64).abs()))
-        .fold(0.0, f64::max);
+    let d = super::policy::max_abs_diff(&a, &b);
     let n = obs.len() as f64;
     println!(
         "check drive: {} consecutive observations on {} (one intervention), tract",

@@ -302,23 +302,29 @@ impl OnnxPolicy {
             inputs.push((shape, data.to_vec()));
         }
         let outputs = self.engine.run(inputs).map_err(PolicyError::Failed)?;
-        let (shape, values) = &outputs[self.action_output];
-        if shape.as_slice() != [1, contract::ACTION_WIDTH] {
-            return Err(PolicyError::Shape {
-                expected: vec![1, contract::ACTION_WIDTH],
-                actual: shape.clone(),
-            });
-        }
-        let a = Action {
-            throttle: values[0],
-            brake: values[1],
-            steer: values[2],
-        };
-        if !a.is_finite() {
-            return Err(PolicyError::NonFinite([a.throttle, a.brake, a.steer]));
-        }
-        Ok(a)
+        action_of(&outputs, self.action_output)
     }
+}
+
+/// Output `index` of a batch-1 run as an action: `[1, 3]` and finite, else the error
+/// that fails the episode.
+fn action_of(outputs: &Tensors, index: usize) -> Result<Action, PolicyError> {
+    let (shape, values) = &outputs[index];
+    if shape.as_slice() != [1, contract::ACTION_WIDTH] {
+        return Err(PolicyError::Shape {
+            expected: vec![1, contract::ACTION_WIDTH],
+            actual: shape.clone(),
+        });
+    }
+    let a = Action {
+        throttle: values[0],
+        brake: values[1],
+        steer: values[2],
+    };
+    if !a.is_finite() {
+        return Err(PolicyError::NonFinite([a.throttle, a.brake, a.steer]));
+    }
+    Ok(a)
 }
 
 /// Which form of a policy runs.

@@ -7,8 +7,8 @@ use bench_core::contract::{self, Input};
 use bench_core::episode::policy::{Action, FrameIds, Inputs, Observation, Policy, PolicyError};
 
 use super::{
-    Engine, EngineKind, GraphShapes, Manifest, TensorDecl, check_decl, load_graph, path_str,
-    pick_output,
+    Engine, EngineKind, GraphShapes, Manifest, TensorDecl, action_of, check_decl, load_graph,
+    path_str, pick_output,
 };
 
 /// The encoder's output and the head's input, as `roadtest policy split` names them.
@@ -186,8 +186,7 @@ impl SplitPolicy {
     fn update(&mut self, slot: usize, o: &Observation) -> Result<(), PolicyError> {
         let (k, d) = (self.k, self.width);
         let kept = std::mem::take(&mut self.slots[slot]);
-        let feeds = self.feeds.clone();
-        let values: Vec<&[f32]> = feeds.iter().map(|&f| o.input(f)).collect();
+        let values: Vec<&[f32]> = self.feeds.iter().map(|&f| o.input(f)).collect();
         let ids = o.frames;
         let known = ids.history != 0 && kept.ring.len() == k * d;
         let ring = if known && kept.frames == ids {
@@ -224,22 +223,7 @@ impl SplitPolicy {
             .head
             .run(vec![(vec![1, self.k, self.width], ring)])
             .map_err(PolicyError::Failed)?;
-        let (shape, values) = &out[self.action_output];
-        if shape.as_slice() != [1, contract::ACTION_WIDTH] {
-            return Err(PolicyError::Shape {
-                expected: vec![1, contract::ACTION_WIDTH],
-                actual: shape.clone(),
-            });
-        }
-        let a = Action {
-            throttle: values[0],
-            brake: values[1],
-            steer: values[2],
-        };
-        if !a.is_finite() {
-            return Err(PolicyError::NonFinite([a.throttle, a.brake, a.steer]));
-        }
-        Ok(a)
+        action_of(&out, self.action_output)
     }
 }
 
