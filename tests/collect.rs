@@ -144,3 +144,107 @@ fn collections_are_deterministic_resumable_and_respect_quotas() {
     assert_eq!(bad.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&bad.stderr).contains("town-q"));
 }
+
+#[test]
+fn recovery_captures_are_deterministic_and_join_a_collection() {
+    let recover = |out: &Path, extra: &[&str]| {
+        let mut args = vec![
+            "collect",
+            "--recovery",
+            "--towns",
+            "town-a",
+            "--max-spawns",
+            "3",
+            "--offsets-per-base",
+            "2",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        roadtest(&args)
+    };
+    let (a, b, mixed) = (
+        scratch("recovery-a"),
+        scratch("recovery-b"),
+        scratch("recovery-mixed"),
+    );
+    let out = recover(&a, &["--jobs", "2"]);
+    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        stdout.contains("median_s") && stdout.contains("6 recovery recordings"),
+        "{stdout}"
+    );
+    assert!(recover(&b, &["--jobs", "1"]).status.success());
+    let fa = files(&a);
+    assert_eq!(fa.len(), 12, "6 captures, each a tensor file and a row");
+    assert!(fa == files(&b), "the same bytes for --jobs 1 and 2");
+    // Base point j takes the grid's offsets 2j and 2j + 1 (dy -3: dpsi -30, -15, ...).
+    let names: Vec<&str> = fa.iter().map(|(n, _)| n.as_str()).collect();
+    for offset in [
+        "_rec_dy-3_dpsi-30.",
+        "_rec_dy-3_dpsi-15.",
+        "_rec_dy-3_dpsi+0.",
+        "_rec_dy-3_dpsi+30.",
+    ] {
+        assert!(
+            names.iter().any(|n| n.contains(offset)),
+            "{offset}: {names:?}"
+        );
+    }
+    let manifest = std::fs::read_to_string(a.join("manifest.csv")).unwrap();
+    for row in manifest.lines().skip(1) {
+        // The offset is the start perturbation in the internal convention: lateral -dy.
+        let cols: Vec<&str> = row.split(',').collect();
+        assert_eq!(
+            (cols[4], cols[5], cols[9]),
+            ("straight", "straight", "120"),
+            "{row}"
+        );
+        let dy: f64 = cols[0]
+            .split("_dy")
+            .nth(1)
+            .unwrap()
+            .split("_dpsi")
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap();
+        let dpsi: f64 = cols[0].split("_dpsi").nth(1).unwrap().parse().unwrap();
+        let (lateral, dpsi0): (f64, f64) = (cols[7].parse().unwrap(), cols[6].parse().unwrap());
+        assert!(
+            dy < 0.0 && lateral == -dy && dpsi0 == -dpsi,
+            "dy right-positive, lateral left-positive: {row}"
+        );
+    }
+    // Added to a route-generator collection, either order: the manifest lists both kinds.
+    assert!(collect(&mixed, &[]).status.success());
+    let demos = std::fs::read_to_string(mixed.join("manifest.csv"))
+        .unwrap()
+        .lines()
+        .count()
+        - 1;
+    assert!(
+        recover(&mixed, &[]).status.code() == Some(2),
+        "an existing collection needs --resume"
+    );
+    assert!(recover(&mixed, &["--resume"]).status.success());
+    let both = std::fs::read_to_string(mixed.join("manifest.csv")).unwrap();
+    assert_eq!(both.lines().count() - 1, demos + 6, "{both}");
+    assert!(collect(&mixed, &["--resume"]).status.success());
+    assert_eq!(
+        std::fs::read_to_string(mixed.join("manifest.csv")).unwrap(),
+        both
+    );
+    // Resuming keeps the recordings; a protocol that is not a recovery grid is exit 2.
+    assert!(recover(&a, &["--resume"]).status.success());
+    assert!(files(&a) == fa);
+    let bad = recover(&scratch("recovery-bad"), &["--protocol", "in-distribution"]);
+    assert_eq!(bad.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(err.contains("expected a recovery protocol"), "{err}");
+}

@@ -17,7 +17,7 @@ use super::{BadInput, Context};
 
 #[derive(Args)]
 #[command(
-    after_help = "Examples:\n  roadtest collect --out data/demos\n  roadtest collect --towns town-a --frames 200 --retries 5 --out data/small\n  roadtest collect --out data/demos --resume\n  roadtest collect --out data/seed-scale --passes 5 --resume   # the seed's scale, in resumable pieces"
+    after_help = "Examples:\n  roadtest collect --out data/demos\n  roadtest collect --towns town-a --frames 200 --retries 5 --out data/small\n  roadtest collect --out data/demos --resume\n  roadtest collect --out data/seed-scale --passes 5 --resume   # the seed's scale, in resumable pieces\n  roadtest collect --recovery --out data/recovery               # the expert's corrections from the recovery grid's offsets\n  roadtest collect --recovery --offsets-per-base 3 --out data/demos --resume   # added to a collection"
 )]
 pub struct CollectArgs {
     /// Comma-separated towns (built-in names or .xodr files); default: the training towns.
@@ -27,9 +27,9 @@ pub struct CollectArgs {
     out: PathBuf,
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Frames per capture (600 = the paper's 30 s).
-    #[arg(long, default_value_t = training::capture::CAPTURE_FRAMES)]
-    frames: usize,
+    /// Frames per capture (default 600 = the paper's 30 s; 120 = 6 s with --recovery).
+    #[arg(long)]
+    frames: Option<usize>,
     /// LiDAR range noise of the demonstrations, metres (standard deviation).
     #[arg(long, default_value_t = training::capture::CAPTURE_LIDAR_NOISE_STD_M)]
     lidar_noise_std_m: f64,
@@ -51,6 +51,19 @@ pub struct CollectArgs {
     /// Continue a collection in --out (finished recordings are kept).
     #[arg(long)]
     resume: bool,
+    /// Recovery-route captures instead: the expert starts at the recovery protocol's
+    /// offsets from straight lanes that are not the protocol's base points, and its
+    /// correction is recorded (kept when the protocol would call it recovered). They join
+    /// the collection in --out, beside any route-generator recordings.
+    #[arg(long)]
+    recovery: bool,
+    /// With --recovery: the protocol whose grid, window, tolerances, starting speed and
+    /// base points are used.
+    #[arg(long, default_value = "recovery", requires = "recovery")]
+    protocol: String,
+    /// With --recovery: offsets per base point, taken from the grid in rotation.
+    #[arg(long, default_value_t = 1, requires = "recovery")]
+    offsets_per_base: usize,
 }
 
 pub fn run(ctx: &Context, args: CollectArgs) -> Result<ExitCode> {
@@ -66,7 +79,13 @@ pub fn run(ctx: &Context, args: CollectArgs) -> Result<ExitCode> {
     if !(1..=64).contains(&args.passes) {
         return Err(BadInput(format!("--passes {}: expected 1..=64", args.passes)).into());
     }
-    if !(1..=100_000).contains(&args.frames) || args.retries == 0 {
+    let default_frames = if args.recovery {
+        RECOVERY_FRAMES
+    } else {
+        training::capture::CAPTURE_FRAMES
+    };
+    let frames = args.frames.unwrap_or(default_frames);
+    if !(1..=100_000).contains(&frames) || args.retries == 0 {
         return Err(
             BadInput("--frames must be in 1..=100000 and --retries at least 1".into()).into(),
         );
@@ -89,7 +108,7 @@ pub fn run(ctx: &Context, args: CollectArgs) -> Result<ExitCode> {
     let cfg = CollectConfig {
         seed: args.seed,
         capture: training::capture::CaptureConfig {
-            frames: args.frames,
+            frames,
             lidar_noise_std_m: args.lidar_noise_std_m,
         },
         retries: args.retries,
@@ -98,6 +117,16 @@ pub fn run(ctx: &Context, args: CollectArgs) -> Result<ExitCode> {
         max_spawns: args.max_spawns,
         passes: args.passes,
     };
+    if args.recovery {
+        return super::collect_recovery::run(
+            ctx,
+            &args.out,
+            &towns,
+            &cfg,
+            &args.protocol,
+            args.offsets_per_base,
+        );
+    }
     let mut scenes = Vec::new();
     let mut total = 0u64;
     for t in &towns {
@@ -125,7 +154,7 @@ pub fn run(ctx: &Context, args: CollectArgs) -> Result<ExitCode> {
         rows.extend(outcomes.into_iter().filter_map(|o| o.row));
     }
     bar.finish_and_clear();
-    bench_core::fsutil::write(&manifest, dataset::manifest_csv(&rows).as_bytes())?;
+    write_manifest(&args.out, rows.clone(), false)?;
     print_report(&rows);
     println!(
         "{} recordings in {} ({} towns); manifest {}",
@@ -135,6 +164,36 @@ pub fn run(ctx: &Context, args: CollectArgs) -> Result<ExitCode> {
         manifest.display()
     );
     Ok(ExitCode::SUCCESS)
+}
+
+/// A recovery capture's default length: the protocol's 5 s window and 1 s hold.
+pub const RECOVERY_FRAMES: usize = 120;
+
+/// Write the collection's manifest: `rows` of this run's kind (route generator or
+/// recovery) with the rows of the other kind already listed, so either kind of collection
+/// may be added to the other.
+pub fn write_manifest(
+    out: &std::path::Path,
+    mut rows: Vec<ManifestRow>,
+    recovery: bool,
+) -> Result<()> {
+    if out.join(dataset::MANIFEST_FILE).exists() {
+        let path = out.join(dataset::MANIFEST_FILE);
+        let text = std::fs::read_to_string(&path)
+            .with_context(|| format!("{}: cannot read", path.display()))?;
+        let before =
+            dataset::parse_manifest(&text, &path.display().to_string()).map_err(BadInput)?;
+        rows.extend(
+            before
+                .into_iter()
+                .filter(|r| training::recovery_routes::is_recovery(&r.recording) != recovery),
+        );
+    }
+    bench_core::fsutil::write(
+        &out.join(dataset::MANIFEST_FILE),
+        dataset::manifest_csv(&rows).as_bytes(),
+    )?;
+    Ok(())
 }
 
 /// The paper's Table "Training set": captures by verified maneuver and windows by direction.

@@ -7,6 +7,7 @@ mod bench_sim;
 mod bench_train;
 mod builtin;
 mod collect;
+mod collect_recovery;
 mod compare;
 mod evaluate;
 mod leaderboard;

@@ -5,8 +5,8 @@
 //! Must not touch: the evaluation engine's metrics or the CLI. burn lives here and only
 //! here, so the crates that do not train do not pay for building it.
 //!
-//! The path of data: [`collect`] (the paper's route generator, over [`capture`]) writes a
-//! [`dataset`]; [`windows`] and [`splits`] choose what trains and validates; [`batch`]
+//! The path of data: [`collect`] (the paper's route generator, over [`capture`]) and
+//! [`recovery_routes`] (captures from the recovery grid's offsets) write a [`dataset`]; [`windows`] and [`splits`] choose what trains and validates; [`batch`]
 //! loads it and builds batches; [`model`] is the network, [`train`] the loop, [`offline`]
 //! the paper's offline metrics ([`report`]: with the model card), [`export`] the ONNX file
 //! (`onnx_proto` its messages; [`split`] cuts it into a frame encoder and a temporal
@@ -30,6 +30,7 @@ pub mod model;
 pub mod offline;
 mod onnx_proto;
 pub mod package;
+pub mod recovery_routes;
 pub mod report;
 pub mod split;
 pub mod splits;

@@ -85,6 +85,15 @@ impl Judge {
         }
     }
 
+    /// A recovery trial's judge from its rules alone (the recovery-route captures of
+    /// `roadtest collect --recovery` keep only what the protocol would call recovered).
+    pub fn recovery(section: &RecoverySection) -> Self {
+        Self {
+            rules: Rules::Recovery(section.clone()),
+            runs: Runs::default(),
+        }
+    }
+
     /// Judge step `t` (0-based) from what the monitor measured and whether the route's
     /// end has been reached.
     pub fn judge(&mut self, t: usize, step: &MonitorStep, route_done: bool) -> Verdict {
