@@ -12,3 +12,4 @@ pub mod scene;
 pub mod sensors;
 pub mod sim;
 pub mod towns;
+pub mod traffic;

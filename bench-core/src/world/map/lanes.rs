@@ -220,6 +220,27 @@ impl RoadMap {
         best.filter(|g| *g <= radius_m)
     }
 
+    /// Every driving lane whose corridor, widened by `pad_m` on each side, contains `p`,
+    /// with where `p` projects on it (lanes by index, each once): what a vehicle of half
+    /// width `pad_m` centred at `p` overlaps. Traffic asks it where the ego is.
+    pub fn lanes_under(&self, p: &Point2, pad_m: f64) -> Vec<(LaneIx, f64)> {
+        let mut out: Vec<(LaneIx, f64, f64)> = Vec::new();
+        for (ix, seg) in self.grid.candidates(p, pad_m) {
+            let lane = self.lane(ix);
+            let (s, _, d) = project_segment(lane, seg as usize, p);
+            if d > 0.5 * lane.width_at(s) + pad_m {
+                continue;
+            }
+            match out.iter_mut().find(|o| o.0 == ix) {
+                Some(o) if d < o.2 => (o.1, o.2) = (s, d),
+                Some(_) => {}
+                None => out.push((ix, s, d)),
+            }
+        }
+        out.sort_by_key(|o| o.0);
+        out.into_iter().map(|(ix, s, _)| (ix, s)).collect()
+    }
+
     /// What is under `p`: a driving lane, another lane type, or nothing.
     pub fn surface_at(&self, p: &Point2) -> Surface {
         for (ix, seg) in self.grid.candidates(p, 0.0) {

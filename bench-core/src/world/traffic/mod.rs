@@ -1,0 +1,709 @@
+//! Other vehicles that drive the town: N cars per episode, placed from the episode's seed,
+//! following the lane graph at IDM speeds ([`idm`]), choosing a branch at every fork from
+//! their own seeded draws, with one rule at junctions that keeps them from colliding with
+//! each other or locking up.
+//!
+//! A car drives its lane's centreline (kinematic: its pose is the lane pose at its arc
+//! length, so it neither drifts nor oversteers; CARLA's Traffic Manager also tracks lane
+//! centres, with a PID that roadtest does not need). Speed is IDM on the nearest car ahead
+//! along its own path of lanes — the same lane, or a lane its path continues into — or,
+//! when the traffic is `reactive`, the ego when the ego is on that path (nuPlan's CLS-R;
+//! not reactive: CLS-NR, the ego is ignored).
+//!
+//! Junctions are reserved whole, first come first served: a car within its stopping
+//! distance of a junction asks for it; it is granted when nobody holds it, the lane after
+//! the junction has room for the car (so a holder can always leave, and holders never wait
+//! on each other in a cycle) and, when reactive, the ego is not inside it. Requests are
+//! settled nearest first. A car without the junction treats its entry as a stopped car. The
+//! ego takes part when reactive: it requests the junctions of its route like a car
+//! ([`Holder::Ego`]), and the expert never enters a junction a car holds.
+//!
+//! Everything is decided from the state at the start of a step and applied together, in
+//! car order, so a step is a pure function of the state: the same episode gives the same
+//! traffic on any worker.
+
+pub mod idm;
+
+use std::collections::{BTreeMap, VecDeque};
+use std::sync::Arc;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::geom::{Point2, Pose2};
+use crate::world::map::{LaneIx, LanePoint, RoadMap};
+use crate::world::scene::{PropBox, Scene};
+use crate::world::sim::STEP_S;
+pub use idm::TrafficVehicle;
+
+/// How far ahead a car looks for its leader and the next junction, metres.
+pub const LOOKAHEAD_M: f64 = 80.0;
+/// Where a car waiting for a junction stops: this far before its entry, metres.
+pub const STOP_LINE_M: f64 = 1.0;
+/// No car is placed closer than this to the ego's start, metres.
+pub const EGO_CLEARANCE_M: f64 = 30.0;
+
+/// What traffic an episode has.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrafficConfig {
+    /// Cars to place (fewer if the map has no room).
+    pub count: usize,
+    /// Whether cars brake for the ego and yield junctions it holds.
+    pub reactive: bool,
+    /// The cars' IDM parameters and body.
+    pub vehicle: TrafficVehicle,
+}
+
+/// What the traffic sees of the ego each step.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EgoView {
+    /// Where the ego is.
+    pub pose: Pose2,
+    /// Its speed, m/s.
+    pub speed_mps: f64,
+    /// Half its body length and width, m.
+    pub half_length_m: f64,
+    /// Half its body width, m.
+    pub half_width_m: f64,
+    /// The lanes of its route from where it is, with the distance from the ego to each
+    /// lane's entry (negative for the lane it is on), metres.
+    pub route_ahead: Vec<(LaneIx, f64)>,
+}
+
+/// Who holds a junction.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Holder {
+    /// Car `i`.
+    Car(usize),
+    /// The ego.
+    Ego,
+}
+
+/// One car.
+#[derive(Debug, Clone)]
+pub struct Car {
+    /// The lanes its body is on, then the lanes it will take: a lane stays until the car's
+    /// rear has left it.
+    path: VecDeque<LaneIx>,
+    /// Arc length of its centre from `path[0]`'s entry, metres (beyond that lane's end
+    /// while its rear is still on it).
+    s_m: f64,
+    /// The lane point of its centre.
+    pub centre: LanePoint,
+    /// Speed, m/s.
+    pub speed_mps: f64,
+    /// Where it is.
+    pub pose: Pose2,
+    rng: ChaCha8Rng,
+}
+
+/// The nearest thing ahead on a path.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Leader {
+    /// Bumper-to-bumper gap, metres.
+    pub gap_m: f64,
+    /// Its speed along the path, m/s.
+    pub speed_mps: f64,
+    /// Which car (None: the ego, or a junction entry).
+    pub car: Option<usize>,
+}
+
+/// The other vehicles of one episode.
+#[derive(Clone)]
+pub struct Traffic {
+    scene: Arc<Scene>,
+    cfg: TrafficConfig,
+    cars: Vec<Car>,
+    /// The junction of each lane (a dense id), None outside junctions.
+    junction_of: Vec<Option<u32>>,
+    /// For each junction lane, the lanes of its junction a car on it could touch (itself
+    /// included); empty outside junctions.
+    conflicts: Vec<Vec<LaneIx>>,
+    /// Reserved junction lanes.
+    holders: BTreeMap<LaneIx, Holder>,
+    /// Contact starts between two cars so far (the junction rule should keep it 0).
+    pub car_car_contacts: u64,
+    touching: Vec<(usize, usize)>,
+}
+
+/// A path of lanes with the distance from the vehicle's centre to each lane's entry.
+type Path = [(LaneIx, f64)];
+
+impl Traffic {
+    /// Place `cfg.count` cars on `scene`'s driving lanes outside junctions, from `seed`,
+    /// none within [`EGO_CLEARANCE_M`] of `ego_start` and none closer to another than a
+    /// standstill queue allows. They start at rest.
+    pub fn new(scene: Arc<Scene>, cfg: TrafficConfig, seed: u64, ego_start: &Point2) -> Self {
+        let map = &scene.map;
+        let mut ids: BTreeMap<&str, u32> = BTreeMap::new();
+        let junction_of: Vec<Option<u32>> = map
+            .lanes()
+            .iter()
+            .map(|l| {
+                l.junction_od_id.as_deref().map(|j| {
+                    let n = ids.len() as u32;
+                    *ids.entry(j).or_insert(n)
+                })
+            })
+            .collect();
+        let conflicts = junction_conflicts(map, &junction_of, cfg.vehicle.width_m + 0.6);
+        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x7aff_1c00);
+        let v = &cfg.vehicle;
+        let spacing_m = v.length_m + 2.0 * v.min_gap_m + 2.0;
+        let candidates: Vec<(LaneIx, f64)> = map
+            .lanes()
+            .iter()
+            .enumerate()
+            .filter(|(_, l)| !l.in_junction() && l.length_m() > v.length_m + 1.0)
+            .map(|(i, l)| (LaneIx(i as u32), l.length_m()))
+            .collect();
+        let total_m: f64 = candidates.iter().map(|c| c.1).sum();
+        let mut cars: Vec<Car> = Vec::new();
+        for _ in 0..cfg.count.saturating_mul(50) {
+            if cars.len() >= cfg.count || total_m <= 0.0 {
+                break;
+            }
+            // A point uniform over the candidate lanes' length.
+            let mut at = rng.random_range(0.0..total_m);
+            let &(lane, len) = candidates
+                .iter()
+                .find(|c| {
+                    at -= c.1;
+                    at < 0.0
+                })
+                .unwrap_or(candidates.last().expect("candidates"));
+            let s_m = rng.random_range(0.5 * v.length_m..=len - 0.5 * v.length_m);
+            let centre = LanePoint { lane, s_m };
+            let pose = map.pose_at(centre);
+            let free = (pose.position_m - ego_start).norm() >= EGO_CLEARANCE_M
+                && cars
+                    .iter()
+                    .all(|c| (c.pose.position_m - pose.position_m).norm() >= spacing_m);
+            if free {
+                cars.push(Car::at(centre, 0.0, pose, rng.random()));
+            }
+        }
+        let mut t = Self {
+            scene,
+            cfg,
+            cars,
+            junction_of,
+            conflicts,
+            holders: BTreeMap::new(),
+            car_car_contacts: 0,
+            touching: Vec::new(),
+        };
+        for i in 0..t.cars.len() {
+            t.extend_path(i);
+        }
+        t
+    }
+
+    /// Cars at the given lane points and speeds instead of drawn ones (hand-built scenes).
+    pub fn with_cars(
+        scene: Arc<Scene>,
+        cfg: TrafficConfig,
+        seed: u64,
+        at: &[(LanePoint, f64)],
+    ) -> Self {
+        let none = TrafficConfig {
+            count: 0,
+            ..cfg.clone()
+        };
+        let mut t = Self::new(scene, none, seed, &Point2::origin());
+        t.cfg = cfg;
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        for &(centre, speed_mps) in at {
+            let pose = t.map().pose_at(centre);
+            t.cars.push(Car::at(centre, speed_mps, pose, rng.random()));
+            t.extend_path(t.cars.len() - 1);
+        }
+        t
+    }
+
+    /// The cars.
+    pub fn cars(&self) -> &[Car] {
+        &self.cars
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &TrafficConfig {
+        &self.cfg
+    }
+
+    /// Who reserved junction lane `lane` (None: free, or not a junction lane).
+    pub fn holder_of(&self, lane: LaneIx) -> Option<Holder> {
+        self.holders.get(&lane).copied()
+    }
+
+    /// Whether a car holds a junction lane that `lane` conflicts with: the ego must not
+    /// enter `lane` now.
+    pub fn blocked_for_ego(&self, lane: LaneIx) -> bool {
+        self.conflicts[lane.0 as usize]
+            .iter()
+            .any(|c| matches!(self.holders.get(c), Some(Holder::Car(_))))
+    }
+
+    /// The cars' bodies as boxes, for the sensors: a colour per car from a small palette.
+    pub fn boxes(&self) -> Vec<PropBox> {
+        let v = &self.cfg.vehicle;
+        self.cars
+            .iter()
+            .enumerate()
+            .map(|(i, c)| PropBox {
+                center_m: c.pose.position_m,
+                heading_rad: c.pose.heading_rad,
+                half_length_m: 0.5 * v.length_m,
+                half_width_m: 0.5 * v.width_m,
+                bottom_m: 0.25,
+                top_m: 0.25 + v.height_m,
+                rgb: PALETTE[i % PALETTE.len()],
+            })
+            .collect()
+    }
+
+    fn map(&self) -> &RoadMap {
+        &self.scene.map
+    }
+
+    fn half_length(&self) -> f64 {
+        0.5 * self.cfg.vehicle.length_m
+    }
+
+    /// Keep a car's path [`LOOKAHEAD_M`] ahead of it, choosing a successor at every fork.
+    fn extend_path(&mut self, i: usize) {
+        let map = &self.scene.map;
+        let car = &mut self.cars[i];
+        let mut ahead = car
+            .path
+            .iter()
+            .map(|&l| map.lane(l).length_m())
+            .sum::<f64>()
+            - car.s_m;
+        while ahead < LOOKAHEAD_M {
+            let last = *car.path.back().expect("a path has a lane");
+            let next = &map.lane(last).successors;
+            if next.is_empty() {
+                break;
+            }
+            let pick = next[car.rng.random_range(0..next.len())];
+            ahead += map.lane(pick).length_m();
+            car.path.push_back(pick);
+        }
+    }
+
+    /// Car `i`'s path: its lanes with the distance from its centre to each entry.
+    fn path_of(&self, i: usize) -> Vec<(LaneIx, f64)> {
+        let car = &self.cars[i];
+        let mut off = -car.s_m;
+        car.path
+            .iter()
+            .map(|&l| {
+                let o = (l, off);
+                off += self.map().lane(l).length_m();
+                o
+            })
+            .collect()
+    }
+
+    /// The lanes car `j`'s body is on, with its centre's arc length along each (beyond
+    /// the lane's ends where the centre is on the next or previous one).
+    fn body_lanes(&self, j: usize) -> impl Iterator<Item = (LaneIx, f64)> + '_ {
+        let car = &self.cars[j];
+        let half = self.half_length();
+        let mut entry = 0.0;
+        car.path.iter().map_while(move |&l| {
+            let len = self.map().lane(l).length_m();
+            let here = (entry < car.s_m + half).then_some((l, car.s_m - entry));
+            entry += len;
+            here
+        })
+    }
+
+    /// The nearest car ahead along `path` from a body of half length `half_length_m`,
+    /// other than `me`: any car whose body is on a lane of the path ahead.
+    pub fn car_ahead(&self, path: &Path, half_length_m: f64, me: Option<usize>) -> Option<Leader> {
+        let half_car = self.half_length();
+        let mut best: Option<Leader> = None;
+        for j in 0..self.cars.len() {
+            if Some(j) == me {
+                continue;
+            }
+            let d = self
+                .body_lanes(j)
+                .filter_map(|(l, s)| {
+                    path.iter()
+                        .find(|(p, off)| *p == l && off + s > 0.0)
+                        .map(|(_, off)| off + s)
+                })
+                .fold(f64::INFINITY, f64::min);
+            if d > LOOKAHEAD_M {
+                continue;
+            }
+            let gap_m = d - half_length_m - half_car;
+            if best.is_none_or(|b| gap_m < b.gap_m) {
+                best = Some(Leader {
+                    gap_m,
+                    speed_mps: self.cars[j].speed_mps,
+                    car: Some(j),
+                });
+            }
+        }
+        best
+    }
+
+    /// The ego as a leader on `path`, when it overlaps one of the path's lanes ahead.
+    fn ego_ahead(
+        &self,
+        path: &Path,
+        half_length_m: f64,
+        ego: &EgoView,
+        under: &[(LaneIx, f64)],
+    ) -> Option<Leader> {
+        let mut best: Option<Leader> = None;
+        for &(lane, s) in under {
+            let Some(&(_, off)) = path.iter().find(|(l, off)| *l == lane && off + s > 0.0) else {
+                continue;
+            };
+            let heading = self.map().pose_at(LanePoint { lane, s_m: s }).heading_rad;
+            let along = ego.speed_mps * (ego.pose.heading_rad - heading).cos();
+            let gap_m = off + s - half_length_m - ego.half_length_m;
+            if best.is_none_or(|b| gap_m < b.gap_m) {
+                best = Some(Leader {
+                    gap_m,
+                    speed_mps: along.max(0.0),
+                    car: None,
+                });
+            }
+        }
+        best
+    }
+
+    /// The next junction ahead on `path` that `who` has not reserved: the distance to its
+    /// first lane's entry, that lane's index in `path`, and the junction lanes from there.
+    fn next_junction(&self, path: &Path, who: Holder) -> Option<(f64, usize, Vec<LaneIx>)> {
+        let k = path.iter().position(|&(l, off)| {
+            off >= 0.0
+                && self.junction_of[l.0 as usize].is_some()
+                && self.holders.get(&l) != Some(&who)
+        })?;
+        let j = self.junction_of[path[k].0.0 as usize];
+        let lanes = path[k..]
+            .iter()
+            .take_while(|(l, _)| self.junction_of[l.0 as usize] == j)
+            .map(|(l, _)| *l)
+            .collect();
+        Some((path[k].1, k, lanes))
+    }
+
+    /// Whether `who` may reserve `lanes`: no lane they touch is held by another, and (for
+    /// a car in reactive traffic) the ego is on none of them.
+    fn grantable(&self, lanes: &[LaneIx], who: Holder, ego_lanes: &[LaneIx]) -> bool {
+        lanes.iter().all(|l| {
+            self.conflicts[l.0 as usize].iter().all(|c| {
+                self.holders.get(c).is_none_or(|h| *h == who)
+                    && (who == Holder::Ego || !ego_lanes.contains(c))
+            })
+        })
+    }
+
+    /// Whether the lane after the junction lanes starting at `path[k]` has room for a car.
+    fn exit_has_room(&self, path: &Path, k: usize, me: usize) -> bool {
+        let j = self.junction_of[path[k].0.0 as usize];
+        let Some(&(exit, _)) = path[k..]
+            .iter()
+            .find(|(l, _)| self.junction_of[l.0 as usize] != j)
+        else {
+            return true;
+        };
+        let v = &self.cfg.vehicle;
+        (0..self.cars.len()).all(|c| {
+            c == me
+                || self.body_lanes(c).all(|(l, s)| {
+                    l != exit || s - 0.5 * v.length_m > v.length_m + v.min_gap_m + 1.0
+                })
+        })
+    }
+
+    /// Advance the traffic one step. `ego`: where the ego is (reactive traffic reacts).
+    pub fn step(&mut self, ego: Option<&EgoView>) {
+        let ego = ego.filter(|_| self.cfg.reactive);
+        let v = self.cfg.vehicle.clone();
+        let half = self.half_length();
+        let paths: Vec<Vec<(LaneIx, f64)>> =
+            (0..self.cars.len()).map(|i| self.path_of(i)).collect();
+        let under: Vec<(LaneIx, f64)> = ego
+            .map(|e| {
+                self.map()
+                    .lanes_under(&e.pose.position_m, e.half_width_m.max(e.half_length_m))
+            })
+            .unwrap_or_default();
+        let ego_lanes: Vec<LaneIx> = under
+            .iter()
+            .map(|u| u.0)
+            .filter(|l| self.junction_of[l.0 as usize].is_some())
+            .collect();
+        self.release(&paths, ego, &ego_lanes);
+        // Requests, settled nearest first: all of a junction's lanes on the path at once.
+        let mut requests: Vec<(f64, Holder, Vec<LaneIx>)> = Vec::new();
+        for (i, path) in paths.iter().enumerate() {
+            if let Some((off, k, lanes)) = self.next_junction(path, Holder::Car(i)) {
+                let bumper = off - half;
+                if bumper < request_m(&v, self.cars[i].speed_mps) && self.exit_has_room(path, k, i)
+                {
+                    requests.push((bumper, Holder::Car(i), lanes));
+                }
+            }
+        }
+        if let Some(e) = ego {
+            if let Some((off, _, lanes)) = self.next_junction(&e.route_ahead, Holder::Ego) {
+                let bumper = off - e.half_length_m;
+                if bumper < request_m(&v, e.speed_mps) {
+                    requests.push((bumper, Holder::Ego, lanes));
+                }
+            }
+        }
+        requests.sort_by(|a, b| a.0.total_cmp(&b.0).then(rank(a.1).cmp(&rank(b.1))));
+        for (_, who, lanes) in requests {
+            if self.grantable(&lanes, who, &ego_lanes) {
+                for l in lanes {
+                    self.holders.insert(l, who);
+                }
+            }
+        }
+        // Speeds from the state at the start of the step, then every car moves.
+        let mut accel = vec![0.0; self.cars.len()];
+        for (i, path) in paths.iter().enumerate() {
+            let mut lead = self.car_ahead(path, half, Some(i));
+            let mut consider = |l: Option<Leader>| {
+                if let Some(l) = l {
+                    if lead.is_none_or(|b| l.gap_m < b.gap_m) {
+                        lead = Some(l);
+                    }
+                }
+            };
+            if let Some(e) = ego {
+                consider(self.ego_ahead(path, half, e, &under));
+            }
+            // Not reserved: the junction's entry is a stopped car.
+            if let Some((off, _, _)) = self.next_junction(path, Holder::Car(i)) {
+                consider(Some(stopped(off - half - STOP_LINE_M)));
+            }
+            // A dead end ahead is a stopped car at the lane's end.
+            let &(last, off) = path.last().expect("a path has a lane");
+            if self.map().lane(last).successors.is_empty() {
+                consider(Some(stopped(off + self.map().lane(last).length_m() - half)));
+            }
+            let speed = self.cars[i].speed_mps;
+            accel[i] = match lead {
+                Some(l) => v.accel_mps2(speed, l.gap_m, l.speed_mps),
+                None => v.accel_mps2(speed, f64::INFINITY, 0.0),
+            };
+        }
+        for (i, a) in accel.into_iter().enumerate() {
+            self.advance(i, a);
+            self.extend_path(i);
+        }
+        self.count_contacts();
+    }
+
+    /// Forget reservations whose holder has left them (or, for the ego, no longer heads
+    /// for them).
+    fn release(
+        &mut self,
+        paths: &[Vec<(LaneIx, f64)>],
+        ego: Option<&EgoView>,
+        ego_lanes: &[LaneIx],
+    ) {
+        let half = self.half_length();
+        let keep: Vec<bool> = self
+            .holders
+            .iter()
+            .map(|(&lane, h)| {
+                let len = self.map().lane(lane).length_m();
+                match *h {
+                    // Held while the lane's exit is ahead of the car's rear.
+                    Holder::Car(i) => paths[i]
+                        .iter()
+                        .any(|&(l, off)| l == lane && off + len > -half),
+                    Holder::Ego => {
+                        ego_lanes.contains(&lane)
+                            || ego.is_some_and(|e| {
+                                e.route_ahead.iter().any(|&(l, off)| {
+                                    l == lane
+                                        && off + len > -e.half_length_m
+                                        && off
+                                            < request_m(&self.cfg.vehicle, e.speed_mps)
+                                                + e.half_length_m
+                                })
+                            })
+                    }
+                }
+            })
+            .collect();
+        let mut k = keep.into_iter();
+        self.holders.retain(|_, _| k.next().unwrap_or(false));
+    }
+
+    /// Move car `i` at acceleration `a` for one step along its path.
+    fn advance(&mut self, i: usize, a: f64) {
+        let half = self.half_length();
+        let map = &self.scene.map;
+        let car = &mut self.cars[i];
+        let v1 = (car.speed_mps + a * STEP_S).max(0.0);
+        car.s_m += 0.5 * (car.speed_mps + v1) * STEP_S;
+        car.speed_mps = v1;
+        // A lane is dropped once the rear has left it.
+        while car.path.len() > 1 && car.s_m > map.lane(car.path[0]).length_m() + half {
+            car.s_m -= map.lane(car.path[0]).length_m();
+            car.path.pop_front();
+        }
+        let (mut lane, mut at) = (car.path[0], car.s_m);
+        for &l in car.path.iter() {
+            lane = l;
+            let len = map.lane(l).length_m();
+            if at <= len {
+                break;
+            }
+            at -= len;
+        }
+        car.centre = LanePoint {
+            lane,
+            s_m: at.min(map.lane(lane).length_m()),
+        };
+        car.pose = map.pose_at(car.centre);
+    }
+
+    /// Count contact starts between cars (footprints overlapping).
+    fn count_contacts(&mut self) {
+        let v = &self.cfg.vehicle;
+        let (hl, hw) = (0.5 * v.length_m, 0.5 * v.width_m);
+        let reach = 2.0 * (hl * hl + hw * hw).sqrt();
+        let mut now = Vec::new();
+        for i in 0..self.cars.len() {
+            for j in i + 1..self.cars.len() {
+                let (a, b) = (&self.cars[i].pose, &self.cars[j].pose);
+                if (a.position_m - b.position_m).norm() < reach && boxes_overlap(a, b, hl, hw) {
+                    now.push((i, j));
+                }
+            }
+        }
+        self.car_car_contacts += now.iter().filter(|p| !self.touching.contains(p)).count() as u64;
+        self.touching = now;
+    }
+}
+
+impl Car {
+    fn at(centre: LanePoint, speed_mps: f64, pose: Pose2, seed: u64) -> Self {
+        Self {
+            path: VecDeque::from([centre.lane]),
+            s_m: centre.s_m,
+            centre,
+            speed_mps,
+            pose,
+            rng: ChaCha8Rng::seed_from_u64(seed),
+        }
+    }
+}
+
+fn stopped(gap_m: f64) -> Leader {
+    Leader {
+        gap_m,
+        speed_mps: 0.0,
+        car: None,
+    }
+}
+
+/// For every junction lane, the lanes of the same junction whose centrelines come within
+/// `clearance_m` of it (two cars on them could touch): sampled every 0.5 m.
+fn junction_conflicts(
+    map: &RoadMap,
+    junction_of: &[Option<u32>],
+    clearance_m: f64,
+) -> Vec<Vec<LaneIx>> {
+    let samples: Vec<Vec<Point2>> = map
+        .lanes()
+        .iter()
+        .enumerate()
+        .map(|(i, l)| {
+            if junction_of[i].is_none() {
+                return Vec::new();
+            }
+            let n = (l.length_m() / 0.5).ceil().max(1.0) as usize;
+            (0..=n)
+                .map(|k| {
+                    let s_m = l.length_m() * k as f64 / n as f64;
+                    map.pose_at(LanePoint {
+                        lane: LaneIx(i as u32),
+                        s_m,
+                    })
+                    .position_m
+                })
+                .collect()
+        })
+        .collect();
+    let mut by_junction: BTreeMap<u32, Vec<usize>> = BTreeMap::new();
+    for (i, j) in junction_of.iter().enumerate() {
+        if let Some(j) = j {
+            by_junction.entry(*j).or_default().push(i);
+        }
+    }
+    let mut out = vec![Vec::new(); junction_of.len()];
+    for lanes in by_junction.values() {
+        for &a in lanes {
+            for &b in lanes {
+                let near = samples[a]
+                    .iter()
+                    .any(|p| samples[b].iter().any(|q| (p - q).norm() < clearance_m));
+                if a == b || near {
+                    out[a].push(LaneIx(b as u32));
+                }
+            }
+        }
+    }
+    out
+}
+
+fn rank(h: Holder) -> usize {
+    match h {
+        Holder::Ego => 0,
+        Holder::Car(i) => i + 1,
+    }
+}
+
+/// How far before a junction a vehicle at `speed_mps` asks for it: its comfortable
+/// stopping distance and a margin, metres.
+fn request_m(v: &TrafficVehicle, speed_mps: f64) -> f64 {
+    speed_mps * speed_mps / (2.0 * v.comfortable_decel_mps2) + 2.0 * v.min_gap_m + 4.0
+}
+
+/// Whether two equal rectangles (half length `hl`, half width `hw`) at poses `a` and `b`
+/// overlap (separating axis test on the four edge normals).
+pub fn boxes_overlap(a: &Pose2, b: &Pose2, hl: f64, hw: f64) -> bool {
+    let axes = |p: &Pose2| {
+        let (c, s) = (p.heading_rad.cos(), p.heading_rad.sin());
+        [
+            crate::geom::Vector2::new(c, s),
+            crate::geom::Vector2::new(-s, c),
+        ]
+    };
+    let (aa, ba) = (axes(a), axes(b));
+    let d = b.position_m - a.position_m;
+    aa.iter().chain(ba.iter()).all(|n| {
+        let ra = hl * aa[0].dot(n).abs() + hw * aa[1].dot(n).abs();
+        let rb = hl * ba[0].dot(n).abs() + hw * ba[1].dot(n).abs();
+        d.dot(n).abs() <= ra + rb
+    })
+}
+
+/// Body colours of the cars: muted paints a camera tells from buildings and trees.
+const PALETTE: [[f32; 3]; 5] = [
+    [0.55, 0.08, 0.08],
+    [0.10, 0.18, 0.45],
+    [0.75, 0.75, 0.72],
+    [0.12, 0.12, 0.12],
+    [0.60, 0.50, 0.10],
+];
+
+#[cfg(test)]
+mod tests;
