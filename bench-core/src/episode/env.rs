@@ -15,9 +15,14 @@ use crate::episode::policy::{Action, FrameIds, Inputs, Observation, Privileged};
 use crate::geom::{Point2, Pose2, Vector3};
 use crate::world::map::LaneTracker;
 use crate::world::map::RoutePath;
+use crate::world::scene::PropBox;
 use crate::world::scene::Scene;
 use crate::world::sensors::{CAMERA_MOUNT_M, Camera, LIDAR_MOUNT_M, Lidar, Lighting};
-use crate::world::sim::{Control, VehicleSpec, VehicleState, World};
+use crate::world::sim::{CarBody, CarPlacement, Control, VehicleSpec, VehicleState, World};
+use crate::world::traffic::{self, EgoView, Traffic, TrafficConfig};
+
+/// A car standing still closer than this ahead of the ego (bumper to bumper) holds it up.
+pub const STOPPED_LEADER_GAP_M: f64 = 10.0;
 
 /// How an environment senses.
 #[derive(Debug, Clone, PartialEq)]
@@ -38,6 +43,8 @@ pub struct EnvConfig {
     pub route_known: bool,
     /// The ego vehicle.
     pub vehicle: VehicleSpec,
+    /// Other vehicles on the roads (None: the ego drives alone, as in the seed).
+    pub traffic: Option<TrafficConfig>,
 }
 
 impl Default for EnvConfig {
@@ -50,6 +57,7 @@ impl Default for EnvConfig {
             debug_waypoints: false,
             route_known: true,
             vehicle: VehicleSpec::default(),
+            traffic: None,
         }
     }
 }
@@ -149,6 +157,9 @@ pub struct Env {
     command: Command,
     /// The next capture starts a new history (an episode or an intervention began).
     fresh_history: bool,
+    /// The other vehicles, and their boxes for the sensors.
+    traffic: Option<Traffic>,
+    car_boxes: Vec<PropBox>,
 }
 
 impl Env {
@@ -174,6 +185,8 @@ impl Env {
             route_world: Vec::new(),
             command: Command::FollowLane,
             fresh_history: true,
+            traffic: None,
+            car_boxes: Vec::new(),
         };
         env.begin(start);
         env
@@ -193,6 +206,11 @@ impl Env {
 
     /// Everything of a reset but the world and monitor, which the caller has just built.
     fn begin(&mut self, start: &EpisodeStart) {
+        self.traffic = self.config.traffic.clone().map(|cfg| {
+            let seed = crate::seed::stream(start.seed, 3);
+            Traffic::new(self.scene.clone(), cfg, seed, &start.pose.position_m)
+        });
+        self.place_cars();
         self.lidar.reseed(crate::seed::stream(start.seed, 1));
         self.lighting = if self.config.vary_lighting {
             Lighting::from_seed(crate::seed::stream(start.seed, 2))
@@ -287,6 +305,52 @@ impl Env {
         self.command
     }
 
+    /// The other vehicles, if the episode has traffic.
+    pub fn traffic(&self) -> Option<&Traffic> {
+        self.traffic.as_ref()
+    }
+
+    /// What the traffic sees of the ego now.
+    pub fn ego_view(&self) -> EgoView {
+        let state = self.world.state();
+        let v = &self.config.vehicle;
+        EgoView {
+            pose: state.pose,
+            speed_mps: state.speed_mps,
+            half_length_m: 0.5 * v.length_m,
+            half_width_m: 0.5 * v.width_m,
+            route_ahead: self
+                .monitor
+                .path()
+                .lanes_ahead(self.monitor.route_s_m(), traffic::LOOKAHEAD_M),
+        }
+    }
+
+    /// Give the physics the cars' next poses and the sensors their boxes.
+    fn place_cars(&mut self) {
+        let Some(t) = &self.traffic else {
+            self.car_boxes.clear();
+            return;
+        };
+        let v = &t.config().vehicle;
+        let body = CarBody {
+            half_length_m: 0.5 * v.length_m,
+            half_width_m: 0.5 * v.width_m,
+            bottom_m: traffic::BODY_BOTTOM_M,
+            top_m: traffic::BODY_BOTTOM_M + v.height_m,
+        };
+        let at: Vec<CarPlacement> = t
+            .cars()
+            .iter()
+            .map(|c| CarPlacement {
+                pose: c.pose,
+                speed_mps: c.speed_mps,
+            })
+            .collect();
+        self.world.move_cars(&body, &at);
+        self.car_boxes = t.boxes();
+    }
+
     /// Apply a contract action (clipped; steer positive = right) for one 50 ms step.
     pub fn step(&mut self, action: &Action) -> MonitorStep {
         let a = action.clipped();
@@ -295,11 +359,31 @@ impl Env {
             brake: a.brake as f64,
             steer_left: contract::steer_to_internal(a.steer as f64),
         };
+        if self.traffic.is_some() {
+            let ego = self.ego_view();
+            if let Some(t) = self.traffic.as_mut() {
+                t.step(Some(&ego));
+            }
+            self.place_cars();
+        }
         let events = self.world.step(&control);
         let state = self.world.state();
-        let report = self.monitor.observe(&self.scene.map, &state, &events);
+        let mut report = self.monitor.observe(&self.scene.map, &state, &events);
+        if let Some(t) = &self.traffic {
+            report.behind_stopped_vehicle = self.behind_stopped_vehicle(t);
+        }
         self.capture();
         report
+    }
+
+    /// Whether a car stands still just ahead of the ego on its route: waiting behind it is
+    /// not being stuck.
+    fn behind_stopped_vehicle(&self, t: &Traffic) -> bool {
+        let ego = self.ego_view();
+        t.car_ahead(&ego.route_ahead, ego.half_length_m, None)
+            .is_some_and(|l| {
+                l.gap_m < STOPPED_LEADER_GAP_M && l.speed_mps < crate::eval::judge::STUCK_MPS
+            })
     }
 
     /// Forget the observation's frames: the next capture starts a new history.
@@ -380,12 +464,15 @@ impl Env {
                 .debug_waypoints
                 .then_some(&self.waypoints_world[..]);
             let px = self.camera.px;
-            let img = self.camera.render(&self.scene, &cam, &self.lighting, dots);
+            let img =
+                self.camera
+                    .render_with(&self.scene, &self.car_boxes, &cam, &self.lighting, dots);
             frame.rgb = obs::resize_bilinear(img, px, CAMERA_OBS_PX);
         }
         if inputs.lidar {
             let sensor = state.frame.mounted(&Vector3::from(LIDAR_MOUNT_M));
-            frame.lidar = obs::lidar_bev(self.lidar.scan(&self.scene, &sensor));
+            let points = self.lidar.scan_with(&self.scene, &self.car_boxes, &sensor);
+            frame.lidar = obs::lidar_bev(points);
         }
         if inputs.telemetry {
             frame.telemetry = obs::telemetry(

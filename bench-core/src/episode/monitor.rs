@@ -9,7 +9,7 @@ use std::sync::Arc;
 use crate::geom::{Point2, Pose2, wrap_angle_rad};
 use crate::world::map::{RoadMap, RoutePath, Surface};
 use crate::world::scene::PropKind;
-use crate::world::sim::{StepEvents, VehicleState};
+use crate::world::sim::{StepEvents, Striker, VehicleCollision, VehicleState};
 
 /// A route counts as done when the vehicle centre is this close to its end.
 pub const ROUTE_DONE_M: f64 = 2.0;
@@ -31,6 +31,10 @@ pub struct MonitorStep {
     pub collisions: Vec<(usize, PropKind)>,
     /// Speed, m/s.
     pub speed_mps: f64,
+    /// Contact starts with other vehicles this step.
+    pub vehicle_collisions: Vec<VehicleCollision>,
+    /// A stopped vehicle just ahead on the route holds the car up (not stuck).
+    pub behind_stopped_vehicle: bool,
 }
 
 /// Accumulates an episode's measurements.
@@ -52,6 +56,8 @@ pub struct Monitor {
     pub off_road_steps: u64,
     /// Contact starts (step, kind).
     pub collisions: Vec<(u64, PropKind)>,
+    /// Contact starts with other vehicles (step, who struck).
+    pub vehicle_collisions: Vec<(u64, Striker)>,
     /// Whether the vehicle centre is on a driving lane now.
     pub on_driving_lane: bool,
     /// The last step's measurements.
@@ -74,6 +80,7 @@ impl Monitor {
             off_road_events: 0,
             off_road_steps: 0,
             collisions: Vec::new(),
+            vehicle_collisions: Vec::new(),
             on_driving_lane: map.surface_at(&start.position_m) == Surface::Driving,
             last: None,
         }
@@ -139,6 +146,9 @@ impl Monitor {
         for &(_, kind) in &events.collisions {
             self.collisions.push((self.steps, kind));
         }
+        for c in &events.vehicle_collisions {
+            self.vehicle_collisions.push((self.steps, c.striker));
+        }
         let step = MonitorStep {
             progress_m: self.progress_m,
             route_e_y_m: proj.e_y_m,
@@ -147,6 +157,8 @@ impl Monitor {
             left_road,
             collisions: events.collisions.clone(),
             speed_mps: state.speed_mps,
+            vehicle_collisions: events.vehicle_collisions.clone(),
+            behind_stopped_vehicle: false,
         };
         self.last = Some(step.clone());
         step
@@ -223,6 +235,7 @@ mod tests {
         let none = StepEvents::default();
         let hit = StepEvents {
             collisions: vec![(3, PropKind::Pole)],
+            ..StepEvents::default()
         };
         // y = -6.5 lies beyond the 2 m sidewalk: off every lane.
         let track = [

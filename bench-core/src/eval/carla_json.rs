@@ -76,6 +76,7 @@ fn events(r: &EpisodeRecord, key: &str) -> Vec<String> {
     let ended = |cause| u64::from(r.outcome == Outcome::Failed(cause));
     match key {
         "collisions_layout" => n(r.collisions, "Agent collided against a static object"),
+        "collisions_vehicle" => n(r.collisions_vehicle, "Agent collided against a vehicle"),
         "outside_route_lanes" => n(r.off_road_events, "Agent went off the driving lanes"),
         "route_dev" => n(
             r.interventions_deviation + ended(FailureCause::Deviation),
@@ -119,7 +120,13 @@ pub fn carla_json(records: &[EpisodeRecord]) -> String {
     let route: Vec<f64> = rs.iter().map(|r| 100.0 * r.route_completion).collect();
     let penalty: Vec<f64> = rs
         .iter()
-        .map(|r| metrics::driving_score(1.0, r.collisions_unassisted))
+        .map(|r| {
+            metrics::driving_score(
+                1.0,
+                r.collisions_unassisted,
+                r.collisions_vehicle_unassisted,
+            )
+        })
         .collect();
     let (cm, cs) = mean_std(&composed);
     let (rm, rsd) = mean_std(&route);
@@ -148,7 +155,11 @@ pub fn carla_json(records: &[EpisodeRecord]) -> String {
             lists.iter().map(Vec::len).sum::<usize>(),
             inf.join(", "),
             n(100.0 * r.route_completion),
-            n(metrics::driving_score(1.0, r.collisions_unassisted)),
+            n(metrics::driving_score(
+                1.0,
+                r.collisions_unassisted,
+                r.collisions_vehicle_unassisted,
+            )),
             n(100.0 * r.driving_score),
             n(r.route_length_m),
             n(r.duration_s),

@@ -2,9 +2,10 @@
 //! measurements in, a [`Verdict`] out (MetaDrive's `done_function`, CARLA's typed
 //! traffic events). The runner only acts on what the judge says.
 //!
-//! Route protocols: the route is done -> completed; otherwise a collision, off the
-//! driving lanes longer than `failure.off_road_s`, slower than [`STUCK_MPS`] longer than
-//! `failure.stuck_s`, or farther than `failure.deviation_m` from the route is a failure,
+//! Route protocols: the route is done -> completed; otherwise a collision (with a prop
+//! or another vehicle), off the driving lanes longer than `failure.off_road_s`, slower
+//! than [`STUCK_MPS`] longer than `failure.stuck_s` (not counting time behind a stopped
+//! car), or farther than `failure.deviation_m` from the route is a failure,
 //! which ends the episode or calls the safety driver (`on_failure`).
 //!
 //! Recovery (the paper's protocol): within `window_s` of the start and without a
@@ -156,12 +157,13 @@ impl Runs {
         } else {
             self.off_road_steps + 1
         };
-        self.stuck_steps = if step.speed_mps < STUCK_MPS {
+        // Waiting behind a stopped car is not being stuck.
+        self.stuck_steps = if step.speed_mps < STUCK_MPS && !step.behind_stopped_vehicle {
             self.stuck_steps + 1
         } else {
             0
         };
-        if !step.collisions.is_empty() {
+        if !step.collisions.is_empty() || !step.vehicle_collisions.is_empty() {
             Some(FailureCause::Collision)
         } else if self.off_road_steps as f64 > f.off_road_s * per_s {
             Some(FailureCause::OffRoad)
@@ -175,7 +177,7 @@ impl Runs {
     }
 
     fn recovery(&mut self, r: &RecoverySection, t: usize, step: &MonitorStep) -> Verdict {
-        if !step.collisions.is_empty() {
+        if !step.collisions.is_empty() || !step.vehicle_collisions.is_empty() {
             return Verdict::End(Outcome::Failed(FailureCause::Collision));
         }
         let elapsed_s = (t + 1) as f64 * STEP_S;
@@ -230,7 +232,39 @@ mod tests {
             left_road: false,
             collisions: Vec::new(),
             speed_mps,
+            vehicle_collisions: Vec::new(),
+            behind_stopped_vehicle: false,
         }
+    }
+
+    #[test]
+    fn a_vehicle_collision_fails_and_waiting_behind_a_stopped_car_is_not_stuck() {
+        use crate::world::sim::{Striker, VehicleCollision};
+        let mut j = Judge::new(&protocol("routes", "terminate"));
+        let waiting = MonitorStep {
+            behind_stopped_vehicle: true,
+            ..step(0.0, true, 0.0)
+        };
+        // stuck_s is 0.2 s = 4 steps: far more than that behind a stopped car is fine.
+        for t in 0..400 {
+            assert_eq!(j.judge(t, &waiting, false), Verdict::Continue, "step {t}");
+        }
+        let hit = MonitorStep {
+            vehicle_collisions: vec![VehicleCollision {
+                car: 3,
+                striker: Striker::Car,
+            }],
+            ..step(0.0, true, 5.0)
+        };
+        assert_eq!(
+            j.judge(400, &hit, false),
+            Verdict::End(Outcome::Failed(FailureCause::Collision))
+        );
+        // Standing still with nothing ahead is stuck after 0.2 s.
+        let mut j = Judge::new(&protocol("routes", "terminate"));
+        let stuck =
+            (0..400).find(|&t| j.judge(t, &step(0.0, true, 0.0), false) != Verdict::Continue);
+        assert_eq!(stuck, Some(4));
     }
 
     #[test]

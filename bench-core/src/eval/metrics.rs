@@ -8,7 +8,7 @@
 //!   safety driver putting the car back on the route.
 //! - autonomy (PilotNet): 1 - interventions x 6 s / elapsed s, floored at 0.
 //! - driving score (CARLA Leaderboard style): route completion x 0.65^collisions with
-//!   static objects (x 0.60^vehicle collisions once traffic exists: none yet).
+//!   static objects x 0.60^collisions with vehicles.
 //! - recovery success and time-to-recover: see [`super::runner`].
 //!
 //! Classical intervals (all two-sided, 95 %, from statrs): Wilson score for rates,
@@ -23,6 +23,8 @@ pub const CONFIDENCE: f64 = 0.95;
 pub const INTERVENTION_COST_S: f64 = 6.0;
 /// CARLA Leaderboard's penalty factor per collision with a static object.
 pub const STATIC_COLLISION_PENALTY: f64 = 0.65;
+/// CARLA Leaderboard's penalty factor per collision with a vehicle.
+pub const VEHICLE_COLLISION_PENALTY: f64 = 0.60;
 
 /// An estimate with its interval.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -143,9 +145,17 @@ pub fn autonomy(interventions: u64, elapsed_s: f64) -> f64 {
     (1.0 - interventions as f64 * INTERVENTION_COST_S / elapsed_s).max(0.0)
 }
 
-/// CARLA-Leaderboard-style driving score: completion x 0.65^static collisions.
-pub fn driving_score(route_completion: f64, static_collisions: u64) -> f64 {
-    route_completion * STATIC_COLLISION_PENALTY.powi(static_collisions.min(i32::MAX as u64) as i32)
+/// CARLA-Leaderboard-style driving score: completion x 0.65^static collisions x
+/// 0.60^vehicle collisions.
+pub fn driving_score(
+    route_completion: f64,
+    static_collisions: u64,
+    vehicle_collisions: u64,
+) -> f64 {
+    let pow = |f: f64, n: u64| f.powi(n.min(i32::MAX as u64) as i32);
+    route_completion
+        * pow(STATIC_COLLISION_PENALTY, static_collisions)
+        * pow(VEHICLE_COLLISION_PENALTY, vehicle_collisions)
 }
 
 /// Median of finite values (mean of the middle two for an even count); NaN if none.
@@ -225,8 +235,13 @@ mod tests {
         // 2 interventions in 60 s: 1 - 12/60.
         assert!(close(autonomy(2, 60.0), 0.8, 1e-12));
         assert_eq!(autonomy(20, 60.0), 0.0);
-        assert!(close(driving_score(0.5, 2), 0.5 * 0.65 * 0.65, 1e-12));
-        assert_eq!(driving_score(1.0, 0), 1.0);
+        assert!(close(driving_score(0.5, 2, 0), 0.5 * 0.65 * 0.65, 1e-12));
+        assert!(close(
+            driving_score(0.5, 1, 2),
+            0.5 * 0.65 * 0.6 * 0.6,
+            1e-12
+        ));
+        assert_eq!(driving_score(1.0, 0, 0), 1.0);
         assert_eq!(median(&[3.0, 1.0, f64::NAN, 2.0]), 2.0);
         assert_eq!(median(&[4.0, 1.0]), 2.5);
         assert!(median(&[]).is_nan());

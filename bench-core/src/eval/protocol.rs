@@ -5,6 +5,8 @@
 
 use serde::Deserialize;
 
+use crate::world::traffic::{TrafficConfig, TrafficVehicle};
+
 use crate::config::{self, ConfigError};
 
 /// The protocol file's `kind` key.
@@ -158,6 +160,37 @@ struct ProtocolFile {
     #[serde(default)]
     failure: FailureSection,
     recovery: Option<RecoverySection>,
+    traffic: Option<TrafficSection>,
+}
+
+/// The `[traffic]` table: other vehicles on the roads (none without it).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrafficSection {
+    /// Cars per km of driving lane (each town gets round(density x its driving lanes'
+    /// length); NoCrash's "regular" and "dense" are the presets' 4 and 12).
+    pub density_per_km: f64,
+    /// Cars brake for the ego and yield junctions it holds (nuPlan's CLS-R); false:
+    /// they ignore it (CLS-NR).
+    pub reactive: bool,
+    /// The cars' IDM parameters and body (default: [`TrafficVehicle::default`]).
+    #[serde(default)]
+    pub vehicle: TrafficVehicle,
+}
+
+/// The most cars per km of driving lane a protocol may ask for (a standstill queue
+/// holds about 150).
+pub const MAX_DENSITY_PER_KM: f64 = 60.0;
+
+impl TrafficSection {
+    /// The cars of a town whose driving lanes are `driving_length_m` long.
+    pub fn config(&self, driving_length_m: f64) -> TrafficConfig {
+        TrafficConfig {
+            count: (self.density_per_km * driving_length_m / 1000.0).round() as usize,
+            reactive: self.reactive,
+            vehicle: self.vehicle.clone(),
+        }
+    }
 }
 
 /// A validated protocol.
@@ -173,6 +206,8 @@ pub struct Protocol {
     pub failure: FailureSection,
     /// The kind, with its own table.
     pub design: Design,
+    /// The `[traffic]` table, if the protocol has other vehicles.
+    pub traffic: Option<TrafficSection>,
 }
 
 /// The speed a free drive's path length is sized for, m/s (the vehicle's top speed is
@@ -315,12 +350,26 @@ impl Protocol {
             }
             (Kind::Routes, None) => Design::Routes,
         };
+        if let Some(t) = &file.traffic {
+            let d = t.density_per_km;
+            if !(d.is_finite() && (0.0..=MAX_DENSITY_PER_KM).contains(&d)) {
+                return Err(bad(
+                    "traffic.density_per_km",
+                    format!("{d} is not in [0, {MAX_DENSITY_PER_KM}] cars per km of driving lane"),
+                ));
+            }
+            if let Some(why) = t.vehicle.invalid() {
+                let key = format!("traffic.vehicle.{}", why.split(' ').next().unwrap_or(""));
+                return Err(bad(&key, why));
+            }
+        }
         Ok(Self {
             protocol: file.protocol,
             routes: file.routes,
             perturb: file.perturb,
             failure: file.failure,
             design,
+            traffic: file.traffic,
         })
     }
 

@@ -105,7 +105,8 @@ pub struct EpisodeRecord {
     /// Distance the vehicle centre travelled.
     #[serde(serialize_with = "ser_f6")]
     pub distance_km: f64,
-    /// Derived: contact starts with any prop.
+    /// Derived: contact starts with any prop (static objects; vehicles are counted in
+    /// `collisions_vehicle`).
     #[serde(skip_deserializing)]
     pub collisions: u64,
     /// Contact starts with buildings.
@@ -119,6 +120,19 @@ pub struct EpisodeRecord {
     /// Contact starts before the first intervention (all of them when there was none),
     /// the collision that called the safety driver included.
     pub collisions_unassisted: u64,
+    /// Derived: contact starts with other vehicles.
+    #[serde(skip_deserializing)]
+    pub collisions_vehicle: u64,
+    /// Contact starts with a vehicle the ego drove into (one ahead, one it turned into).
+    #[serde(default)]
+    pub collisions_vehicle_ego_into: u64,
+    /// Contact starts with a vehicle that drove into the ego.
+    #[serde(default)]
+    pub collisions_vehicle_into_ego: u64,
+    /// Contact starts with vehicles before the first intervention (all of them when
+    /// there was none).
+    #[serde(default)]
+    pub collisions_vehicle_unassisted: u64,
     /// Transitions of the vehicle centre out of the driving lanes.
     pub off_road_events: u64,
     /// Derived: safety-driver interventions of any cause.
@@ -137,6 +151,9 @@ pub struct EpisodeRecord {
     /// Derived: collisions per km driven.
     #[serde(serialize_with = "ser_f6", skip_deserializing)]
     pub collisions_per_km: f64,
+    /// Derived: vehicle collisions per km driven.
+    #[serde(serialize_with = "ser_f6", skip_deserializing)]
+    pub collisions_vehicle_per_km: f64,
     /// Derived: off-road events per km driven.
     #[serde(serialize_with = "ser_f6", skip_deserializing)]
     pub off_road_events_per_km: f64,
@@ -146,12 +163,12 @@ pub struct EpisodeRecord {
     /// Derived: PilotNet's autonomy, 1 - interventions x 6 s / elapsed.
     #[serde(serialize_with = "ser_f6", skip_deserializing)]
     pub autonomy: f64,
-    /// Derived: CARLA's driving score, route completion x 0.65^collisions before the
-    /// first intervention.
+    /// Derived: CARLA's driving score, route completion x 0.65^collisions x
+    /// 0.60^vehicle collisions before the first intervention.
     #[serde(serialize_with = "ser_f6", skip_deserializing)]
     pub driving_score: f64,
     /// Derived: driving score with the safety driver, assisted route completion x
-    /// 0.65^all collisions.
+    /// 0.65^all collisions x 0.60^all vehicle collisions.
     #[serde(serialize_with = "ser_f6", skip_deserializing)]
     pub driving_score_assisted: f64,
     /// Steps whose action lay outside the contract's ranges and was clipped before it
@@ -216,6 +233,11 @@ impl EpisodeRecord {
             + self.collisions_tree
     }
 
+    /// Contact starts with vehicles counted so far (`collisions_vehicle` once finished).
+    pub fn vehicle_collisions_so_far(&self) -> u64 {
+        self.collisions_vehicle_ego_into + self.collisions_vehicle_into_ego
+    }
+
     /// Compute the derived columns from the raw ones.
     pub fn finish(&mut self) {
         self.duration_s = self.steps as f64 * crate::world::sim::STEP_S;
@@ -229,19 +251,27 @@ impl EpisodeRecord {
         self.route_completion = completion(self.progress_unassisted_m);
         self.route_completion_assisted = completion(self.progress_m);
         self.collisions = self.collisions_so_far();
+        self.collisions_vehicle = self.vehicle_collisions_so_far();
         self.interventions = self.interventions_collision
             + self.interventions_off_road
             + self.interventions_stuck
             + self.interventions_deviation;
         let km = self.distance_km;
         self.collisions_per_km = metrics::per_km(self.collisions, km);
+        self.collisions_vehicle_per_km = metrics::per_km(self.collisions_vehicle, km);
         self.off_road_events_per_km = metrics::per_km(self.off_road_events, km);
         self.interventions_per_km = metrics::per_km(self.interventions, km);
         self.autonomy = metrics::autonomy(self.interventions, self.duration_s);
-        self.driving_score =
-            metrics::driving_score(self.route_completion, self.collisions_unassisted);
-        self.driving_score_assisted =
-            metrics::driving_score(self.route_completion_assisted, self.collisions);
+        self.driving_score = metrics::driving_score(
+            self.route_completion,
+            self.collisions_unassisted,
+            self.collisions_vehicle_unassisted,
+        );
+        self.driving_score_assisted = metrics::driving_score(
+            self.route_completion_assisted,
+            self.collisions,
+            self.collisions_vehicle,
+        );
     }
 
     /// Whether the policy, not the driving, ended the episode.
@@ -308,7 +338,8 @@ pub fn parse_episodes_csv(text: &str, source: &str) -> Result<Vec<EpisodeRecord>
         message,
     };
     let header = text.lines().next().unwrap_or_default();
-    if header != episode_header() {
+    // Files written before traffic lack the vehicle-collision columns: they read as 0.
+    if header != episode_header() && header != episode_header_before_traffic() {
         return Err(err(
             "not an episodes file of this roadtest version (header differs)".into(),
         ));
@@ -327,6 +358,16 @@ pub fn parse_episodes_csv(text: &str, source: &str) -> Result<Vec<EpisodeRecord>
         out.push(r);
     }
     Ok(out)
+}
+
+/// The episodes header of roadtest before other vehicles: without the
+/// `collisions_vehicle*` columns.
+fn episode_header_before_traffic() -> String {
+    episode_header()
+        .split(',')
+        .filter(|c| !c.starts_with("collisions_vehicle"))
+        .collect::<Vec<_>>()
+        .join(",")
 }
 
 /// The csv crate's message without its own position prefix (we name the line).

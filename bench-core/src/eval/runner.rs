@@ -23,7 +23,7 @@ use crate::world::map::RoadMap;
 use crate::world::map::RoutePath;
 use crate::world::routes::{RouteCase, free_drive_set, recovery_set, route_set};
 use crate::world::scene::Scene;
-use crate::world::sim::VehicleSpec;
+use crate::world::sim::{Striker, VehicleSpec};
 
 /// A town prepared for a protocol: its scene and route set.
 pub struct Town {
@@ -140,6 +140,10 @@ fn episode_env(
         debug_waypoints: protocol.perturb.debug_waypoints,
         route_known: !protocol.is_free_drive(),
         vehicle: vehicle.clone(),
+        traffic: protocol
+            .traffic
+            .as_ref()
+            .map(|t| t.config(town.scene.map.driving_length_m())),
     };
     let start = EpisodeStart {
         pose: start_pose(protocol, &path, spec),
@@ -179,6 +183,12 @@ pub fn run_episode(
         for &(_, kind) in &step.collisions {
             *rec.collisions_with(CollisionKind::from(kind)) += 1;
         }
+        for c in &step.vehicle_collisions {
+            match c.striker {
+                Striker::Ego => rec.collisions_vehicle_ego_into += 1,
+                Striker::Car => rec.collisions_vehicle_into_ego += 1,
+            }
+        }
         match judge.judge(t, &step, env.monitor().route_done()) {
             Verdict::Continue => {}
             Verdict::End(o) => {
@@ -191,6 +201,7 @@ pub fn run_episode(
                     rec.first_intervention = Some(cause);
                     rec.progress_unassisted_m = progress_m(&rec, &judge, env.monitor());
                     rec.collisions_unassisted = rec.collisions_so_far();
+                    rec.collisions_vehicle_unassisted = rec.vehicle_collisions_so_far();
                 }
                 *rec.interventions_after(cause) += 1;
                 if protocol.is_free_drive() {
@@ -231,6 +242,7 @@ fn record_measurements(rec: &mut EpisodeRecord, judge: &Judge, m: &Monitor) {
     if rec.first_intervention.is_none() {
         rec.progress_unassisted_m = rec.progress_m;
         rec.collisions_unassisted = rec.collisions_so_far();
+        rec.collisions_vehicle_unassisted = rec.vehicle_collisions_so_far();
     }
     rec.distance_km = m.distance_m / 1000.0;
     rec.off_road_events = m.off_road_events as u64;

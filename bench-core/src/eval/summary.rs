@@ -96,6 +96,14 @@ pub const METRICS: &[Metric] = &[
         higher_is_better: false,
     },
     Metric {
+        name: "collisions_vehicle_per_km",
+        statistic: Statistic::PerKm {
+            of: |r| r.collisions_vehicle,
+            count: "collisions_vehicle",
+        },
+        higher_is_better: false,
+    },
+    Metric {
         name: "off_road_events_per_km",
         statistic: Statistic::PerKm {
             of: |r| r.off_road_events,
@@ -349,7 +357,7 @@ mod tests {
     fn summary_columns_keep_their_published_order() {
         assert_eq!(
             summary_columns().join(","),
-            "protocol,condition,episodes,clusters,interval,policy_failures,km,hours,route_completion,route_completion_lo,route_completion_hi,driving_score,driving_score_lo,driving_score_hi,route_completion_assisted,route_completion_assisted_lo,route_completion_assisted_hi,driving_score_assisted,driving_score_assisted_lo,driving_score_assisted_hi,autonomy,autonomy_lo,autonomy_hi,completed_rate,completed_rate_lo,completed_rate_hi,collisions,collisions_per_km,collisions_per_km_lo,collisions_per_km_hi,off_road_events,off_road_events_per_km,off_road_events_per_km_lo,off_road_events_per_km_hi,interventions,interventions_per_km,interventions_per_km_lo,interventions_per_km_hi,km_per_intervention,km_per_intervention_lo,km_per_intervention_hi,recovery_trials,recovery_rate,recovery_rate_lo,recovery_rate_hi,time_to_recover_median_s"
+            "protocol,condition,episodes,clusters,interval,policy_failures,km,hours,route_completion,route_completion_lo,route_completion_hi,driving_score,driving_score_lo,driving_score_hi,route_completion_assisted,route_completion_assisted_lo,route_completion_assisted_hi,driving_score_assisted,driving_score_assisted_lo,driving_score_assisted_hi,autonomy,autonomy_lo,autonomy_hi,completed_rate,completed_rate_lo,completed_rate_hi,collisions,collisions_per_km,collisions_per_km_lo,collisions_per_km_hi,collisions_vehicle,collisions_vehicle_per_km,collisions_vehicle_per_km_lo,collisions_vehicle_per_km_hi,off_road_events,off_road_events_per_km,off_road_events_per_km_lo,off_road_events_per_km_hi,interventions,interventions_per_km,interventions_per_km_lo,interventions_per_km_hi,km_per_intervention,km_per_intervention_lo,km_per_intervention_hi,recovery_trials,recovery_rate,recovery_rate_lo,recovery_rate_hi,time_to_recover_median_s"
         );
     }
 

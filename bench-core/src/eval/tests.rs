@@ -305,7 +305,7 @@ fn the_episode_columns_are_the_record_fields() {
     let header = record::episode_header();
     assert_eq!(
         header,
-        "episode,protocol,town,condition,route,seed,dy_m,dpsi_deg,steps,duration_s,route_length_m,progress_m,progress_unassisted_m,route_completion,route_completion_assisted,distance_km,collisions,collisions_building,collisions_wall,collisions_pole,collisions_tree,collisions_unassisted,off_road_events,interventions,interventions_collision,interventions_off_road,interventions_stuck,interventions_deviation,first_intervention,collisions_per_km,off_road_events_per_km,interventions_per_km,autonomy,driving_score,driving_score_assisted,clamped_steps,recovered,time_to_recover_s,outcome,failure_reason"
+        "episode,protocol,town,condition,route,seed,dy_m,dpsi_deg,steps,duration_s,route_length_m,progress_m,progress_unassisted_m,route_completion,route_completion_assisted,distance_km,collisions,collisions_building,collisions_wall,collisions_pole,collisions_tree,collisions_unassisted,collisions_vehicle,collisions_vehicle_ego_into,collisions_vehicle_into_ego,collisions_vehicle_unassisted,off_road_events,interventions,interventions_collision,interventions_off_road,interventions_stuck,interventions_deviation,first_intervention,collisions_per_km,collisions_vehicle_per_km,off_road_events_per_km,interventions_per_km,autonomy,driving_score,driving_score_assisted,clamped_steps,recovered,time_to_recover_s,outcome,failure_reason"
     );
     // With no rows, the files are their header alone.
     assert_eq!(episodes_csv(&[]), format!("{header}\n"));

@@ -25,6 +25,9 @@ pub struct RoutePath {
     pub lane_points: Vec<LanePoint>,
     /// Cumulative arc length at each point, metres.
     pub cum_s_m: Vec<f64>,
+    /// Each lane of the route with the route arc length of its entry, metres (negative
+    /// for a first lane the route starts inside).
+    pub lane_entries_m: Vec<(super::LaneIx, f64)>,
 }
 
 /// Where a position lies relative to the route.
@@ -67,13 +70,36 @@ impl RoutePath {
             cum.push(s);
             kept.push(*lp);
         }
+        let mut lane_entries_m: Vec<(super::LaneIx, f64)> = Vec::new();
+        for (lp, s) in kept.iter().zip(&cum) {
+            if lane_entries_m.last().is_none_or(|e| e.0 != lp.lane) {
+                lane_entries_m.push((lp.lane, s - lp.s_m));
+            }
+        }
         Self {
             route: route.clone(),
             points,
             headings_rad: headings,
             lane_points: kept,
             cum_s_m: cum,
+            lane_entries_m,
         }
+    }
+
+    /// The route's lanes from arc length `s_m` on, up to `horizon_m` ahead, with the
+    /// distance from `s_m` to each lane's entry (negative for the lane `s_m` is on).
+    pub fn lanes_ahead(&self, s_m: f64, horizon_m: f64) -> Vec<(super::LaneIx, f64)> {
+        let len = |k: usize| {
+            self.lane_entries_m
+                .get(k + 1)
+                .map_or(f64::INFINITY, |next| next.1)
+        };
+        self.lane_entries_m
+            .iter()
+            .enumerate()
+            .filter(|&(k, e)| len(k) > s_m && e.1 - s_m < horizon_m)
+            .map(|(_, e)| (e.0, e.1 - s_m))
+            .collect()
     }
 
     /// The route's length along the polyline, metres.

@@ -10,7 +10,7 @@ use rand_chacha::ChaCha8Rng;
 use super::raster::{NEAR_M, Target};
 use crate::contract::CAMERA_RENDER_PX;
 use crate::geom::{Frame3, Point2, Vector3};
-use crate::world::scene::Scene;
+use crate::world::scene::{PropBox, Scene};
 
 /// Camera mount in the vehicle frame (x forward, y left, z up from the ground below the
 /// vehicle centre), metres.
@@ -219,8 +219,20 @@ impl Camera {
         light: &Lighting,
         debug_waypoints: Option<&[Point2]>,
     ) -> &[f32] {
+        self.render_with(scene, &[], cam, light, debug_waypoints)
+    }
+
+    /// [`Self::render`] with `movers` (other vehicles' boxes) drawn like props.
+    pub fn render_with(
+        &mut self,
+        scene: &Scene,
+        movers: &[PropBox],
+        cam: &Frame3,
+        light: &Lighting,
+        debug_waypoints: Option<&[Point2]>,
+    ) -> &[f32] {
         self.depth.fill(f32::INFINITY);
-        self.draw_props(scene, cam, light);
+        self.draw_props(scene, movers, cam, light);
         self.draw_ground_and_sky(scene, cam, light);
         if let Some(points) = debug_waypoints {
             self.draw_dots(cam, points);
@@ -228,7 +240,7 @@ impl Camera {
         &self.rgb
     }
 
-    fn draw_props(&mut self, scene: &Scene, cam: &Frame3, light: &Lighting) {
+    fn draw_props(&mut self, scene: &Scene, movers: &[PropBox], cam: &Frame3, light: &Lighting) {
         let eye = Point2::new(cam.origin_m.x, cam.origin_m.y);
         scene.grid.near(&eye, VIEW_M, &mut self.near);
         let mut near = std::mem::take(&mut self.near);
@@ -244,48 +256,12 @@ impl Camera {
             rgb: &mut self.rgb,
             depth: &mut self.depth,
         };
-        for &(pi, bi) in &near {
-            let b = &scene.props[pi as usize].boxes[bi as usize];
-            let dist = (b.center_m - eye).norm();
-            if dist - b.radius_m() > VIEW_M {
-                continue;
-            }
-            let corners = b.corners();
-            // Entirely behind the camera: skip before any projection work.
-            let fwd = Vector3::new(cam.axes[(0, 0)], cam.axes[(1, 0)], 0.0);
-            if corners
-                .iter()
-                .all(|c| (c.x - eye.x) * fwd.x + (c.y - eye.y) * fwd.y < -1.0)
-            {
-                continue;
-            }
-            let world = |c: &Point2, z: f64| Vector3::new(c.x, c.y, z);
-            let lo: Vec<[f64; 3]> = corners
-                .iter()
-                .map(|c| Camera::to_camera(cam, &world(c, b.bottom_m)))
-                .collect();
-            let hi: Vec<[f64; 3]> = corners
-                .iter()
-                .map(|c| Camera::to_camera(cam, &world(c, b.top_m)))
-                .collect();
-            let tint = |shade: f32| {
-                light.haze([b.rgb[0] * shade, b.rgb[1] * shade, b.rgb[2] * shade], dist)
-            };
-            if cam.origin_m.z > b.top_m {
-                target.fill_polygon(&hi, tint(light.shade([0.0, 0.0, 1.0])));
-            }
-            for k in 0..4 {
-                let (a, c) = (corners[k], corners[(k + 1) % 4]);
-                let e = c - a;
-                // Corners run counter-clockwise, so the outward normal is (e.y, -e.x).
-                let n = [e.y / e.norm(), -e.x / e.norm(), 0.0];
-                let to_eye = [eye.x - a.x, eye.y - a.y];
-                if n[0] * to_eye[0] + n[1] * to_eye[1] <= 0.0 {
-                    continue;
-                }
-                let face = [lo[k], lo[(k + 1) % 4], hi[(k + 1) % 4], hi[k]];
-                target.fill_polygon(&face, tint(light.shade(n)));
-            }
+        let boxes = near
+            .iter()
+            .map(|&(pi, bi)| &scene.props[pi as usize].boxes[bi as usize])
+            .chain(movers);
+        for b in boxes {
+            draw_box(&mut target, b, cam, light);
         }
         self.near = near;
     }
@@ -390,6 +366,50 @@ impl Camera {
                 }
             }
         }
+    }
+}
+
+/// Draw one box (a prop's, or another vehicle's) into `target`.
+fn draw_box(target: &mut Target<'_>, b: &PropBox, cam: &Frame3, light: &Lighting) {
+    let eye = Point2::new(cam.origin_m.x, cam.origin_m.y);
+    let dist = (b.center_m - eye).norm();
+    if dist - b.radius_m() > VIEW_M {
+        return;
+    }
+    let corners = b.corners();
+    // Entirely behind the camera: skip before any projection work.
+    let fwd = Vector3::new(cam.axes[(0, 0)], cam.axes[(1, 0)], 0.0);
+    if corners
+        .iter()
+        .all(|c| (c.x - eye.x) * fwd.x + (c.y - eye.y) * fwd.y < -1.0)
+    {
+        return;
+    }
+    let world = |c: &Point2, z: f64| Vector3::new(c.x, c.y, z);
+    let lo: Vec<[f64; 3]> = corners
+        .iter()
+        .map(|c| Camera::to_camera(cam, &world(c, b.bottom_m)))
+        .collect();
+    let hi: Vec<[f64; 3]> = corners
+        .iter()
+        .map(|c| Camera::to_camera(cam, &world(c, b.top_m)))
+        .collect();
+    let tint =
+        |shade: f32| light.haze([b.rgb[0] * shade, b.rgb[1] * shade, b.rgb[2] * shade], dist);
+    if cam.origin_m.z > b.top_m {
+        target.fill_polygon(&hi, tint(light.shade([0.0, 0.0, 1.0])));
+    }
+    for k in 0..4 {
+        let (a, c) = (corners[k], corners[(k + 1) % 4]);
+        let e = c - a;
+        // Corners run counter-clockwise, so the outward normal is (e.y, -e.x).
+        let n = [e.y / e.norm(), -e.x / e.norm(), 0.0];
+        let to_eye = [eye.x - a.x, eye.y - a.y];
+        if n[0] * to_eye[0] + n[1] * to_eye[1] <= 0.0 {
+            continue;
+        }
+        let face = [lo[k], lo[(k + 1) % 4], hi[(k + 1) % 4], hi[k]];
+        target.fill_polygon(&face, tint(light.shade(n)));
     }
 }
 

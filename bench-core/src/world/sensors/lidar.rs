@@ -12,7 +12,7 @@ use rapier3d::parry::shape::Cuboid;
 
 use crate::contract;
 use crate::geom::{Frame3, Point2, Vector3, wrap_angle_rad};
-use crate::world::scene::Scene;
+use crate::world::scene::{PropBox, Scene};
 
 /// Mount point in the vehicle frame, metres.
 pub const LIDAR_MOUNT_M: [f64; 3] = [0.0, 0.0, 2.4];
@@ -85,15 +85,19 @@ impl Lidar {
         ((t * AZIMUTH_BINS as f64) as usize).min(AZIMUTH_BINS - 1)
     }
 
-    fn gather_boxes(&mut self, scene: &Scene, sensor: &Frame3) {
+    fn gather_boxes(&mut self, scene: &Scene, movers: &[PropBox], sensor: &Frame3) {
         let eye = Point2::new(sensor.origin_m.x, sensor.origin_m.y);
         scene.grid.near(&eye, LIDAR_RANGE_M, &mut self.near);
         self.boxes.clear();
         for bin in &mut self.bins {
             bin.clear();
         }
-        for &(pi, bi) in &self.near {
-            let b = &scene.props[pi as usize].boxes[bi as usize];
+        let near = std::mem::take(&mut self.near);
+        let boxes = near
+            .iter()
+            .map(|&(pi, bi)| &scene.props[pi as usize].boxes[bi as usize])
+            .chain(movers);
+        for b in boxes {
             let to = b.center_m - eye;
             if to.norm() - b.radius_m() > LIDAR_RANGE_M {
                 continue;
@@ -134,12 +138,18 @@ impl Lidar {
                 self.bins[(first + j) % AZIMUTH_BINS].push(k);
             }
         }
+        self.near = near;
     }
 
     /// One revolution from `sensor` (x forward, y left, z up in the world). Returns the
     /// returns within range, in the contract's sensor frame (x forward, y right, z up).
     pub fn scan(&mut self, scene: &Scene, sensor: &Frame3) -> &[[f32; 3]] {
-        self.gather_boxes(scene, sensor);
+        self.scan_with(scene, &[], sensor)
+    }
+
+    /// [`Self::scan`] with `movers` (other vehicles' boxes) hit like props.
+    pub fn scan_with(&mut self, scene: &Scene, movers: &[PropBox], sensor: &Frame3) -> &[[f32; 3]] {
+        self.gather_boxes(scene, movers, sensor);
         self.points.clear();
         let oz = sensor.origin_m.z;
         for i in 0..self.rays.len() {

@@ -8,4 +8,7 @@ mod world;
 mod tests;
 
 pub use vehicle::VehicleSpec;
-pub use world::{Control, PHYSICS_SUBSTEPS, STEP_S, StepEvents, VehicleState, World};
+pub use world::{
+    CarBody, CarPlacement, Control, PHYSICS_SUBSTEPS, STEP_S, StepEvents, Striker,
+    VehicleCollision, VehicleState, World,
+};

@@ -53,6 +53,57 @@ pub struct VehicleState {
 pub struct StepEvents {
     /// Props the body started touching this step (index into `Scene::props`, kind).
     pub collisions: Vec<(usize, PropKind)>,
+    /// Other vehicles the body started touching this step.
+    pub vehicle_collisions: Vec<VehicleCollision>,
+}
+
+/// A contact start between the ego and another vehicle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VehicleCollision {
+    /// Which car (index into the traffic's cars).
+    pub car: usize,
+    /// Who drove into whom.
+    pub striker: Striker,
+}
+
+/// Who drove into whom, from the closing speeds at the contact's start: each vehicle's
+/// velocity along the line towards the other; the faster closer struck.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Striker {
+    /// The ego drove into the car (a car ahead, one it turned into).
+    Ego,
+    /// The car drove into the ego.
+    Car,
+}
+
+/// Another vehicle's body where the traffic puts it at the end of the coming step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CarPlacement {
+    /// Centre on the ground and heading.
+    pub pose: Pose2,
+    /// Speed along the heading, m/s.
+    pub speed_mps: f64,
+}
+
+/// The body of the other vehicles: a box, m.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CarBody {
+    /// Half the length.
+    pub half_length_m: f64,
+    /// Half the width.
+    pub half_width_m: f64,
+    /// Height of the box's bottom above the ground.
+    pub bottom_m: f64,
+    /// Height of its top.
+    pub top_m: f64,
+}
+
+/// One car's kinematic body and the step it is moving through.
+#[derive(Debug, Clone)]
+struct Car {
+    body: RigidBodyHandle,
+    from: Pose2,
+    to: CarPlacement,
 }
 
 /// One episode's rapier3d world: the ego vehicle (ray-cast wheels) on flat ground among the scene's static props.
@@ -66,9 +117,14 @@ pub struct World {
     touching: BTreeSet<u32>,
     last_velocity: Vector2,
     acceleration: Vector2,
+    car_body: Option<CarBody>,
+    cars: Vec<Car>,
+    touching_cars: BTreeSet<u32>,
 }
 
 const GROUND_USER_DATA: u128 = 0;
+/// A car's collider carries this bit and its index.
+const CAR_USER_DATA: u128 = 1 << 64;
 
 fn v3(v: Vector) -> Vector3 {
     Vector3::new(v.x as f64, v.y as f64, v.z as f64)
@@ -185,6 +241,43 @@ impl World {
             touching: BTreeSet::new(),
             last_velocity: v0,
             acceleration: Vector2::zeros(),
+            car_body: None,
+            cars: Vec::new(),
+            touching_cars: BTreeSet::new(),
+        }
+    }
+
+    /// Where the other vehicles will be at the end of the next step (their bodies move
+    /// there through its substeps). The first call places them.
+    pub fn move_cars(&mut self, body: &CarBody, to: &[CarPlacement]) {
+        if self.cars.len() != to.len() || self.car_body != Some(*body) {
+            for c in self.cars.drain(..) {
+                self.phys.remove_body(c.body);
+            }
+            self.car_body = Some(*body);
+            let half_h = 0.5 * (body.top_m - body.bottom_m);
+            for (i, p) in to.iter().enumerate() {
+                let rb = RigidBodyBuilder::kinematic_position_based()
+                    .pose(pose3(&p.pose, body.bottom_m + half_h));
+                let collider = ColliderBuilder::cuboid(
+                    body.half_length_m as f32,
+                    body.half_width_m as f32,
+                    half_h as f32,
+                )
+                .friction(0.5)
+                .user_data(CAR_USER_DATA | i as u128);
+                let (handle, _) = self.phys.insert(rb, collider);
+                self.cars.push(Car {
+                    body: handle,
+                    from: p.pose,
+                    to: *p,
+                });
+            }
+            return;
+        }
+        for (c, p) in self.cars.iter_mut().zip(to) {
+            c.from = c.to.pose;
+            c.to = *p;
         }
     }
 
@@ -217,7 +310,15 @@ impl World {
         }
         let drag_c = s.drag_n_per_mps2;
         let mut events = StepEvents::default();
-        for _ in 0..PHYSICS_SUBSTEPS {
+        for k in 0..PHYSICS_SUBSTEPS {
+            if let Some(body) = self.car_body {
+                let t = (k + 1) as f64 / PHYSICS_SUBSTEPS as f64;
+                let z = 0.5 * (body.bottom_m + body.top_m);
+                for c in &self.cars {
+                    let at = lerp_pose(&c.from, &c.to.pose, t);
+                    self.phys.bodies[c.body].set_next_kinematic_position(pose3(&at, z));
+                }
+            }
             let body = &mut self.phys.bodies[self.chassis];
             let v = body.linvel();
             let drag = -v * v.length() * (drag_c * dt) as f32;
@@ -242,6 +343,7 @@ impl World {
 
     fn collect_contacts(&mut self, events: &mut StepEvents) {
         let mut now = BTreeSet::new();
+        let mut cars_now = BTreeSet::new();
         for pair in self
             .phys
             .narrow_phase
@@ -256,10 +358,26 @@ impl World {
                 pair.collider1
             };
             let data = self.phys.colliders[other].user_data;
-            if data != GROUND_USER_DATA {
+            if data & CAR_USER_DATA != 0 {
+                cars_now.insert((data & !CAR_USER_DATA) as u32);
+            } else if data != GROUND_USER_DATA {
                 now.insert((data - 1) as u32);
             }
         }
+        for &c in cars_now.difference(&self.touching_cars) {
+            if !events
+                .vehicle_collisions
+                .iter()
+                .any(|v| v.car == c as usize)
+            {
+                let striker = self.striker(c as usize);
+                events.vehicle_collisions.push(VehicleCollision {
+                    car: c as usize,
+                    striker,
+                });
+            }
+        }
+        self.touching_cars = cars_now;
         for &p in now.difference(&self.touching) {
             let kind = self.scene.props[p as usize].kind;
             if !events.collisions.iter().any(|&(q, _)| q == p as usize) {
@@ -269,9 +387,30 @@ impl World {
         self.touching = now;
     }
 
-    /// Whether the body touches any prop right now.
+    /// Who struck whom as the ego touches car `c`.
+    fn striker(&self, c: usize) -> Striker {
+        let body = &self.phys.bodies[self.chassis];
+        let ego_at = Point2::new(body.translation().x as f64, body.translation().y as f64);
+        let ego_v = {
+            let v = body.linvel();
+            Vector2::new(v.x as f64, v.y as f64)
+        };
+        let car = &self.cars[c].to;
+        let car_v =
+            Vector2::new(car.pose.heading_rad.cos(), car.pose.heading_rad.sin()) * car.speed_mps;
+        let u = (car.pose.position_m - ego_at)
+            .try_normalize(1e-9)
+            .unwrap_or(Vector2::x());
+        if ego_v.dot(&u) >= car_v.dot(&-u) {
+            Striker::Ego
+        } else {
+            Striker::Car
+        }
+    }
+
+    /// Whether the body touches any prop or vehicle right now.
     pub fn in_contact(&self) -> bool {
-        !self.touching.is_empty()
+        !self.touching.is_empty() || !self.touching_cars.is_empty()
     }
 
     /// The vehicle's state now.
@@ -309,6 +448,28 @@ impl World {
     /// intervention). Contacts are forgotten, so touching a prop again counts anew.
     pub fn teleport(&mut self, pose: &Pose2, speed_mps: f64) {
         let scene = self.scene.clone();
+        let cars: Vec<CarPlacement> = self.cars.iter().map(|c| c.to).collect();
+        let body = self.car_body;
         *self = World::new(scene, &self.spec.clone(), pose, speed_mps);
+        if let Some(body) = body {
+            self.move_cars(&body, &cars);
+        }
+    }
+}
+
+/// A rapier pose on the ground plane at height `z_m`.
+fn pose3(p: &Pose2, z_m: f64) -> Pose {
+    Pose::from_parts(
+        Vector::new(p.position_m.x as f32, p.position_m.y as f32, z_m as f32),
+        Rotation::from_rotation_z(p.heading_rad as f32),
+    )
+}
+
+/// The pose a fraction `t` of the way from `a` to `b` (heading the short way round).
+fn lerp_pose(a: &Pose2, b: &Pose2, t: f64) -> Pose2 {
+    let turn = crate::geom::wrap_angle_rad(b.heading_rad - a.heading_rad);
+    Pose2 {
+        position_m: a.position_m + (b.position_m - a.position_m) * t,
+        heading_rad: a.heading_rad + turn * t,
     }
 }

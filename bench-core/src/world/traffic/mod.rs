@@ -42,6 +42,8 @@ pub const LOOKAHEAD_M: f64 = 80.0;
 pub const STOP_LINE_M: f64 = 1.0;
 /// No car is placed closer than this to the ego's start, metres.
 pub const EGO_CLEARANCE_M: f64 = 30.0;
+/// Height of a car body's bottom above the ground, metres.
+pub const BODY_BOTTOM_M: f64 = 0.25;
 
 /// What traffic an episode has.
 #[derive(Debug, Clone, PartialEq)]
@@ -255,8 +257,8 @@ impl Traffic {
                 heading_rad: c.pose.heading_rad,
                 half_length_m: 0.5 * v.length_m,
                 half_width_m: 0.5 * v.width_m,
-                bottom_m: 0.25,
-                top_m: 0.25 + v.height_m,
+                bottom_m: BODY_BOTTOM_M,
+                top_m: BODY_BOTTOM_M + v.height_m,
                 rgb: PALETTE[i % PALETTE.len()],
             })
             .collect()

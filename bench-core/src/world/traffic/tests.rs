@@ -126,7 +126,11 @@ fn reactive_cars_stop_behind_the_ego_and_others_drive_through_it() {
         (t.cars()[0].clone(), closest)
     };
     let (reactive, gap) = run(true);
-    assert!(reactive.speed_mps < 0.05, "it stopped: {}", reactive.speed_mps);
+    assert!(
+        reactive.speed_mps < 0.05,
+        "it stopped: {}",
+        reactive.speed_mps
+    );
     assert!((gap - 2.0).abs() < 0.5, "at about the minimum gap: {gap}");
     let (blind, _) = run(false);
     let passed = blind.centre.lane != lane || blind.centre.s_m > ego_at.s_m;
