@@ -69,6 +69,7 @@ fn observation(right_m: f32, speed_mps: f32) -> Observation {
             yaw_rate_rad_s: 0.0,
             route: Arc::new(RoutePath::new(&map, &route)),
             route_s_m: 0.0,
+            traffic: Default::default(),
         },
         frames: Default::default(),
     }

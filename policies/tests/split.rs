@@ -76,6 +76,7 @@ fn observation(history: u64, start: usize, newest: usize) -> Observation {
             yaw_rate_rad_s: 0.0,
             route: Arc::new(RoutePath::new(&map, &route)),
             route_s_m: 0.0,
+            traffic: Default::default(),
         },
         frames: FrameIds {
             history,

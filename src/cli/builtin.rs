@@ -28,6 +28,22 @@ pub const FILES: &Embedded = &[
         include_bytes!("../../scenarios/protocols/in-distribution.toml"),
     ),
     (
+        "scenarios/protocols/nocrash-dense-unseen.toml",
+        include_bytes!("../../scenarios/protocols/nocrash-dense-unseen.toml"),
+    ),
+    (
+        "scenarios/protocols/nocrash-dense.toml",
+        include_bytes!("../../scenarios/protocols/nocrash-dense.toml"),
+    ),
+    (
+        "scenarios/protocols/nocrash-regular-unseen.toml",
+        include_bytes!("../../scenarios/protocols/nocrash-regular-unseen.toml"),
+    ),
+    (
+        "scenarios/protocols/nocrash-regular.toml",
+        include_bytes!("../../scenarios/protocols/nocrash-regular.toml"),
+    ),
+    (
         "scenarios/protocols/recovery.toml",
         include_bytes!("../../scenarios/protocols/recovery.toml"),
     ),

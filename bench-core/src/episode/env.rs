@@ -11,7 +11,7 @@ use crate::contract::{
     CAMERA_OBS_PX, COMMANDS, Command, HISTORY_K, TELEMETRY_FEATURES, WAYPOINT_SPACING_M, WAYPOINTS,
 };
 use crate::episode::monitor::{Monitor, MonitorStep};
-use crate::episode::policy::{Action, FrameIds, Inputs, Observation, Privileged};
+use crate::episode::policy::{Action, FrameIds, Inputs, Observation, Privileged, TrafficAhead};
 use crate::geom::{Point2, Pose2, Vector3};
 use crate::world::map::LaneTracker;
 use crate::world::map::RoutePath;
@@ -21,8 +21,9 @@ use crate::world::sensors::{CAMERA_MOUNT_M, Camera, LIDAR_MOUNT_M, Lidar, Lighti
 use crate::world::sim::{CarBody, CarPlacement, Control, VehicleSpec, VehicleState, World};
 use crate::world::traffic::{self, EgoView, Traffic, TrafficConfig};
 
-/// A car standing still closer than this ahead of the ego (bumper to bumper) holds it up.
-pub const STOPPED_LEADER_GAP_M: f64 = 10.0;
+/// A car standing still, or a reserved junction's stop line, closer than this ahead of the
+/// ego (from its front bumper) holds it up.
+pub const HELD_UP_GAP_M: f64 = 10.0;
 
 /// How an environment senses.
 #[derive(Debug, Clone, PartialEq)]
@@ -326,6 +327,20 @@ impl Env {
         }
     }
 
+    /// The traffic ahead on the route, for a privileged driver.
+    fn traffic_ahead(&self) -> TrafficAhead {
+        let Some(t) = &self.traffic else {
+            return TrafficAhead::default();
+        };
+        let ego = self.ego_view();
+        TrafficAhead {
+            leader: t
+                .car_ahead(&ego.route_ahead, ego.half_length_m, None)
+                .map(|l| (l.gap_m, l.speed_mps)),
+            yield_at_m: t.yield_point(&ego.route_ahead, ego.half_length_m),
+        }
+    }
+
     /// Give the physics the cars' next poses and the sensors their boxes.
     fn place_cars(&mut self) {
         let Some(t) = &self.traffic else {
@@ -370,20 +385,25 @@ impl Env {
         let state = self.world.state();
         let mut report = self.monitor.observe(&self.scene.map, &state, &events);
         if let Some(t) = &self.traffic {
-            report.behind_stopped_vehicle = self.behind_stopped_vehicle(t);
+            report.held_up_by_traffic = self.held_up_by_traffic(t);
         }
         self.capture();
         report
     }
 
-    /// Whether a car stands still just ahead of the ego on its route: waiting behind it is
-    /// not being stuck.
-    fn behind_stopped_vehicle(&self, t: &Traffic) -> bool {
+    /// Whether traffic holds the ego up: a car standing still just ahead on its route, or
+    /// a junction that cars have reserved just ahead. Waiting there is not being stuck.
+    fn held_up_by_traffic(&self, t: &Traffic) -> bool {
         let ego = self.ego_view();
-        t.car_ahead(&ego.route_ahead, ego.half_length_m, None)
+        let queued = t
+            .car_ahead(&ego.route_ahead, ego.half_length_m, None)
             .is_some_and(|l| {
-                l.gap_m < STOPPED_LEADER_GAP_M && l.speed_mps < crate::eval::judge::STUCK_MPS
-            })
+                l.gap_m < HELD_UP_GAP_M && l.speed_mps < crate::eval::judge::STUCK_MPS
+            });
+        let yielding = t
+            .yield_point(&ego.route_ahead, ego.half_length_m)
+            .is_some_and(|d| d < HELD_UP_GAP_M);
+        queued || yielding
     }
 
     /// Forget the observation's frames: the next capture starts a new history.
@@ -490,6 +510,7 @@ impl Env {
         if inputs.command {
             frame.command = Some(self.command.one_hot());
         }
+        let traffic_ahead = self.traffic_ahead();
         let o = &mut self.observation;
         o.frames = if std::mem::take(&mut self.fresh_history) {
             FrameIds::start()
@@ -515,6 +536,7 @@ impl Env {
             o.command.push(command);
         }
         o.privileged = privileged(&state, self.monitor.path(), self.monitor.route_s_m());
+        o.privileged.traffic = traffic_ahead;
     }
 }
 
@@ -526,5 +548,6 @@ fn privileged(state: &VehicleState, route: &Arc<RoutePath>, route_s_m: f64) -> P
         yaw_rate_rad_s: state.yaw_rate_rad_s,
         route: route.clone(),
         route_s_m,
+        traffic: TrafficAhead::default(),
     }
 }

@@ -2,13 +2,15 @@
 //! follows the planned route's lane centres (lane changes disabled; the route already
 //! fixes the branch at every junction) with pure-pursuit steering plus a proportional
 //! term on the lateral error, and a PI speed controller at a fixed 18 mph that slows
-//! for the curvature ahead and stops at the route's end. It reads only
-//! [`Observation::privileged`].
+//! for the curvature ahead and stops at the route's end. In traffic it keeps its distance
+//! to the car ahead on its route with IDM and waits before a junction that cars have
+//! reserved. It reads only [`Observation::privileged`].
 
-use crate::episode::policy::{Action, Inputs, Observation, Policy, PolicyError};
+use crate::episode::policy::{Action, Inputs, Observation, Policy, PolicyError, TrafficAhead};
 use crate::geom::{Point2, Pose2};
 use crate::world::map::RoutePath;
 use crate::world::sim::{STEP_S, VehicleSpec};
+use crate::world::traffic::TrafficVehicle;
 
 /// The paper's target speed: 18 mph.
 pub const TARGET_SPEED_MPS: f64 = 18.0 * 0.44704;
@@ -52,6 +54,42 @@ impl Default for ExpertConfig {
 #[derive(Debug, Clone, Copy, Default)]
 struct SlotState {
     speed_integral: f64,
+}
+
+/// How the expert keeps its distance in traffic: IDM with a firmer headway than the town's
+/// cars (it must never be the one that hits).
+fn expert_idm(desired_speed_mps: f64) -> TrafficVehicle {
+    TrafficVehicle {
+        desired_speed_mps: desired_speed_mps.max(0.1),
+        time_headway_s: 1.5,
+        min_gap_m: 3.0,
+        max_accel_mps2: 1.5,
+        comfortable_decel_mps2: 2.0,
+        max_decel_mps2: 6.0,
+        ..TrafficVehicle::default()
+    }
+}
+
+/// The speed to aim for behind the traffic ahead: IDM's acceleration on the nearer of the
+/// leader and the junction stop line (a stopped car), over half a second, capped by the
+/// free-road speed `v_free`.
+fn follow(v: f64, v_free: f64, traffic: &TrafficAhead) -> f64 {
+    let stop = traffic.yield_at_m.map(|gap| (gap, 0.0));
+    let nearest = [traffic.leader, stop]
+        .into_iter()
+        .flatten()
+        .min_by(|a, b| a.0.total_cmp(&b.0));
+    match nearest {
+        None => v_free,
+        Some((gap_m, leader_mps)) if gap_m <= 0.5 => {
+            let _ = leader_mps;
+            0.0
+        }
+        Some((gap_m, leader_mps)) => {
+            let a = expert_idm(v_free).accel_mps2(v, gap_m, leader_mps);
+            (v + 0.5 * a).clamp(0.0, v_free)
+        }
+    }
 }
 
 /// The privileged autopilot: route-following pure pursuit with a PI speed controller that slows for curves and the route's end.
@@ -122,7 +160,8 @@ impl Expert {
             self.slots.resize(slot + 1, SlotState::default());
         }
         let v = p.speed_mps;
-        let v_want = self.speed_limit(&p.route, p.route_s_m);
+        let v_free = self.speed_limit(&p.route, p.route_s_m);
+        let v_want = follow(v, v_free, &p.traffic);
         let steer_left = self.steer_left(&p.route, &p.pose, p.route_s_m, v);
         let c = self.config.clone();
         let st = &mut self.slots[slot];

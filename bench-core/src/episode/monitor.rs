@@ -33,8 +33,9 @@ pub struct MonitorStep {
     pub speed_mps: f64,
     /// Contact starts with other vehicles this step.
     pub vehicle_collisions: Vec<VehicleCollision>,
-    /// A stopped vehicle just ahead on the route holds the car up (not stuck).
-    pub behind_stopped_vehicle: bool,
+    /// Traffic holds the car up: a stopped vehicle, or a junction other cars reserved,
+    /// just ahead on the route (waiting there is not being stuck).
+    pub held_up_by_traffic: bool,
 }
 
 /// Accumulates an episode's measurements.
@@ -158,7 +159,7 @@ impl Monitor {
             collisions: events.collisions.clone(),
             speed_mps: state.speed_mps,
             vehicle_collisions: events.vehicle_collisions.clone(),
-            behind_stopped_vehicle: false,
+            held_up_by_traffic: false,
         };
         self.last = Some(step.clone());
         step

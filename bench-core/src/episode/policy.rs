@@ -110,6 +110,18 @@ pub struct Privileged {
     pub route: Arc<RoutePath>,
     /// Arc length along `route` of the vehicle's projection.
     pub route_s_m: f64,
+    /// Other vehicles ahead on the route (nothing without traffic).
+    pub traffic: TrafficAhead,
+}
+
+/// What a privileged driver knows of the traffic ahead on its route.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct TrafficAhead {
+    /// The nearest car on the route ahead: bumper-to-bumper gap, m, and its speed, m/s.
+    pub leader: Option<(f64, f64)>,
+    /// Distance from the front bumper to where the car must wait for a junction that
+    /// other cars have reserved, m.
+    pub yield_at_m: Option<f64>,
 }
 
 /// One environment's observation: K frames of each input, oldest first, flattened

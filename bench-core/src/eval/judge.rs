@@ -4,8 +4,8 @@
 //!
 //! Route protocols: the route is done -> completed; otherwise a collision (with a prop
 //! or another vehicle), off the driving lanes longer than `failure.off_road_s`, slower
-//! than [`STUCK_MPS`] longer than `failure.stuck_s` (not counting time behind a stopped
-//! car), or farther than `failure.deviation_m` from the route is a failure,
+//! than [`STUCK_MPS`] longer than `failure.stuck_s` (not counting time held up by
+//! traffic), or farther than `failure.deviation_m` from the route is a failure,
 //! which ends the episode or calls the safety driver (`on_failure`).
 //!
 //! Recovery (the paper's protocol): within `window_s` of the start and without a
@@ -157,8 +157,8 @@ impl Runs {
         } else {
             self.off_road_steps + 1
         };
-        // Waiting behind a stopped car is not being stuck.
-        self.stuck_steps = if step.speed_mps < STUCK_MPS && !step.behind_stopped_vehicle {
+        // Waiting behind a stopped car or for a reserved junction is not being stuck.
+        self.stuck_steps = if step.speed_mps < STUCK_MPS && !step.held_up_by_traffic {
             self.stuck_steps + 1
         } else {
             0
@@ -233,7 +233,7 @@ mod tests {
             collisions: Vec::new(),
             speed_mps,
             vehicle_collisions: Vec::new(),
-            behind_stopped_vehicle: false,
+            held_up_by_traffic: false,
         }
     }
 
@@ -242,7 +242,7 @@ mod tests {
         use crate::world::sim::{Striker, VehicleCollision};
         let mut j = Judge::new(&protocol("routes", "terminate"));
         let waiting = MonitorStep {
-            behind_stopped_vehicle: true,
+            held_up_by_traffic: true,
             ..step(0.0, true, 0.0)
         };
         // stuck_s is 0.2 s = 4 steps: far more than that behind a stopped car is fine.

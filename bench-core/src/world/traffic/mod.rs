@@ -72,6 +72,36 @@ pub struct EgoView {
     pub route_ahead: Vec<(LaneIx, f64)>,
 }
 
+/// A lane under a point of the ego's body.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EgoOnLane {
+    /// The lane.
+    pub lane: LaneIx,
+    /// Arc length of the point on it, m.
+    pub s_m: f64,
+    /// How far the point lies ahead of the ego's rear bumper, m.
+    pub to_rear_m: f64,
+}
+
+impl EgoView {
+    /// The lanes under the ego's body, sampled at its rear bumper, centre and front
+    /// bumper on its axis, each widened by half its width.
+    pub fn under(&self, map: &RoadMap) -> Vec<EgoOnLane> {
+        let mut out = Vec::new();
+        for along in [-self.half_length_m, 0.0, self.half_length_m] {
+            let p = self.pose.from_local(along, 0.0);
+            for (lane, s_m) in map.lanes_under(&p, self.half_width_m) {
+                out.push(EgoOnLane {
+                    lane,
+                    s_m,
+                    to_rear_m: along + self.half_length_m,
+                });
+            }
+        }
+        out
+    }
+}
+
 /// Who holds a junction.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Holder {
@@ -238,12 +268,35 @@ impl Traffic {
         self.holders.get(&lane).copied()
     }
 
+    /// The reserved junction lanes and who holds each.
+    pub fn reservations(&self) -> impl Iterator<Item = (LaneIx, Holder)> + '_ {
+        self.holders.iter().map(|(l, h)| (*l, *h))
+    }
+
     /// Whether a car holds a junction lane that `lane` conflicts with: the ego must not
     /// enter `lane` now.
     pub fn blocked_for_ego(&self, lane: LaneIx) -> bool {
         self.conflicts[lane.0 as usize]
             .iter()
             .any(|c| matches!(self.holders.get(c), Some(Holder::Car(_))))
+    }
+
+    /// Where a vehicle following `route_ahead` (half length `half_length_m`) must stop for
+    /// the next junction it has not entered, when cars hold lanes its lanes there touch:
+    /// the distance from its front bumper to the stop line, m. A vehicle already past the
+    /// line goes on (it would stop inside the junction).
+    pub fn yield_point(&self, route_ahead: &Path, half_length_m: f64) -> Option<f64> {
+        let k = route_ahead
+            .iter()
+            .position(|&(l, off)| off >= 0.0 && self.junction_of[l.0 as usize].is_some())?;
+        let j = self.junction_of[route_ahead[k].0.0 as usize];
+        let entered = k > 0 && self.junction_of[route_ahead[k - 1].0.0 as usize] == j;
+        let stop_m = route_ahead[k].1 - half_length_m - STOP_LINE_M;
+        let blocked = route_ahead[k..]
+            .iter()
+            .take_while(|(l, _)| self.junction_of[l.0 as usize] == j)
+            .any(|&(l, _)| self.blocked_for_ego(l));
+        (!entered && blocked && stop_m > -0.5).then_some(stop_m)
     }
 
     /// The cars' bodies as boxes, for the sensors: a colour per car from a small palette.
@@ -354,22 +407,34 @@ impl Traffic {
         best
     }
 
-    /// The ego as a leader on `path`, when it overlaps one of the path's lanes ahead.
+    /// The ego as a leader on `path`, when its body overlaps one of the path's lanes
+    /// ahead. `under`: the lanes under the ego's rear, centre and front, with the arc length
+    /// of that point and its distance behind the front bumper... as [`EgoView::under`].
     fn ego_ahead(
         &self,
         path: &Path,
         half_length_m: f64,
         ego: &EgoView,
-        under: &[(LaneIx, f64)],
+        under: &[EgoOnLane],
     ) -> Option<Leader> {
         let mut best: Option<Leader> = None;
-        for &(lane, s) in under {
-            let Some(&(_, off)) = path.iter().find(|(l, off)| *l == lane && off + s > 0.0) else {
+        for u in under {
+            let Some(&(_, off)) = path
+                .iter()
+                .find(|(l, off)| *l == u.lane && off + u.s_m > 0.0)
+            else {
                 continue;
             };
-            let heading = self.map().pose_at(LanePoint { lane, s_m: s }).heading_rad;
+            let heading = self
+                .map()
+                .pose_at(LanePoint {
+                    lane: u.lane,
+                    s_m: u.s_m,
+                })
+                .heading_rad;
             let along = ego.speed_mps * (ego.pose.heading_rad - heading).cos();
-            let gap_m = off + s - half_length_m - ego.half_length_m;
+            // The gap to the ego's rear bumper as this point places it.
+            let gap_m = off + u.s_m - half_length_m - u.to_rear_m;
             if best.is_none_or(|b| gap_m < b.gap_m) {
                 best = Some(Leader {
                     gap_m,
@@ -434,17 +499,14 @@ impl Traffic {
         let half = self.half_length();
         let paths: Vec<Vec<(LaneIx, f64)>> =
             (0..self.cars.len()).map(|i| self.path_of(i)).collect();
-        let under: Vec<(LaneIx, f64)> = ego
-            .map(|e| {
-                self.map()
-                    .lanes_under(&e.pose.position_m, e.half_width_m.max(e.half_length_m))
-            })
-            .unwrap_or_default();
-        let ego_lanes: Vec<LaneIx> = under
+        let under: Vec<EgoOnLane> = ego.map(|e| e.under(self.map())).unwrap_or_default();
+        let mut ego_lanes: Vec<LaneIx> = under
             .iter()
-            .map(|u| u.0)
+            .map(|u| u.lane)
             .filter(|l| self.junction_of[l.0 as usize].is_some())
             .collect();
+        ego_lanes.sort();
+        ego_lanes.dedup();
         self.release(&paths, ego, &ego_lanes);
         // Requests, settled nearest first: all of a junction's lanes on the path at once.
         let mut requests: Vec<(f64, Holder, Vec<LaneIx>)> = Vec::new();
