@@ -4,6 +4,8 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::Arc;
 
+use bench_core::world::traffic::{TrafficConfig, TrafficVehicle};
+
 use anyhow::Result;
 use bench_core::contract::{BEV_CELLS, CAMERA_OBS_PX, CAMERA_RENDER_PX, Input};
 use bench_core::episode::env::{Env, EnvConfig, EpisodeStart};
@@ -22,7 +24,7 @@ use super::{BadInput, Context};
 
 #[derive(Args)]
 #[command(
-    after_help = "Examples:\n  roadtest render --town town-a --spawn 3 --steps 120 --out render/\n  roadtest render --town ../shared/carla-maps/Town02.xodr --spawn 0 --debug-waypoints --out render/"
+    after_help = "Examples:\n  roadtest render --town town-a --spawn 3 --steps 120 --out render/\n  roadtest render --town ../shared/carla-maps/Town02.xodr --spawn 0 --debug-waypoints --out render/\n  roadtest render --town town-a --spawn 3 --steps 200 --traffic 20 --out render-traffic/"
 )]
 pub struct RenderArgs {
     /// A built-in town name or an OpenDRIVE file.
@@ -46,6 +48,9 @@ pub struct RenderArgs {
     /// Vehicle spec (TOML `[vehicle]` table; default: scenarios/vehicles/sedan.toml).
     #[arg(long)]
     vehicle: Option<PathBuf>,
+    /// Other cars on the roads (reactive traffic), placed from the lighting seed.
+    #[arg(long, default_value_t = 0)]
+    traffic: usize,
     #[arg(long)]
     out: PathBuf,
 }
@@ -90,6 +95,10 @@ fn write_pictures(dir: &Path, env: &Env, path: &RoutePath, trajectory: Vec<Point
         route: path.points.clone(),
         paths: vec![trajectory],
         boxes: scene.props.iter().map(|p| p.boxes[0].corners()).collect(),
+        vehicles: env
+            .traffic()
+            .map(|t| t.boxes().iter().map(|b| b.corners()).collect())
+            .unwrap_or_default(),
     };
     write(
         dir,
@@ -127,6 +136,11 @@ pub fn run(ctx: &Context, args: RenderArgs) -> Result<ExitCode> {
         debug_waypoints: args.debug_waypoints,
         vary_lighting: args.lighting_seed.is_some(),
         vehicle: vehicle.clone(),
+        traffic: (args.traffic > 0).then(|| TrafficConfig {
+            count: args.traffic,
+            reactive: true,
+            vehicle: TrafficVehicle::default(),
+        }),
         ..EnvConfig::default()
     };
     let start = EpisodeStart {
@@ -147,7 +161,7 @@ pub fn run(ctx: &Context, args: RenderArgs) -> Result<ExitCode> {
     let state = env.state();
     let m = env.monitor();
     println!(
-        "{} spawn {} ({}): {} steps, {:.1} m driven, {:.1} m/s, {} collisions, {} off-road events",
+        "{} spawn {} ({}): {} steps, {:.1} m driven, {:.1} m/s, {} collisions, {} vehicle collisions, {} off-road events, {} other cars",
         scene.map.name,
         spawn.index,
         maneuvers
@@ -159,7 +173,9 @@ pub fn run(ctx: &Context, args: RenderArgs) -> Result<ExitCode> {
         m.distance_m,
         state.speed_mps,
         m.collisions.len(),
-        m.off_road_events
+        m.vehicle_collisions.len(),
+        m.off_road_events,
+        env.traffic().map_or(0, |t| t.cars().len())
     );
     println!(
         "wrote rgb.png (96x96), rgb_x4.png, rgb_224.png, lidar_bev.png, waypoints.png/.svg, trajectory.png to {}",

@@ -21,6 +21,8 @@ pub struct RunReport {
     /// A free drive: no route, so distance and time driven per intervention are the
     /// headline, not route completion.
     pub free_drive: bool,
+    /// The protocol has other vehicles: the table shows vehicle collisions.
+    pub traffic: bool,
     /// Every record, sorted by episode index.
     pub records: Vec<EpisodeRecord>,
 }
@@ -51,6 +53,7 @@ impl RunReport {
             groups,
             recovery,
             free_drive: protocol.is_free_drive(),
+            traffic: protocol.traffic.is_some(),
             records: sorted,
         }
     }
@@ -102,8 +105,16 @@ impl RunReport {
         if self.free_drive {
             return self.free_drive_table();
         }
+        // With traffic, vehicle collisions get their own column after the props'.
+        let vehicle_col = |text: String| {
+            if self.traffic {
+                format!("{text:<22} ")
+            } else {
+                String::new()
+            }
+        };
         let mut s = format!(
-            "{:<14} {:>5} {:>4} {:>7}  {:<24} {:<24} {:<22} {:<22} {:<22} {:<24}\n",
+            "{:<14} {:>5} {:>4} {:>7}  {:<24} {:<24} {:<22} {}{:<22} {:<22} {:<24}\n",
             "condition",
             "eps",
             "clus",
@@ -111,13 +122,14 @@ impl RunReport {
             "route completion",
             "completion w/ driver",
             "collisions/km",
+            vehicle_col("vehicle coll./km".into()),
             "off-road/km",
             "interventions/km",
             "driving score"
         );
         for (condition, a) in &self.groups {
             s.push_str(&format!(
-                "{:<14} {:>5} {:>4} {:>7.2}  {:<24} {:<24} {:<22} {:<22} {:<22} {:<24}\n",
+                "{:<14} {:>5} {:>4} {:>7.2}  {:<24} {:<24} {:<22} {}{:<22} {:<22} {:<24}\n",
                 condition,
                 a.episodes,
                 a.clusters,
@@ -125,6 +137,7 @@ impl RunReport {
                 fmt_est(&a.estimate("route_completion"), 3),
                 fmt_est(&a.estimate("route_completion_assisted"), 3),
                 fmt_est(&a.estimate("collisions_per_km"), 2),
+                vehicle_col(fmt_est(&a.estimate("collisions_vehicle_per_km"), 2)),
                 fmt_est(&a.estimate("off_road_events_per_km"), 2),
                 fmt_est(&a.estimate("interventions_per_km"), 2),
                 fmt_est(&a.estimate("driving_score"), 3)

@@ -32,7 +32,12 @@ pub struct Overlay<'a> {
     pub paths: Vec<Vec<Point2>>,
     /// Footprints (e.g. props) drawn as filled quadrilaterals under everything else.
     pub boxes: Vec<[Point2; 4]>,
+    /// Other vehicles' footprints, drawn on top in their own colour.
+    pub vehicles: Vec<[Point2; 4]>,
 }
+
+/// Colour of other vehicles in map pictures.
+const VEHICLE_RGB: [u8; 3] = [200, 30, 160];
 
 /// Why a picture could not be made.
 #[derive(Debug, thiserror::Error)]
@@ -159,6 +164,10 @@ pub fn draw_map(map: &RoadMap, overlay: &Overlay, max_px: u32) -> Result<Vec<u8>
             (0.6 * scale).max(1.5) as f32,
         );
     }
+    for quad in &overlay.vehicles {
+        let corners = quad.iter().map(|c| to_px(c.x, c.y));
+        fill_polygon(&mut pix, corners, &paint(VEHICLE_RGB, 255));
+    }
     let dot = (0.9 * scale).max(2.5) as f32;
     let label_px = 9.0 + 2.0 * (0.35 * scale).round().clamp(1.0, 3.0);
     let mut labels = header(&mut pix, overlay, k);
@@ -223,6 +232,9 @@ fn header(pix: &mut Pixmap, overlay: &Overlay, k: f32) -> Vec<chart::Label> {
     }
     if !overlay.boxes.is_empty() {
         entries.push(([70, 62, 58], "props"));
+    }
+    if !overlay.vehicles.is_empty() {
+        entries.push((VEHICLE_RGB, "other vehicles"));
     }
     if !overlay.spawn_points.is_empty() {
         entries.push(([230, 60, 60], "spawn point: number, heading"));

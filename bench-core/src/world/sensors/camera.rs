@@ -489,4 +489,32 @@ mod tests {
         assert!(w[0] > 2.0 * w[1] && w[0] > 0.3, "wall: {w:?}");
         assert!(img.iter().all(|v| (0.0..=1.0).contains(v)));
     }
+
+    #[test]
+    fn another_vehicle_ahead_is_drawn_like_a_prop() {
+        let scene = Scene::with_props(crate::testutil::grid_town().0, vec![]);
+        let car = PropBox {
+            center_m: Point2::new(60.0, -1.75),
+            heading_rad: 0.0,
+            half_length_m: 2.25,
+            half_width_m: 0.9,
+            bottom_m: 0.25,
+            top_m: 1.75,
+            rgb: [0.1, 0.18, 0.45],
+        };
+        let cam_frame = Frame3::level(&Pose2::new(50.0, -1.75, 0.0), 1.6);
+        let mut cam = Camera::new(224);
+        let light = Lighting::default();
+        let alone = cam.render(&scene, &cam_frame, &light, None).to_vec();
+        let with = cam.render_with(&scene, &[car], &cam_frame, &light, None).to_vec();
+        // The car's rear face, 7.75 m ahead, spans rows 112 -/+ 112 * (1.6 - 0.25..1.75) / 7.75.
+        let at = |img: &[f32], r: usize, c: usize| {
+            [img[(r * 224 + c) * 3], img[(r * 224 + c) * 3 + 1], img[(r * 224 + c) * 3 + 2]]
+        };
+        let centre = at(&with, 120, 112);
+        assert!(centre[2] > centre[0] + 0.1, "blue body: {centre:?}");
+        assert_ne!(at(&alone, 120, 112), centre, "road there without the car");
+        // Above its roof (row 112 - 0.15 * 112 / 7.75 ~ 110) the picture is unchanged at the top.
+        assert_eq!(at(&alone, 20, 112), at(&with, 20, 112));
+    }
 }

@@ -266,4 +266,29 @@ mod tests {
             / exact.len() as f32;
         assert!(mean_abs > 0.005 && mean_abs < 0.1, "{mean_abs}");
     }
+
+    #[test]
+    fn another_vehicle_ahead_returns_at_its_distance() {
+        let scene = Scene::with_props(crate::testutil::grid_town().0, vec![]);
+        let car = PropBox {
+            center_m: Point2::new(60.0, -1.75),
+            heading_rad: 0.0,
+            half_length_m: 2.25,
+            half_width_m: 0.9,
+            bottom_m: 0.25,
+            top_m: 1.75,
+            rgb: [0.5; 3],
+        };
+        let mut lidar = Lidar::default();
+        let alone = lidar.scan(&scene, &sensor()).len();
+        let pts = lidar.scan_with(&scene, &[car], &sensor()).to_vec();
+        // Rays that hit its rear face, 7.75 m ahead, between 0.25 and 1.75 m above ground.
+        let on_rear: Vec<_> = pts
+            .iter()
+            .filter(|p| (p[0] - 7.75).abs() < 1e-3 && p[1].abs() < 0.9)
+            .collect();
+        assert!(!on_rear.is_empty(), "the car is seen");
+        assert!(on_rear.iter().all(|p| p[2] > 0.25 - 2.4 - 1e-3 && p[2] < 1.75 - 2.4 + 1e-3));
+        assert!(pts.len() >= alone - on_rear.len(), "it hides ground behind it");
+    }
 }
