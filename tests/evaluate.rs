@@ -65,6 +65,7 @@ fn results_are_byte_identical_across_jobs_and_shards() {
     for (protocol, files) in [
         (data("mini-routes.toml"), OUTPUTS),
         (data("mini-recovery.toml"), RECOVERY_OUTPUTS),
+        (data("mini-traffic.toml"), OUTPUTS),
     ] {
         let (one, two) = (root.join("jobs1"), root.join("jobs2"));
         let (s0, s1, merged) = (root.join("s0"), root.join("s1"), root.join("merged"));
@@ -217,6 +218,22 @@ fn bad_protocols_towns_and_policies_are_clear_errors() {
                 &base.replace("kind = \"routes\"", "kind = \"laps\""),
             ),
             vec!["bad-kind.toml", "laps"],
+        ),
+        (
+            write(
+                "bad-traffic.toml",
+                &format!("{base}\n[traffic]\ndensity_per_km = -2.0\nreactive = true\n"),
+            ),
+            vec!["bad-traffic.toml", "traffic.density_per_km", "cars per km"],
+        ),
+        (
+            write(
+                "bad-traffic-vehicle.toml",
+                &format!(
+                    "{base}\n[traffic]\ndensity_per_km = 2.0\nreactive = true\n[traffic.vehicle]\ntime_headway_s = 0.0\n"
+                ),
+            ),
+            vec!["traffic.vehicle.time_headway_s", "positive"],
         ),
         (
             "no-such-protocol".to_string(),

@@ -506,10 +506,16 @@ mod tests {
         let mut cam = Camera::new(224);
         let light = Lighting::default();
         let alone = cam.render(&scene, &cam_frame, &light, None).to_vec();
-        let with = cam.render_with(&scene, &[car], &cam_frame, &light, None).to_vec();
+        let with = cam
+            .render_with(&scene, &[car], &cam_frame, &light, None)
+            .to_vec();
         // The car's rear face, 7.75 m ahead, spans rows 112 -/+ 112 * (1.6 - 0.25..1.75) / 7.75.
         let at = |img: &[f32], r: usize, c: usize| {
-            [img[(r * 224 + c) * 3], img[(r * 224 + c) * 3 + 1], img[(r * 224 + c) * 3 + 2]]
+            [
+                img[(r * 224 + c) * 3],
+                img[(r * 224 + c) * 3 + 1],
+                img[(r * 224 + c) * 3 + 2],
+            ]
         };
         let centre = at(&with, 120, 112);
         assert!(centre[2] > centre[0] + 0.1, "blue body: {centre:?}");

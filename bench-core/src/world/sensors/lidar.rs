@@ -288,7 +288,14 @@ mod tests {
             .filter(|p| (p[0] - 7.75).abs() < 1e-3 && p[1].abs() < 0.9)
             .collect();
         assert!(!on_rear.is_empty(), "the car is seen");
-        assert!(on_rear.iter().all(|p| p[2] > 0.25 - 2.4 - 1e-3 && p[2] < 1.75 - 2.4 + 1e-3));
-        assert!(pts.len() >= alone - on_rear.len(), "it hides ground behind it");
+        assert!(
+            on_rear
+                .iter()
+                .all(|p| p[2] > 0.25 - 2.4 - 1e-3 && p[2] < 1.75 - 2.4 + 1e-3)
+        );
+        assert!(
+            pts.len() >= alone - on_rear.len(),
+            "it hides ground behind it"
+        );
     }
 }

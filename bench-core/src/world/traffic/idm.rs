@@ -10,8 +10,9 @@
 use serde::Deserialize;
 
 /// One vehicle type's IDM parameters and body: the "vehicle-spec table" of the traffic.
+/// In a protocol's `[traffic.vehicle]` table every key is optional (the default's value).
 #[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct TrafficVehicle {
     /// v0: the speed it drives at on a free road, m/s.
     pub desired_speed_mps: f64,
