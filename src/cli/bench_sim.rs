@@ -1,5 +1,6 @@
 //! `roadtest bench sim`: environment steps per second on one core, sensor by sensor,
-//! against physics alone measured in the same run; and what the expert costs.
+//! against physics alone measured in the same run; what the expert costs; and the full rig
+//! with 0, 10 and 30 other cars.
 
 use std::hint::black_box;
 use std::process::ExitCode;
@@ -14,6 +15,7 @@ use bench_core::world::map::RoutePath;
 use bench_core::world::routes::route_set;
 use bench_core::world::scene::Scene;
 use bench_core::world::sim::VehicleSpec;
+use bench_core::world::traffic::{TrafficConfig, TrafficVehicle};
 
 use super::Context;
 use super::towns::resolve_map;
@@ -77,6 +79,7 @@ fn replay_s(
     starts: &[EpisodeStart],
     actions: &[Vec<Action>],
     inputs: Inputs,
+    traffic: Option<&TrafficConfig>,
     rounds: usize,
 ) -> f64 {
     let mut per_round: Vec<f64> = (0..rounds.max(1))
@@ -85,6 +88,7 @@ fn replay_s(
             for (start, seq) in starts.iter().zip(actions) {
                 let config = EnvConfig {
                     inputs,
+                    traffic: traffic.cloned(),
                     ..EnvConfig::default()
                 };
                 let mut env = Env::new(scene.clone(), config, start);
@@ -147,12 +151,32 @@ pub fn bench_sim(ctx: &Context, name: &str, steps: usize, rounds: usize) -> Resu
         );
     };
     for (label, inputs) in configurations() {
-        let ms = 1e3 * replay_s(&scene, &starts, &actions, inputs, rounds) / total_steps;
+        let ms = 1e3 * replay_s(&scene, &starts, &actions, inputs, None, rounds) / total_steps;
         if baseline == 0.0 {
             baseline = ms;
         }
         row(label, ms, baseline);
     }
     row("expert act (alone)", 1e3 * expert_s / total_steps, baseline);
+    // Other cars on the full rig: their IDM and junction rule, kinematic bodies in the
+    // physics, boxes for the camera and the LiDAR. The same replayed actions.
+    println!(
+        "{:<32} {:>12} {:>10} {:>12}",
+        "full rig with traffic (reactive)", "steps/s", "ms/step", "x 0 cars"
+    );
+    let mut alone = 0.0;
+    for cars in [0usize, 10, 30] {
+        let traffic = TrafficConfig {
+            count: cars,
+            reactive: true,
+            vehicle: TrafficVehicle::default(),
+        };
+        let on = (cars > 0).then_some(&traffic);
+        let ms = 1e3 * replay_s(&scene, &starts, &actions, Inputs::ALL, on, rounds) / total_steps;
+        if cars == 0 {
+            alone = ms;
+        }
+        row(&format!("{cars} cars"), ms, alone);
+    }
     Ok(ExitCode::SUCCESS)
 }
