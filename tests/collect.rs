@@ -248,3 +248,30 @@ fn recovery_captures_are_deterministic_and_join_a_collection() {
     let err = String::from_utf8_lossy(&bad.stderr);
     assert!(err.contains("expected a recovery protocol"), "{err}");
 }
+
+#[test]
+fn captures_among_traffic_are_deterministic_and_see_the_cars() {
+    let (a, b, alone) = (
+        scratch("traffic-a"),
+        scratch("traffic-b"),
+        scratch("traffic-alone"),
+    );
+    assert!(
+        collect(&a, &["--traffic", "15", "--jobs", "2"])
+            .status
+            .success()
+    );
+    assert!(
+        collect(&b, &["--traffic", "15", "--jobs", "1"])
+            .status
+            .success()
+    );
+    assert!(collect(&alone, &[]).status.success());
+    let (fa, fl) = (files(&a), files(&alone));
+    assert!(!fa.is_empty());
+    assert!(fa == files(&b), "the same bytes for --jobs 1 and 2");
+    assert!(fa != fl, "the cars change what the sensors record");
+    let bad = collect(&scratch("traffic-bad"), &["--traffic", "100"]);
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("--traffic"));
+}

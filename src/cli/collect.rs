@@ -17,7 +17,7 @@ use super::{BadInput, Context};
 
 #[derive(Args)]
 #[command(
-    after_help = "Examples:\n  roadtest collect --out data/demos\n  roadtest collect --towns town-a --frames 200 --retries 5 --out data/small\n  roadtest collect --out data/demos --resume\n  roadtest collect --out data/seed-scale --passes 5 --resume   # the seed's scale, in resumable pieces\n  roadtest collect --recovery --out data/recovery               # the expert's corrections from the recovery grid's offsets\n  roadtest collect --recovery --offsets-per-base 3 --out data/demos --resume   # added to a collection"
+    after_help = "Examples:\n  roadtest collect --out data/demos\n  roadtest collect --towns town-a --frames 200 --retries 5 --out data/small\n  roadtest collect --out data/demos --resume\n  roadtest collect --out data/seed-scale --passes 5 --resume   # the seed's scale, in resumable pieces\n  roadtest collect --recovery --out data/recovery               # the expert's corrections from the recovery grid's offsets\n  roadtest collect --traffic 3 --out data/demos-traffic           # demonstrations among other cars\n  roadtest collect --recovery --offsets-per-base 3 --out data/demos --resume   # added to a collection"
 )]
 pub struct CollectArgs {
     /// Comma-separated towns (built-in names or .xodr files); default: the training towns.
@@ -48,6 +48,10 @@ pub struct CollectArgs {
     /// allows, a maneuver not yet recorded there (1: the paper's generator).
     #[arg(long, default_value_t = 1)]
     passes: usize,
+    /// Other cars per km of driving lane during the captures (reactive, IDM; NoCrash's
+    /// regular is 3, dense 15). A capture with a collision is not kept.
+    #[arg(long, default_value_t = 0.0)]
+    traffic: f64,
     /// Continue a collection in --out (finished recordings are kept).
     #[arg(long)]
     resume: bool,
@@ -90,6 +94,14 @@ pub fn run(ctx: &Context, args: CollectArgs) -> Result<ExitCode> {
             BadInput("--frames must be in 1..=100000 and --retries at least 1".into()).into(),
         );
     }
+    if !(0.0..=bench_core::eval::protocol::MAX_DENSITY_PER_KM).contains(&args.traffic) {
+        return Err(BadInput(format!(
+            "--traffic {}: expected 0..={} cars per km of driving lane",
+            args.traffic,
+            bench_core::eval::protocol::MAX_DENSITY_PER_KM
+        ))
+        .into());
+    }
     if !(0.0..=1.0).contains(&args.lidar_noise_std_m) {
         return Err(BadInput("--lidar-noise-std-m must be in [0, 1] m".into()).into());
     }
@@ -110,6 +122,7 @@ pub fn run(ctx: &Context, args: CollectArgs) -> Result<ExitCode> {
         capture: training::capture::CaptureConfig {
             frames,
             lidar_noise_std_m: args.lidar_noise_std_m,
+            traffic_per_km: args.traffic,
         },
         retries: args.retries,
         quota: args.quota,

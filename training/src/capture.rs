@@ -25,6 +25,7 @@ use bench_core::world::map::{Route, RoutePath};
 use bench_core::world::routes::RouteCase;
 use bench_core::world::scene::Scene;
 use bench_core::world::sim::VehicleSpec;
+use bench_core::world::traffic::{TrafficConfig, TrafficVehicle};
 
 /// The paper's capture length: 30 s at 20 Hz.
 pub const CAPTURE_FRAMES: usize = 600;
@@ -38,6 +39,9 @@ pub struct CaptureConfig {
     pub frames: usize,
     /// LiDAR range noise, metres (standard deviation).
     pub lidar_noise_std_m: f64,
+    /// Other cars per km of driving lane (reactive; 0: the expert drives alone, as in
+    /// the seed).
+    pub traffic_per_km: f64,
 }
 
 impl Default for CaptureConfig {
@@ -45,6 +49,7 @@ impl Default for CaptureConfig {
         Self {
             frames: CAPTURE_FRAMES,
             lidar_noise_std_m: CAPTURE_LIDAR_NOISE_STD_M,
+            traffic_per_km: 0.0,
         }
     }
 }
@@ -81,7 +86,7 @@ pub struct Capture {
     pub actions: Vec<f32>,
     /// Heading at each frame, radians.
     pub yaw_rad: Vec<f64>,
-    /// Contact starts with props.
+    /// Contact starts with props and other vehicles.
     pub collisions: usize,
     /// Transitions off the driving lanes.
     pub off_road_events: u32,
@@ -191,6 +196,12 @@ impl Drive<'_> {
             history_k: 1,
             vary_lighting: true,
             lidar_noise_std_m: capture.lidar_noise_std_m,
+            traffic: (capture.traffic_per_km > 0.0).then(|| TrafficConfig {
+                count: (capture.traffic_per_km * scene.map.driving_length_m() / 1000.0).round()
+                    as usize,
+                reactive: true,
+                vehicle: TrafficVehicle::default(),
+            }),
             ..EnvConfig::default()
         };
         let episode = EpisodeStart {
@@ -252,7 +263,7 @@ impl Drive<'_> {
             }
         }
         c.executed = Maneuver::executed(&c.yaw_rad);
-        c.collisions = env.monitor().collisions.len();
+        c.collisions = env.monitor().collisions.len() + env.monitor().vehicle_collisions.len();
         c.off_road_events = env.monitor().off_road_events;
         Ok(c)
     }
