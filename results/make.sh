@@ -11,7 +11,10 @@ maps=${CARLA_MAPS:-../shared/carla-maps}
 jobs=${JOBS:-2}
 all="recovery-expert in-distribution-expert unseen-town-expert unseen-town-carla-expert free-drive-expert
 recovery-bundled in-distribution-bundled unseen-town-bundled unseen-town-carla-bundled free-drive-bundled
-recovery-bundled-v1 in-distribution-bundled-v1 unseen-town-bundled-v1 unseen-town-carla-bundled-v1 free-drive-bundled-v1"
+recovery-bundled-v1 in-distribution-bundled-v1 unseen-town-bundled-v1 unseen-town-carla-bundled-v1 free-drive-bundled-v1
+nocrash-regular-expert nocrash-dense-expert nocrash-regular-unseen-expert nocrash-dense-unseen-expert
+nocrash-regular-bundled nocrash-dense-bundled nocrash-regular-unseen-bundled nocrash-dense-unseen-bundled
+nocrash-regular-bundled-v1 nocrash-dense-bundled-v1 nocrash-regular-unseen-bundled-v1 nocrash-dense-unseen-bundled-v1"
 for run in ${*:-$all}; do
   case $run in
     *-bundled-v1) policy=bundled-v1; protocol=${run%-bundled-v1} ;;
