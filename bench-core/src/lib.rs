@@ -2,7 +2,7 @@
 //!
 //! 1. [`world`] — what a policy drives in, built once per town: the map (OpenDRIVE through
 //!    `xodr`), the built-in towns, route sets, the static scene (props, ground texture),
-//!    the rapier3d vehicle and the sensor rig.
+//!    the rapier3d vehicle, other vehicles (traffic) and the sensor rig.
 //! 2. [`contract`] — what a policy sees and returns: the observation contract's inputs,
 //!    frames and encoders (the one boundary between the internal and the CARLA frame).
 //! 3. [`episode`] — one episode in the loop: the environment, the monitor, the policy

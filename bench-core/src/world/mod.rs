@@ -2,8 +2,9 @@
 //! through `xodr`, repaired, with travel-ordered lane queries, spawn points, maneuvers and
 //! routes), the built-in procedural towns ([`towns`]), deterministic route sets
 //! ([`routes`]), what `towns check` reports ([`report`]), the static [`scene`] (props,
-//! ground texture), the physics ([`sim`]: the rapier3d vehicle) and the sensor rig
-//! ([`sensors`]: camera, LiDAR).
+//! ground texture), the physics ([`sim`]: the rapier3d vehicle), the other vehicles
+//! ([`traffic`]: IDM cars on the lane graph with junction reservations) and the sensor
+//! rig ([`sensors`]: camera, LiDAR).
 
 pub mod map;
 pub mod report;

@@ -23,6 +23,7 @@
 //! traffic on any worker.
 
 pub mod idm;
+mod junctions;
 
 use std::collections::{BTreeMap, VecDeque};
 use std::sync::Arc;
@@ -35,6 +36,7 @@ use crate::world::map::{LaneIx, LanePoint, RoadMap};
 use crate::world::scene::{PropBox, Scene};
 use crate::world::sim::STEP_S;
 pub use idm::TrafficVehicle;
+use junctions::{junction_conflicts, rank, request_m};
 
 /// How far ahead a car looks for its leader and the next junction, metres.
 pub const LOOKAHEAD_M: f64 = 80.0;
@@ -273,32 +275,6 @@ impl Traffic {
         self.holders.iter().map(|(l, h)| (*l, *h))
     }
 
-    /// Whether a car holds a junction lane that `lane` conflicts with: the ego must not
-    /// enter `lane` now.
-    pub fn blocked_for_ego(&self, lane: LaneIx) -> bool {
-        self.conflicts[lane.0 as usize]
-            .iter()
-            .any(|c| matches!(self.holders.get(c), Some(Holder::Car(_))))
-    }
-
-    /// Where a vehicle following `route_ahead` (half length `half_length_m`) must stop for
-    /// the next junction it has not entered, when cars hold lanes its lanes there touch:
-    /// the distance from its front bumper to the stop line, m. A vehicle already past the
-    /// line goes on (it would stop inside the junction).
-    pub fn yield_point(&self, route_ahead: &Path, half_length_m: f64) -> Option<f64> {
-        let k = route_ahead
-            .iter()
-            .position(|&(l, off)| off >= 0.0 && self.junction_of[l.0 as usize].is_some())?;
-        let j = self.junction_of[route_ahead[k].0.0 as usize];
-        let entered = k > 0 && self.junction_of[route_ahead[k - 1].0.0 as usize] == j;
-        let stop_m = route_ahead[k].1 - half_length_m - STOP_LINE_M;
-        let blocked = route_ahead[k..]
-            .iter()
-            .take_while(|(l, _)| self.junction_of[l.0 as usize] == j)
-            .any(|&(l, _)| self.blocked_for_ego(l));
-        (!entered && blocked && stop_m > -0.5).then_some(stop_m)
-    }
-
     /// The cars' bodies as boxes, for the sensors: a colour per car from a small palette.
     pub fn boxes(&self) -> Vec<PropBox> {
         let v = &self.cfg.vehicle;
@@ -446,52 +422,6 @@ impl Traffic {
         best
     }
 
-    /// The next junction ahead on `path` that `who` has not reserved: the distance to its
-    /// first lane's entry, that lane's index in `path`, and the junction lanes from there.
-    fn next_junction(&self, path: &Path, who: Holder) -> Option<(f64, usize, Vec<LaneIx>)> {
-        let k = path.iter().position(|&(l, off)| {
-            off >= 0.0
-                && self.junction_of[l.0 as usize].is_some()
-                && self.holders.get(&l) != Some(&who)
-        })?;
-        let j = self.junction_of[path[k].0.0 as usize];
-        let lanes = path[k..]
-            .iter()
-            .take_while(|(l, _)| self.junction_of[l.0 as usize] == j)
-            .map(|(l, _)| *l)
-            .collect();
-        Some((path[k].1, k, lanes))
-    }
-
-    /// Whether `who` may reserve `lanes`: no lane they touch is held by another, and (for
-    /// a car in reactive traffic) the ego is on none of them.
-    fn grantable(&self, lanes: &[LaneIx], who: Holder, ego_lanes: &[LaneIx]) -> bool {
-        lanes.iter().all(|l| {
-            self.conflicts[l.0 as usize].iter().all(|c| {
-                self.holders.get(c).is_none_or(|h| *h == who)
-                    && (who == Holder::Ego || !ego_lanes.contains(c))
-            })
-        })
-    }
-
-    /// Whether the lane after the junction lanes starting at `path[k]` has room for a car.
-    fn exit_has_room(&self, path: &Path, k: usize, me: usize) -> bool {
-        let j = self.junction_of[path[k].0.0 as usize];
-        let Some(&(exit, _)) = path[k..]
-            .iter()
-            .find(|(l, _)| self.junction_of[l.0 as usize] != j)
-        else {
-            return true;
-        };
-        let v = &self.cfg.vehicle;
-        (0..self.cars.len()).all(|c| {
-            c == me
-                || self.body_lanes(c).all(|(l, s)| {
-                    l != exit || s - 0.5 * v.length_m > v.length_m + v.min_gap_m + 1.0
-                })
-        })
-    }
-
     /// Advance the traffic one step. `ego`: where the ego is (reactive traffic reacts).
     pub fn step(&mut self, ego: Option<&EgoView>) {
         let ego = ego.filter(|_| self.cfg.reactive);
@@ -519,12 +449,12 @@ impl Traffic {
                 }
             }
         }
-        if let Some(e) = ego {
-            if let Some((off, _, lanes)) = self.next_junction(&e.route_ahead, Holder::Ego) {
-                let bumper = off - e.half_length_m;
-                if bumper < request_m(&v, e.speed_mps) {
-                    requests.push((bumper, Holder::Ego, lanes));
-                }
+        if let Some(e) = ego
+            && let Some((off, _, lanes)) = self.next_junction(&e.route_ahead, Holder::Ego)
+        {
+            let bumper = off - e.half_length_m;
+            if bumper < request_m(&v, e.speed_mps) {
+                requests.push((bumper, Holder::Ego, lanes));
             }
         }
         requests.sort_by(|a, b| a.0.total_cmp(&b.0).then(rank(a.1).cmp(&rank(b.1))));
@@ -540,10 +470,10 @@ impl Traffic {
         for (i, path) in paths.iter().enumerate() {
             let mut lead = self.car_ahead(path, half, Some(i));
             let mut consider = |l: Option<Leader>| {
-                if let Some(l) = l {
-                    if lead.is_none_or(|b| l.gap_m < b.gap_m) {
-                        lead = Some(l);
-                    }
+                if let Some(l) = l
+                    && lead.is_none_or(|b| l.gap_m < b.gap_m)
+                {
+                    lead = Some(l);
                 }
             };
             if let Some(e) = ego {
@@ -569,44 +499,6 @@ impl Traffic {
             self.extend_path(i);
         }
         self.count_contacts();
-    }
-
-    /// Forget reservations whose holder has left them (or, for the ego, no longer heads
-    /// for them).
-    fn release(
-        &mut self,
-        paths: &[Vec<(LaneIx, f64)>],
-        ego: Option<&EgoView>,
-        ego_lanes: &[LaneIx],
-    ) {
-        let half = self.half_length();
-        let keep: Vec<bool> = self
-            .holders
-            .iter()
-            .map(|(&lane, h)| {
-                let len = self.map().lane(lane).length_m();
-                match *h {
-                    // Held while the lane's exit is ahead of the car's rear.
-                    Holder::Car(i) => paths[i]
-                        .iter()
-                        .any(|&(l, off)| l == lane && off + len > -half),
-                    Holder::Ego => {
-                        ego_lanes.contains(&lane)
-                            || ego.is_some_and(|e| {
-                                e.route_ahead.iter().any(|&(l, off)| {
-                                    l == lane
-                                        && off + len > -e.half_length_m
-                                        && off
-                                            < request_m(&self.cfg.vehicle, e.speed_mps)
-                                                + e.half_length_m
-                                })
-                            })
-                    }
-                }
-            })
-            .collect();
-        let mut k = keep.into_iter();
-        self.holders.retain(|_, _| k.next().unwrap_or(false));
     }
 
     /// Move car `i` at acceleration `a` for one step along its path.
@@ -676,69 +568,6 @@ fn stopped(gap_m: f64) -> Leader {
         speed_mps: 0.0,
         car: None,
     }
-}
-
-/// For every junction lane, the lanes of the same junction whose centrelines come within
-/// `clearance_m` of it (two cars on them could touch): sampled every 0.5 m.
-fn junction_conflicts(
-    map: &RoadMap,
-    junction_of: &[Option<u32>],
-    clearance_m: f64,
-) -> Vec<Vec<LaneIx>> {
-    let samples: Vec<Vec<Point2>> = map
-        .lanes()
-        .iter()
-        .enumerate()
-        .map(|(i, l)| {
-            if junction_of[i].is_none() {
-                return Vec::new();
-            }
-            let n = (l.length_m() / 0.5).ceil().max(1.0) as usize;
-            (0..=n)
-                .map(|k| {
-                    let s_m = l.length_m() * k as f64 / n as f64;
-                    map.pose_at(LanePoint {
-                        lane: LaneIx(i as u32),
-                        s_m,
-                    })
-                    .position_m
-                })
-                .collect()
-        })
-        .collect();
-    let mut by_junction: BTreeMap<u32, Vec<usize>> = BTreeMap::new();
-    for (i, j) in junction_of.iter().enumerate() {
-        if let Some(j) = j {
-            by_junction.entry(*j).or_default().push(i);
-        }
-    }
-    let mut out = vec![Vec::new(); junction_of.len()];
-    for lanes in by_junction.values() {
-        for &a in lanes {
-            for &b in lanes {
-                let near = samples[a]
-                    .iter()
-                    .any(|p| samples[b].iter().any(|q| (p - q).norm() < clearance_m));
-                if a == b || near {
-                    out[a].push(LaneIx(b as u32));
-                }
-            }
-        }
-    }
-    out
-}
-
-fn rank(h: Holder) -> usize {
-    match h {
-        Holder::Ego => 0,
-        Holder::Car(i) => i + 1,
-    }
-}
-
-/// How far before a junction a vehicle at `speed_mps` asks for it: its comfortable
-/// stopping distance and a margin, metres.
-fn request_m(v: &TrafficVehicle, speed_mps: f64) -> f64 {
-    speed_mps * speed_mps / (2.0 * v.comfortable_decel_mps2) + 2.0 * v.min_gap_m + 4.0
 }
 
 /// Whether two equal rectangles (half length `hl`, half width `hw`) at poses `a` and `b`
