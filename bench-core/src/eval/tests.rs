@@ -315,6 +315,63 @@ fn the_episode_columns_are_the_record_fields() {
     );
 }
 
+/// A run written before traffic (no `collisions_vehicle*` columns) still reads, as zeros;
+/// vehicle collisions enter the driving score at CARLA's 0.60.
+#[test]
+fn episodes_from_before_traffic_read_and_vehicle_collisions_are_penalised() {
+    let mut r = EpisodeRecord {
+        route_length_m: 100.0,
+        progress_m: 100.0,
+        progress_unassisted_m: 100.0,
+        distance_km: 0.1,
+        collisions_pole: 1,
+        collisions_unassisted: 1,
+        collisions_vehicle_ego_into: 1,
+        collisions_vehicle_into_ego: 1,
+        collisions_vehicle_unassisted: 2,
+        ..EpisodeRecord::default()
+    };
+    r.finish();
+    assert_eq!(r.collisions_vehicle, 2);
+    assert!((r.collisions_vehicle_per_km - 20.0).abs() < 1e-9);
+    assert!(
+        (r.driving_score - 0.65 * 0.6 * 0.6).abs() < 1e-12,
+        "{}",
+        r.driving_score
+    );
+    let mut alone = EpisodeRecord {
+        collisions_vehicle_ego_into: 0,
+        collisions_vehicle_into_ego: 0,
+        collisions_vehicle_unassisted: 0,
+        ..r.clone()
+    };
+    alone.finish();
+    let text = episodes_csv(&[alone]);
+    // Drop the vehicle columns, as an older roadtest wrote the file.
+    let keep: Vec<bool> = text
+        .lines()
+        .next()
+        .unwrap()
+        .split(',')
+        .map(|c| !c.starts_with("collisions_vehicle"))
+        .collect();
+    let old: String = text
+        .lines()
+        .map(|l| {
+            l.split(',')
+                .zip(&keep)
+                .filter(|(_, k)| **k)
+                .map(|(c, _)| c)
+                .collect::<Vec<_>>()
+                .join(",")
+                + "\n"
+        })
+        .collect();
+    let back = record::parse_episodes_csv(&old, "old.csv").unwrap();
+    assert_eq!(back[0].collisions_vehicle, 0);
+    assert_eq!(episodes_csv(&back), text, "it reads back to today's file");
+}
+
 /// Panics on its third call, or returns out-of-range actions.
 struct Wild {
     calls: usize,
