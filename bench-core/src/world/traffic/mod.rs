@@ -188,7 +188,11 @@ impl Traffic {
             .lanes()
             .iter()
             .enumerate()
-            .filter(|(_, l)| !l.in_junction() && l.length_m() > v.length_m + 1.0)
+            // Not on a lane that ends (a tapering lane of a motorway: a car stopped at its
+            // end would stick into the next lane).
+            .filter(|(_, l)| {
+                !l.in_junction() && !l.successors.is_empty() && l.length_m() > v.length_m + 1.0
+            })
             .map(|(i, l)| (LaneIx(i as u32), l.length_m()))
             .collect();
         let total_m: f64 = candidates.iter().map(|c| c.1).sum();
@@ -313,10 +317,17 @@ impl Traffic {
             - car.s_m;
         while ahead < LOOKAHEAD_M {
             let last = *car.path.back().expect("a path has a lane");
-            let next = &map.lane(last).successors;
-            if next.is_empty() {
+            let all = &map.lane(last).successors;
+            if all.is_empty() {
                 break;
             }
+            // Lanes that lead on, where there are such: a lane that ends is a dead end.
+            let on: Vec<LaneIx> = all
+                .iter()
+                .copied()
+                .filter(|&l| !map.lane(l).successors.is_empty())
+                .collect();
+            let next = if on.is_empty() { all } else { &on };
             let pick = next[car.rng.random_range(0..next.len())];
             ahead += map.lane(pick).length_m();
             car.path.push_back(pick);
@@ -360,7 +371,7 @@ impl Traffic {
             if Some(j) == me {
                 continue;
             }
-            let d = self
+            let on_path = self
                 .body_lanes(j)
                 .filter_map(|(l, s)| {
                     path.iter()
@@ -368,6 +379,7 @@ impl Traffic {
                         .map(|(_, off)| off + s)
                 })
                 .fold(f64::INFINITY, f64::min);
+            let d = on_path.min(self.merging_ahead(path, me, j));
             if d > LOOKAHEAD_M {
                 continue;
             }
@@ -378,6 +390,42 @@ impl Traffic {
                     speed_mps: self.cars[j].speed_mps,
                     car: Some(j),
                 });
+            }
+        }
+        best
+    }
+
+    /// Where car `j` stands along `path` when it heads for a merge on the path from
+    /// another lane and is nearer the merge than the vehicle (`me`; ties go to the lower
+    /// index): the merge's distance less `j`'s distance to it, as if it were already on
+    /// the path (a lane with several predecessors outside a junction, e.g. a motorway
+    /// on-ramp; junctions are reserved instead). Infinity when it is not such a car.
+    fn merging_ahead(&self, path: &Path, me: Option<usize>, j: usize) -> f64 {
+        let map = self.map();
+        let mut best = f64::INFINITY;
+        for k in 1..path.len() {
+            let (merge, off) = path[k];
+            let preds = &map.lane(merge).predecessors;
+            if off <= 0.0
+                || off > LOOKAHEAD_M
+                || preds.len() < 2
+                || self.junction_of[merge.0 as usize].is_some()
+            {
+                continue;
+            }
+            for (l, s) in self.body_lanes(j) {
+                // From a junction the reservation orders the cars; here only true merges.
+                if l == path[k - 1].0
+                    || !preds.contains(&l)
+                    || self.junction_of[l.0 as usize].is_some()
+                {
+                    continue;
+                }
+                let to_merge = map.lane(l).length_m() - s;
+                let first = to_merge < off || (to_merge == off && me.is_none_or(|m| j < m));
+                if to_merge >= 0.0 && first {
+                    best = best.min(off - to_merge);
+                }
             }
         }
         best
@@ -530,6 +578,21 @@ impl Traffic {
         car.pose = map.pose_at(car.centre);
     }
 
+    /// Whether cars `i` and `j` are on lanes of different roads outside junctions that
+    /// do not lead into one another: lanes that cross without a junction pass over or
+    /// under each other in the real town (CARLA Town04's motorway bridges), though
+    /// roadtest's ground is flat. Such an overlap is not a contact.
+    fn grade_separated(&self, i: usize, j: usize) -> bool {
+        let map = self.map();
+        let (a, b) = (self.cars[i].centre.lane, self.cars[j].centre.lane);
+        let (la, lb) = (map.lane(a), map.lane(b));
+        !la.in_junction()
+            && !lb.in_junction()
+            && la.road_od_id != lb.road_od_id
+            && !la.successors.contains(&b)
+            && !la.predecessors.contains(&b)
+    }
+
     /// Count contact starts between cars (footprints overlapping).
     fn count_contacts(&mut self) {
         let v = &self.cfg.vehicle;
@@ -539,7 +602,10 @@ impl Traffic {
         for i in 0..self.cars.len() {
             for j in i + 1..self.cars.len() {
                 let (a, b) = (&self.cars[i].pose, &self.cars[j].pose);
-                if (a.position_m - b.position_m).norm() < reach && boxes_overlap(a, b, hl, hw) {
+                if (a.position_m - b.position_m).norm() < reach
+                    && boxes_overlap(a, b, hl, hw)
+                    && !self.grade_separated(i, j)
+                {
                     now.push((i, j));
                 }
             }

@@ -136,3 +136,46 @@ fn reactive_cars_stop_behind_the_ego_and_others_drive_through_it() {
     let passed = blind.centre.lane != lane || blind.centre.s_m > ego_at.s_m;
     assert!(passed, "not reactive: it drove through the ego's place");
 }
+
+/// The same on CARLA's towns (`../shared/carla-maps`; skipped without them): 10 simulated
+/// minutes at 3 cars per km. `cargo test --release -p bench-core carla_towns -- --ignored --nocapture`
+/// A map with a lane that ends (Town06's road 55 lane -3 tapers to nothing without a
+/// successor) is reported, not asserted: the cars have no lane change, so one that follows
+/// such a lane stops at its end and sticks into the next lane (14 contacts in 10 minutes).
+#[test]
+#[ignore]
+fn carla_towns_without_a_contact() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/carla-maps");
+    let Ok(entries) = std::fs::read_dir(&dir) else {
+        eprintln!("no {}: skipped", dir.display());
+        return;
+    };
+    let mut maps: Vec<_> = entries
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "xodr"))
+        .collect();
+    maps.sort();
+    for path in maps {
+        let scene = Arc::new(Scene::new(RoadMap::from_file(&path).unwrap()));
+        let count = (3.0 * scene.map.driving_length_m() / 1000.0).round() as usize;
+        let mut t = Traffic::new(scene, cfg(count, false), 5, &Point2::new(1e6, 1e6));
+        let odo = drive(&mut t, (600.0 / STEP_S) as usize);
+        let still = odo.iter().filter(|d| **d < 10.0).count();
+        eprintln!(
+            "{}: {} cars, 10 min: {} car-car contacts, mean speed {:.2} m/s, {still} cars moved < 10 m",
+            path.display(),
+            t.cars().len(),
+            t.car_car_contacts,
+            odo.iter().sum::<f64>() / odo.len().max(1) as f64 / 600.0
+        );
+        let dead_ends = t
+            .map()
+            .lanes()
+            .iter()
+            .filter(|l| l.successors.is_empty())
+            .count();
+        if dead_ends == 0 {
+            assert_eq!(t.car_car_contacts, 0, "{}", path.display());
+        }
+    }
+}
