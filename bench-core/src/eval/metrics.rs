@@ -3,7 +3,8 @@
 //! - route completion: route length progressed / route length, in [0, 1].
 //! - km driven: distance the vehicle centre travelled, km.
 //! - collisions/km, off-road events/km, interventions/km: counts over km driven. A
-//!   collision is a contact start with a static prop; an off-road event is a transition
+//!   collision is a contact start with a static prop (vehicle collisions, with traffic,
+//!   have their own count and per-km rate); an off-road event is a transition
 //!   of the vehicle centre out of the driving lanes; an intervention is the simulated
 //!   safety driver putting the car back on the route.
 //! - autonomy (PilotNet): 1 - interventions x 6 s / elapsed s, floored at 0.

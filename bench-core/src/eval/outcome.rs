@@ -11,7 +11,7 @@ use crate::world::scene::PropKind;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum FailureCause {
-    /// A contact started with a prop.
+    /// A contact started with a prop or another vehicle.
     Collision,
     /// Off the driving lanes longer than the protocol allows.
     OffRoad,
