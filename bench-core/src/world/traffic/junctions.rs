@@ -1,13 +1,50 @@
 //! The junction rule: junction lanes reserved first come first served against the lanes
-//! they come close to, with room at the exit, and what the ego must yield to.
+//! they come close to, with room at the exit, and what the ego must yield to; and merges
+//! outside junctions.
 
 use std::collections::BTreeMap;
 
-use super::{EgoView, Holder, Path, STOP_LINE_M, Traffic, TrafficVehicle};
+use super::{EgoView, Holder, LOOKAHEAD_M, Path, STOP_LINE_M, Traffic, TrafficVehicle};
 use crate::geom::Point2;
 use crate::world::map::{LaneIx, LanePoint, RoadMap};
 
 impl Traffic {
+    /// Where car `j` stands along `path` when it heads for a merge on the path from
+    /// another lane and is nearer the merge than the vehicle (`me`; ties go to the lower
+    /// index): the merge's distance less `j`'s distance to it, as if it were already on
+    /// the path (a lane with several predecessors outside a junction, e.g. a motorway
+    /// on-ramp; junctions are reserved instead). Infinity when it is not such a car.
+    pub(super) fn merging_ahead(&self, path: &Path, me: Option<usize>, j: usize) -> f64 {
+        let map = self.map();
+        let mut best = f64::INFINITY;
+        for k in 1..path.len() {
+            let (merge, off) = path[k];
+            let preds = &map.lane(merge).predecessors;
+            if off <= 0.0
+                || off > LOOKAHEAD_M
+                || preds.len() < 2
+                || self.junction_of[merge.0 as usize].is_some()
+            {
+                continue;
+            }
+            for (l, s) in self.body_lanes(j) {
+                // From a junction the reservation orders the cars; here only true merges.
+                if l == path[k - 1].0
+                    || !preds.contains(&l)
+                    || self.junction_of[l.0 as usize].is_some()
+                {
+                    continue;
+                }
+                let to_merge = map.lane(l).length_m() - s;
+                let first = to_merge < off || (to_merge == off && me.is_none_or(|m| j < m));
+                if to_merge >= 0.0 && first {
+                    best = best.min(off - to_merge);
+                }
+            }
+        }
+        best
+    }
+
     /// Where a vehicle following `route_ahead` (half length `half_length_m`) must stop for
     /// the next junction it has not entered, when cars hold lanes its lanes there touch:
     /// the distance from its front bumper to the stop line, m. A vehicle already past the

@@ -22,6 +22,7 @@
 //! car order, so a step is a pure function of the state: the same episode gives the same
 //! traffic on any worker.
 
+mod contacts;
 pub mod idm;
 mod junctions;
 
@@ -35,6 +36,7 @@ use crate::geom::{Point2, Pose2};
 use crate::world::map::{LaneIx, LanePoint, RoadMap};
 use crate::world::scene::{PropBox, Scene};
 use crate::world::sim::STEP_S;
+pub use contacts::boxes_overlap;
 pub use idm::TrafficVehicle;
 use junctions::{junction_conflicts, rank, request_m};
 
@@ -395,42 +397,6 @@ impl Traffic {
         best
     }
 
-    /// Where car `j` stands along `path` when it heads for a merge on the path from
-    /// another lane and is nearer the merge than the vehicle (`me`; ties go to the lower
-    /// index): the merge's distance less `j`'s distance to it, as if it were already on
-    /// the path (a lane with several predecessors outside a junction, e.g. a motorway
-    /// on-ramp; junctions are reserved instead). Infinity when it is not such a car.
-    fn merging_ahead(&self, path: &Path, me: Option<usize>, j: usize) -> f64 {
-        let map = self.map();
-        let mut best = f64::INFINITY;
-        for k in 1..path.len() {
-            let (merge, off) = path[k];
-            let preds = &map.lane(merge).predecessors;
-            if off <= 0.0
-                || off > LOOKAHEAD_M
-                || preds.len() < 2
-                || self.junction_of[merge.0 as usize].is_some()
-            {
-                continue;
-            }
-            for (l, s) in self.body_lanes(j) {
-                // From a junction the reservation orders the cars; here only true merges.
-                if l == path[k - 1].0
-                    || !preds.contains(&l)
-                    || self.junction_of[l.0 as usize].is_some()
-                {
-                    continue;
-                }
-                let to_merge = map.lane(l).length_m() - s;
-                let first = to_merge < off || (to_merge == off && me.is_none_or(|m| j < m));
-                if to_merge >= 0.0 && first {
-                    best = best.min(off - to_merge);
-                }
-            }
-        }
-        best
-    }
-
     /// The ego as a leader on `path`, when its body overlaps one of the path's lanes
     /// ahead. `under`: the lanes under the ego's rear, centre and front, with the arc length
     /// of that point and its distance behind the front bumper... as [`EgoView::under`].
@@ -577,42 +543,6 @@ impl Traffic {
         };
         car.pose = map.pose_at(car.centre);
     }
-
-    /// Whether cars `i` and `j` are on lanes of different roads outside junctions that
-    /// do not lead into one another: lanes that cross without a junction pass over or
-    /// under each other in the real town (CARLA Town04's motorway bridges), though
-    /// roadtest's ground is flat. Such an overlap is not a contact.
-    fn grade_separated(&self, i: usize, j: usize) -> bool {
-        let map = self.map();
-        let (a, b) = (self.cars[i].centre.lane, self.cars[j].centre.lane);
-        let (la, lb) = (map.lane(a), map.lane(b));
-        !la.in_junction()
-            && !lb.in_junction()
-            && la.road_od_id != lb.road_od_id
-            && !la.successors.contains(&b)
-            && !la.predecessors.contains(&b)
-    }
-
-    /// Count contact starts between cars (footprints overlapping).
-    fn count_contacts(&mut self) {
-        let v = &self.cfg.vehicle;
-        let (hl, hw) = (0.5 * v.length_m, 0.5 * v.width_m);
-        let reach = 2.0 * (hl * hl + hw * hw).sqrt();
-        let mut now = Vec::new();
-        for i in 0..self.cars.len() {
-            for j in i + 1..self.cars.len() {
-                let (a, b) = (&self.cars[i].pose, &self.cars[j].pose);
-                if (a.position_m - b.position_m).norm() < reach
-                    && boxes_overlap(a, b, hl, hw)
-                    && !self.grade_separated(i, j)
-                {
-                    now.push((i, j));
-                }
-            }
-        }
-        self.car_car_contacts += now.iter().filter(|p| !self.touching.contains(p)).count() as u64;
-        self.touching = now;
-    }
 }
 
 impl Car {
@@ -634,25 +564,6 @@ fn stopped(gap_m: f64) -> Leader {
         speed_mps: 0.0,
         car: None,
     }
-}
-
-/// Whether two equal rectangles (half length `hl`, half width `hw`) at poses `a` and `b`
-/// overlap (separating axis test on the four edge normals).
-pub fn boxes_overlap(a: &Pose2, b: &Pose2, hl: f64, hw: f64) -> bool {
-    let axes = |p: &Pose2| {
-        let (c, s) = (p.heading_rad.cos(), p.heading_rad.sin());
-        [
-            crate::geom::Vector2::new(c, s),
-            crate::geom::Vector2::new(-s, c),
-        ]
-    };
-    let (aa, ba) = (axes(a), axes(b));
-    let d = b.position_m - a.position_m;
-    aa.iter().chain(ba.iter()).all(|n| {
-        let ra = hl * aa[0].dot(n).abs() + hw * aa[1].dot(n).abs();
-        let rb = hl * ba[0].dot(n).abs() + hw * ba[1].dot(n).abs();
-        d.dot(n).abs() <= ra + rb
-    })
 }
 
 /// Body colours of the cars: muted paints a camera tells from buildings and trees.
