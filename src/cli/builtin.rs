@@ -100,6 +100,10 @@ pub const FILES: &Embedded = &[
         include_bytes!("../../training/configs/compact.toml"),
     ),
     (
+        "training/configs/seed-scale.toml",
+        include_bytes!("../../training/configs/seed-scale.toml"),
+    ),
+    (
         "training/configs/seed.toml",
         include_bytes!("../../training/configs/seed.toml"),
     ),
