@@ -186,7 +186,7 @@ fn render_writes_what_the_policy_sees() {
     let (stdout, stderr) = text(&out);
     assert!(out.status.success(), "{stderr}");
     assert!(
-        stdout.contains("0 collisions, 0 off-road events"),
+        stdout.contains("0 collisions, 0 vehicle collisions, 0 off-road events"),
         "{stdout}"
     );
     assert_eq!(png_size(&dir.join("rgb.png")), (96, 96));
