@@ -384,26 +384,10 @@ impl Env {
         let events = self.world.step(&control);
         let state = self.world.state();
         let mut report = self.monitor.observe(&self.scene.map, &state, &events);
-        if let Some(t) = &self.traffic {
-            report.held_up_by_traffic = self.held_up_by_traffic(t);
-        }
         self.capture();
+        // The capture has just measured the traffic ahead of this very state.
+        report.held_up_by_traffic = held_up_by_traffic(&self.observation.privileged.traffic);
         report
-    }
-
-    /// Whether traffic holds the ego up: a car standing still just ahead on its route, or
-    /// a junction that cars have reserved just ahead. Waiting there is not being stuck.
-    fn held_up_by_traffic(&self, t: &Traffic) -> bool {
-        let ego = self.ego_view();
-        let queued = t
-            .car_ahead(&ego.route_ahead, ego.half_length_m, None)
-            .is_some_and(|l| {
-                l.gap_m < HELD_UP_GAP_M && l.speed_mps < crate::eval::judge::STUCK_MPS
-            });
-        let yielding = t
-            .yield_point(&ego.route_ahead, ego.half_length_m)
-            .is_some_and(|d| d < HELD_UP_GAP_M);
-        queued || yielding
     }
 
     /// Forget the observation's frames: the next capture starts a new history.
@@ -538,6 +522,16 @@ impl Env {
         o.privileged = privileged(&state, self.monitor.path(), self.monitor.route_s_m());
         o.privileged.traffic = traffic_ahead;
     }
+}
+
+/// Whether traffic holds the ego up: a car standing still just ahead on its route, or
+/// a junction that cars have reserved just ahead. Waiting there is not being stuck.
+fn held_up_by_traffic(ahead: &TrafficAhead) -> bool {
+    let queued = ahead.leader.is_some_and(|(gap_m, speed_mps)| {
+        gap_m < HELD_UP_GAP_M && speed_mps < crate::eval::judge::STUCK_MPS
+    });
+    let yielding = ahead.yield_at_m.is_some_and(|d| d < HELD_UP_GAP_M);
+    queued || yielding
 }
 
 fn privileged(state: &VehicleState, route: &Arc<RoutePath>, route_s_m: f64) -> Privileged {
