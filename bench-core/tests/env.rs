@@ -243,3 +243,76 @@ fn the_route_input_is_the_route_while_the_expert_drives_it() {
     }
     assert!(turns_announced > 0, "the routes turn somewhere");
 }
+
+#[test]
+fn route_context_perturbations_lag_withhold_and_noise_what_the_policy_reads() {
+    use bench_core::episode::route_context::RouteContextPerturb;
+    let scene = town_a();
+    let inputs = Inputs {
+        waypoints: true,
+        route: true,
+        command: true,
+        ..Inputs::NONE
+    };
+    let env_with = |perturb: RouteContextPerturb| {
+        let config = EnvConfig {
+            inputs,
+            route_context: perturb,
+            ..EnvConfig::default()
+        };
+        Env::new(scene.clone(), config, &start(&scene, 1, 3))
+    };
+    let mut plain = env_with(RouteContextPerturb::default());
+    let mut lagged = env_with(RouteContextPerturb {
+        lag_frames: 3,
+        ..Default::default()
+    });
+    let mut withheld = env_with(RouteContextPerturb {
+        withhold_route: true,
+        withhold_command: true,
+        ..Default::default()
+    });
+    let mut noisy = env_with(RouteContextPerturb {
+        noise_std_m: 1.0,
+        ..Default::default()
+    });
+    let newest = |ring: &[f32], k: usize| ring[ring.len() / k * (k - 1)..].to_vec();
+    let k = plain.observation().k;
+    let action = bench_core::episode::policy::Action {
+        throttle: 0.5,
+        brake: 0.0,
+        steer: 0.05,
+    };
+    let mut plain_route = Vec::new();
+    for t in 0..12 {
+        plain_route.push(newest(&plain.observation().route, k));
+        if t >= 3 {
+            // The lagged environment reads, now, what the plain one read 3 frames ago.
+            assert_eq!(
+                newest(&lagged.observation().route, k),
+                plain_route[t - 3],
+                "t {t}"
+            );
+        }
+        let w = withheld.observation();
+        assert!(w.route.iter().all(|&v| v == 0.0) && w.command.iter().all(|&v| v == 0.0));
+        assert_eq!(
+            w.waypoints[..],
+            plain.observation().waypoints[..],
+            "not withheld"
+        );
+        let n = noisy.observation();
+        assert_ne!(n.route[..], plain.observation().route[..]);
+        assert_eq!(
+            n.command[..],
+            plain.observation().command[..],
+            "commands are not noised"
+        );
+        for env in [&mut plain, &mut lagged, &mut withheld, &mut noisy] {
+            env.step(&action);
+        }
+    }
+    // Perturbing what the policy reads does not change how the car moves.
+    assert_eq!(plain.state().pose, lagged.state().pose);
+    assert_ne!(plain_route[0], plain_route[11], "the route moved");
+}

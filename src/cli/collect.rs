@@ -52,6 +52,11 @@ pub struct CollectArgs {
     /// regular is 3, dense 15). A capture with a collision is not kept.
     #[arg(long, default_value_t = 0.0)]
     traffic: f64,
+    /// Start every capture exactly at its spawn point instead of the paper's jittered
+    /// start (heading +-3 deg, lateral +-0.25 m, longitudinal +-0.5 m): the no-jitter arm
+    /// of the recovery-attribution study.
+    #[arg(long)]
+    no_start_jitter: bool,
     /// Continue a collection in --out (finished recordings are kept).
     #[arg(long)]
     resume: bool,
@@ -129,6 +134,7 @@ pub fn run(ctx: &Context, args: CollectArgs) -> Result<ExitCode> {
         jobs,
         max_spawns: args.max_spawns,
         passes: args.passes,
+        start_jitter: !args.no_start_jitter,
     };
     if args.recovery {
         return super::collect_recovery::run(

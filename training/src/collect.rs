@@ -47,6 +47,9 @@ pub struct CollectConfig {
     pub max_spawns: Option<usize>,
     /// Captures sought per spawn point, one per pass (1: the paper's generator).
     pub passes: usize,
+    /// Start each capture from the paper's jittered pose (false: exactly at the spawn
+    /// point; the draws are made either way, so everything else about a capture stays).
+    pub start_jitter: bool,
 }
 
 /// What happened at one spawn point.
@@ -119,7 +122,12 @@ fn try_spawn(
             &choices
         };
         let planned = pool[rng.random_range(0..pool.len())];
-        let start = StartPerturbation::draw(&mut rng);
+        let drawn = StartPerturbation::draw(&mut rng);
+        let start = if cfg.start_jitter {
+            drawn
+        } else {
+            StartPerturbation::NONE
+        };
         let Ok(c) = roll_out(scene, spawn, planned, &start, &cfg.capture, rng.random()) else {
             continue;
         };

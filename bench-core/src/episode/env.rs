@@ -12,6 +12,7 @@ use crate::contract::{
 };
 use crate::episode::monitor::{Monitor, MonitorStep};
 use crate::episode::policy::{Action, FrameIds, Inputs, Observation, Privileged, TrafficAhead};
+use crate::episode::route_context::{ContextFrame, RouteContext, RouteContextPerturb};
 use crate::geom::{Point2, Pose2, Vector3};
 use crate::world::map::LaneTracker;
 use crate::world::map::RoutePath;
@@ -46,6 +47,8 @@ pub struct EnvConfig {
     pub vehicle: VehicleSpec,
     /// Other vehicles on the roads (None: the ego drives alone, as in the seed).
     pub traffic: Option<TrafficConfig>,
+    /// Noise, lag or withholding of the route context (a study's input ablations).
+    pub route_context: RouteContextPerturb,
 }
 
 impl Default for EnvConfig {
@@ -59,6 +62,7 @@ impl Default for EnvConfig {
             route_known: true,
             vehicle: VehicleSpec::default(),
             traffic: None,
+            route_context: RouteContextPerturb::default(),
         }
     }
 }
@@ -161,6 +165,8 @@ pub struct Env {
     /// The other vehicles, and their boxes for the sensors.
     traffic: Option<Traffic>,
     car_boxes: Vec<PropBox>,
+    /// The route context's perturbation (noise stream, lag queue).
+    route_context: RouteContext,
 }
 
 impl Env {
@@ -172,6 +178,7 @@ impl Env {
             config.history_k,
             privileged(&world.state(), &start.route, monitor.route_s_m()),
         );
+        let route_context = RouteContext::new(config.route_context.clone(), 0);
         let mut env = Self {
             lidar: Lidar::new(config.lidar_noise_std_m, 0),
             scene,
@@ -188,6 +195,7 @@ impl Env {
             fresh_history: true,
             traffic: None,
             car_boxes: Vec::new(),
+            route_context,
         };
         env.begin(start);
         env
@@ -213,6 +221,8 @@ impl Env {
         });
         self.place_cars();
         self.lidar.reseed(crate::seed::stream(start.seed, 1));
+        self.route_context
+            .reseed(crate::seed::stream(start.seed, 4));
         self.lighting = if self.config.vary_lighting {
             Lighting::from_seed(crate::seed::stream(start.seed, 2))
         } else {
@@ -393,6 +403,7 @@ impl Env {
     /// Forget the observation's frames: the next capture starts a new history.
     fn restart_history(&mut self) {
         self.fresh_history = true;
+        self.route_context.restart();
         let o = &mut self.observation;
         for ring in [
             &mut o.rgb,
@@ -485,15 +496,21 @@ impl Env {
                 state.pose.heading_rad,
             );
         }
+        let mut context = ContextFrame::default();
         if inputs.waypoints {
-            frame.waypoints = obs::encode_waypoints(&state.pose, &self.waypoints_world);
+            let points = self.route_context.noisy(&self.waypoints_world);
+            context.waypoints = obs::encode_waypoints(&state.pose, &points);
         }
         if inputs.route {
-            frame.route = obs::encode_waypoints(&state.pose, &self.route_world);
+            let points = self.route_context.noisy(&self.route_world);
+            context.route = obs::encode_waypoints(&state.pose, &points);
         }
         if inputs.command {
-            frame.command = Some(self.command.one_hot());
+            context.command = Some(self.command.one_hot());
         }
+        let context = self.route_context.deliver(context);
+        (frame.waypoints, frame.route, frame.command) =
+            (context.waypoints, context.route, context.command);
         let traffic_ahead = self.traffic_ahead();
         let o = &mut self.observation;
         o.frames = if std::mem::take(&mut self.fresh_history) {

@@ -1,8 +1,10 @@
 //! One episode in the loop: the closed-loop environment ([`mod@env`]: world, sensor rig,
 //! observation history), the episode [`monitor`] (route progress and errors, off-road
-//! events, collisions), the [`policy`] interface and the privileged [`expert`].
+//! events, collisions), the [`policy`] interface, the privileged [`expert`] and the evaluation-time
+//! perturbations of the route context ([`route_context`]).
 
 pub mod env;
 pub mod expert;
 pub mod monitor;
 pub mod policy;
+pub mod route_context;

@@ -95,6 +95,34 @@ pub struct PerturbSection {
     /// Draw the debug waypoints into the RGB image (the paper's privileged condition).
     #[serde(default)]
     pub debug_waypoints: bool,
+    /// Gaussian noise on each waypoint of `waypoints` and `route`, metres (standard
+    /// deviation on x and on y; `episode::route_context`).
+    #[serde(default)]
+    pub route_noise_m: f64,
+    /// The route context (`waypoints`, `route`, `command`) lags the other inputs by this
+    /// many frames (50 ms each).
+    #[serde(default)]
+    pub route_lag_frames: usize,
+    /// Inputs the policy receives as zeros: any of "waypoints", "route", "command".
+    #[serde(default)]
+    pub withhold: Vec<String>,
+}
+
+/// What `[perturb] withhold` may name.
+pub const WITHHOLDABLE: [&str; 3] = ["waypoints", "route", "command"];
+
+impl PerturbSection {
+    /// The route-context perturbation an environment applies.
+    pub fn route_context(&self) -> crate::episode::route_context::RouteContextPerturb {
+        let held = |name: &str| self.withhold.iter().any(|w| w == name);
+        crate::episode::route_context::RouteContextPerturb {
+            noise_std_m: self.route_noise_m,
+            lag_frames: self.route_lag_frames,
+            withhold_waypoints: held("waypoints"),
+            withhold_route: held("route"),
+            withhold_command: held("command"),
+        }
+    }
 }
 
 /// The `[failure]` table: what counts as a failure.
@@ -306,6 +334,7 @@ impl Protocol {
                 format!("{n} is not in [0, 1] m"),
             ));
         }
+        validate_perturb(&file.perturb).map_err(|(key, m)| bad(key, m))?;
         let f = &file.failure;
         for (key, v) in [
             ("failure.off_road_s", f.off_road_s),
@@ -420,6 +449,39 @@ impl Protocol {
     pub fn steps(&self) -> usize {
         (self.protocol.episode_s / crate::world::sim::STEP_S).round() as usize
     }
+}
+
+/// The route-context keys of `[perturb]`: in range, and `withhold` naming inputs that
+/// carry route context, each once.
+fn validate_perturb(p: &PerturbSection) -> Result<(), (&'static str, String)> {
+    use crate::episode::route_context::{MAX_LAG_FRAMES, MAX_NOISE_M};
+    if !(0.0..=MAX_NOISE_M).contains(&p.route_noise_m) {
+        return Err((
+            "perturb.route_noise_m",
+            format!("{} is not in [0, {MAX_NOISE_M}] m", p.route_noise_m),
+        ));
+    }
+    if p.route_lag_frames > MAX_LAG_FRAMES {
+        return Err((
+            "perturb.route_lag_frames",
+            format!(
+                "{} is not in 0..={MAX_LAG_FRAMES} frames",
+                p.route_lag_frames
+            ),
+        ));
+    }
+    for (i, w) in p.withhold.iter().enumerate() {
+        if !WITHHOLDABLE.contains(&w.as_str()) {
+            return Err((
+                "perturb.withhold",
+                format!("{w:?} is not one of {}", WITHHOLDABLE.join(", ")),
+            ));
+        }
+        if p.withhold[..i].contains(w) {
+            return Err(("perturb.withhold", format!("names {w:?} twice")));
+        }
+    }
+    Ok(())
 }
 
 /// The `[recovery]` table's ranges, and a window that fits the episode.

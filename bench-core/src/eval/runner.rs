@@ -138,6 +138,7 @@ fn episode_env(
         vary_lighting: protocol.perturb.lighting,
         lidar_noise_std_m: protocol.perturb.lidar_noise_std_m,
         debug_waypoints: protocol.perturb.debug_waypoints,
+        route_context: protocol.perturb.route_context(),
         route_known: !protocol.is_free_drive(),
         vehicle: vehicle.clone(),
         traffic: protocol

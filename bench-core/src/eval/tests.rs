@@ -70,6 +70,44 @@ fn protocol_errors_name_the_file_and_the_key() {
 }
 
 #[test]
+fn route_context_perturbations_are_validated() {
+    // ROUTES has no [perturb] table: add one.
+    let perturbed = |keys: &str| format!("{ROUTES}\n[perturb]\n{keys}\n");
+    let p = Protocol::from_toml(
+        "p.toml",
+        &perturbed("route_noise_m = 0.5\nroute_lag_frames = 3\nwithhold = [\"command\"]"),
+    )
+    .unwrap();
+    let rc = p.perturb.route_context();
+    assert_eq!((rc.noise_std_m, rc.lag_frames), (0.5, 3));
+    assert!(rc.withhold_command && !rc.withhold_route && !rc.withhold_waypoints);
+    assert!(
+        Protocol::from_toml("p.toml", ROUTES)
+            .unwrap()
+            .perturb
+            .route_context()
+            .is_none()
+    );
+    let e = err(&perturbed("route_noise_m = -1.0"));
+    assert!(
+        e.starts_with("p.toml") && e.contains("perturb.route_noise_m"),
+        "{e}"
+    );
+    let e = err(&perturbed("route_lag_frames = 41"));
+    assert!(
+        e.contains("perturb.route_lag_frames") && e.contains("0..=40"),
+        "{e}"
+    );
+    let e = err(&perturbed("withhold = [\"rgb\"]"));
+    assert!(
+        e.contains("perturb.withhold") && e.contains("\"rgb\""),
+        "{e}"
+    );
+    let e = err(&perturbed("withhold = [\"route\", \"route\"]"));
+    assert!(e.contains("twice"), "{e}");
+}
+
+#[test]
 fn episodes_nest_town_route_condition_seed() {
     let p = Protocol::from_toml("r.toml", RECOVERY).unwrap();
     let eps = p.episodes(&["a".into(), "b".into()]);
