@@ -81,10 +81,10 @@ impl<'a> Design<'a> {
 }
 
 /// SplitMix64 as a stream: small, fast, and the same numbers on every platform.
-struct Rng(u64);
+pub(crate) struct Rng(pub(crate) u64);
 
 impl Rng {
-    fn below(&mut self, n: usize) -> usize {
+    pub(crate) fn below(&mut self, n: usize) -> usize {
         self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
         // Lemire's multiply-shift: uniform enough for n far below 2^64.
         ((splitmix(self.0) as u128 * n as u128) >> 64) as usize

@@ -1,0 +1,280 @@
+//! Statistics across trained models: a study's setting (one value of each axis) is
+//! trained under several training seeds and every model is evaluated on the same
+//! protocol, so its episodes have two levels of randomness — which model the training
+//! seed gave, and which routes the protocol drew. The estimate weighs every training seed
+//! equally (the mean of each model's pooled metric) and the interval is a hierarchical
+//! bootstrap: draw training seeds with replacement (the outer cluster), then, within each
+//! drawn model, its episode clusters with replacement within towns, as a run's own
+//! interval does ([`super::bootstrap`]). With one training seed it is that run's cluster
+//! bootstrap, and says nothing about seed-to-seed spread (`seeds` tells the reader).
+//!
+//! Where an axis is data size, [`power_law`] fits metric ~ c * minutes^b by least squares
+//! on logarithms, refitting on every bootstrap replicate for b's interval. A metric in
+//! [0, 1] where more is better (route completion, recovery rate) is fitted as its
+//! shortfall 1 - m, so the slope is negative when more data helps, as for a rate where
+//! less is better (interventions per km).
+
+use super::bootstrap::{self, Design, RESAMPLES, Rng, Sums};
+use super::interval::cluster_sums;
+use super::metrics::CONFIDENCE;
+use super::record::EpisodeRecord;
+use super::summary::{Metric, Statistic};
+
+/// Values below this are read as this before taking a logarithm (a setting that never
+/// failed would otherwise have no place on a log axis).
+pub const LOG_FLOOR: f64 = 1e-3;
+
+/// A setting's estimate over its training seeds.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SeedEstimate {
+    /// The mean over training seeds of each model's metric.
+    pub value: f64,
+    /// The hierarchical bootstrap's interval.
+    pub lo: f64,
+    /// See `lo`.
+    pub hi: f64,
+    /// Training seeds (models) behind it.
+    pub seeds: usize,
+    /// The estimate of every bootstrap replicate (NaN where a replicate has none), for
+    /// statistics of several settings such as [`power_law`].
+    pub replicates: Vec<f64>,
+}
+
+/// One model's episodes reduced to what a resample needs.
+struct Model {
+    /// Clusters' sums, stratum by stratum.
+    clusters: Vec<Sums>,
+    /// Clusters per stratum.
+    sizes: Vec<usize>,
+}
+
+impl Model {
+    fn of(statistic: Statistic, records: &[&EpisodeRecord]) -> Option<Self> {
+        let design = Design::of(records);
+        Some(Self {
+            clusters: cluster_sums(statistic, &design)?,
+            sizes: design.strata.iter().map(Vec::len).collect(),
+        })
+    }
+
+    fn point(&self) -> f64 {
+        self.clusters
+            .iter()
+            .fold(Sums::default(), |a, &b| a + b)
+            .ratio()
+    }
+
+    fn resampled(&self, rng: &mut Rng) -> f64 {
+        let mut total = Sums::default();
+        let mut start = 0;
+        for &n in &self.sizes {
+            for _ in 0..n {
+                total = total + self.clusters[start + rng.below(n)];
+            }
+            start += n;
+        }
+        total.ratio()
+    }
+}
+
+/// The mean of the finite values (NaN for none).
+fn mean_finite(values: impl Iterator<Item = f64>) -> f64 {
+    let (mut sum, mut n) = (0.0, 0usize);
+    for v in values.filter(|v| v.is_finite()) {
+        sum += v;
+        n += 1;
+    }
+    if n == 0 { f64::NAN } else { sum / n as f64 }
+}
+
+/// `metric` over `models` (each one training seed's episodes of one protocol); `stream`
+/// seeds the resampling so that settings are resampled independently and reproducibly.
+/// None for a metric that is not a ratio of sums (a median) or no model.
+pub fn across_seeds(
+    metric: &Metric,
+    models: &[Vec<&EpisodeRecord>],
+    stream: u64,
+) -> Option<SeedEstimate> {
+    let models: Vec<Model> = models
+        .iter()
+        .map(|m| Model::of(metric.statistic, m))
+        .collect::<Option<_>>()?;
+    if models.is_empty() {
+        return None;
+    }
+    let value = mean_finite(models.iter().map(Model::point));
+    let mut rng = Rng(crate::seed::stream(bootstrap::SEED, stream));
+    let replicates: Vec<f64> = (0..RESAMPLES)
+        .map(|_| {
+            let drawn: Vec<usize> = (0..models.len()).map(|_| rng.below(models.len())).collect();
+            mean_finite(drawn.into_iter().map(|i| models[i].resampled(&mut rng)))
+        })
+        .collect();
+    let mut finite: Vec<f64> = replicates.iter().copied().filter(|v| !v.is_nan()).collect();
+    let (lo, hi) = bootstrap::percentiles(&mut finite, CONFIDENCE);
+    Some(SeedEstimate {
+        value,
+        lo,
+        hi,
+        seeds: models.len(),
+        replicates,
+    })
+}
+
+/// What the power law is fitted to: a share where more is better as its shortfall.
+pub fn fit_target(metric: &Metric, value: f64) -> f64 {
+    let share = matches!(
+        metric.statistic,
+        Statistic::MeanFraction(_) | Statistic::Proportion { .. }
+    );
+    if share && metric.higher_is_better {
+        1.0 - value
+    } else {
+        value
+    }
+}
+
+/// A fitted power law, target ~ c * x^slope.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PowerLaw {
+    /// The exponent on the point estimates.
+    pub slope: f64,
+    /// Its interval over the bootstrap replicates.
+    pub lo: f64,
+    /// See `lo`.
+    pub hi: f64,
+    /// The factor one doubling of x multiplies the target by: 2^slope.
+    pub per_doubling: f64,
+}
+
+/// The least-squares slope of ln y on ln x (None for fewer than two distinct x).
+pub fn log_log_slope(xs: &[f64], ys: &[f64]) -> Option<f64> {
+    let pts: Vec<(f64, f64)> = xs
+        .iter()
+        .zip(ys)
+        .filter(|(x, y)| **x > 0.0 && y.is_finite())
+        .map(|(x, y)| (x.ln(), y.max(LOG_FLOOR).ln()))
+        .collect();
+    let n = pts.len() as f64;
+    let mx = pts.iter().map(|p| p.0).sum::<f64>() / n;
+    let my = pts.iter().map(|p| p.1).sum::<f64>() / n;
+    let sxx: f64 = pts.iter().map(|p| (p.0 - mx).powi(2)).sum();
+    if pts.len() < 2 || sxx <= 1e-12 {
+        return None;
+    }
+    let sxy: f64 = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+    Some(sxy / sxx)
+}
+
+/// The power law of `metric` against `xs` (data minutes), one [`SeedEstimate`] per x;
+/// the slope's interval refits on each bootstrap replicate (settings resampled
+/// independently). None with fewer than two distinct x.
+pub fn power_law(metric: &Metric, xs: &[f64], settings: &[SeedEstimate]) -> Option<PowerLaw> {
+    let target = |v: f64| fit_target(metric, v);
+    let ys: Vec<f64> = settings.iter().map(|s| target(s.value)).collect();
+    let slope = log_log_slope(xs, &ys)?;
+    let replicates = settings.iter().map(|s| s.replicates.len()).min().unwrap_or(0);
+    let mut slopes: Vec<f64> = (0..replicates)
+        .filter_map(|b| {
+            let yb: Vec<f64> = settings.iter().map(|s| target(s.replicates[b])).collect();
+            log_log_slope(xs, &yb)
+        })
+        .collect();
+    let (lo, hi) = bootstrap::percentiles(&mut slopes, CONFIDENCE);
+    Some(PowerLaw {
+        slope,
+        lo,
+        hi,
+        per_doubling: 2f64.powf(slope),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::eval::summary::metric;
+
+    fn rec(town: &str, route: usize, completion: f64) -> EpisodeRecord {
+        EpisodeRecord {
+            town: town.into(),
+            route,
+            route_completion: completion,
+            distance_km: 0.4,
+            ..EpisodeRecord::default()
+        }
+    }
+
+    fn model(completions: &[f64]) -> Vec<EpisodeRecord> {
+        completions
+            .iter()
+            .enumerate()
+            .map(|(i, &c)| rec(if i % 2 == 0 { "a" } else { "b" }, i, c))
+            .collect()
+    }
+
+    fn refs(m: &[EpisodeRecord]) -> Vec<&EpisodeRecord> {
+        m.iter().collect()
+    }
+
+    #[test]
+    fn the_estimate_weighs_each_training_seed_equally() {
+        // Seed 1: 4 episodes averaging 0.5; seed 2: 2 episodes averaging 1.0. Pooled
+        // episodes would give 2/3; the seeds' mean is 0.75.
+        let a = model(&[0.0, 1.0, 0.0, 1.0]);
+        let b = model(&[1.0, 1.0]);
+        let rc = metric("route_completion").unwrap();
+        let e = across_seeds(rc, &[refs(&a), refs(&b)], 0).unwrap();
+        assert!((e.value - 0.75).abs() < 1e-12, "{}", e.value);
+        assert_eq!(e.seeds, 2);
+        assert!(e.lo <= e.value && e.value <= e.hi && e.lo < e.hi, "{e:?}");
+        // Reproducible, and a different stream resamples differently.
+        assert_eq!(across_seeds(rc, &[refs(&a), refs(&b)], 0).unwrap(), e);
+        assert_ne!(across_seeds(rc, &[refs(&a), refs(&b)], 1).unwrap().replicates, e.replicates);
+        // A median is not a ratio of sums: no hierarchical estimate.
+        assert!(across_seeds(metric("time_to_recover_median_s").unwrap(), &[refs(&a)], 0).is_none());
+    }
+
+    #[test]
+    fn seed_to_seed_spread_widens_the_interval() {
+        // The same episode-level spread; in `apart` the two models disagree.
+        let same = [model(&[0.5, 0.6, 0.5, 0.6]), model(&[0.5, 0.6, 0.5, 0.6])];
+        let apart = [model(&[0.1, 0.2, 0.1, 0.2]), model(&[0.9, 1.0, 0.9, 1.0])];
+        let rc = metric("route_completion").unwrap();
+        let w = |ms: &[Vec<EpisodeRecord>; 2]| {
+            let e = across_seeds(rc, &[refs(&ms[0]), refs(&ms[1])], 0).unwrap();
+            e.hi - e.lo
+        };
+        assert!(w(&apart) > 5.0 * w(&same), "{} vs {}", w(&apart), w(&same));
+    }
+
+    #[test]
+    fn a_power_law_is_recovered_from_its_points() {
+        // Shortfall 1 - completion = 0.4 * (minutes / 7)^-0.5.
+        let xs = [7.0, 30.0, 60.0, 200.0];
+        let shortfall = |x: f64| 0.4 * (x / 7.0f64).powf(-0.5);
+        let ys: Vec<f64> = xs.iter().map(|&x| shortfall(x)).collect();
+        assert!((log_log_slope(&xs, &ys).unwrap() + 0.5).abs() < 1e-12);
+        assert!(log_log_slope(&[7.0, 7.0], &[0.1, 0.2]).is_none(), "one distinct x");
+        // Through settings with the same value in every replicate: a zero-width interval.
+        let rc = metric("route_completion").unwrap();
+        let settings: Vec<SeedEstimate> = xs
+            .iter()
+            .map(|&x| SeedEstimate {
+                value: 1.0 - shortfall(x),
+                lo: 0.0,
+                hi: 1.0,
+                seeds: 1,
+                replicates: vec![1.0 - shortfall(x); 10],
+            })
+            .collect();
+        let p = power_law(rc, &xs, &settings).unwrap();
+        assert!((p.slope + 0.5).abs() < 1e-9 && (p.lo + 0.5).abs() < 1e-9, "{p:?}");
+        assert!((p.per_doubling - 2f64.powf(-0.5)).abs() < 1e-9);
+        // A rate is fitted as itself; a perfect setting sits at the floor.
+        let ipk = metric("interventions_per_km").unwrap();
+        assert_eq!(fit_target(ipk, 0.3), 0.3);
+        assert_eq!(fit_target(rc, 1.0), 0.0);
+        let s = log_log_slope(&[10.0, 100.0], &[0.1, 0.0]).unwrap();
+        assert!((s - (LOG_FLOOR / 0.1).log10()).abs() < 1e-9, "{s}");
+    }
+}
