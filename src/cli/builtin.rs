@@ -1,4 +1,4 @@
-//! What the binary carries: the built-in towns, protocols, vehicle and training configs,
+//! What the binary carries: the built-in towns, protocols, studies, vehicle and training configs,
 //! compiled in so that a copied or installed binary runs without its source tree
 //! (`scenarios/` and `training/configs/` of the checkout it was built from). They are
 //! written once to the user's cache ([`bench_core::fsutil::materialize`]) and read from
@@ -54,6 +54,22 @@ pub const FILES: &Embedded = &[
     (
         "scenarios/protocols/unseen-town.toml",
         include_bytes!("../../scenarios/protocols/unseen-town.toml"),
+    ),
+    (
+        "scenarios/studies/ablations.toml",
+        include_bytes!("../../scenarios/studies/ablations.toml"),
+    ),
+    (
+        "scenarios/studies/coverage-quick.toml",
+        include_bytes!("../../scenarios/studies/coverage-quick.toml"),
+    ),
+    (
+        "scenarios/studies/coverage.toml",
+        include_bytes!("../../scenarios/studies/coverage.toml"),
+    ),
+    (
+        "scenarios/studies/recovery-attribution.toml",
+        include_bytes!("../../scenarios/studies/recovery-attribution.toml"),
     ),
     (
         "scenarios/towns/town-a.toml",

@@ -76,7 +76,7 @@ pub struct EvaluateArgs {
     vehicle: Option<PathBuf>,
 }
 
-fn parse_shard(s: &str) -> Result<(usize, usize), String> {
+pub fn parse_shard(s: &str) -> Result<(usize, usize), String> {
     let (i, n) = s
         .split_once('/')
         .ok_or("expected i/N, e.g. 0/4 (or auto/N)")?;

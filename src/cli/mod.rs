@@ -14,6 +14,7 @@ mod leaderboard;
 mod policy;
 mod policy_split;
 mod render;
+mod study;
 mod towns;
 mod train;
 
@@ -27,7 +28,7 @@ use clap::{Parser, Subcommand};
     name = "roadtest",
     version,
     about = "Closed-loop benchmark and evaluation suite for learned driving policies",
-    after_help = "Examples:\n  roadtest evaluate --protocol recovery --policy expert\n  roadtest evaluate --protocol in-distribution --policy my.onnx --require 'route_completion>=0.9'\n  roadtest compare results/recovery-bundled-v1 results/recovery-bundled\n  roadtest towns list\n  roadtest towns check ../shared/carla-maps/Town03.xodr\n  roadtest towns show town-a --png town-a.png\n  roadtest bench map\n  roadtest render --town town-a --spawn 3 --out render/\n  roadtest bench sim\n  roadtest collect --out data/demos\n  roadtest train --config training/configs/compact.toml --export policies/bundled\n  roadtest policy check my.onnx"
+    after_help = "Examples:\n  roadtest evaluate --protocol recovery --policy expert\n  roadtest evaluate --protocol in-distribution --policy my.onnx --require 'route_completion>=0.9'\n  roadtest compare results/recovery-bundled-v1 results/recovery-bundled\n  roadtest towns list\n  roadtest towns check ../shared/carla-maps/Town03.xodr\n  roadtest towns show town-a --png town-a.png\n  roadtest bench map\n  roadtest render --town town-a --spawn 3 --out render/\n  roadtest bench sim\n  roadtest collect --out data/demos\n  roadtest train --config training/configs/compact.toml --export policies/bundled\n  roadtest policy check my.onnx\n  roadtest study run coverage-quick"
 )]
 pub struct Cli {
     /// Folder holding protocols/, towns/ and vehicles/ (default: the built-in ones this
@@ -66,6 +67,10 @@ enum Command {
     /// Check an ONNX policy before evaluating it: contract, real inputs, engines, cases.
     #[command(subcommand)]
     Policy(policy::PolicyCommand),
+    /// Scaling studies and ablations: collect, train and evaluate a grid of cells, then
+    /// join them with intervals across training seeds.
+    #[command(subcommand)]
+    Study(study::StudyCommand),
 }
 
 /// A failure caused by what the user gave us (exit code 2).
@@ -175,5 +180,6 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Scenarios(cmd) => builtin::run(cmd),
         Command::Train(args) => train::run(args),
         Command::Policy(cmd) => policy::run(&ctx, cmd),
+        Command::Study(cmd) => study::run(&ctx, cmd),
     }
 }

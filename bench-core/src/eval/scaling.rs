@@ -173,7 +173,11 @@ pub fn power_law(metric: &Metric, xs: &[f64], settings: &[SeedEstimate]) -> Opti
     let target = |v: f64| fit_target(metric, v);
     let ys: Vec<f64> = settings.iter().map(|s| target(s.value)).collect();
     let slope = log_log_slope(xs, &ys)?;
-    let replicates = settings.iter().map(|s| s.replicates.len()).min().unwrap_or(0);
+    let replicates = settings
+        .iter()
+        .map(|s| s.replicates.len())
+        .min()
+        .unwrap_or(0);
     let mut slopes: Vec<f64> = (0..replicates)
         .filter_map(|b| {
             let yb: Vec<f64> = settings.iter().map(|s| target(s.replicates[b])).collect();
@@ -229,9 +233,16 @@ mod tests {
         assert!(e.lo <= e.value && e.value <= e.hi && e.lo < e.hi, "{e:?}");
         // Reproducible, and a different stream resamples differently.
         assert_eq!(across_seeds(rc, &[refs(&a), refs(&b)], 0).unwrap(), e);
-        assert_ne!(across_seeds(rc, &[refs(&a), refs(&b)], 1).unwrap().replicates, e.replicates);
+        assert_ne!(
+            across_seeds(rc, &[refs(&a), refs(&b)], 1)
+                .unwrap()
+                .replicates,
+            e.replicates
+        );
         // A median is not a ratio of sums: no hierarchical estimate.
-        assert!(across_seeds(metric("time_to_recover_median_s").unwrap(), &[refs(&a)], 0).is_none());
+        assert!(
+            across_seeds(metric("time_to_recover_median_s").unwrap(), &[refs(&a)], 0).is_none()
+        );
     }
 
     #[test]
@@ -254,7 +265,10 @@ mod tests {
         let shortfall = |x: f64| 0.4 * (x / 7.0f64).powf(-0.5);
         let ys: Vec<f64> = xs.iter().map(|&x| shortfall(x)).collect();
         assert!((log_log_slope(&xs, &ys).unwrap() + 0.5).abs() < 1e-12);
-        assert!(log_log_slope(&[7.0, 7.0], &[0.1, 0.2]).is_none(), "one distinct x");
+        assert!(
+            log_log_slope(&[7.0, 7.0], &[0.1, 0.2]).is_none(),
+            "one distinct x"
+        );
         // Through settings with the same value in every replicate: a zero-width interval.
         let rc = metric("route_completion").unwrap();
         let settings: Vec<SeedEstimate> = xs
@@ -268,7 +282,10 @@ mod tests {
             })
             .collect();
         let p = power_law(rc, &xs, &settings).unwrap();
-        assert!((p.slope + 0.5).abs() < 1e-9 && (p.lo + 0.5).abs() < 1e-9, "{p:?}");
+        assert!(
+            (p.slope + 0.5).abs() < 1e-9 && (p.lo + 0.5).abs() < 1e-9,
+            "{p:?}"
+        );
         assert!((p.per_doubling - 2f64.powf(-0.5)).abs() < 1e-9);
         // A rate is fitted as itself; a perfect setting sits at the floor.
         let ipk = metric("interventions_per_km").unwrap();

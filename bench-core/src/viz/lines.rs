@@ -52,6 +52,8 @@ pub struct LineChart {
     pub y_range: Range<f64>,
     /// Logarithmic y axis.
     pub y_log: bool,
+    /// Logarithmic x axis (`x_range` must then be positive).
+    pub x_log: bool,
     /// The lines, coloured in order.
     pub series: Vec<Series>,
     /// Where the legend goes.
@@ -101,18 +103,22 @@ impl Chart for LineChart {
         let (plot, foot) = root.split_vertically(self.size_px().1 - 26);
         let note = (FONT, 11).into_font().color(&BLACK);
         foot.draw(&Text::new(self.note.as_str(), (12, 4), note))?;
-        if self.y_log {
-            draw_lines(self, &plot, self.y_range.clone().log_scale())
-        } else {
-            draw_lines(self, &plot, self.y_range.clone())
+        let (x, y) = (self.x_range.clone(), self.y_range.clone());
+        match (self.x_log, self.y_log) {
+            (false, false) => draw_lines(self, &plot, x, y),
+            (false, true) => draw_lines(self, &plot, x, y.log_scale()),
+            (true, false) => draw_lines(self, &plot, x.log_scale(), y),
+            (true, true) => draw_lines(self, &plot, x.log_scale(), y.log_scale()),
         }
     }
 }
 
-/// Everything but the y axis's kind, generic over it.
-fn draw_lines<DB, Y>(c: &LineChart, area: &DrawingArea<DB, Shift>, y: Y) -> DrawResult<DB>
+/// Everything but the axes' kinds, generic over them.
+fn draw_lines<DB, X, Y>(c: &LineChart, area: &DrawingArea<DB, Shift>, x: X, y: Y) -> DrawResult<DB>
 where
     DB: DrawingBackend,
+    X: AsRangedCoord<Value = f64>,
+    X::CoordDescType: ValueFormatter<f64>,
     Y: AsRangedCoord<Value = f64>,
     Y::CoordDescType: ValueFormatter<f64>,
 {
@@ -121,7 +127,7 @@ where
         .margin(12)
         .x_label_area_size(46)
         .y_label_area_size(70)
-        .build_cartesian_2d(c.x_range.clone(), y)?;
+        .build_cartesian_2d(x, y)?;
     chart
         .configure_mesh()
         .x_desc(&c.x_label)
@@ -224,6 +230,7 @@ mod tests {
             x_range: 0.0..10.0,
             y_range: LineChart::fit_y(&series, log),
             y_log: log,
+            x_log: false,
             series,
             ..LineChart::default()
         }

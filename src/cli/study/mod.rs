@@ -1,0 +1,184 @@
+//! `roadtest study`: a study file's cells (axis values x training seed), each collected,
+//! trained, exported and evaluated by this binary's own subcommands ([`run`]), then
+//! joined into tables, intervals across training seeds and power-law fits ([`report`]).
+
+mod plan;
+mod report;
+mod run;
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::Result;
+use clap::{Args, Subcommand};
+
+use super::{BadInput, Context};
+use plan::Study;
+
+#[derive(Subcommand)]
+pub enum StudyCommand {
+    /// Run a study's cells (all, or one slice), resuming whatever a killed run left.
+    #[command(
+        after_help = "Examples:\n  roadtest study run coverage-quick                 # the whole pipeline on 2 cores, under an hour\n  roadtest study run coverage --cell 3/12           # one slice of a cluster run\n  roadtest study run coverage --cell auto/12        # the slice from SLURM_ARRAY_TASK_ID or JOB_COMPLETION_INDEX\n  roadtest study run scenarios/studies/ablations.toml --jobs 2"
+    )]
+    Run(RunArgs),
+    /// Join a study's finished cells: CSVs, plots, power-law fits, report.md.
+    #[command(
+        after_help = "Examples:\n  roadtest study report coverage-quick\n  roadtest study report coverage-quick --to results/studies/coverage-quick"
+    )]
+    Report(ReportArgs),
+    /// List a study's cells (or one slice's) without running anything.
+    #[command(after_help = "Example:\n  roadtest study plan coverage --cell 0/4")]
+    Plan(PlanArgs),
+}
+
+#[derive(Args)]
+pub struct StudyArg {
+    /// A study name (scenarios/studies/NAME.toml) or a study file.
+    study: String,
+    /// The study's folder (default: runs/studies/NAME).
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+#[derive(Args)]
+pub struct RunArgs {
+    #[command(flatten)]
+    study: StudyArg,
+    /// Run only the i-th of N slices of the cell list (e.g. 0/4); `auto/N` takes i from
+    /// JOB_COMPLETION_INDEX (Kubernetes) or SLURM_ARRAY_TASK_ID (Slurm).
+    #[arg(long, value_parser = super::evaluate::parse_shard)]
+    cell: Option<(usize, usize)>,
+    /// Worker threads for collection and evaluation (default: all cores).
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// ONNX engine for the evaluations (auto, tract, onnxruntime).
+    #[arg(long, default_value = "auto")]
+    engine: String,
+    /// Stop the first training of this run once its checkpoint of this step is written
+    /// (exit 1): an interruption at a known point, for testing resume.
+    #[arg(long, hide = true)]
+    stop_after_step: Option<usize>,
+}
+
+#[derive(Args)]
+pub struct ReportArgs {
+    #[command(flatten)]
+    study: StudyArg,
+    /// Where the report goes (default: the study folder's report/).
+    #[arg(long)]
+    to: Option<PathBuf>,
+}
+
+#[derive(Args)]
+pub struct PlanArgs {
+    #[command(flatten)]
+    study: StudyArg,
+    /// Only the i-th of N slices.
+    #[arg(long, value_parser = super::evaluate::parse_shard)]
+    cell: Option<(usize, usize)>,
+}
+
+fn load(ctx: &Context, arg: &StudyArg) -> Result<(Study, PathBuf)> {
+    let given = Path::new(&arg.study);
+    let path = if given.exists() || arg.study.ends_with(".toml") {
+        given.to_path_buf()
+    } else {
+        ctx.scenarios()?
+            .join("studies")
+            .join(format!("{}.toml", arg.study))
+    };
+    let study = Study::from_file(&path).map_err(BadInput)?;
+    let out = arg
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("runs/studies").join(&study.file.study.name));
+    Ok((study, out))
+}
+
+pub fn run(ctx: &Context, cmd: StudyCommand) -> Result<ExitCode> {
+    match cmd {
+        StudyCommand::Plan(args) => {
+            let (study, out) = load(ctx, &args.study)?;
+            println!(
+                "study {}: {} cells ({} evaluations each: {} protocols x {} perturbations) in {}",
+                study.file.study.name,
+                study.cells.len(),
+                study.file.study.protocols.len() * study.perturbs.len(),
+                study.file.study.protocols.len(),
+                study.perturbs.len(),
+                out.display()
+            );
+            for c in study.slice(args.cell) {
+                let done = out
+                    .join("cells")
+                    .join(&c.name)
+                    .join(run::CELL_DONE)
+                    .exists();
+                println!(
+                    "{:>4}  {}{}",
+                    c.index,
+                    c.name,
+                    if done { "  (done)" } else { "" }
+                );
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        StudyCommand::Run(args) => {
+            let (study, out) = load(ctx, &args.study)?;
+            let cells = study.slice(args.cell);
+            let opts = run::RunOptions {
+                out: out.clone(),
+                jobs: args.jobs,
+                engine: args.engine.clone(),
+                stop_after_step: args.stop_after_step,
+            };
+            std::fs::create_dir_all(&out)
+                .map_err(|e| BadInput(format!("{}: cannot create: {e}", out.display())))?;
+            bench_core::fsutil::write(&out.join("study.toml"), &std::fs::read(&study.path)?)?;
+            let ran = run::run_cells(ctx, &study, &cells, &opts)?;
+            println!(
+                "{} of {} cells ran now; {} in {}",
+                ran,
+                cells.len(),
+                if args.cell.is_some() {
+                    "this slice's cells are done"
+                } else {
+                    "every cell is done"
+                },
+                out.display()
+            );
+            if args.cell.is_some() {
+                println!(
+                    "join the slices with: roadtest study report {} --out {}",
+                    args.study.study,
+                    out.display()
+                );
+                return Ok(ExitCode::SUCCESS);
+            }
+            print_report(&study, &out, &out.join("report"))
+        }
+        StudyCommand::Report(args) => {
+            let (study, out) = load(ctx, &args.study)?;
+            let to = args.to.clone().unwrap_or_else(|| out.join("report"));
+            print_report(&study, &out, &to)
+        }
+    }
+}
+
+fn print_report(study: &Study, out: &Path, dir: &Path) -> Result<ExitCode> {
+    let w = report::write(study, out, dir)?;
+    println!(
+        "report of {} of {} cells in {}:",
+        w.cells_done,
+        study.cells.len(),
+        dir.display()
+    );
+    for f in &w.files {
+        println!("  {f}");
+    }
+    if let Ok(md) = std::fs::read_to_string(dir.join("report.md")) {
+        println!("\n{md}");
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,468 @@
+//! Running a study's cells: the shared collections (made once, under a lock), then per
+//! cell its training config, training (resumed from its last checkpoint), the export and
+//! every protocol under every perturbation. Each step is this binary's own subcommand,
+//! run as a child process, so a cell does exactly what a user typing the commands would
+//! and a killed study leaves files those commands resume from. A cell is done when its
+//! `cell.toml` exists; a re-run skips it.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context as _, Result, bail};
+
+use super::plan::{Cell, CollectionSpec, NO_PERTURB, Study};
+use crate::cli::{BadInput, Context};
+
+/// What a study run may be told beyond its file.
+pub struct RunOptions {
+    /// The study's folder.
+    pub out: PathBuf,
+    /// Worker threads for collection and evaluation.
+    pub jobs: Option<usize>,
+    /// ONNX engine for evaluation.
+    pub engine: String,
+    /// Stop the first training of this run once its checkpoint of this step is written.
+    pub stop_after_step: Option<usize>,
+}
+
+/// The marker of a finished cell.
+pub const CELL_DONE: &str = "cell.toml";
+/// The marker of a finished collection (beside its folder).
+const COLLECTION_DONE: &str = ".study-collection-done";
+
+/// A child run of this binary; a failure names the command.
+fn roadtest(ctx: &Context, args: &[String]) -> Result<std::process::ExitStatus> {
+    let exe = std::env::current_exe().context("cannot find this binary to run its steps")?;
+    let mut cmd = Command::new(exe);
+    if let Some(dir) = &ctx.given {
+        cmd.arg("--scenarios").arg(dir);
+    }
+    println!("$ roadtest {}", args.join(" "));
+    cmd.args(args)
+        .status()
+        .with_context(|| format!("cannot run roadtest {}", args.join(" ")))
+}
+
+fn step(ctx: &Context, args: Vec<String>) -> Result<()> {
+    let status = roadtest(ctx, &args)?;
+    if !status.success() {
+        bail!(
+            "`roadtest {}` failed ({status}); re-run the study to resume",
+            args.join(" ")
+        );
+    }
+    Ok(())
+}
+
+/// Where a study's collection lives.
+pub fn collection_dir(out: &Path, name: &str, spec: &CollectionSpec) -> PathBuf {
+    spec.dataset
+        .clone()
+        .unwrap_or_else(|| out.join("collections").join(name))
+}
+
+/// Make collection `name` unless it is made: a `dataset` holding a manifest is used as it
+/// is; otherwise `collect --resume` runs inside a lock file, so concurrent shards of one
+/// study make it once (the others wait for its marker).
+fn ensure_collection(
+    ctx: &Context,
+    study: &Study,
+    opts: &RunOptions,
+    name: &str,
+) -> Result<PathBuf> {
+    let spec = &study.file.collections[name];
+    let dir = collection_dir(&opts.out, name, spec);
+    let done = dir.join(COLLECTION_DONE);
+    let given = spec.dataset.is_some() && dir.join(training::dataset::MANIFEST_FILE).exists();
+    if given || done.exists() {
+        return Ok(dir);
+    }
+    std::fs::create_dir_all(&dir).with_context(|| format!("{}: cannot create", dir.display()))?;
+    let lock = dir.with_extension("lock");
+    let _guard = Lock::acquire(&lock, &done)?;
+    if done.exists() {
+        return Ok(dir);
+    }
+    let mut args = vec![
+        "collect".to_string(),
+        "--out".into(),
+        dir.display().to_string(),
+        "--resume".into(),
+    ];
+    let mut common = Vec::new();
+    if let Some(t) = &spec.towns {
+        common.extend(["--towns".to_string(), t.join(",")]);
+    }
+    if let Some(s) = spec.seed {
+        common.extend(["--seed".to_string(), s.to_string()]);
+    }
+    if let Some(m) = spec.max_spawns {
+        common.extend(["--max-spawns".to_string(), m.to_string()]);
+    }
+    if let Some(r) = spec.retries {
+        common.extend(["--retries".to_string(), r.to_string()]);
+    }
+    if let Some(j) = opts.jobs {
+        common.extend(["--jobs".to_string(), j.to_string()]);
+    }
+    args.extend(common.iter().cloned());
+    if let Some(p) = spec.passes {
+        args.extend(["--passes".to_string(), p.to_string()]);
+    }
+    if let Some(f) = spec.frames {
+        args.extend(["--frames".to_string(), f.to_string()]);
+    }
+    if spec.start_jitter == Some(false) {
+        args.push("--no-start-jitter".into());
+    }
+    step(ctx, args)?;
+    if let Some(n) = spec.recovery_offsets_per_base.filter(|&n| n > 0) {
+        let mut args = vec![
+            "collect".to_string(),
+            "--recovery".into(),
+            "--offsets-per-base".into(),
+            n.to_string(),
+            "--out".into(),
+            dir.display().to_string(),
+            "--resume".into(),
+        ];
+        args.extend(common);
+        step(ctx, args)?;
+    }
+    bench_core::fsutil::write(&done, b"made by roadtest study run\n")?;
+    Ok(dir)
+}
+
+/// A lock file made with create-new; removed on drop.
+struct Lock(PathBuf);
+
+impl Lock {
+    /// Take `path`, waiting while another process holds it (until `done` appears, when
+    /// there is nothing left to do). A lock left by a killed process on this host is taken
+    /// over; one from another host must be removed by hand (the message says so).
+    fn acquire(path: &Path, done: &Path) -> Result<Self> {
+        let me = format!("{} {}\n", host(), std::process::id());
+        let mut said = false;
+        loop {
+            match std::fs::OpenOptions::new()
+                .write(true)
+                .create_new(true)
+                .open(path)
+            {
+                Ok(mut f) => {
+                    use std::io::Write as _;
+                    f.write_all(me.as_bytes())
+                        .with_context(|| format!("{}: cannot write", path.display()))?;
+                    return Ok(Self(path.to_path_buf()));
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                    let holder = std::fs::read_to_string(path).unwrap_or_default();
+                    let mut it = holder.split_whitespace();
+                    let (h, pid) = (it.next().unwrap_or(""), it.next().unwrap_or(""));
+                    let alive = Path::new("/proc").join(pid).exists() && !pid.is_empty();
+                    if h == host() && !alive {
+                        let _ = std::fs::remove_file(path);
+                        continue;
+                    }
+                    if done.exists() {
+                        return Ok(Self(PathBuf::new()));
+                    }
+                    if !said {
+                        println!(
+                            "waiting for {} (held by {}); remove it if that process is gone",
+                            path.display(),
+                            holder.trim()
+                        );
+                        said = true;
+                    }
+                    std::thread::sleep(Duration::from_secs(5));
+                }
+                Err(e) => {
+                    return Err(e).with_context(|| format!("{}: cannot create", path.display()));
+                }
+            }
+        }
+    }
+}
+
+impl Drop for Lock {
+    fn drop(&mut self) {
+        if !self.0.as_os_str().is_empty() {
+            let _ = std::fs::remove_file(&self.0);
+        }
+    }
+}
+
+fn host() -> String {
+    std::fs::read_to_string("/proc/sys/kernel/hostname")
+        .map(|h| h.trim().to_string())
+        .unwrap_or_else(|_| "localhost".into())
+}
+
+/// The base training config's file: as given, or among the built-ins.
+pub fn base_config(study: &Study) -> Result<PathBuf> {
+    let base = Path::new(&study.file.study.base);
+    if base.exists() {
+        return Ok(base.to_path_buf());
+    }
+    let builtin = crate::cli::builtin::root()?.join(base);
+    if builtin.exists() {
+        Ok(builtin)
+    } else {
+        Err(BadInput(format!(
+            "{}: study.base: {} is neither a file nor a built-in config (training/configs/*.toml)",
+            study.path.display(),
+            base.display()
+        ))
+        .into())
+    }
+}
+
+/// The cell's training config: the base with the cell's data, inputs, seed and the
+/// study's `[train]` overrides.
+pub fn cell_config(study: &Study, cell: &Cell, dataset: &Path) -> Result<String> {
+    let path = base_config(study)?;
+    let text = std::fs::read_to_string(&path)
+        .with_context(|| format!("{}: cannot read", path.display()))?;
+    let mut cfg: toml::Table =
+        toml::from_str(&text).map_err(|e| BadInput(format!("{}: {e}", path.display())))?;
+    let table = |cfg: &mut toml::Table, key: &str| -> Result<toml::Table> {
+        match cfg.remove(key) {
+            Some(toml::Value::Table(t)) => Ok(t),
+            _ => Err(BadInput(format!("{}: has no [{key}] table", path.display())).into()),
+        }
+    };
+    let mut data = table(&mut cfg, "data")?;
+    data.insert("dataset".into(), dataset.display().to_string().into());
+    match cell.minutes {
+        Some(m) => data.insert("minutes".into(), m.into()),
+        None => data.remove("minutes"),
+    };
+    let mut model = table(&mut cfg, "model")?;
+    if let Some(name) = &cell.inputs {
+        let set = &study.file.inputs[name];
+        for (key, v) in [
+            ("rgb", set.rgb),
+            ("lidar", set.lidar),
+            ("waypoints", set.waypoints),
+            ("telemetry", set.telemetry),
+            ("route", set.route),
+            ("command", set.command),
+        ] {
+            if let Some(v) = v {
+                model.insert(key.into(), v.into());
+            }
+        }
+    }
+    let mut train = table(&mut cfg, "train")?;
+    for (k, v) in &study.file.train {
+        train.insert(k.clone(), v.clone());
+    }
+    train.insert("seed".into(), (cell.training_seed as i64).into());
+    cfg.insert("data".into(), data.into());
+    cfg.insert("model".into(), model.into());
+    cfg.insert("train".into(), train.into());
+    let out = format!(
+        "# Cell {} of study {} ({}): {} with the cell's data, inputs and seed.\n{}",
+        cell.name,
+        study.file.study.name,
+        study.path.display(),
+        study.file.study.base,
+        toml::to_string(&cfg).context("cannot write the cell's config")?
+    );
+    // The trainer's own check, before anything runs.
+    training::train::TrainConfig::parse(
+        &out,
+        &format!("{} (cell {})", study.path.display(), cell.name),
+    )
+    .map_err(BadInput)?;
+    Ok(out)
+}
+
+/// A protocol with a perturbation's keys in its `[perturb]` table, renamed
+/// `NAME@PERTURB` so its runs are never taken for the protocol's own. Checked.
+pub fn perturbed_protocol(
+    ctx: &Context,
+    study: &Study,
+    protocol: &str,
+    perturb: &str,
+) -> Result<String> {
+    let (_, path, _) = crate::cli::evaluate::load_protocol(ctx, protocol)?;
+    let text = std::fs::read_to_string(&path)
+        .with_context(|| format!("{}: cannot read", path.display()))?;
+    let mut t: toml::Table =
+        toml::from_str(&text).map_err(|e| BadInput(format!("{}: {e}", path.display())))?;
+    let keys = &study.file.perturbs[perturb];
+    let section = t
+        .entry("perturb")
+        .or_insert_with(|| toml::Table::new().into());
+    let Some(section) = section.as_table_mut() else {
+        return Err(BadInput(format!("{}: [perturb] is not a table", path.display())).into());
+    };
+    for (k, v) in keys {
+        section.insert(k.clone(), v.clone());
+    }
+    let name = t
+        .get("protocol")
+        .and_then(|p| p.get("name"))
+        .and_then(|n| n.as_str())
+        .unwrap_or(protocol)
+        .to_string();
+    if let Some(p) = t.get_mut("protocol").and_then(|p| p.as_table_mut()) {
+        p.insert("name".into(), format!("{name}@{perturb}").into());
+    }
+    let out = format!(
+        "# {} under perturbation {perturb} of study {} ({}).\n{}",
+        path.display(),
+        study.file.study.name,
+        study.path.display(),
+        toml::to_string(&t).context("cannot write the perturbed protocol")?
+    );
+    let source = format!(
+        "{} (perturbs.{perturb} on {protocol})",
+        study.path.display()
+    );
+    bench_core::eval::Protocol::from_toml(&source, &out)?;
+    Ok(out)
+}
+
+/// Folder names of a cell's evaluations: the protocol's file stem, `@PERTURB` when
+/// perturbed.
+pub fn eval_label(protocol: &str, perturb: &str) -> String {
+    let stem = Path::new(protocol)
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| protocol.to_string());
+    if perturb == NO_PERTURB {
+        stem
+    } else {
+        format!("{stem}@{perturb}")
+    }
+}
+
+/// Write every perturbed protocol under the study folder (checked first: a bad key stops
+/// the study before anything trains); returns (label, protocol argument) pairs.
+pub fn evaluations(ctx: &Context, study: &Study, out: &Path) -> Result<Vec<(String, String)>> {
+    let mut list = Vec::new();
+    for protocol in &study.file.study.protocols {
+        for perturb in &study.perturbs {
+            let label = eval_label(protocol, perturb);
+            let arg = if perturb == NO_PERTURB {
+                crate::cli::evaluate::load_protocol(ctx, protocol)?;
+                protocol.clone()
+            } else {
+                let text = perturbed_protocol(ctx, study, protocol, perturb)?;
+                let path = out.join("protocols").join(format!("{label}.toml"));
+                bench_core::fsutil::write(&path, text.as_bytes())?;
+                path.display().to_string()
+            };
+            list.push((label, arg));
+        }
+    }
+    Ok(list)
+}
+
+/// Run `cells` of `study`; returns how many ran now (the others were done already).
+pub fn run_cells(
+    ctx: &Context,
+    study: &Study,
+    cells: &[&Cell],
+    opts: &RunOptions,
+) -> Result<usize> {
+    let evals = evaluations(ctx, study, &opts.out)?;
+    for cell in cells {
+        // Every cell's config is checked before the first one trains.
+        cell_config(study, cell, Path::new("-"))?;
+    }
+    let mut ran = 0;
+    let mut stop = opts.stop_after_step;
+    for cell in cells {
+        let dir = opts.out.join("cells").join(&cell.name);
+        if dir.join(CELL_DONE).exists() {
+            println!(
+                "cell {} ({}/{}): done already",
+                cell.name,
+                cell.index + 1,
+                study.cells.len()
+            );
+            continue;
+        }
+        let t0 = Instant::now();
+        println!(
+            "== cell {} ({}/{})",
+            cell.name,
+            cell.index + 1,
+            study.cells.len()
+        );
+        let dataset = ensure_collection(ctx, study, opts, &cell.collection)?;
+        let config = dir.join("train.toml");
+        bench_core::fsutil::write(&config, cell_config(study, cell, &dataset)?.as_bytes())?;
+        let policy = dir.join("policy").join("policy.toml");
+        if !policy.exists() {
+            let mut args: Vec<String> = [
+                "train",
+                "--config",
+                &config.display().to_string(),
+                "--out",
+                &dir.join("train").display().to_string(),
+                "--resume",
+                "--export",
+                &dir.join("policy").display().to_string(),
+            ]
+            .map(String::from)
+            .to_vec();
+            if let Some(s) = stop.take() {
+                args.extend(["--stop-after-step".to_string(), s.to_string()]);
+            }
+            step(ctx, args)?;
+        }
+        for (label, protocol) in &evals {
+            let run_dir = dir.join("eval").join(label);
+            let mut args: Vec<String> = [
+                "evaluate",
+                "--protocol",
+                protocol,
+                "--policy",
+                &policy.display().to_string(),
+                "--engine",
+                &opts.engine,
+                "--out",
+                &run_dir.display().to_string(),
+            ]
+            .map(String::from)
+            .to_vec();
+            // A run a killed study left continues; only its missing episodes run.
+            if run_dir.join("run.toml").exists() {
+                args.push("--resume".into());
+            }
+            if let Some(j) = opts.jobs {
+                args.extend(["--jobs".to_string(), j.to_string()]);
+            }
+            step(ctx, args)?;
+        }
+        let marker = format!(
+            "# A finished cell of study {} (written by roadtest study run).\nname = {:?}\nindex = {}\nsetting = {:?}\ncollection = {:?}\ninputs = {:?}\nminutes = {}\ntraining_seed = {}\ndataset = {:?}\nseconds = {:.0}\ngit_revision = {:?}\n",
+            study.file.study.name,
+            cell.name,
+            cell.index,
+            cell.setting(),
+            cell.collection,
+            cell.inputs.clone().unwrap_or_default(),
+            cell.minutes
+                .map_or("\"all\"".to_string(), |m| m.to_string()),
+            cell.training_seed,
+            dataset.display().to_string(),
+            t0.elapsed().as_secs_f64(),
+            crate::cli::git_revision(),
+        );
+        bench_core::fsutil::write(&dir.join(CELL_DONE), marker.as_bytes())?;
+        println!(
+            "cell {} done in {:.0} s",
+            cell.name,
+            t0.elapsed().as_secs_f64()
+        );
+        ran += 1;
+    }
+    Ok(ran)
+}

@@ -1,0 +1,206 @@
+//! End-to-end tests of `roadtest study`: a tiny study (two cells, a tiny model, a micro
+//! protocol under a perturbation) runs, is interrupted mid-cell and resumes without
+//! retraining its finished cell, and its report joins the cells; `--cell` slices cover
+//! every cell once; a bad axis key is exit 2 naming the key.
+
+mod common;
+
+use common::{roadtest, scratch, stderr, stdout};
+
+fn tiny_study(dir: &std::path::Path) -> std::path::PathBuf {
+    let text = r#"
+[study]
+name = "tiny"
+description = "two training seeds of a tiny model"
+base = "tests/data/tiny-train.toml"
+protocols = ["tests/data/micro-routes.toml"]
+training_seeds = [1, 2]
+
+[train]
+steps = 4
+
+[collections.small]
+towns = ["town-a"]
+frames = 80
+retries = 2
+max_spawns = 3
+
+[perturbs.lag]
+route_lag_frames = 2
+
+[axes]
+perturb = ["none", "lag"]
+"#;
+    let path = dir.join("tiny.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+#[test]
+fn a_tiny_study_runs_resumes_mid_cell_and_reports() {
+    let dir = scratch("study-tiny");
+    let file = tiny_study(&dir);
+    let out = dir.join("out");
+    let run = |extra: &[&str]| {
+        let mut args = vec![
+            "study",
+            "run",
+            file.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--jobs",
+            "1",
+            "--engine",
+            "tract",
+        ];
+        args.extend_from_slice(extra);
+        roadtest(&args)
+    };
+    // The first slice of two: cell 0 only.
+    let o = run(&["--cell", "0/2"]);
+    assert!(o.status.success(), "{}\n{}", stdout(&o), stderr(&o));
+    let cells = out.join("cells");
+    let first = cells.join("small-all-seed1");
+    assert!(first.join("cell.toml").is_file(), "{}", stdout(&o));
+    assert!(!cells.join("small-all-seed2").exists());
+    let weights = std::fs::read(first.join("policy/policy.onnx")).unwrap();
+    let modified = std::fs::metadata(first.join("policy/policy.onnx"))
+        .unwrap()
+        .modified()
+        .unwrap();
+    // The perturbed protocol is its own, renamed.
+    let lagged = std::fs::read_to_string(out.join("protocols/micro-routes@lag.toml")).unwrap();
+    assert!(
+        lagged.contains("route_lag_frames = 2") && lagged.contains("micro-routes@lag"),
+        "{lagged}"
+    );
+    assert!(first.join("eval/micro-routes@lag/episodes.csv").is_file());
+
+    // The whole study, interrupted in cell 1's training after step 2.
+    let o = run(&["--stop-after-step", "2"]);
+    assert!(!o.status.success(), "{}", stdout(&o));
+    assert!(
+        stdout(&o).contains("cell small-all-seed1 (1/2): done already"),
+        "{}",
+        stdout(&o)
+    );
+    let second = cells.join("small-all-seed2");
+    assert!(second.join("train/checkpoints/step_000002.bpk").is_file());
+    assert!(!second.join("cell.toml").exists());
+
+    // Resumed: cell 0 untouched, cell 1 continues from its checkpoint.
+    let o = run(&[]);
+    let text = stdout(&o);
+    assert!(o.status.success(), "{text}\n{}", stderr(&o));
+    assert!(text.contains("done already"), "{text}");
+    assert!(
+        text.contains("resumed from the checkpoint of step 2"),
+        "{text}"
+    );
+    assert!(text.contains("1 of 2 cells ran now"), "{text}");
+    assert_eq!(
+        std::fs::read(first.join("policy/policy.onnx")).unwrap(),
+        weights
+    );
+    let again = std::fs::metadata(first.join("policy/policy.onnx"))
+        .unwrap()
+        .modified()
+        .unwrap();
+    assert_eq!(modified, again, "the finished cell was not retrained");
+    // The two seeds' configs differ only in the seed.
+    let cfg = |c: &std::path::Path| std::fs::read_to_string(c.join("train.toml")).unwrap();
+    assert!(cfg(&first).contains("seed = 1") && cfg(&second).contains("seed = 2"));
+
+    // The report: one row per cell, evaluation and metric; one per setting.
+    let report = out.join("report");
+    let cells_csv = std::fs::read_to_string(report.join("cells.csv")).unwrap();
+    let metrics = bench_core::eval::METRICS.len();
+    assert_eq!(
+        cells_csv.lines().count(),
+        1 + 2 * 2 * metrics,
+        "{cells_csv}"
+    );
+    assert!(
+        cells_csv.contains(",micro-routes@lag,route_completion,"),
+        "{cells_csv}"
+    );
+    let settings = std::fs::read_to_string(report.join("settings.csv")).unwrap();
+    let rc: Vec<&str> = settings
+        .lines()
+        .filter(|l| l.contains(",micro-routes,route_completion,"))
+        .collect();
+    assert_eq!(rc.len(), 1, "{settings}");
+    assert!(
+        rc[0].ends_with(",2,2"),
+        "two training seeds, one episode each: {}",
+        rc[0]
+    );
+    assert!(report.join("report.md").is_file());
+    // A re-run has nothing to do and says so.
+    let o = run(&[]);
+    assert!(
+        stdout(&o).contains("0 of 2 cells ran now"),
+        "{}",
+        stdout(&o)
+    );
+}
+
+#[test]
+fn cell_slices_cover_every_cell_once_and_bad_axes_are_exit_2() {
+    let dir = scratch("study-plan");
+    let file = dir.join("grid.toml");
+    let text = std::fs::read_to_string(tiny_study(&dir))
+        .unwrap()
+        .replace("[axes]", "[axes]\nminutes = [1, 2, 4]");
+    std::fs::write(&file, &text).unwrap();
+    let plan = |extra: &[&str]| {
+        let mut args = vec!["study", "plan", file.to_str().unwrap()];
+        args.extend_from_slice(extra);
+        let o = roadtest(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        stdout(&o)
+            .lines()
+            .skip(1)
+            .map(|l| l.split_whitespace().nth(1).unwrap().to_string())
+            .collect::<Vec<_>>()
+    };
+    let all = plan(&[]);
+    assert_eq!(all.len(), 6, "3 minutes x 2 seeds: {all:?}");
+    for n in [1, 2, 4, 7] {
+        let mut joined: Vec<String> = (0..n)
+            .flat_map(|i| plan(&["--cell", &format!("{i}/{n}")]))
+            .collect();
+        joined.sort();
+        let mut expected = all.clone();
+        expected.sort();
+        assert_eq!(joined, expected, "{n} slices");
+    }
+    std::fs::write(&file, text.replace("[axes]", "[axes]\ncolour = [\"red\"]")).unwrap();
+    let o = roadtest(&["study", "run", file.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("unknown field `colour`"),
+        "{}",
+        stderr(&o)
+    );
+    // A perturbation key the protocol does not know stops the study before it trains.
+    std::fs::write(
+        &file,
+        text.replace("route_lag_frames = 2", "route_lag_frames = 99"),
+    )
+    .unwrap();
+    let o = roadtest(&[
+        "study",
+        "run",
+        file.to_str().unwrap(),
+        "--out",
+        dir.join("o").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("perturb.route_lag_frames"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!dir.join("o/cells").exists(), "nothing ran");
+}
