@@ -32,6 +32,7 @@ pub fn chart(title: &str, rows: &[HistoryRow]) -> LineChart {
         x_range: 0.0..last_step,
         y_range: LineChart::fit_y(&series, true),
         y_log: true,
+        x_log: false,
         series,
         legend: Legend::UpperRight,
         size_px: None,
