@@ -23,14 +23,32 @@ use bench_core::viz::{Legend, LineChart, Series, chart};
 use super::plan::{Cell, Study, minutes_label};
 use super::run::{CELL_DONE, eval_label};
 
-/// The metrics the plots and report.md show, where an evaluation defines them.
-const HEADLINE: [&str; 3] = ["route_completion", "interventions_per_km", "recovery_rate"];
+/// The metrics the plots, fits and report.md show for a route evaluation ...
+const ROUTE_HEADLINE: &[&str] = &["route_completion", "interventions_per_km"];
+/// ... and for a recovery evaluation (its episodes end at the window: route completion
+/// and interventions mean nothing there).
+const RECOVERY_HEADLINE: &[&str] = &["recovery_rate"];
 
-/// The metrics with a hierarchical estimate (ratios of sums: not the median).
+/// The headline metrics of evaluation `label`: a recovery one if its episodes are
+/// recovery trials.
+fn headline(label: &str, finished: &[Finished]) -> &'static [&'static str] {
+    let recovery = finished
+        .iter()
+        .any(|f| f.runs[label].iter().any(|r| r.recovered.is_some()));
+    if recovery {
+        RECOVERY_HEADLINE
+    } else {
+        ROUTE_HEADLINE
+    }
+}
+
+/// The metrics with a hierarchical estimate: ratios of sums, not the median, and not km
+/// per intervention (infinite for a model without one, so a mean over seeds would mean
+/// nothing; interventions per km carries the same information).
 fn ratio_metrics() -> impl Iterator<Item = &'static Metric> {
     METRICS
         .iter()
-        .filter(|m| !matches!(m.statistic, Statistic::Median(_)))
+        .filter(|m| !matches!(m.statistic, Statistic::Median(_) | Statistic::KmPer(_)))
 }
 
 /// A finished cell's episodes, by evaluation label.
@@ -224,7 +242,7 @@ pub fn write(study: &Study, out: &Path, dir: &Path) -> Result<Written> {
             "training_seeds",
         ])?;
         for label in &labels {
-            for name in HEADLINE {
+            for &name in headline(label, &finished) {
                 let m = summary::metric(name).expect("declared");
                 let mut lines = Vec::new();
                 for s in &series_names {
@@ -290,7 +308,11 @@ pub fn write(study: &Study, out: &Path, dir: &Path) -> Result<Written> {
         }
     }
 
-    let md = markdown(study, &labels, &settings, &estimates, &fits);
+    let heads: Vec<(String, &'static [&'static str])> = labels
+        .iter()
+        .map(|l| (l.clone(), headline(l, &finished)))
+        .collect();
+    let md = markdown(study, &heads, &settings, &estimates, &fits);
     put("report.md", md.as_bytes())?;
     Ok(Written {
         cells_done: finished.len(),
@@ -427,7 +449,7 @@ fn offsets_chart(
 
 fn markdown(
     study: &Study,
-    labels: &[String],
+    labels: &[(String, &'static [&'static str])],
     settings: &[(&Cell, Vec<&Finished>)],
     estimates: &BTreeMap<(String, String, &'static str), SeedEstimate>,
     fits: &[(String, String, &'static str, PowerLaw, usize)],
@@ -438,7 +460,7 @@ fn markdown(
     );
     let cols: Vec<(String, &'static str)> = labels
         .iter()
-        .flat_map(|l| HEADLINE.iter().map(move |m| (l.clone(), *m)))
+        .flat_map(|(l, heads)| heads.iter().map(move |m| (l.clone(), *m)))
         .filter(|(l, m)| {
             settings.iter().any(|(c, _)| {
                 estimates
