@@ -371,15 +371,30 @@ fn minutes_chart(
             Legend::UpperRight
         },
         note: format!(
-            "mean over {seeds}+ training seeds; band: 95 % hierarchical bootstrap (training seeds, then episode clusters); slope: power law fitted to {}",
-            if scaling::fit_target(m, 0.25) != 0.25 {
-                "the shortfall 1 - m"
-            } else {
-                "the metric"
-            }
+            "mean of {seeds}+ training seeds; band: 95 % hierarchical bootstrap (seeds, then clusters); {}",
+            slopes(label, m, fits)
         ),
         ..LineChart::default()
     }
+}
+
+/// The fitted slopes of one chart, for its note (a single series has no legend).
+fn slopes(
+    label: &str,
+    m: &Metric,
+    fits: &[(String, String, &'static str, PowerLaw, usize)],
+) -> String {
+    let target = if scaling::fit_target(m, 0.25) != 0.25 {
+        "1 - m"
+    } else {
+        "m"
+    };
+    let each: Vec<String> = fits
+        .iter()
+        .filter(|f| f.1 == label && f.2 == m.name)
+        .map(|f| format!("{} {:.2} [{:.2}, {:.2}]", f.0, f.3.slope, f.3.lo, f.3.hi))
+        .collect();
+    format!("slope of {target}: {}", each.join("; "))
 }
 
 /// Recovery rate against |dy| (the offset grid's lateral magnitude), one line per setting.
