@@ -204,3 +204,41 @@ fn cell_slices_cover_every_cell_once_and_bad_axes_are_exit_2() {
     );
     assert!(!dir.join("o/cells").exists(), "nothing ran");
 }
+
+#[test]
+fn the_committed_study_reports_rederive_from_their_cells() {
+    let studies = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("results/studies");
+    let mut checked = 0;
+    for entry in std::fs::read_dir(&studies).unwrap() {
+        let dir = entry.unwrap().path();
+        if !dir.join("study.toml").is_file() {
+            continue;
+        }
+        let to = scratch(&format!(
+            "study-rederive-{}",
+            dir.file_name().unwrap().to_string_lossy()
+        ));
+        let o = roadtest(&[
+            "study",
+            "report",
+            dir.join("study.toml").to_str().unwrap(),
+            "--out",
+            dir.to_str().unwrap(),
+            "--to",
+            to.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        for f in ["cells.csv", "settings.csv", "power_law.csv", "report.md"] {
+            let committed = dir.join("report").join(f);
+            if committed.is_file() {
+                assert!(
+                    std::fs::read(&committed).unwrap() == std::fs::read(to.join(f)).unwrap(),
+                    "{}: {f} re-derives",
+                    dir.display()
+                );
+            }
+        }
+        checked += 1;
+    }
+    assert!(checked >= 1, "a study report is committed");
+}
