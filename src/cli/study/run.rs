@@ -160,8 +160,10 @@ impl Lock {
                     let holder = std::fs::read_to_string(path).unwrap_or_default();
                     let mut it = holder.split_whitespace();
                     let (h, pid) = (it.next().unwrap_or(""), it.next().unwrap_or(""));
-                    let alive = Path::new("/proc").join(pid).exists() && !pid.is_empty();
-                    if h == host() && !alive {
+                    // Where /proc is missing (not Linux) a holder's death cannot be told.
+                    let can_tell = Path::new("/proc/self").exists();
+                    let alive = !pid.is_empty() && Path::new("/proc").join(pid).exists();
+                    if h == host() && can_tell && !alive {
                         let _ = std::fs::remove_file(path);
                         continue;
                     }
