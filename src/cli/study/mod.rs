@@ -53,7 +53,7 @@ pub struct RunArgs {
     #[arg(long)]
     jobs: Option<usize>,
     /// ONNX engine for the evaluations (auto, tract, onnxruntime).
-    #[arg(long, default_value = "auto")]
+    #[arg(long, default_value = "auto", value_parser = engine_name)]
     engine: String,
     /// Stop the first training of this run once its checkpoint of this step is written
     /// (exit 1): an interruption at a known point, for testing resume.
@@ -77,6 +77,12 @@ pub struct PlanArgs {
     /// Only the i-th of N slices.
     #[arg(long, value_parser = super::evaluate::parse_shard)]
     cell: Option<(usize, usize)>,
+}
+
+/// An `--engine` value evaluate accepts, checked here so a typo fails before training.
+fn engine_name(s: &str) -> Result<String, String> {
+    s.parse::<policies::onnx::EngineChoice>()
+        .map(|_| s.to_string())
 }
 
 fn load(ctx: &Context, arg: &StudyArg) -> Result<(Study, PathBuf)> {
