@@ -468,3 +468,54 @@ pub fn run_cells(
     }
     Ok(ran)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_cell_config_is_the_base_with_the_cells_data_inputs_seed_and_overrides() {
+        let text = r#"
+[study]
+name = "t"
+base = "tests/data/tiny-train.toml"
+protocols = ["recovery"]
+training_seeds = [7]
+
+[train]
+steps = 9
+learning_rate = 1e-3
+
+[collections.demos]
+
+[inputs.no-route]
+route = false
+command = false
+
+[axes]
+minutes = [12.5]
+inputs = ["no-route"]
+"#;
+        let study = Study::parse(text, Path::new("s.toml")).unwrap();
+        let cell = &study.cells[0];
+        let cfg = cell_config(&study, cell, Path::new("data/x")).unwrap();
+        let parsed = training::train::TrainConfig::parse(&cfg, "cell").unwrap();
+        assert_eq!(parsed.data.dataset, Path::new("data/x"));
+        assert_eq!(parsed.data.minutes, Some(12.5));
+        assert!(!parsed.model.route && !parsed.model.command && parsed.model.waypoints);
+        assert_eq!((parsed.train.seed, parsed.train.steps), (7, 9));
+        assert_eq!(parsed.train.learning_rate, 1e-3);
+        // Everything else is the base's.
+        let base = training::train::TrainConfig::from_file(Path::new("tests/data/tiny-train.toml"))
+            .unwrap();
+        assert_eq!(parsed.model.d_model, base.model.d_model);
+        assert_eq!(parsed.train.batch, base.train.batch);
+        // An override the trainer rejects is an error naming the study and the cell.
+        let bad =
+            Study::parse(&text.replace("steps = 9", "steps = 0"), Path::new("s.toml")).unwrap();
+        let e = cell_config(&bad, &bad.cells[0], Path::new("d"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("s.toml") && e.contains("train.steps"), "{e}");
+    }
+}
