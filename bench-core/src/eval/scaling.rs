@@ -18,7 +18,7 @@ use super::bootstrap::{self, Design, RESAMPLES, Rng, Sums};
 use super::interval::cluster_sums;
 use super::metrics::CONFIDENCE;
 use super::record::EpisodeRecord;
-use super::summary::{Metric, Statistic};
+use super::summary::{Aggregate, Metric, Statistic};
 
 /// Values below this are read as this before taking a logarithm (a setting that never
 /// failed would otherwise have no place on a log axis).
@@ -95,6 +95,7 @@ pub fn across_seeds(
     models: &[Vec<&EpisodeRecord>],
     stream: u64,
 ) -> Option<SeedEstimate> {
+    let models_in = models;
     let models: Vec<Model> = models
         .iter()
         .map(|m| Model::of(metric.statistic, m))
@@ -111,7 +112,16 @@ pub fn across_seeds(
         })
         .collect();
     let mut finite: Vec<f64> = replicates.iter().copied().filter(|v| !v.is_nan()).collect();
-    let (lo, hi) = bootstrap::percentiles(&mut finite, CONFIDENCE);
+    let (mut lo, mut hi) = bootstrap::percentiles(&mut finite, CONFIDENCE);
+    // The bootstrap cannot see what it never drew (every route completed, no event): the
+    // interval is never narrower than the pooled episodes' own (Wilson over clusters,
+    // Garwood's exact Poisson interval; `super::interval`).
+    let pooled: Vec<&EpisodeRecord> = models_in.iter().flatten().copied().collect();
+    let own = Aggregate::of(&pooled, true).estimate(metric.name);
+    if !value.is_nan() && own.lo.is_finite() && own.hi.is_finite() {
+        lo = lo.min(own.lo);
+        hi = hi.max(own.hi);
+    }
     Some(SeedEstimate {
         value,
         lo,
@@ -239,6 +249,11 @@ mod tests {
                 .replicates,
             e.replicates
         );
+        // Every route completed in every model: not [1, 1], but at least the pooled
+        // episodes' own interval (Wilson over their clusters).
+        let all = model(&[1.0; 6]);
+        let e = across_seeds(rc, &[refs(&all), refs(&all)], 0).unwrap();
+        assert!(e.value == 1.0 && e.hi == 1.0 && e.lo < 0.9, "{e:?}");
         // A median is not a ratio of sums: no hierarchical estimate.
         assert!(
             across_seeds(metric("time_to_recover_median_s").unwrap(), &[refs(&a)], 0).is_none()
@@ -248,8 +263,8 @@ mod tests {
     #[test]
     fn seed_to_seed_spread_widens_the_interval() {
         // The same episode-level spread; in `apart` the two models disagree.
-        let same = [model(&[0.5, 0.6, 0.5, 0.6]), model(&[0.5, 0.6, 0.5, 0.6])];
-        let apart = [model(&[0.1, 0.2, 0.1, 0.2]), model(&[0.9, 1.0, 0.9, 1.0])];
+        let same = [model(&[0.5, 0.6].repeat(6)), model(&[0.5, 0.6].repeat(6))];
+        let apart = [model(&[0.1, 0.2].repeat(6)), model(&[0.9, 1.0].repeat(6))];
         let rc = metric("route_completion").unwrap();
         let w = |ms: &[Vec<EpisodeRecord>; 2]| {
             let e = across_seeds(rc, &[refs(&ms[0]), refs(&ms[1])], 0).unwrap();
