@@ -327,13 +327,6 @@ impl Protocol {
                 format!("{} is not in [10, 20000] m", file.routes.length_m),
             ));
         }
-        let n = file.perturb.lidar_noise_std_m;
-        if !(0.0..=1.0).contains(&n) {
-            return Err(bad(
-                "perturb.lidar_noise_std_m",
-                format!("{n} is not in [0, 1] m"),
-            ));
-        }
         validate_perturb(&file.perturb).map_err(|(key, m)| bad(key, m))?;
         let f = &file.failure;
         for (key, v) in [
@@ -451,10 +444,17 @@ impl Protocol {
     }
 }
 
-/// The route-context keys of `[perturb]`: in range, and `withhold` naming inputs that
-/// carry route context, each once.
+/// The `[perturb]` table: LiDAR and route noise and the lag in range, `withhold`
+/// naming inputs that carry route context, each once.
 fn validate_perturb(p: &PerturbSection) -> Result<(), (&'static str, String)> {
     use crate::episode::route_context::{MAX_LAG_FRAMES, MAX_NOISE_M};
+    let n = p.lidar_noise_std_m;
+    if !(0.0..=1.0).contains(&n) {
+        return Err((
+            "perturb.lidar_noise_std_m",
+            format!("{n} is not in [0, 1] m"),
+        ));
+    }
     if !(0.0..=MAX_NOISE_M).contains(&p.route_noise_m) {
         return Err((
             "perturb.route_noise_m",

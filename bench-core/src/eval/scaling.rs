@@ -87,16 +87,15 @@ fn mean_finite(values: impl Iterator<Item = f64>) -> f64 {
     if n == 0 { f64::NAN } else { sum / n as f64 }
 }
 
-/// `metric` over `models` (each one training seed's episodes of one protocol); `stream`
+/// `metric` over `runs` (each one training seed's episodes of one protocol); `stream`
 /// seeds the resampling so that settings are resampled independently and reproducibly.
 /// None for a metric that is not a ratio of sums (a median) or no model.
 pub fn across_seeds(
     metric: &Metric,
-    models: &[Vec<&EpisodeRecord>],
+    runs: &[Vec<&EpisodeRecord>],
     stream: u64,
 ) -> Option<SeedEstimate> {
-    let models_in = models;
-    let models: Vec<Model> = models
+    let models: Vec<Model> = runs
         .iter()
         .map(|m| Model::of(metric.statistic, m))
         .collect::<Option<_>>()?;
@@ -116,7 +115,7 @@ pub fn across_seeds(
     // The bootstrap cannot see what it never drew (every route completed, no event): the
     // interval is never narrower than the pooled episodes' own (Wilson over clusters,
     // Garwood's exact Poisson interval; `super::interval`).
-    let pooled: Vec<&EpisodeRecord> = models_in.iter().flatten().copied().collect();
+    let pooled: Vec<&EpisodeRecord> = runs.iter().flatten().copied().collect();
     let own = Aggregate::of(&pooled, true).estimate(metric.name);
     if !value.is_nan() && own.lo.is_finite() && own.hi.is_finite() {
         lo = lo.min(own.lo);

@@ -102,6 +102,10 @@ pub fn write(study: &Study, out: &Path, dir: &Path) -> Result<Written> {
         .flat_map(|p| study.perturbs.iter().map(move |x| eval_label(p, x)))
         .collect();
     let finished = load(study, out, &labels)?;
+    let heads: Vec<(String, &'static [&'static str])> = labels
+        .iter()
+        .map(|l| (l.clone(), headline(l, &finished)))
+        .collect();
     let mut files = Vec::new();
     let mut put = |name: &str, bytes: &[u8]| -> Result<()> {
         bench_core::fsutil::write(&dir.join(name), bytes)?;
@@ -241,8 +245,8 @@ pub fn write(study: &Study, out: &Path, dir: &Path) -> Result<Written> {
             "points",
             "training_seeds",
         ])?;
-        for label in &labels {
-            for &name in headline(label, &finished) {
+        for (label, names) in &heads {
+            for &name in names.iter() {
                 let m = summary::metric(name).expect("declared");
                 let mut lines = Vec::new();
                 for s in &series_names {
@@ -308,10 +312,6 @@ pub fn write(study: &Study, out: &Path, dir: &Path) -> Result<Written> {
         }
     }
 
-    let heads: Vec<(String, &'static [&'static str])> = labels
-        .iter()
-        .map(|l| (l.clone(), headline(l, &finished)))
-        .collect();
     let md = markdown(study, &heads, &settings, &estimates, &fits);
     put("report.md", md.as_bytes())?;
     Ok(Written {

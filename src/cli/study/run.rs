@@ -373,13 +373,19 @@ pub fn run_cells(
     opts: &RunOptions,
 ) -> Result<usize> {
     let evals = evaluations(ctx, study, &opts.out)?;
-    for cell in cells {
-        // Every cell's config is checked before the first one trains.
-        cell_config(study, cell, Path::new("-"))?;
-    }
+    // Every cell's config is made and checked before the first one trains; where a
+    // collection lives does not depend on whether it is made yet.
+    let configs: Vec<String> = cells
+        .iter()
+        .map(|cell| {
+            let spec = &study.file.collections[&cell.collection];
+            let dataset = collection_dir(&opts.out, &cell.collection, spec);
+            cell_config(study, cell, &dataset)
+        })
+        .collect::<Result<_>>()?;
     let mut ran = 0;
     let mut stop = opts.stop_after_step;
-    for cell in cells {
+    for (cell, config_text) in cells.iter().zip(&configs) {
         let dir = opts.out.join("cells").join(&cell.name);
         if dir.join(CELL_DONE).exists() {
             println!(
@@ -399,7 +405,7 @@ pub fn run_cells(
         );
         let dataset = ensure_collection(ctx, study, opts, &cell.collection)?;
         let config = dir.join("train.toml");
-        bench_core::fsutil::write(&config, cell_config(study, cell, &dataset)?.as_bytes())?;
+        bench_core::fsutil::write(&config, config_text.as_bytes())?;
         let policy = dir.join("policy").join("policy.toml");
         if !policy.exists() {
             let mut args: Vec<String> = [
