@@ -3,7 +3,8 @@
 //! results are identical for any number of workers and any sharding. The rules that end
 //! an episode are the [`Judge`]'s.
 
-use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -259,6 +260,12 @@ pub type PolicyFactory<'a> = dyn Fn() -> Result<Box<dyn Policy>, String> + Sync 
 
 /// Run `specs` on `jobs` worker threads; `on_done` receives every finished episode (in
 /// completion order, from any worker). Stops at the first error `on_done` returns.
+///
+/// Each worker makes its policy once and keeps it for all its episodes (`reset` starts
+/// each one): loading means parsing and optimising the model, which cost as much as a
+/// short episode when it was done per episode. A policy that failed an episode (an
+/// error, a panic, a non-finite action) is dropped and made anew, so no state it was
+/// left in reaches another episode.
 pub fn run_all(
     protocol: &Protocol,
     towns: &[Town],
@@ -268,23 +275,51 @@ pub fn run_all(
     vehicle: &VehicleSpec,
     on_done: &(dyn Fn(EpisodeRecord) -> Result<(), String> + Sync),
 ) -> Result<(), String> {
+    let jobs = jobs.max(1);
     let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(jobs.max(1))
+        .num_threads(jobs)
         .build()
         .map_err(|e| format!("cannot start {jobs} worker threads: {e}"))?;
+    // One policy per worker thread, kept between its episodes.
+    let slots: Vec<Mutex<Option<Box<dyn Policy>>>> = (0..jobs).map(|_| Mutex::new(None)).collect();
+    // Episodes left per town: a town's ground texture is let go after its last one
+    // (episodes come town by town, so a run holds about one texture per worker).
+    let left: Vec<AtomicUsize> = towns
+        .iter()
+        .map(|t| AtomicUsize::new(specs.iter().filter(|s| s.town == t.name).count()))
+        .collect();
     pool.install(|| {
-        specs
-            .par_iter()
-            .with_max_len(1)
-            .try_for_each_init(make_policy, |policy, spec| {
-                let policy = policy.as_mut().map_err(|e| e.clone())?;
-                let town = towns.iter().find(|t| t.name == spec.town).ok_or_else(|| {
+        specs.par_iter().with_max_len(1).try_for_each(|spec| {
+            let t = towns
+                .iter()
+                .position(|t| t.name == spec.town)
+                .ok_or_else(|| {
                     format!(
                         "episode {}: town {} was not prepared",
                         spec.index, spec.town
                     )
                 })?;
-                on_done(run_episode(protocol, town, spec, policy.as_mut(), vehicle))
-            })
+            let town = &towns[t];
+            // Taken out for the episode, not held locked: a worker that waits inside an
+            // episode (the ground texture is built in parallel on first use) may run
+            // another episode meanwhile, which then finds the slot empty and makes its own.
+            let worker = rayon::current_thread_index().unwrap_or(0) % jobs;
+            let taken = slots[worker]
+                .lock()
+                .unwrap_or_else(|p| p.into_inner())
+                .take();
+            let mut policy = match taken {
+                Some(p) => p,
+                None => make_policy()?,
+            };
+            let rec = run_episode(protocol, town, spec, policy.as_mut(), vehicle);
+            if rec.outcome != Outcome::PolicyFailure {
+                *slots[worker].lock().unwrap_or_else(|p| p.into_inner()) = Some(policy);
+            }
+            if left[t].fetch_sub(1, Ordering::AcqRel) == 1 {
+                town.scene.release_ground();
+            }
+            on_done(rec)
+        })
     })
 }

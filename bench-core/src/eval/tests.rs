@@ -236,6 +236,74 @@ fn the_expert_completes_routes_and_faulty_policies_fail_with_a_reason() {
     assert!(done.iter().all(|r| r.policy_failed()));
 }
 
+#[test]
+fn a_worker_keeps_its_policy_between_episodes_and_replaces_one_that_failed() {
+    let p = Protocol::from_toml("t.toml", ROUTES).unwrap();
+    let t = town(&p);
+    let specs = p.episodes(&["t".into()]);
+    assert!(specs.len() > 2, "{} episodes", specs.len());
+    let made = std::sync::atomic::AtomicUsize::new(0);
+    let run = |bad_from: usize| {
+        made.store(0, std::sync::atomic::Ordering::SeqCst);
+        let make = || {
+            made.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+            Ok(Box::new(Faulty {
+                steps: 0,
+                bad_from,
+                error: true,
+            }) as Box<dyn Policy>)
+        };
+        let failed = std::sync::atomic::AtomicUsize::new(0);
+        run_all(
+            &p,
+            &[town(&p)],
+            &specs,
+            2,
+            &make,
+            &VehicleSpec::default(),
+            &|r| {
+                failed.fetch_add(
+                    r.policy_failed() as usize,
+                    std::sync::atomic::Ordering::SeqCst,
+                );
+                Ok(())
+            },
+        )
+        .unwrap();
+        (
+            made.load(std::sync::atomic::Ordering::SeqCst),
+            failed.into_inner(),
+        )
+    };
+    let (made_ok, failed_ok) = run(usize::MAX);
+    assert_eq!(failed_ok, 0);
+    assert!(
+        made_ok <= 2,
+        "one policy per worker, not per episode: {made_ok}"
+    );
+    let (made_bad, failed_bad) = run(3);
+    assert_eq!(failed_bad, specs.len());
+    assert_eq!(made_bad, specs.len(), "a policy that failed is made anew");
+    // The scene's texture is let go after the town's last episode, not before.
+    t.scene.ground();
+    let seen = std::sync::Mutex::new(Vec::new());
+    run_all(
+        &p,
+        std::slice::from_ref(&t),
+        &specs[..2],
+        1,
+        &|| Ok(Box::new(expert()) as Box<dyn Policy>),
+        &VehicleSpec::default(),
+        &|_| {
+            seen.lock().unwrap().push(t.scene.holds_ground());
+            Ok(())
+        },
+    )
+    .unwrap();
+    assert_eq!(seen.into_inner().unwrap(), [true, false]);
+    assert!(!t.scene.holds_ground());
+}
+
 /// Holds the wheel hard left: never settles on the lane.
 struct Circler;
 

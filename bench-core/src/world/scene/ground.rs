@@ -2,7 +2,6 @@
 //! sidewalks, shoulders, the map's own road marks, grass) into a texture with a mip
 //! chain, so a far pixel reads a pre-averaged texel instead of aliasing on the markings.
 
-use rayon::prelude::*;
 use tiny_skia::{FillRule, Paint, PathBuilder, Pixmap, Transform};
 
 use crate::geom::Point2;
@@ -39,7 +38,26 @@ struct Level {
     inv_texel_m: f64,
     cols: usize,
     rows: usize,
-    rgb: Vec<[u8; 3]>,
+    /// Row-major, three bytes per texel.
+    rgb: Vec<u8>,
+}
+
+impl Level {
+    #[inline]
+    fn texel(&self, i: usize) -> [u8; 3] {
+        [self.rgb[3 * i], self.rgb[3 * i + 1], self.rgb[3 * i + 2]]
+    }
+}
+
+/// tiny-skia's premultiplied-to-straight conversion
+/// (`PremultipliedColorU8::demultiply`), on the pixmap's raw bytes.
+fn demultiply(r: u8, g: u8, b: u8, a: u8) -> (u8, u8, u8) {
+    if a == 255 {
+        return (r, g, b);
+    }
+    let a = a as f64 / 255.0;
+    let f = |v: u8| (v as f64 / a + 0.5) as u8;
+    (f(r), f(g), f(b))
 }
 
 /// The town's ground painted once from its lanes (road, markings, kerb, grass), with mip levels, for the camera's ground rays.
@@ -93,26 +111,26 @@ impl GroundTexture {
             }
         });
         let (cols, rows) = (cols as usize, rows as usize);
-        // Texel by texel, in parallel (the order of the result is the texels' order).
-        let base: Vec<[u8; 3]> = pix
-            .pixels()
-            .par_iter()
-            .enumerate()
-            .map(|(i, px)| {
-                let c = px.demultiply();
-                let (x, y) = ((i % cols) as u32, (i / cols) as u32);
-                // Grain on the texel scale plus blotches on a 2.5 m scale, like worn
-                // asphalt and patchy grass; road marks stay clean.
-                let is_mark = c.red() > 200 && c.green() > 160;
-                let n = if is_mark {
-                    0.0
-                } else {
-                    0.10 * hash_noise(x, y) + 0.08 * hash_noise(x / 32, y / 32)
-                };
-                let f = |v: u8| (v as f32 * (1.0 + n)).clamp(0.0, 255.0) as u8;
-                [f(c.red()), f(c.green()), f(c.blue())]
-            })
-            .collect();
+        // RGBA to RGB in place, in the pixmap's own buffer (each texel's three bytes land
+        // at or before its four), so painting never needs a second full-size picture.
+        let mut base = pix.take();
+        for i in 0..cols * rows {
+            let [r, g, b, a] = [0, 1, 2, 3].map(|k| base[4 * i + k]);
+            let (r, g, b) = demultiply(r, g, b, a);
+            let (x, y) = ((i % cols) as u32, (i / cols) as u32);
+            // Grain on the texel scale plus blotches on a 2.5 m scale, like worn
+            // asphalt and patchy grass; road marks stay clean.
+            let is_mark = r > 200 && g > 160;
+            let n = if is_mark {
+                0.0
+            } else {
+                0.10 * hash_noise(x, y) + 0.08 * hash_noise(x / 32, y / 32)
+            };
+            let f = |v: u8| (v as f32 * (1.0 + n)).clamp(0.0, 255.0) as u8;
+            base[3 * i..3 * i + 3].copy_from_slice(&[f(r), f(g), f(b)]);
+        }
+        base.truncate(3 * cols * rows);
+        base.shrink_to_fit();
         let mut levels = vec![Level {
             texel_m: texel,
             inv_texel_m: 1.0 / texel,
@@ -123,22 +141,21 @@ impl GroundTexture {
         while levels.len() < LEVELS {
             let prev = levels.last().unwrap();
             let (c2, r2) = (prev.cols.div_ceil(2), prev.rows.div_ceil(2));
-            let rgb: Vec<[u8; 3]> = (0..r2 * c2)
-                .into_par_iter()
-                .map(|i| {
-                    let (r, c) = (i / c2, i % c2);
+            let mut rgb = Vec::with_capacity(3 * r2 * c2);
+            for r in 0..r2 {
+                for c in 0..c2 {
                     let mut acc = [0u32; 3];
                     for (dr, dc) in [(0, 0), (0, 1), (1, 0), (1, 1)] {
                         let rr = (2 * r + dr).min(prev.rows - 1);
                         let cc = (2 * c + dc).min(prev.cols - 1);
-                        let t = prev.rgb[rr * prev.cols + cc];
+                        let t = prev.texel(rr * prev.cols + cc);
                         for k in 0..3 {
                             acc[k] += t[k] as u32;
                         }
                     }
-                    [(acc[0] / 4) as u8, (acc[1] / 4) as u8, (acc[2] / 4) as u8]
-                })
-                .collect();
+                    rgb.extend(acc.map(|v| (v / 4) as u8));
+                }
+            }
             let texel_m = prev.texel_m * 2.0;
             levels.push(Level {
                 texel_m,
@@ -186,14 +203,14 @@ impl GroundTexture {
         if c < 0.0 || r < 0.0 || c >= l.cols as f64 || r >= l.rows as f64 {
             return self.grass;
         }
-        let t = l.rgb[r as usize * l.cols + c as usize];
+        let t = l.texel(r as usize * l.cols + c as usize);
         const S: f32 = 1.0 / 255.0;
         [t[0] as f32 * S, t[1] as f32 * S, t[2] as f32 * S]
     }
 
     /// Memory the texture holds, bytes.
     pub fn bytes(&self) -> usize {
-        self.levels.iter().map(|l| l.rgb.len() * 3).sum()
+        self.levels.iter().map(|l| l.rgb.len()).sum()
     }
 }
 /// Fill every lane (non-driving first, junction lanes on top) and every road-mark piece

@@ -5,7 +5,7 @@
 pub(crate) mod ground;
 mod props;
 
-use std::sync::OnceLock;
+use std::sync::{Arc, Mutex};
 
 pub use ground::{GroundTexture, TEXEL_M, paint_road};
 pub use props::{Prop, PropBox, PropGrid, PropKind, place_props};
@@ -22,7 +22,7 @@ pub struct Scene {
     pub props: Vec<Prop>,
     /// The props binned for fast queries.
     pub grid: PropGrid,
-    ground: OnceLock<GroundTexture>,
+    ground: Mutex<Option<Arc<GroundTexture>>>,
 }
 
 impl Scene {
@@ -39,12 +39,32 @@ impl Scene {
             map,
             props,
             grid,
-            ground: OnceLock::new(),
+            ground: Mutex::new(None),
         }
     }
 
-    /// The ground texture the camera samples, painted on first use.
-    pub fn ground(&self) -> &GroundTexture {
-        self.ground.get_or_init(|| GroundTexture::build(&self.map))
+    /// The ground texture the camera samples, painted on first use (and again after
+    /// [`Self::release_ground`]). Painting takes a fraction of a second on the calling
+    /// thread: it uses no thread pool, so a pool worker waiting here for another worker
+    /// that paints cannot be handed an episode that needs the same texture.
+    pub fn ground(&self) -> Arc<GroundTexture> {
+        let mut ground = self.ground.lock().unwrap_or_else(|p| p.into_inner());
+        ground
+            .get_or_insert_with(|| Arc::new(GroundTexture::build(&self.map)))
+            .clone()
+    }
+
+    /// Whether the texture is painted and held (see [`Self::release_ground`]).
+    pub fn holds_ground(&self) -> bool {
+        self.ground
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .is_some()
+    }
+
+    /// Let go of the ground texture (about 100 MB for a built-in town) once no more
+    /// pictures of this town are coming; environments still drawing keep theirs.
+    pub fn release_ground(&self) {
+        *self.ground.lock().unwrap_or_else(|p| p.into_inner()) = None;
     }
 }
