@@ -5,12 +5,16 @@
 //! the pixels, and the mean |difference| under 0.25/255 (texel choices at mip and texel
 //! boundaries may flip; nothing else may move).
 //!
+//! The environment draws only the pixels its resize to 96 px reads; the second test
+//! checks that the observation is the full picture's to the bit.
+//!
 //! `ROADTEST_WRITE_CAMERA_REFERENCES=1 cargo test -p bench-core --test camera` rewrites the
 //! references (only when the picture is meant to change).
 
 use std::path::PathBuf;
 use std::sync::Arc;
 
+use bench_core::contract::Input;
 use bench_core::episode::env::{Env, EnvConfig, EpisodeStart};
 use bench_core::episode::expert::{Expert, ExpertConfig};
 use bench_core::episode::policy::{Inputs, Policy};
@@ -32,8 +36,9 @@ fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
-/// The frames, in `VIEWS` order, as RGB in [0, 1].
-fn frames() -> Vec<(String, Vec<f32>)> {
+/// The frames, in `VIEWS` order, as RGB in [0, 1]: the 224 px picture and the 96 px
+/// observation made from it; `full`: every pixel of the picture is drawn.
+fn frames(full: bool) -> Vec<(String, Vec<f32>, Vec<f32>)> {
     let mut out = Vec::new();
     for (town, route, captures) in VIEWS {
         let path = root().join(format!("../scenarios/towns/{town}.xodr"));
@@ -48,6 +53,7 @@ fn frames() -> Vec<(String, Vec<f32>)> {
         let config = EnvConfig {
             inputs: Inputs::ALL,
             vary_lighting: true,
+            full_camera_image: full,
             ..EnvConfig::default()
         };
         let mut env = Env::new(scene, config, &start);
@@ -59,7 +65,12 @@ fn frames() -> Vec<(String, Vec<f32>)> {
                 env.step(&a);
                 step += 1;
             }
-            out.push((format!("{town}-r{route}-s{at}"), env.rgb_224().to_vec()));
+            let rgb96 = env.observation().newest(Input::Rgb).to_vec();
+            out.push((
+                format!("{town}-r{route}-s{at}"),
+                env.rgb_224().to_vec(),
+                rgb96,
+            ));
         }
     }
     out
@@ -89,7 +100,7 @@ fn from_png(path: &std::path::Path) -> Vec<u8> {
 fn the_camera_renders_the_reference_pictures_within_tolerance() {
     let dir = root().join("tests/data/camera");
     let write = std::env::var_os("ROADTEST_WRITE_CAMERA_REFERENCES").is_some();
-    for (name, rgb) in frames() {
+    for (name, rgb, _) in frames(true) {
         let path = dir.join(format!("{name}.png"));
         if write {
             std::fs::create_dir_all(&dir).unwrap();
@@ -118,5 +129,18 @@ fn the_camera_renders_the_reference_pictures_within_tolerance() {
         );
         // The frame is a real view: not one colour, and the props are in it.
         assert!(got.chunks_exact(3).any(|p| p != &got[..3]), "{name}");
+    }
+}
+
+#[test]
+fn drawing_only_the_pixels_the_resize_reads_gives_the_same_observation_to_the_bit() {
+    for ((name, full224, full96), (_, part224, part96)) in
+        frames(true).into_iter().zip(frames(false))
+    {
+        let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&full96), bits(&part96), "{name}");
+        // And it did draw less: rows the resize skips hold nothing of this frame.
+        let differ = full224.iter().zip(&part224).filter(|(a, b)| a != b).count();
+        assert!(differ > PX * PX, "{name}: only {differ} values differ");
     }
 }

@@ -141,6 +141,7 @@ pub fn run(ctx: &Context, args: RenderArgs) -> Result<ExitCode> {
             reactive: true,
             vehicle: TrafficVehicle::default(),
         }),
+        full_camera_image: true,
         ..EnvConfig::default()
     };
     let start = EpisodeStart {

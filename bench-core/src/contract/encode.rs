@@ -92,17 +92,9 @@ pub fn resize_bilinear(src: &[f32], src_px: usize, dst_px: usize) -> Vec<f32> {
         src_px * src_px * 3,
         "image is not {src_px}x{src_px}x3"
     );
-    let scale = src_px as f64 / dst_px as f64;
     let mut out = vec![0.0f32; dst_px * dst_px * 3];
     // Rows and columns sample the same source positions: compute them once.
-    let taps: Vec<(usize, usize, f32)> = (0..dst_px)
-        .map(|d| {
-            let v = ((d as f64 + 0.5) * scale - 0.5).clamp(0.0, (src_px - 1) as f64);
-            let i = (v.floor() as usize).min(src_px - 1);
-            let j = (i + 1).min(src_px - 1);
-            (i, j, (v - i as f64) as f32)
-        })
-        .collect();
+    let taps = resize_taps(src_px, dst_px);
     for (r, &(r0, r1, fr)) in taps.iter().enumerate() {
         let (top, bottom) = (&src[r0 * src_px * 3..], &src[r1 * src_px * 3..]);
         let row = &mut out[r * dst_px * 3..(r + 1) * dst_px * 3];
@@ -115,6 +107,32 @@ pub fn resize_bilinear(src: &[f32], src_px: usize, dst_px: usize) -> Vec<f32> {
         }
     }
     out
+}
+
+/// The source rows (and columns) each output row of [`resize_bilinear`] blends, with the
+/// second one's weight.
+fn resize_taps(src_px: usize, dst_px: usize) -> Vec<(usize, usize, f32)> {
+    let scale = src_px as f64 / dst_px as f64;
+    (0..dst_px)
+        .map(|d| {
+            let v = ((d as f64 + 0.5) * scale - 0.5).clamp(0.0, (src_px - 1) as f64);
+            let i = (v.floor() as usize).min(src_px - 1);
+            let j = (i + 1).min(src_px - 1);
+            (i, j, (v - i as f64) as f32)
+        })
+        .collect()
+}
+
+/// Which source rows (the same for columns) [`resize_bilinear`] gives a non-zero weight:
+/// the only ones its result depends on, as long as the others hold finite values (a
+/// weight of zero times a finite value adds exactly nothing). 164 of 224 for 224 -> 96.
+pub fn resize_support(src_px: usize, dst_px: usize) -> Vec<bool> {
+    let mut read = vec![false; src_px];
+    for (i, j, f) in resize_taps(src_px, dst_px) {
+        read[i] = read[i] || f < 1.0;
+        read[j] = read[j] || f > 0.0;
+    }
+    read
 }
 
 /// The last K frames of one input, oldest first, readable as one slice without a copy:
@@ -305,6 +323,33 @@ mod tests {
             resize_bilinear(&flat, 224, 96)
                 .iter()
                 .all(|&v| close(v, 0.25))
+        );
+    }
+
+    #[test]
+    fn a_resize_reads_only_its_support() {
+        // 4 -> 2: positions 0.5 and 2.5 blend rows 0+1 and 2+3.
+        assert_eq!(resize_support(4, 2), [true; 4]);
+        // 3 -> 1: position 1.0 exactly, row 2 gets weight 0.
+        assert_eq!(resize_support(3, 1), [false, true, false]);
+        let support = resize_support(224, 96);
+        assert_eq!(support.iter().filter(|&&r| r).count(), 164);
+        // Whatever finite values the other pixels hold, the result is the same bits.
+        let picture: Vec<f32> = (0..224 * 224 * 3)
+            .map(|i| (i % 251) as f32 / 250.0)
+            .collect();
+        let mut scrambled = picture.clone();
+        for r in 0..224 {
+            for c in 0..224 {
+                if !(support[r] && support[c]) {
+                    scrambled[3 * (r * 224 + c)..][..3].copy_from_slice(&[7.0, -3.0, 1e30]);
+                }
+            }
+        }
+        let bits = |v: Vec<f32>| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(
+            bits(resize_bilinear(&picture, 224, 96)),
+            bits(resize_bilinear(&scrambled, 224, 96))
         );
     }
 

@@ -18,7 +18,7 @@ use crate::world::map::LaneTracker;
 use crate::world::map::RoutePath;
 use crate::world::scene::PropBox;
 use crate::world::scene::Scene;
-use crate::world::sensors::{CAMERA_MOUNT_M, Camera, LIDAR_MOUNT_M, Lidar, Lighting};
+use crate::world::sensors::{CAMERA_MOUNT_M, Camera, LIDAR_MOUNT_M, Lidar, Lighting, Needed};
 use crate::world::sim::{CarBody, CarPlacement, Control, VehicleSpec, VehicleState, World};
 use crate::world::traffic::{self, EgoView, Traffic, TrafficConfig};
 
@@ -49,6 +49,10 @@ pub struct EnvConfig {
     pub traffic: Option<TrafficConfig>,
     /// Noise, lag or withholding of the route context (a study's input ablations).
     pub route_context: RouteContextPerturb,
+    /// Draw every pixel of the 224 px picture, for [`Env::rgb_224`]. Otherwise only the
+    /// pixels the resize to 96 px reads are drawn (54 % of them); the observation is the
+    /// same to the bit either way.
+    pub full_camera_image: bool,
 }
 
 impl Default for EnvConfig {
@@ -63,6 +67,7 @@ impl Default for EnvConfig {
             vehicle: VehicleSpec::default(),
             traffic: None,
             route_context: RouteContextPerturb::default(),
+            full_camera_image: false,
         }
     }
 }
@@ -179,12 +184,20 @@ impl Env {
             privileged(&world.state(), &start.route, monitor.route_s_m()),
         );
         let route_context = RouteContext::new(config.route_context.clone(), 0);
+        let mut camera = Camera::default();
+        if !config.full_camera_image {
+            let read = obs::resize_support(camera.px, CAMERA_OBS_PX);
+            camera.draw_only(Needed {
+                rows: read.clone(),
+                cols: read,
+            });
+        }
         let mut env = Self {
             lidar: Lidar::new(config.lidar_noise_std_m, 0),
             scene,
             config,
             world,
-            camera: Camera::default(),
+            camera,
             lighting: Lighting::default(),
             tracker: None,
             monitor,
@@ -291,7 +304,9 @@ impl Env {
         &self.scene
     }
 
-    /// The current 224x224 camera image (before the resize), if the camera is on.
+    /// The current 224x224 camera image (before the resize), if the camera is on. Only
+    /// the pixels the resize reads are current unless the config asked for
+    /// [`EnvConfig::full_camera_image`].
     pub fn rgb_224(&self) -> &[f32] {
         if self.config.inputs.rgb {
             self.camera.image()

@@ -146,6 +146,7 @@ fn episode_env(
             .traffic
             .as_ref()
             .map(|t| t.config(town.scene.map.driving_length_m())),
+        full_camera_image: false,
     };
     let start = EpisodeStart {
         pose: start_pose(protocol, &path, spec),

@@ -7,7 +7,7 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use super::raster::{NEAR_M, Target};
+use super::raster::{NEAR_M, Needed, Target};
 use crate::contract::CAMERA_RENDER_PX;
 use crate::geom::{Frame3, Point2, Vector3};
 use crate::world::scene::{PropBox, Scene};
@@ -100,6 +100,9 @@ pub struct Camera {
     depth: Vec<f32>,
     near: Vec<(u32, u8)>,
     rays: RowRays,
+    needed: Needed,
+    /// The needed columns, in order.
+    needed_cols: Vec<usize>,
 }
 
 /// One image row's rays to the ground (z = 0), structure of arrays so that
@@ -185,7 +188,22 @@ impl Camera {
             depth: vec![f32::INFINITY; px * px],
             near: Vec::new(),
             rays: RowRays::default(),
+            needed: Needed::all(px),
+            needed_cols: (0..px).collect(),
         }
+    }
+
+    /// Draw only the pixels in `needed` from now on (those a resize reads: about half
+    /// of them for 224 -> 96); the others keep whatever they held, finite values. A
+    /// drawn pixel is the same as in a full picture: every pixel is drawn on its own.
+    pub fn draw_only(&mut self, needed: Needed) {
+        assert!(
+            needed.rows.len() == self.px && needed.cols.len() == self.px,
+            "a pixel mask for {} px",
+            self.px
+        );
+        self.needed_cols = (0..self.px).filter(|&c| needed.cols[c]).collect();
+        self.needed = needed;
     }
 
     /// The last image rendered (as [`Self::render`] returned it).
@@ -255,6 +273,7 @@ impl Camera {
             f_px: self.f_px,
             rgb: &mut self.rgb,
             depth: &mut self.depth,
+            needed: &self.needed,
         };
         let boxes = near
             .iter()
@@ -290,12 +309,15 @@ impl Camera {
         rays.resize(n);
         let step = -left / self.f_px;
         for r in 0..n {
+            if !self.needed.rows[r] {
+                continue;
+            }
             let b = -(r as f64 + 0.5 - half) / self.f_px;
             let row_base = fwd + up * b;
             // The row's rays in one branch-free f32 pass (the compiler vectorises it):
             // ground hit offsets from the eye, distance, squared footprint, elevation.
             rays.trace(&row_base, &step, half, o.z, inv_f2);
-            for c in 0..n {
+            for &c in &self.needed_cols {
                 let i = r * n + c;
                 let t = rays.t[c];
                 if t < GROUND_FAR_M as f32 {

@@ -11,4 +11,4 @@ pub use lidar::{
     LIDAR_CHANNELS, LIDAR_LOWER_DEG, LIDAR_MOUNT_M, LIDAR_POINTS, LIDAR_RANGE_M, LIDAR_UPPER_DEG,
     Lidar,
 };
-pub use raster::{NEAR_M, Target};
+pub use raster::{NEAR_M, Needed, Target};

@@ -16,6 +16,33 @@ pub struct Target<'a> {
     pub rgb: &'a mut [f32],
     /// Depth per pixel, metres.
     pub depth: &'a mut [f32],
+    /// The pixels anyone reads; the others are left as they were.
+    pub needed: &'a Needed,
+}
+
+/// The rows and columns of a picture that are read (all of them, or those a resize
+/// samples); a pixel is drawn when both its row and its column are.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Needed {
+    /// Per row.
+    pub rows: Vec<bool>,
+    /// Per column.
+    pub cols: Vec<bool>,
+}
+
+impl Needed {
+    /// Every pixel of a `px` x `px` picture.
+    pub fn all(px: usize) -> Self {
+        Self {
+            rows: vec![true; px],
+            cols: vec![true; px],
+        }
+    }
+
+    /// Whether every pixel is read.
+    pub fn is_all(&self) -> bool {
+        self.rows.iter().chain(&self.cols).all(|&r| r)
+    }
 }
 
 impl Target<'_> {
@@ -101,6 +128,9 @@ impl Target<'_> {
         // exact test below (unchanged) decides every pixel that could be inside.
         let edges = [(&v[1], &v[2]), (&v[2], &v[0]), (&v[0], &v[1])];
         for r in r0..=r1 {
+            if !self.needed.rows[r] {
+                continue;
+            }
             let y = r as f64 + 0.5;
             let (mut lo, mut hi) = (c0 as f64, c1 as f64);
             for (a, b) in edges {
@@ -120,7 +150,7 @@ impl Target<'_> {
             let (span0, span1) = ((lo.max(0.0) as usize).max(c0), (hi as usize).min(c1));
             for c in span0..=span1 {
                 let i = r * self.px + c;
-                if nearest >= self.depth[i] {
+                if nearest >= self.depth[i] || !self.needed.cols[c] {
                     continue;
                 }
                 let p = [c as f64 + 0.5, y, 0.0];
@@ -183,6 +213,7 @@ mod tests {
             f_px: 5.0,
             rgb: &mut rgb,
             depth: &mut depth,
+            needed: &Needed::all(10),
         };
         let sq = [
             [-1.0, -1.0, 5.0],
@@ -205,6 +236,7 @@ mod tests {
             f_px: 8.0,
             rgb: &mut rgb,
             depth: &mut depth,
+            needed: &Needed::all(16),
         };
         let quad = |z: f64| {
             [
@@ -227,6 +259,7 @@ mod tests {
                 f_px: 8.0,
                 rgb: &mut rgb,
                 depth: &mut depth,
+                needed: &Needed::all(16),
             };
             t.fill_triangle(tri, [1.0, 0.0, 0.0]);
             depth.iter().filter(|z| z.is_finite()).count()
@@ -249,6 +282,7 @@ mod tests {
             f_px: 10.0,
             rgb: &mut rgb,
             depth: &mut depth,
+            needed: &Needed::all(20),
         };
         // A floor-like quad from behind the camera to 10 m ahead, 1 m below.
         let floor = [
@@ -267,5 +301,37 @@ mod tests {
         );
         // Nothing above the horizon row (a floor below the camera).
         assert!(depth[..10 * 20].iter().all(|z| z.is_infinite()));
+    }
+
+    #[test]
+    fn a_mask_draws_its_pixels_as_the_full_picture_does_and_leaves_the_rest() {
+        let tri = [[1.3, 2.2, 4.0], [14.1, 5.7, 6.0], [6.6, 15.2, 9.0]];
+        let draw = |needed: &Needed| {
+            let (mut rgb, mut depth) = target(16);
+            let mut t = Target {
+                px: 16,
+                f_px: 8.0,
+                rgb: &mut rgb,
+                depth: &mut depth,
+                needed,
+            };
+            t.fill_triangle(tri, [0.2, 0.4, 0.6]);
+            depth
+        };
+        let full = draw(&Needed::all(16));
+        let mask = Needed {
+            rows: (0..16).map(|r| r % 3 != 0).collect(),
+            cols: (0..16).map(|c| c % 2 == 0).collect(),
+        };
+        let part = draw(&mask);
+        for i in 0..16 * 16 {
+            let (r, c) = (i / 16, i % 16);
+            if mask.rows[r] && mask.cols[c] {
+                assert_eq!(part[i].to_bits(), full[i].to_bits(), "pixel {i}");
+            } else {
+                assert!(part[i].is_infinite(), "pixel {i} drawn outside the mask");
+            }
+        }
+        assert!(full.iter().filter(|z| z.is_finite()).count() > 40);
     }
 }
