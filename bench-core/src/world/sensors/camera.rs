@@ -103,6 +103,10 @@ pub struct Camera {
     needed: Needed,
     /// The needed columns, in order.
     needed_cols: Vec<usize>,
+    /// Their rays' offsets from the image centre, pixels (`c + 0.5 - px / 2`).
+    col_offsets: Vec<f32>,
+    /// The haze table, for the haze distance it was made for (lighting is an episode's).
+    haze: (f64, Vec<f32>),
 }
 
 /// One image row's rays to the ground (z = 0), structure of arrays so that
@@ -137,13 +141,21 @@ impl RowRays {
         }
     }
 
-    /// Column c's ray is `row_base + step * (c + 0.5 - half)` (world frame) from an eye
-    /// `eye_z_m` above the ground.
-    fn trace(&mut self, row_base: &Vector3, step: &Vector3, half: f64, eye_z_m: f64, inv_f2: f32) {
+    /// Ray k is `row_base + step * offsets[k]` (world frame) from an eye `eye_z_m` above
+    /// the ground; a column c's offset is `c + 0.5 - half`.
+    fn trace(
+        &mut self,
+        row_base: &Vector3,
+        step: &Vector3,
+        offsets: &[f32],
+        eye_z_m: f64,
+        inv_f2: f32,
+    ) {
         let (bx, by, bz) = (row_base.x as f32, row_base.y as f32, row_base.z as f32);
         let (sx, sy, sz) = (step.x as f32, step.y as f32, step.z as f32);
-        let (half, eye_z) = (half as f32, eye_z_m as f32);
+        let eye_z = eye_z_m as f32;
         let n = self.t.len();
+        let offsets = &offsets[..n];
         let (t, dx, dy) = (&mut self.t[..n], &mut self.dx[..n], &mut self.dy[..n]);
         let (dist, fp2, elev) = (
             &mut self.dist[..n],
@@ -151,7 +163,7 @@ impl RowRays {
             &mut self.elevation[..n],
         );
         for c in 0..n {
-            let a = c as f32 + 0.5 - half;
+            let a = offsets[c];
             let (x, y, z) = (bx + sx * a, by + sy * a, bz + sz * a);
             let len = (x * x + y * y + z * z).sqrt();
             let inv_len = 1.0 / len;
@@ -190,6 +202,8 @@ impl Camera {
             rays: RowRays::default(),
             needed: Needed::all(px),
             needed_cols: (0..px).collect(),
+            col_offsets: Vec::new(),
+            haze: (0.0, Vec::new()),
         }
     }
 
@@ -204,6 +218,7 @@ impl Camera {
         );
         self.needed_cols = (0..self.px).filter(|&c| needed.cols[c]).collect();
         self.needed = needed;
+        self.col_offsets.clear();
     }
 
     /// The last image rendered (as [`Self::render`] returned it).
@@ -300,13 +315,25 @@ impl Camera {
         // stay below GROUND_FAR_M * sqrt(3)).
         let far = GROUND_FAR_M * 1.8;
         let lut_per_m = (HAZE_LUT - 1) as f64 / far;
-        let haze_lut: Vec<f32> = (0..HAZE_LUT)
-            .map(|j| (1.0 - (-(j as f64 / lut_per_m) / light.haze_m).exp()) as f32)
-            .collect();
+        if self.haze.0 != light.haze_m || self.haze.1.is_empty() {
+            self.haze = (
+                light.haze_m,
+                (0..HAZE_LUT)
+                    .map(|j| (1.0 - (-(j as f64 / lut_per_m) / light.haze_m).exp()) as f32)
+                    .collect(),
+            );
+        }
+        let haze_lut = &self.haze.1;
         let lut_per_m = lut_per_m as f32;
         let inv_f2 = (1.0 / (self.f_px * self.f_px)) as f32;
+        if self.col_offsets.len() != self.needed_cols.len() {
+            let half = half as f32;
+            self.col_offsets = (self.needed_cols.iter())
+                .map(|&c| c as f32 + 0.5 - half)
+                .collect();
+        }
         let rays = &mut self.rays;
-        rays.resize(n);
+        rays.resize(self.needed_cols.len());
         let step = -left / self.f_px;
         for r in 0..n {
             if !self.needed.rows[r] {
@@ -316,17 +343,17 @@ impl Camera {
             let row_base = fwd + up * b;
             // The row's rays in one branch-free f32 pass (the compiler vectorises it):
             // ground hit offsets from the eye, distance, squared footprint, elevation.
-            rays.trace(&row_base, &step, half, o.z, inv_f2);
-            for &c in &self.needed_cols {
+            rays.trace(&row_base, &step, &self.col_offsets, o.z, inv_f2);
+            for (j, &c) in self.needed_cols.iter().enumerate() {
                 let i = r * n + c;
-                let t = rays.t[c];
+                let t = rays.t[j];
                 if t < GROUND_FAR_M as f32 {
                     if t >= self.depth[i] {
                         continue;
                     }
-                    let (x, y) = (o.x + rays.dx[c] as f64, o.y + rays.dy[c] as f64);
-                    let dist = rays.dist[c];
-                    let tex = ground.sample_sq(x, y, rays.footprint2[c] as f64);
+                    let (x, y) = (o.x + rays.dx[j] as f64, o.y + rays.dy[j] as f64);
+                    let dist = rays.dist[j];
+                    let tex = ground.sample_sq(x, y, rays.footprint2[j] as f64);
                     let lit = [
                         tex[0] * ground_shade,
                         tex[1] * ground_shade,
@@ -347,7 +374,7 @@ impl Camera {
                     self.rgb[3 * i..3 * i + 3].copy_from_slice(&rgb.map(|v| v.clamp(0.0, 1.0)));
                     self.depth[i] = t;
                 } else if self.depth[i].is_infinite() {
-                    let k = (rays.elevation[c] * 2.2).min(1.0);
+                    let k = (rays.elevation[j] * 2.2).min(1.0);
                     let (z, h) = (light.sky_zenith, light.sky_horizon);
                     self.rgb[3 * i..3 * i + 3].copy_from_slice(&[
                         h[0] + (z[0] - h[0]) * k,
