@@ -28,6 +28,8 @@ pub mod scaling;
 pub mod summary;
 
 #[cfg(test)]
+mod record_tests;
+#[cfg(test)]
 mod tests;
 
 pub use carla_json::carla_json;
