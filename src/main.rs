@@ -15,6 +15,27 @@ mod cli;
 #[global_allocator]
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
+unsafe extern "C" {
+    /// `mi_option_set` of mimalloc's `mimalloc.h`, in the static library libmimalloc-sys
+    /// builds (the crate declares it only behind its `extended` feature).
+    fn mi_option_set(option: std::ffi::c_int, value: std::ffi::c_long);
+}
+
+/// `mi_option_purge_delay` in the v3 `mimalloc.h` that libmimalloc-sys 0.1.49 builds (the
+/// Rust crate names no constant for it).
+const MI_OPTION_PURGE_DELAY: std::ffi::c_int = 15;
+
+/// Never hand freed pages back to the kernel. By default mimalloc purges memory unused for
+/// a while, and a training step's tensors, freed and allocated again every step, were
+/// purged and faulted back in (huge pages zeroed each time): a real `train` run spent as
+/// much time in the kernel as in user space. Measured in docs/training.md. Training
+/// commands only: an evaluation lets a town's ground texture go to hold less.
+pub(crate) fn keep_freed_pages() {
+    // SAFETY: a documented mimalloc option set to a documented value (-1: no purging);
+    // options may be set at any time.
+    unsafe { mi_option_set(MI_OPTION_PURGE_DELAY, -1) }
+}
+
 use std::process::ExitCode;
 
 use clap::Parser;

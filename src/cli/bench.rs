@@ -136,6 +136,7 @@ pub fn run(ctx: &Context, cmd: BenchCommand) -> Result<ExitCode> {
             run,
             dataset,
         } => {
+            crate::keep_freed_pages();
             if configs.is_empty() {
                 let root = super::builtin::root()?;
                 configs = ["seed", "compact"]

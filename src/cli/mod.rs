@@ -178,7 +178,10 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Leaderboard(args) => leaderboard::leaderboard(args),
         Command::Compare(args) => compare::run(args),
         Command::Scenarios(cmd) => builtin::run(cmd),
-        Command::Train(args) => train::run(args),
+        Command::Train(args) => {
+            crate::keep_freed_pages();
+            train::run(args)
+        }
         Command::Policy(cmd) => policy::run(&ctx, cmd),
         Command::Study(cmd) => study::run(&ctx, cmd),
     }
