@@ -301,9 +301,9 @@ pub fn run_all(
                     )
                 })?;
             let town = &towns[t];
-            // Taken out for the episode, not held locked: a worker that waits inside an
-            // episode (the ground texture is built in parallel on first use) may run
-            // another episode meanwhile, which then finds the slot empty and makes its own.
+            // Taken out for the episode, not held locked: should anything inside an
+            // episode wait on this pool, rayon may run another episode on the same thread
+            // meanwhile, which then finds the slot empty and makes its own policy.
             let worker = rayon::current_thread_index().unwrap_or(0) % jobs;
             let taken = slots[worker]
                 .lock()

@@ -193,7 +193,7 @@ impl Camera {
     /// A camera rendering `px` x `px` images.
     pub fn new(px: usize) -> Self {
         let f_px = 0.5 * px as f64 / (0.5 * CAMERA_FOV_DEG.to_radians()).tan();
-        Self {
+        let mut camera = Self {
             px,
             f_px,
             rgb: vec![0.0; px * px * 3],
@@ -201,10 +201,12 @@ impl Camera {
             near: Vec::new(),
             rays: RowRays::default(),
             needed: Needed::all(px),
-            needed_cols: (0..px).collect(),
+            needed_cols: Vec::new(),
             col_offsets: Vec::new(),
             haze: (0.0, Vec::new()),
-        }
+        };
+        camera.draw_only(Needed::all(px));
+        camera
     }
 
     /// Draw only the pixels in `needed` from now on (those a resize reads: about half
@@ -217,8 +219,11 @@ impl Camera {
             self.px
         );
         self.needed_cols = (0..self.px).filter(|&c| needed.cols[c]).collect();
+        let half = 0.5 * self.px as f64;
+        self.col_offsets = (self.needed_cols.iter())
+            .map(|&c| c as f32 + 0.5 - half as f32)
+            .collect();
         self.needed = needed;
-        self.col_offsets.clear();
     }
 
     /// The last image rendered (as [`Self::render`] returned it).
@@ -326,12 +331,6 @@ impl Camera {
         let haze_lut = &self.haze.1;
         let lut_per_m = lut_per_m as f32;
         let inv_f2 = (1.0 / (self.f_px * self.f_px)) as f32;
-        if self.col_offsets.len() != self.needed_cols.len() {
-            let half = half as f32;
-            self.col_offsets = (self.needed_cols.iter())
-                .map(|&c| c as f32 + 0.5 - half)
-                .collect();
-        }
         let rays = &mut self.rays;
         rays.resize(self.needed_cols.len());
         let step = -left / self.f_px;
