@@ -125,6 +125,8 @@ struct RowRays {
     footprint2: Vec<f32>,
     /// Sine of the ray's elevation, floored at 0 (the sky gradient).
     elevation: Vec<f32>,
+    /// The ground's colour at the hit (set for the hits the row shades).
+    tex: Vec<[f32; 3]>,
 }
 
 impl RowRays {
@@ -139,6 +141,7 @@ impl RowRays {
         ] {
             v.resize(n, 0.0);
         }
+        self.tex.resize(n, [0.0; 3]);
     }
 
     /// Ray k is `row_base + step * offsets[k]` (world frame) from an eye `eye_z_m` above
@@ -343,6 +346,16 @@ impl Camera {
             // The row's rays in one branch-free f32 pass (the compiler vectorises it):
             // ground hit offsets from the eye, distance, squared footprint, elevation.
             rays.trace(&row_base, &step, &self.col_offsets, o.z, inv_f2);
+            // The texture reads first, in a loop of nothing else: they miss the cache
+            // (a town's texture is ~100 MB) and are independent, so many are in flight at
+            // once; interleaved with the shading below, few were.
+            for (j, &c) in self.needed_cols.iter().enumerate() {
+                let t = rays.t[j];
+                if t < GROUND_FAR_M as f32 && t < self.depth[r * n + c] {
+                    let (x, y) = (o.x + rays.dx[j] as f64, o.y + rays.dy[j] as f64);
+                    rays.tex[j] = ground.sample_sq(x, y, rays.footprint2[j] as f64);
+                }
+            }
             for (j, &c) in self.needed_cols.iter().enumerate() {
                 let i = r * n + c;
                 let t = rays.t[j];
@@ -350,9 +363,8 @@ impl Camera {
                     if t >= self.depth[i] {
                         continue;
                     }
-                    let (x, y) = (o.x + rays.dx[j] as f64, o.y + rays.dy[j] as f64);
                     let dist = rays.dist[j];
-                    let tex = ground.sample_sq(x, y, rays.footprint2[j] as f64);
+                    let tex = rays.tex[j];
                     let lit = [
                         tex[0] * ground_shade,
                         tex[1] * ground_shade,

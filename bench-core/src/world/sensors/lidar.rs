@@ -85,6 +85,23 @@ impl Lidar {
         ((t * AZIMUTH_BINS as f64) as usize).min(AZIMUTH_BINS - 1)
     }
 
+    /// The azimuth bin of a ray direction, from [`atan2_approx`] (2,500 libm `atan2`s
+    /// were a sixth of a scan). Exact in effect: a box is listed in every bin within one
+    /// bin (0.5 deg) of its azimuth span, the approximation is off by under 1e-5 rad, so
+    /// every box a ray can hit is in the bin picked, and extra boxes only miss.
+    #[inline]
+    fn ray_bin(d: &Vector3) -> usize {
+        #[cfg(test)]
+        if EXACT_BINS.with(|e| e.get()) {
+            return Self::bin_of(d.y.atan2(d.x));
+        }
+        let mut t = atan2_approx(d.y, d.x) / std::f64::consts::TAU;
+        if t < 0.0 {
+            t += 1.0;
+        }
+        ((t * AZIMUTH_BINS as f64) as usize).min(AZIMUTH_BINS - 1)
+    }
+
     fn gather_boxes(&mut self, scene: &Scene, movers: &[PropBox], sensor: &Frame3) {
         let eye = Point2::new(sensor.origin_m.x, sensor.origin_m.y);
         scene.grid.near(&eye, LIDAR_RANGE_M, &mut self.near);
@@ -159,7 +176,7 @@ impl Lidar {
             } else {
                 f64::INFINITY
             };
-            let bin = &self.bins[Self::bin_of(d.y.atan2(d.x))];
+            let bin = &self.bins[Self::ray_bin(&d)];
             if !bin.is_empty() {
                 let ray = Ray::new(Vec3::ZERO, Vec3::new(d.x as f32, d.y as f32, d.z as f32));
                 let max_t = t_hit.min(LIDAR_RANGE_M) as f32;
@@ -188,6 +205,36 @@ impl Lidar {
         }
         &self.points
     }
+}
+
+/// `atan2(y, x)` within 1e-5 rad: octant reduction and the degree-9 odd polynomial for
+/// `atan` on [0, 1] of Abramowitz and Stegun 4.4.49 (|error| <= 1e-5). 0 at the origin.
+#[inline]
+fn atan2_approx(y: f64, x: f64) -> f64 {
+    use std::f64::consts::{FRAC_PI_2, PI};
+    let (ax, ay) = (x.abs(), y.abs());
+    let (lo, hi) = (ax.min(ay), ax.max(ay));
+    if hi == 0.0 {
+        return 0.0;
+    }
+    let a = lo / hi;
+    let s = a * a;
+    let mut r = a
+        * (0.999_866_0
+            + s * (-0.330_299_5 + s * (0.180_141_0 + s * (-0.085_133_0 + s * 0.020_835_1))));
+    if ay > ax {
+        r = FRAC_PI_2 - r;
+    }
+    if x < 0.0 {
+        r = PI - r;
+    }
+    if y < 0.0 { -r } else { r }
+}
+
+#[cfg(test)]
+thread_local! {
+    /// Tests set this to bin rays with libm's `atan2`, the reference for the fast path.
+    static EXACT_BINS: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
 }
 
 #[cfg(test)]
@@ -248,6 +295,53 @@ mod tests {
         // The wall's column of returns lands in the x = 10 m row (row 21 of 64 over 30 m).
         let row = (10.0 / (30.0 / 64.0)) as usize;
         assert!(bev[row * 64 + 32] > 0.0);
+    }
+
+    #[test]
+    fn fast_azimuth_is_within_its_bound() {
+        let mut worst = 0.0f64;
+        for i in 0..=20_000 {
+            let a = -std::f64::consts::PI + std::f64::consts::TAU * i as f64 / 20_000.0;
+            for r in [1e-3, 1.0, 37.0] {
+                let (y, x) = (r * a.sin(), r * a.cos());
+                worst = worst.max(wrap_angle_rad(atan2_approx(y, x) - y.atan2(x)).abs());
+            }
+        }
+        assert!(worst < 1.2e-5, "{worst}");
+        assert_eq!(atan2_approx(0.0, 0.0), 0.0);
+        assert!((atan2_approx(0.0, -1.0) - std::f64::consts::PI).abs() < 1e-12);
+        assert!((atan2_approx(-1.0, 0.0) + std::f64::consts::FRAC_PI_2).abs() < 1e-12);
+    }
+
+    #[test]
+    fn fast_bins_give_the_scan_of_exact_bins() {
+        let (map, _) = crate::testutil::grid_town();
+        let scene = Scene::new(map);
+        let bounds = scene.map.bounds();
+        let mut lidar = Lidar::default();
+        let (mut props_hit, mut poses) = (0, 0);
+        for k in 0..40 {
+            let f = k as f64 / 40.0;
+            let pose = Pose2::new(
+                bounds.0.x + (bounds.1.x - bounds.0.x) * (0.1 + 0.8 * f),
+                bounds.0.y + (bounds.1.y - bounds.0.y) * (0.9 - 0.8 * f),
+                7.0 * k as f64,
+            );
+            let mut frame = Frame3::level(&pose, 2.4);
+            // A pitched and rolled body, as on a bump: rays leave their level azimuths.
+            let tilt =
+                nalgebra::Rotation3::from_euler_angles(0.05 * f - 0.02, 0.04 - 0.06 * f, 0.0);
+            frame.axes *= tilt.matrix();
+            EXACT_BINS.with(|e| e.set(true));
+            let exact = lidar.scan(&scene, &frame).to_vec();
+            EXACT_BINS.with(|e| e.set(false));
+            let fast = lidar.scan(&scene, &frame).to_vec();
+            assert_eq!(exact, fast, "pose {k}");
+            props_hit += exact.iter().filter(|p| p[2] > -2.3).count();
+            poses += 1;
+        }
+        assert_eq!(poses, 40);
+        assert!(props_hit > 1000, "the scans see props: {props_hit} returns");
     }
 
     #[test]
