@@ -38,7 +38,9 @@ pub struct Lidar {
     near: Vec<(u32, u8)>,
     /// Per azimuth bin, indices into `boxes`.
     bins: Vec<Vec<u16>>,
-    boxes: Vec<(Cuboid, Pose, f64, f64)>,
+    /// The boxes in range, posed relative to the sensor, with the horizontal distance
+    /// to their nearest possible point (centre distance less circumradius), metres.
+    boxes: Vec<(Cuboid, Pose, f64)>,
     points: Vec<[f32; 3]>,
 }
 
@@ -91,8 +93,7 @@ impl Lidar {
     /// every box a ray can hit is in the bin picked, and extra boxes only miss.
     #[inline]
     fn ray_bin(d: &Vector3) -> usize {
-        #[cfg(test)]
-        if EXACT_BINS.with(|e| e.get()) {
+        if reference() {
             return Self::bin_of(d.y.atan2(d.x));
         }
         let mut t = atan2_approx(d.y, d.x) / std::f64::consts::TAU;
@@ -143,7 +144,7 @@ impl Lidar {
                 lo = lo.min(d);
                 hi = hi.max(d);
             }
-            self.boxes.push((shape, pose, b.bottom_m, b.top_m));
+            self.boxes.push((shape, pose, to.norm() - b.radius_m()));
             if inside {
                 self.bins.iter_mut().for_each(|bin| bin.push(k));
                 continue;
@@ -180,8 +181,15 @@ impl Lidar {
             if !bin.is_empty() {
                 let ray = Ray::new(Vec3::ZERO, Vec3::new(d.x as f32, d.y as f32, d.z as f32));
                 let max_t = t_hit.min(LIDAR_RANGE_M) as f32;
+                let run_xy = d.x.hypot(d.y);
                 for &k in bin {
-                    let (shape, pose, _, _) = &self.boxes[k as usize];
+                    let (shape, pose, near_m) = &self.boxes[k as usize];
+                    // A box that starts farther out than the ray's nearest hit so far
+                    // cannot lower it: skipped (half of all casts). The millimetre covers
+                    // parry's f32 rounding, so the scan is what casting every box gives.
+                    if *near_m > t_hit.min(LIDAR_RANGE_M) * run_xy + 1e-3 && !reference() {
+                        continue;
+                    }
                     if let Some(t) = shape.cast_ray(pose, &ray, max_t, true) {
                         t_hit = t_hit.min(t as f64);
                     }
@@ -233,8 +241,18 @@ fn atan2_approx(y: f64, x: f64) -> f64 {
 
 #[cfg(test)]
 thread_local! {
-    /// Tests set this to bin rays with libm's `atan2`, the reference for the fast path.
-    static EXACT_BINS: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+    /// Tests set this for the reference scan: rays binned with libm's `atan2` and cast
+    /// against every box in their bin.
+    static REFERENCE: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// Whether this is the reference scan of the tests (never outside them).
+#[inline(always)]
+fn reference() -> bool {
+    #[cfg(test)]
+    return REFERENCE.with(|e| e.get());
+    #[cfg(not(test))]
+    false
 }
 
 #[cfg(test)]
@@ -314,7 +332,7 @@ mod tests {
     }
 
     #[test]
-    fn fast_bins_give_the_scan_of_exact_bins() {
+    fn fast_scan_equals_the_reference_scan() {
         let (map, _) = crate::testutil::grid_town();
         let scene = Scene::new(map);
         let bounds = scene.map.bounds();
@@ -332,9 +350,9 @@ mod tests {
             let tilt =
                 nalgebra::Rotation3::from_euler_angles(0.05 * f - 0.02, 0.04 - 0.06 * f, 0.0);
             frame.axes *= tilt.matrix();
-            EXACT_BINS.with(|e| e.set(true));
+            REFERENCE.with(|e| e.set(true));
             let exact = lidar.scan(&scene, &frame).to_vec();
-            EXACT_BINS.with(|e| e.set(false));
+            REFERENCE.with(|e| e.set(false));
             let fast = lidar.scan(&scene, &frame).to_vec();
             assert_eq!(exact, fast, "pose {k}");
             props_hit += exact.iter().filter(|p| p[2] > -2.3).count();
