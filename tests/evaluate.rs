@@ -389,6 +389,21 @@ fn gates_set_the_exit_code_and_the_leaderboard_and_compare_read_runs() {
     ] {
         assert!(run.contains(key), "run.toml lacks {key}:\n{run}");
     }
+    // The revision is the one the binary was built from (this checkout's HEAD, as the
+    // build and this test see the same one), whatever the working directory.
+    let head = std::process::Command::new("git")
+        .args(["rev-parse", "HEAD"])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .ok()
+        .filter(|o| o.status.success())
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string());
+    if let Some(head) = head {
+        assert!(
+            run.contains(&format!("git_revision = \"{head}")),
+            "run.toml does not name HEAD {head}:\n{run}"
+        );
+    }
 }
 
 fn example(name: &str) -> String {

@@ -116,8 +116,8 @@ fn a_copied_binary_runs_with_what_it_carries() {
     let _ = std::fs::remove_dir_all(&home);
 }
 
-/// Outside test code, the build path is only used to ask git for the revision (a binary
-/// away from its checkout records `unknown`).
+/// Outside test code, nothing is found through the build path (the revision is recorded
+/// at build time by build.rs).
 #[test]
 fn no_data_is_found_through_the_build_path() {
     let repo = Path::new(env!("CARGO_MANIFEST_DIR"));
@@ -141,5 +141,5 @@ fn no_data_is_found_through_the_build_path() {
             }
         }
     }
-    assert_eq!(uses, ["src/cli/mod.rs"], "only git_revision may use it");
+    assert!(uses.is_empty(), "the build path is used by {uses:?}");
 }

@@ -90,33 +90,10 @@ pub fn is_bad_input(err: &anyhow::Error) -> bool {
 }
 
 /// The source revision this binary was built from, `-dirty` if the working tree had
-/// changes outside `results/` (outputs do not make the code dirty); `unknown` without git.
+/// changes outside `results/` (outputs do not make the code dirty), `unknown` if it was
+/// built without git; recorded by `build.rs`.
 pub fn git_revision() -> String {
-    let dir = env!("CARGO_MANIFEST_DIR");
-    let run = |args: &[&str]| {
-        std::process::Command::new("git")
-            .args(args)
-            .current_dir(dir)
-            .output()
-            .ok()
-            .filter(|o| o.status.success())
-            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
-    };
-    match run(&["rev-parse", "HEAD"]) {
-        Some(rev) => {
-            let dirty = run(&[
-                "status",
-                "--porcelain",
-                "--untracked-files=no",
-                "--",
-                ".",
-                ":(exclude)results",
-            ])
-            .is_some_and(|s| !s.is_empty());
-            if dirty { format!("{rev}-dirty") } else { rev }
-        }
-        None => "unknown".into(),
-    }
+    env!("ROADTEST_GIT_REVISION").to_string()
 }
 
 /// The vehicle of `--vehicle FILE`, or the built-in sedan.
