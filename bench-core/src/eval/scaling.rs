@@ -154,6 +154,19 @@ pub struct PowerLaw {
     pub hi: f64,
     /// The factor one doubling of x multiplies the target by: 2^slope.
     pub per_doubling: f64,
+    /// How many settings' point targets sit at [`LOG_FLOOR`] (a perfect score: no
+    /// shortfall, no events). The fit is then about the floor, not the data; when every
+    /// setting is there the metric is saturated and the slope says nothing.
+    pub at_floor: usize,
+    /// The settings fitted.
+    pub points: usize,
+}
+
+impl PowerLaw {
+    /// Every setting at the floor: the metric is at its best at every size.
+    pub fn saturated(&self) -> bool {
+        self.at_floor == self.points
+    }
 }
 
 /// The least-squares slope of ln y on ln x (None for fewer than two distinct x).
@@ -199,6 +212,8 @@ pub fn power_law(metric: &Metric, xs: &[f64], settings: &[SeedEstimate]) -> Opti
         lo,
         hi,
         per_doubling: 2f64.powf(slope),
+        at_floor: ys.iter().filter(|y| **y <= LOG_FLOOR).count(),
+        points: ys.len(),
     })
 }
 
@@ -301,6 +316,21 @@ mod tests {
             "{p:?}"
         );
         assert!((p.per_doubling - 2f64.powf(-0.5)).abs() < 1e-9);
+        assert_eq!((p.at_floor, p.points), (0, 4));
+        assert!(!p.saturated());
+        // A perfect score at every size is saturated, whatever slope the floor gives.
+        let perfect = |v: f64| SeedEstimate {
+            value: v,
+            lo: v,
+            hi: v,
+            seeds: 3,
+            replicates: vec![v; 10],
+        };
+        let flat = power_law(rc, &xs, &[1.0, 1.0, 1.0, 1.0].map(perfect)).unwrap();
+        assert!(flat.saturated() && flat.slope == 0.0, "{flat:?}");
+        let half = power_law(rc, &xs, &[0.8, 0.99, 1.0, 1.0].map(perfect)).unwrap();
+        assert_eq!((half.at_floor, half.points), (2, 4));
+        assert!(!half.saturated() && half.slope < 0.0);
         // A rate is fitted as itself; a perfect setting sits at the floor.
         let ipk = metric("interventions_per_km").unwrap();
         assert_eq!(fit_target(ipk, 0.3), 0.3);

@@ -244,6 +244,7 @@ pub fn write(study: &Study, out: &Path, dir: &Path) -> Result<Written> {
             "per_doubling",
             "points",
             "training_seeds",
+            "points_at_floor",
         ])?;
         for (label, names) in &heads {
             for &name in names.iter() {
@@ -282,6 +283,7 @@ pub fn write(study: &Study, out: &Path, dir: &Path) -> Result<Written> {
                             num(fit.per_doubling),
                             xs.len().to_string(),
                             seeds.to_string(),
+                            fit.at_floor.to_string(),
                         ])?;
                         fits.push((s.clone(), label.clone(), name, fit.clone(), seeds));
                     }
@@ -333,7 +335,7 @@ fn minutes_chart(
             let slope = fits
                 .iter()
                 .find(|f| f.0 == *name && f.1 == label && f.2 == m.name)
-                .map(|f| format!(", slope {:.2} [{:.2}, {:.2}]", f.3.slope, f.3.lo, f.3.hi))
+                .map(|f| format!(", {}", slope_text(&f.3)))
                 .unwrap_or_default();
             Series {
                 name: format!("{name}{slope}"),
@@ -392,9 +394,24 @@ fn slopes(
     let each: Vec<String> = fits
         .iter()
         .filter(|f| f.1 == label && f.2 == m.name)
-        .map(|f| format!("{} {:.2} [{:.2}, {:.2}]", f.0, f.3.slope, f.3.lo, f.3.hi))
+        .map(|f| format!("{} {}", f.0, slope_text(&f.3)))
         .collect();
     format!("slope of {target}: {}", each.join("; "))
+}
+
+/// A fit as the report states it: saturated when every setting scores perfectly (the
+/// slope would be the floor's, not the data's), else the slope with its interval and how
+/// many settings sit at the floor.
+fn slope_text(f: &PowerLaw) -> String {
+    if f.saturated() {
+        return "saturated (perfect at every size)".into();
+    }
+    let floor = if f.at_floor > 0 {
+        format!(" ({} of {} at the floor)", f.at_floor, f.points)
+    } else {
+        String::new()
+    };
+    format!("slope {:.2} [{:.2}, {:.2}]{floor}", f.slope, f.lo, f.hi)
 }
 
 /// Recovery rate against |dy| (the offset grid's lateral magnitude), one line per setting.
@@ -504,12 +521,19 @@ fn markdown(
         md.push('\n');
     }
     if !fits.is_empty() {
-        md.push_str("\nPower law against demonstration minutes (a share where more is better is fitted as its shortfall 1 - m):\n\n| series | evaluation | metric | slope [95 %] | x per doubling |\n|---|---|---|---|---|\n");
+        md.push_str(&format!("\nPower law against demonstration minutes (a share where more is better is fitted as its shortfall 1 - m; a perfect setting counts as {} on the log axis, so a fit with settings at that floor is partly the floor's, and one with every setting there is saturated):\n\n| series | evaluation | metric | slope [95 %] | x per doubling | settings at the floor |\n|---|---|---|---|---|---|\n", scaling::LOG_FLOOR));
         for (s, l, m, f, _) in fits {
-            md.push_str(&format!(
-                "| {s} | {l} | {m} | {:.2} [{:.2}, {:.2}] | {:.2} |\n",
-                f.slope, f.lo, f.hi, f.per_doubling
-            ));
+            if f.saturated() {
+                md.push_str(&format!(
+                    "| {s} | {l} | {m} | saturated: perfect at every size | - | {} of {} |\n",
+                    f.at_floor, f.points
+                ));
+            } else {
+                md.push_str(&format!(
+                    "| {s} | {l} | {m} | {:.2} [{:.2}, {:.2}] | {:.2} | {} of {} |\n",
+                    f.slope, f.lo, f.hi, f.per_doubling, f.at_floor, f.points
+                ));
+            }
         }
     }
     md
