@@ -89,7 +89,7 @@ impl Lidar {
 
     /// The azimuth bin of a ray direction, from [`atan2_approx`] (2,500 libm `atan2`s
     /// were a sixth of a scan). Exact in effect: a box is listed in every bin within one
-    /// bin (0.5 deg) of its azimuth span, the approximation is off by under 1e-5 rad, so
+    /// bin (0.5 deg) of its azimuth span, the approximation is off by about 1e-5 rad, so
     /// every box a ray can hit is in the bin picked, and extra boxes only miss.
     #[inline]
     fn ray_bin(d: &Vector3) -> usize {
@@ -215,7 +215,7 @@ impl Lidar {
     }
 }
 
-/// `atan2(y, x)` within 1e-5 rad: octant reduction and the degree-9 odd polynomial for
+/// `atan2(y, x)` within 1.2e-5 rad (tested): octant reduction and the degree-9 polynomial for
 /// `atan` on [0, 1] of Abramowitz and Stegun 4.4.49 (|error| <= 1e-5). 0 at the origin.
 #[inline]
 fn atan2_approx(y: f64, x: f64) -> f64 {
