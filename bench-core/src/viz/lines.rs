@@ -128,17 +128,29 @@ where
         .x_label_area_size(46)
         .y_label_area_size(70)
         .build_cartesian_2d(x, y)?;
-    chart
-        .configure_mesh()
-        .x_desc(&c.x_label)
+    let (x_text, y_text) = (
+        |v: &f64| tick_text_on(*v, c.x_log),
+        |v: &f64| tick_text_on(*v, c.y_log),
+    );
+    let mut mesh = chart.configure_mesh();
+    mesh.x_desc(&c.x_label)
         .y_desc(&c.y_label)
-        .x_label_formatter(&|v| tick_text(*v))
-        .y_label_formatter(&|v| tick_text(*v))
+        .x_label_formatter(&x_text)
+        .y_label_formatter(&y_text)
         .label_style((FONT, 13))
         .axis_desc_style((FONT, 14))
         .light_line_style(RGBColor(235, 235, 235))
-        .bold_line_style(RGBColor(210, 210, 210))
-        .draw()?;
+        .bold_line_style(RGBColor(210, 210, 210));
+    // A log axis gets a grid line at every 1..9 x 10^k; its light lines between them
+    // piled up near each decade, so there are none (and labels only at 1, 2, 5 x 10^k:
+    // 90 and 100 ran into each other).
+    if c.x_log {
+        mesh.x_labels(16).x_max_light_lines(0);
+    }
+    if c.y_log {
+        mesh.y_labels(16).y_max_light_lines(0);
+    }
+    mesh.draw()?;
     for (k, s) in c.series.iter().enumerate() {
         let color = PALETTE[k % PALETTE.len()];
         if s.band.len() > 1 {
@@ -183,6 +195,20 @@ where
 }
 
 /// A tick value as people write it: `100`, `0.25`, `0.001` (no `100.0`, no float noise).
+/// [`tick_text`], or nothing on a log axis unless `v` is 1, 2 or 5 x 10^k.
+fn tick_text_on(v: f64, log: bool) -> String {
+    if log && v > 0.0 {
+        let mantissa = v / 10f64.powf(v.log10().floor());
+        if ![1.0, 2.0, 5.0, 10.0]
+            .iter()
+            .any(|m| (mantissa - m).abs() < 1e-6)
+        {
+            return String::new();
+        }
+    }
+    tick_text(v)
+}
+
 fn tick_text(v: f64) -> String {
     let text = format!("{v:.6}");
     let text = text.trim_end_matches('0').trim_end_matches('.');
@@ -234,6 +260,16 @@ mod tests {
             series,
             ..LineChart::default()
         }
+    }
+
+    #[test]
+    fn a_log_axis_labels_only_1_2_5_per_decade() {
+        let shown: Vec<String> = [7.0, 10.0, 20.0, 30.0, 50.0, 90.0, 100.0, 200.0, 0.5]
+            .iter()
+            .map(|&v| tick_text_on(v, true))
+            .collect();
+        assert_eq!(shown, ["", "10", "20", "", "50", "", "100", "200", "0.5"]);
+        assert_eq!(tick_text_on(30.0, false), "30");
     }
 
     #[test]
