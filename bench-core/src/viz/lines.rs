@@ -194,7 +194,6 @@ where
     Ok(())
 }
 
-/// A tick value as people write it: `100`, `0.25`, `0.001` (no `100.0`, no float noise).
 /// [`tick_text`], or nothing on a log axis unless `v` is 1, 2 or 5 x 10^k.
 fn tick_text_on(v: f64, log: bool) -> String {
     if log && v > 0.0 {
@@ -209,6 +208,7 @@ fn tick_text_on(v: f64, log: bool) -> String {
     tick_text(v)
 }
 
+/// A tick value as people write it: `100`, `0.25`, `0.001` (no `100.0`, no float noise).
 fn tick_text(v: f64) -> String {
     let text = format!("{v:.6}");
     let text = text.trim_end_matches('0').trim_end_matches('.');
