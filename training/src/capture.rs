@@ -108,6 +108,31 @@ pub fn roll_out(
     capture: &CaptureConfig,
     seed: u64,
 ) -> Result<Capture, String> {
+    roll_out_with(scene, spawn, planned, start, capture, seed, Sensors::On)
+}
+
+/// Whether a capture renders the camera and scans the LiDAR.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Sensors {
+    /// Every input, recorded.
+    On,
+    /// No camera and no LiDAR (`rgb` and `lidar` stay empty): the drive, the actions and
+    /// every other field are those of [`Sensors::On`], because the expert reads only the
+    /// privileged state and the sensors draw from their own noise streams. A capture that
+    /// fails verification costs its physics, not its rendering.
+    Off,
+}
+
+/// [`roll_out`], with or without the camera and LiDAR.
+pub fn roll_out_with(
+    scene: &Arc<Scene>,
+    spawn: &SpawnPoint,
+    planned: Maneuver,
+    start: &StartPerturbation,
+    capture: &CaptureConfig,
+    seed: u64,
+    sensors: Sensors,
+) -> Result<Capture, String> {
     let route = scene
         .map
         .plan_route(spawn.at, &[planned], route_length_m(capture))
@@ -117,6 +142,7 @@ pub fn roll_out(
         pose: start.apply(&spawn.pose),
         speed_mps: 0.0,
         judge: None,
+        sensors,
     };
     drive.run(scene, spawn.index, planned, start, capture, seed)
 }
@@ -147,6 +173,7 @@ pub fn roll_out_recovery(
         pose: contract::recovery_start(&lane, offset.dy_m, offset.dpsi_deg),
         speed_mps: initial_speed_mps,
         judge: Some(Judge::recovery(section)),
+        sensors: Sensors::On,
     };
     let start = StartPerturbation {
         dpsi_deg: -offset.dpsi_deg,
@@ -178,6 +205,7 @@ struct Drive<'a> {
     pose: Pose2,
     speed_mps: f64,
     judge: Option<Judge>,
+    sensors: Sensors,
 }
 
 impl Drive<'_> {
@@ -191,8 +219,13 @@ impl Drive<'_> {
         seed: u64,
     ) -> Result<Capture, String> {
         let frames = capture.frames;
+        let sensed = self.sensors == Sensors::On;
         let config = EnvConfig {
-            inputs: Inputs::ALL,
+            inputs: Inputs {
+                rgb: sensed,
+                lidar: sensed,
+                ..Inputs::ALL
+            },
             history_k: 1,
             vary_lighting: true,
             lidar_noise_std_m: capture.lidar_noise_std_m,
@@ -220,8 +253,12 @@ impl Drive<'_> {
             start: *start,
             start_pose: env.observation().privileged.pose,
             frames,
-            rgb: Vec::with_capacity(frames * frame_rgb),
-            lidar: Vec::with_capacity(frames * BEV_CELLS * BEV_CELLS),
+            rgb: Vec::with_capacity(if sensed { frames * frame_rgb } else { 0 }),
+            lidar: Vec::with_capacity(if sensed {
+                frames * BEV_CELLS * BEV_CELLS
+            } else {
+                0
+            }),
             telemetry: Vec::with_capacity(frames * 5),
             waypoints: Vec::with_capacity(frames * WAYPOINTS * 3),
             route: Vec::with_capacity(frames * WAYPOINTS * 3),
@@ -237,12 +274,14 @@ impl Drive<'_> {
         let mut judged = false;
         for t in 0..frames {
             let o = env.observation();
-            c.rgb.extend(
-                o.rgb
-                    .iter()
-                    .map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8),
-            );
-            c.lidar.extend_from_slice(&o.lidar);
+            if sensed {
+                c.rgb.extend(
+                    o.rgb
+                        .iter()
+                        .map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8),
+                );
+                c.lidar.extend_from_slice(&o.lidar);
+            }
             c.telemetry.extend_from_slice(&o.telemetry);
             c.waypoints.extend_from_slice(&o.waypoints);
             c.route.extend_from_slice(&o.route);
@@ -332,6 +371,42 @@ mod tests {
         let a = roll_out(&scene, spawn, Maneuver::Left, &start, &frames(60), 9).unwrap();
         let b = roll_out(&scene, spawn, Maneuver::Left, &start, &frames(60), 9).unwrap();
         assert!(a == b, "a capture is a pure function of its inputs");
+    }
+
+    #[test]
+    fn a_capture_without_sensors_drives_the_same_drive() {
+        let scene = town_a();
+        let spawn = &scene.map.spawn_points(&Default::default())[3];
+        let start = StartPerturbation {
+            dpsi_deg: 2.0,
+            lateral_m: -0.2,
+            longitudinal_m: 0.3,
+        };
+        // With traffic too: the other cars are placed for the sensors but move on their own.
+        for traffic_per_km in [0.0, 15.0] {
+            let cfg = CaptureConfig {
+                traffic_per_km,
+                ..frames(160)
+            };
+            let m = feasible_first(&scene, spawn);
+            let on = roll_out_with(&scene, spawn, m, &start, &cfg, 11, Sensors::On).unwrap();
+            let off = roll_out_with(&scene, spawn, m, &start, &cfg, 11, Sensors::Off).unwrap();
+            assert_eq!(on.rgb.len(), 160 * 96 * 96 * 3);
+            assert!(off.rgb.is_empty() && off.lidar.is_empty());
+            let blind = Capture {
+                rgb: Vec::new(),
+                lidar: Vec::new(),
+                ..on.clone()
+            };
+            assert!(blind == off, "traffic {traffic_per_km}: the drives differ");
+        }
+    }
+
+    fn feasible_first(scene: &Scene, spawn: &SpawnPoint) -> Maneuver {
+        scene
+            .map
+            .fork_ahead(spawn.at)
+            .map_or(Maneuver::Straight, |f| f.maneuvers()[0])
     }
 
     #[test]

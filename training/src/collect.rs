@@ -26,7 +26,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
-use crate::capture::{Capture, CaptureConfig, roll_out};
+use crate::capture::{Capture, CaptureConfig, Sensors, roll_out_with};
 use crate::dataset;
 use bench_core::episode::env::StartPerturbation;
 
@@ -128,10 +128,25 @@ fn try_spawn(
         } else {
             StartPerturbation::NONE
         };
-        let Ok(c) = roll_out(scene, spawn, planned, &start, &cfg.capture, rng.random()) else {
+        let seed = rng.random();
+        let drive =
+            |sensors| roll_out_with(scene, spawn, planned, &start, &cfg.capture, seed, sensors);
+        let kept = |c: &Capture| {
+            c.executed == Some(planned) && c.collisions == 0 && c.off_road_events == 0
+        };
+        // Most attempts fail verification (a spawn point whose fork never verifies spends
+        // all of them), so each is first driven without the camera and LiDAR, and only a
+        // kept drive is driven again, the same drive, with them.
+        let Ok(dry) = drive(Sensors::Off) else {
             continue;
         };
-        if c.executed == Some(planned) && c.collisions == 0 && c.off_road_events == 0 {
+        if !kept(&dry) {
+            continue;
+        }
+        let Ok(c) = drive(Sensors::On) else {
+            continue;
+        };
+        if kept(&c) {
             return (Some(c), attempt + 1);
         }
     }
