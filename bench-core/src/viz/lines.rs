@@ -2,6 +2,7 @@
 //! optional shaded interval band; linear or logarithmic y; a legend when there is more
 //! than one series.
 
+use std::cell::RefCell;
 use std::ops::Range;
 
 use plotters::coord::Shift;
@@ -128,9 +129,12 @@ where
         .x_label_area_size(46)
         .y_label_area_size(70)
         .build_cartesian_2d(x, y)?;
+    // plotters hands a log axis some key points twice (100 as the last of one decade and
+    // the first of the next); a label already written is not written again on top.
+    let (x_seen, y_seen) = (RefCell::new(Vec::new()), RefCell::new(Vec::new()));
     let (x_text, y_text) = (
-        |v: &f64| tick_text_on(*v, c.x_log),
-        |v: &f64| tick_text_on(*v, c.y_log),
+        |v: &f64| once(&x_seen, tick_text_on(*v, c.x_log)),
+        |v: &f64| once(&y_seen, tick_text_on(*v, c.y_log)),
     );
     let mut mesh = chart.configure_mesh();
     mesh.x_desc(&c.x_label)
@@ -192,6 +196,16 @@ where
             .draw()?;
     }
     Ok(())
+}
+
+/// `text`, or nothing if `seen` already holds it (and then it does).
+fn once(seen: &RefCell<Vec<String>>, text: String) -> String {
+    let mut seen = seen.borrow_mut();
+    if text.is_empty() || seen.contains(&text) {
+        return String::new();
+    }
+    seen.push(text.clone());
+    text
 }
 
 /// [`tick_text`], or nothing on a log axis unless `v` is 1, 2 or 5 x 10^k.
@@ -318,5 +332,32 @@ mod tests {
             .collect();
         assert!(ticks.contains(&"10"), "x ticks: {ticks:?}");
         assert!(ticks.contains(&"0.1"), "log y ticks: {ticks:?}");
+    }
+
+    #[test]
+    fn a_log_axis_writes_each_label_once() {
+        // A study's minutes axis: plotters gives 100 as a key point of two decades.
+        let points = vec![(7.0, 0.8), (30.0, 0.99), (60.0, 0.99), (200.0, 0.99)];
+        let chart = LineChart {
+            x_range: 5.0..300.0,
+            x_log: true,
+            y_range: 0.0..1.0,
+            series: vec![Series {
+                points,
+                ..Series::default()
+            }],
+            ..LineChart::default()
+        };
+        let svg = chart::svg(&chart).unwrap();
+        let ticks: Vec<&str> = svg
+            .split("</text>")
+            .filter_map(|t| t.rsplit('>').next())
+            .map(str::trim)
+            .filter(|t| t.parse::<f64>().is_ok())
+            .collect();
+        for label in ["10", "20", "50", "100", "200"] {
+            let n = ticks.iter().filter(|t| **t == label).count();
+            assert_eq!(n, 1, "{label} written {n} times: {ticks:?}");
+        }
     }
 }
