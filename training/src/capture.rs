@@ -388,7 +388,7 @@ mod tests {
                 traffic_per_km,
                 ..frames(160)
             };
-            let m = feasible_first(&scene, spawn);
+            let m = crate::collect::feasible(&scene, spawn)[0];
             let on = roll_out_with(&scene, spawn, m, &start, &cfg, 11, Sensors::On).unwrap();
             let off = roll_out_with(&scene, spawn, m, &start, &cfg, 11, Sensors::Off).unwrap();
             assert_eq!(on.rgb.len(), 160 * 96 * 96 * 3);
@@ -400,13 +400,6 @@ mod tests {
             };
             assert!(blind == off, "traffic {traffic_per_km}: the drives differ");
         }
-    }
-
-    fn feasible_first(scene: &Scene, spawn: &SpawnPoint) -> Maneuver {
-        scene
-            .map
-            .fork_ahead(spawn.at)
-            .map_or(Maneuver::Straight, |f| f.maneuvers()[0])
     }
 
     #[test]

@@ -324,14 +324,18 @@ mod tests {
             );
         }
         // Tick values on both axes: numbers, not just lines.
-        let ticks: Vec<&str> = svg
-            .split("</text>")
+        let ticks = tick_labels(&svg);
+        assert!(ticks.contains(&"10"), "x ticks: {ticks:?}");
+        assert!(ticks.contains(&"0.1"), "log y ticks: {ticks:?}");
+    }
+
+    /// The numeric text elements of an SVG chart: its tick labels.
+    fn tick_labels(svg: &str) -> Vec<&str> {
+        svg.split("</text>")
             .filter_map(|t| t.rsplit('>').next())
             .map(str::trim)
             .filter(|t| t.parse::<f64>().is_ok())
-            .collect();
-        assert!(ticks.contains(&"10"), "x ticks: {ticks:?}");
-        assert!(ticks.contains(&"0.1"), "log y ticks: {ticks:?}");
+            .collect()
     }
 
     #[test]
@@ -349,12 +353,7 @@ mod tests {
             ..LineChart::default()
         };
         let svg = chart::svg(&chart).unwrap();
-        let ticks: Vec<&str> = svg
-            .split("</text>")
-            .filter_map(|t| t.rsplit('>').next())
-            .map(str::trim)
-            .filter(|t| t.parse::<f64>().is_ok())
-            .collect();
+        let ticks = tick_labels(&svg);
         for label in ["10", "20", "50", "100", "200"] {
             let n = ticks.iter().filter(|t| **t == label).count();
             assert_eq!(n, 1, "{label} written {n} times: {ticks:?}");
