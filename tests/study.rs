@@ -135,7 +135,40 @@ fn a_tiny_study_runs_resumes_mid_cell_and_reports() {
         "two training seeds, one episode each: {}",
         rc[0]
     );
-    assert!(report.join("report.md").is_file());
+    // The perturbation's effect, paired against the protocol as it is: a table of its
+    // own in report.md, a CSV row per headline metric and a heat map.
+    let effects = std::fs::read_to_string(report.join("perturb_effects.csv")).unwrap();
+    assert!(
+        effects.starts_with("study,setting,evaluation,perturb,metric,effect,lo,hi,training_seeds,clusters_changed,clusters\n"),
+        "{effects}"
+    );
+    let row: Vec<&str> = effects
+        .lines()
+        .filter(|l| l.starts_with("tiny,small-all,micro-routes,lag,route_completion,"))
+        .collect();
+    assert_eq!(row.len(), 1, "{effects}");
+    // Two training seeds, one episode (one cluster) each.
+    let f: Vec<&str> = row[0].split(',').collect();
+    assert_eq!((f[8], f[10]), ("2", "2"), "{}", row[0]);
+    assert!(f[9].parse::<usize>().unwrap() <= 2, "{}", row[0]);
+    let (effect, lo, hi): (f64, f64, f64) = (
+        f[5].parse().unwrap(),
+        f[6].parse().unwrap(),
+        f[7].parse().unwrap(),
+    );
+    assert!(
+        lo <= effect && effect <= hi && (-1.0..=1.0).contains(&effect),
+        "{}",
+        row[0]
+    );
+    let md = std::fs::read_to_string(report.join("report.md")).unwrap();
+    assert!(md.contains("micro-routes: route_completion"), "{md}");
+    assert!(!md.contains("micro-routes@lag: route_completion"), "{md}");
+    assert!(
+        report
+            .join("perturb-micro-routes-route_completion.png")
+            .is_file()
+    );
     // A re-run has nothing to do and says so.
     let o = run(&[]);
     assert!(
@@ -228,7 +261,13 @@ fn the_committed_study_reports_rederive_from_their_cells() {
             to.to_str().unwrap(),
         ]);
         assert!(o.status.success(), "{}", stderr(&o));
-        for f in ["cells.csv", "settings.csv", "power_law.csv", "report.md"] {
+        for f in [
+            "cells.csv",
+            "settings.csv",
+            "power_law.csv",
+            "perturb_effects.csv",
+            "report.md",
+        ] {
             let committed = dir.join("report").join(f);
             if committed.is_file() {
                 assert!(

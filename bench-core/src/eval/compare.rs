@@ -92,7 +92,7 @@ pub fn headline(records: &[EpisodeRecord]) -> &'static str {
 
 /// Compare `a` with `b`, episode by episode.
 pub fn compare(a: &[EpisodeRecord], b: &[EpisodeRecord]) -> Result<Comparison, CompareError> {
-    let pairs = pair(a, b)?;
+    let pairs = pair(a.iter().collect(), b.iter().collect())?;
     let all = Matched::of(pairs.iter().copied());
     let overall = METRICS.iter().filter_map(|m| metric(m, &all)).collect();
     let m = summary::metric(headline(a)).expect("headline metrics are declared");
@@ -113,12 +113,10 @@ pub fn compare(a: &[EpisodeRecord], b: &[EpisodeRecord]) -> Result<Comparison, C
 }
 
 /// The episodes of `a` and `b` matched by id; an error names what does not match.
-fn pair<'a>(
-    a: &'a [EpisodeRecord],
-    b: &'a [EpisodeRecord],
+pub(crate) fn pair<'a>(
+    mut sa: Vec<&'a EpisodeRecord>,
+    mut sb: Vec<&'a EpisodeRecord>,
 ) -> Result<Vec<(&'a EpisodeRecord, &'a EpisodeRecord)>, CompareError> {
-    let mut sa: Vec<&EpisodeRecord> = a.iter().collect();
-    let mut sb: Vec<&EpisodeRecord> = b.iter().collect();
     sa.sort_by_key(|r| r.index);
     sb.sort_by_key(|r| r.index);
     let ids = |v: &[&EpisodeRecord]| v.iter().map(|r| r.index).collect::<Vec<_>>();

@@ -8,6 +8,11 @@
 //! interval does ([`super::bootstrap`]). With one training seed it is that run's cluster
 //! bootstrap, and says nothing about seed-to-seed spread (`seeds` tells the reader).
 //!
+//! An evaluation-time change (a perturbation of the route context, say) is run on the
+//! same models and the same episodes as the protocol as it is, so its effect is paired:
+//! [`paired_across_seeds`] draws the same clusters of a model for both runs, and what the
+//! routes share cancels.
+//!
 //! Where an axis is data size, [`power_law`] fits metric ~ c * minutes^b by least squares
 //! on logarithms, refitting on every bootstrap replicate for b's interval. A metric in
 //! [0, 1] where more is better (route completion, recovery rate) is fitted as its
@@ -15,6 +20,7 @@
 //! less is better (interventions per km).
 
 use super::bootstrap::{self, Design, RESAMPLES, Rng, Sums};
+use super::compare::{CompareError, pair};
 use super::interval::cluster_sums;
 use super::metrics::CONFIDENCE;
 use super::record::EpisodeRecord;
@@ -130,6 +136,113 @@ pub fn across_seeds(
     })
 }
 
+/// The paired effect B - A of a change on a setting's models.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PairedEffect {
+    /// The mean over training seeds of each model's B - A.
+    pub value: f64,
+    /// The paired hierarchical bootstrap's interval.
+    pub lo: f64,
+    /// See `lo`.
+    pub hi: f64,
+    /// Training seeds (models) behind it.
+    pub seeds: usize,
+    /// Clusters, over all models, whose sums differ between A and B. With none the
+    /// change never changed an outcome and the interval is [0, 0]: it says that, and no
+    /// more (a larger protocol could still find a difference).
+    pub differing_clusters: usize,
+    /// Clusters over all models.
+    pub clusters: usize,
+}
+
+/// One model's clusters under A and under B (the same clusters, in the same order).
+struct PairedModel {
+    a: Vec<Sums>,
+    b: Vec<Sums>,
+    sizes: Vec<usize>,
+}
+
+impl PairedModel {
+    fn diff(a: &[Sums], b: &[Sums]) -> f64 {
+        let total = |s: &[Sums]| s.iter().fold(Sums::default(), |acc, &c| acc + c).ratio();
+        total(b) - total(a)
+    }
+
+    fn resampled(&self, rng: &mut Rng) -> f64 {
+        let (mut ta, mut tb) = (Sums::default(), Sums::default());
+        let mut start = 0;
+        for &n in &self.sizes {
+            for _ in 0..n {
+                let c = start + rng.below(n);
+                ta = ta + self.a[c];
+                tb = tb + self.b[c];
+            }
+            start += n;
+        }
+        tb.ratio() - ta.ratio()
+    }
+}
+
+/// `metric` under B minus under A, where `a[i]` and `b[i]` are training seed i's model
+/// run on the same protocol without and with the change (episodes matched by id). The
+/// bootstrap draws training seeds with replacement, then each drawn model's clusters
+/// within towns, the same clusters for A and B. Ok(None) for a metric that is not a
+/// ratio of sums or no model; an error when a model's two runs hold different episodes.
+pub fn paired_across_seeds(
+    metric: &Metric,
+    a: &[Vec<&EpisodeRecord>],
+    b: &[Vec<&EpisodeRecord>],
+    stream: u64,
+) -> Result<Option<PairedEffect>, CompareError> {
+    if a.len() != b.len() {
+        return Err(CompareError(format!(
+            "{} models without the change, {} with it",
+            a.len(),
+            b.len()
+        )));
+    }
+    let mut models = Vec::with_capacity(a.len());
+    for (ra, rb) in a.iter().zip(b) {
+        let (pa, pb): (Vec<_>, Vec<_>) = pair(ra.clone(), rb.clone())?.into_iter().unzip();
+        let (da, db) = (Design::of(&pa), Design::of(&pb));
+        let (Some(sa), Some(sb)) = (
+            cluster_sums(metric.statistic, &da),
+            cluster_sums(metric.statistic, &db),
+        ) else {
+            return Ok(None);
+        };
+        models.push(PairedModel {
+            a: sa,
+            b: sb,
+            sizes: da.strata.iter().map(Vec::len).collect(),
+        });
+    }
+    if models.is_empty() {
+        return Ok(None);
+    }
+    let value = mean_finite(models.iter().map(|m| PairedModel::diff(&m.a, &m.b)));
+    let mut rng = Rng(crate::seed::stream(bootstrap::SEED, stream));
+    let mut replicates: Vec<f64> = (0..RESAMPLES)
+        .map(|_| {
+            let drawn: Vec<usize> = (0..models.len()).map(|_| rng.below(models.len())).collect();
+            mean_finite(drawn.into_iter().map(|i| models[i].resampled(&mut rng)))
+        })
+        .filter(|v| !v.is_nan())
+        .collect();
+    let (lo, hi) = bootstrap::percentiles(&mut replicates, CONFIDENCE);
+    Ok(Some(PairedEffect {
+        value,
+        lo,
+        hi,
+        seeds: models.len(),
+        differing_clusters: models
+            .iter()
+            .map(|m| m.a.iter().zip(&m.b).filter(|(x, y)| x != y).count())
+            .sum(),
+        clusters: models.iter().map(|m| m.a.len()).sum(),
+    }))
+}
+
 /// What the power law is fitted to: a share where more is better as its shortfall.
 pub fn fit_target(metric: &Metric, value: f64) -> f64 {
     let share = matches!(
@@ -236,7 +349,10 @@ mod tests {
         completions
             .iter()
             .enumerate()
-            .map(|(i, &c)| rec(if i % 2 == 0 { "a" } else { "b" }, i, c))
+            .map(|(i, &c)| EpisodeRecord {
+                index: i,
+                ..rec(if i % 2 == 0 { "a" } else { "b" }, i, c)
+            })
             .collect()
     }
 
@@ -337,5 +453,65 @@ mod tests {
         assert_eq!(fit_target(rc, 1.0), 0.0);
         let s = log_log_slope(&[10.0, 100.0], &[0.1, 0.0]).unwrap();
         assert!((s - (LOG_FLOOR / 0.1).log10()).abs() < 1e-9, "{s}");
+    }
+
+    #[test]
+    fn a_paired_effect_cancels_what_the_routes_share() {
+        let rc = metric("route_completion").unwrap();
+        // Routes differ a lot from each other; the change costs every route exactly 0.1.
+        let spread = [0.2, 0.3, 0.9, 1.0, 0.25, 0.35, 0.95, 0.85];
+        let a = model(&spread);
+        let b = model(&spread.map(|c| c - 0.1));
+        let e = paired_across_seeds(rc, &[refs(&a)], &[refs(&b)], 0)
+            .unwrap()
+            .unwrap();
+        assert!((e.value + 0.1).abs() < 1e-12, "{e:?}");
+        assert!(
+            (e.lo + 0.1).abs() < 1e-9 && (e.hi + 0.1).abs() < 1e-9,
+            "{e:?}"
+        );
+        assert_eq!((e.differing_clusters, e.clusters, e.seeds), (8, 8, 1));
+        // Unpaired, each run's own interval is far wider than the shift.
+        let ua = across_seeds(rc, &[refs(&a)], 0).unwrap();
+        assert!(ua.hi - ua.lo > 0.2, "[{}, {}]", ua.lo, ua.hi);
+    }
+
+    #[test]
+    fn a_paired_effect_averages_training_seeds_and_counts_changed_clusters() {
+        let rc = metric("route_completion").unwrap();
+        // Seed 1: the change fails 2 of 6 routes (-1/3); seed 2: it changes nothing.
+        let a1 = model(&[1.0; 6]);
+        let b1 = model(&[1.0, 1.0, 1.0, 1.0, 0.0, 0.0]);
+        let a2 = model(&[1.0; 6]);
+        let e = paired_across_seeds(rc, &[refs(&a1), refs(&a2)], &[refs(&b1), refs(&a2)], 7)
+            .unwrap()
+            .unwrap();
+        assert!((e.value + 1.0 / 6.0).abs() < 1e-12, "{e:?}");
+        // The change never helps a cluster, so no replicate is above 0; some draw no
+        // changed cluster at all.
+        assert!(e.lo < e.value && e.hi == 0.0, "{e:?}");
+        assert_eq!((e.differing_clusters, e.clusters, e.seeds), (2, 12, 2));
+        // No change at all: exactly [0, 0], and the count says why.
+        let same = paired_across_seeds(rc, &[refs(&a2)], &[refs(&a2)], 0)
+            .unwrap()
+            .unwrap();
+        assert_eq!((same.value, same.lo, same.hi), (0.0, 0.0, 0.0));
+        assert_eq!(same.differing_clusters, 0);
+    }
+
+    #[test]
+    fn a_paired_effect_refuses_runs_of_other_episodes() {
+        let rc = metric("route_completion").unwrap();
+        let a = model(&[1.0; 6]);
+        let short = model(&[1.0; 5]);
+        let err = paired_across_seeds(rc, &[refs(&a)], &[refs(&short)], 0).unwrap_err();
+        assert!(err.to_string().contains("1 only in A"), "{err}");
+        assert!(paired_across_seeds(rc, &[refs(&a)], &[], 0).is_err());
+        let median = metric("time_to_recover_median_s").unwrap();
+        assert!(
+            paired_across_seeds(median, &[refs(&a)], &[refs(&a)], 0)
+                .unwrap()
+                .is_none()
+        );
     }
 }

@@ -2,8 +2,8 @@
 //! it, named axes, a title, a colour scale and a footnote.
 
 use plotters::coord::Shift;
-use plotters::coord::ranged1d::SegmentValue;
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use super::chart::{Chart, DrawResult, FONT, rate_rgb};
 
@@ -49,17 +49,25 @@ const LEFT: u32 = 90;
 const BAR: u32 = 110;
 const TOP: u32 = 50;
 const BOTTOM: u32 = 80;
+/// Width of one character of a row's tick label, roughly, at the labels' 13 px.
+const TICK_CHAR_PX: u32 = 8;
 
-fn tick(labels: &[String], v: &SegmentValue<usize>) -> String {
-    match v {
-        SegmentValue::CenterOf(i) => labels.get(*i).cloned().unwrap_or_default(),
-        _ => String::new(),
+impl Heatmap {
+    /// The left margin: the y axis's title and its widest tick label.
+    fn left_px(&self) -> u32 {
+        let widest = self
+            .rows
+            .iter()
+            .map(|r| r.chars().count())
+            .max()
+            .unwrap_or(0) as u32;
+        LEFT.max(40 + TICK_CHAR_PX * widest)
     }
 }
 
 impl Chart for Heatmap {
     fn size_px(&self) -> (u32, u32) {
-        let w = LEFT + CELL_W * self.columns.len().max(1) as u32 + BAR;
+        let w = self.left_px() + CELL_W * self.columns.len().max(1) as u32 + BAR;
         let h = TOP + CELL_H * self.rows.len().max(1) as u32 + BOTTOM;
         (w.max(720), h)
     }
@@ -69,45 +77,54 @@ impl Chart for Heatmap {
         let (w, h) = self.size_px();
         let (plot, bar) = root.split_horizontally(w - BAR);
         let (cols, rows) = (self.columns.len().max(1), self.rows.len().max(1));
+        // Continuous coordinates, cell k spanning [k, k + 1]: plotters' segmented integer
+        // axes put a one-entry axis at the image's edge (a one-value range maps to a
+        // relative, not absolute, pixel), and a study may well have one setting.
         let mut chart = ChartBuilder::on(&plot)
             .caption(&self.title, (FONT, 16))
             .margin(10)
             .margin_bottom(30)
             .x_label_area_size(44)
-            .y_label_area_size(LEFT - 10)
-            .build_cartesian_2d(
-                // plotters' integer ranges are inclusive: 0..n-1 is n cells.
-                (0..cols - 1).into_segmented(),
-                (0..rows - 1).into_segmented(),
-            )?;
+            .y_label_area_size(self.left_px() - 10)
+            .build_cartesian_2d(0.0..cols as f64, 0.0..rows as f64)?;
         chart
             .configure_mesh()
             .disable_mesh()
             .x_desc(&self.x_label)
             .y_desc(&self.y_label)
-            .x_labels(cols + 1)
-            .y_labels(rows + 1)
-            .x_label_formatter(&|v| tick(&self.columns, v))
-            .y_label_formatter(&|v| tick(&self.rows, v))
-            .label_style((FONT, 13))
+            .x_labels(0)
+            .y_labels(0)
             .axis_desc_style((FONT, 14))
             .draw()?;
+        let ticks = (FONT, 13).into_font().color(&BLACK);
+        for (k, name) in self.columns.iter().enumerate() {
+            let (x, y) = chart.backend_coord(&(k as f64 + 0.5, 0.0));
+            plot.draw(&PathElement::new(vec![(x, y), (x, y + 4)], BLACK))?;
+            plot.draw(&Text::new(
+                name.as_str(),
+                (x, y + 7),
+                ticks.pos(top_center()),
+            ))?;
+        }
+        for (k, name) in self.rows.iter().enumerate() {
+            let (x, y) = chart.backend_coord(&(0.0, k as f64 + 0.5));
+            plot.draw(&PathElement::new(vec![(x - 4, y), (x, y)], BLACK))?;
+            plot.draw(&Text::new(
+                name.as_str(),
+                (x - 7, y),
+                ticks.pos(right_center()),
+            ))?;
+        }
         let big = (FONT, 15).into_font().color(&BLACK).pos(center());
         let small = (FONT, 11).into_font().color(&BLACK).pos(center());
         for c in &self.cells {
             let [r, g, b] = rate_rgb(c.value);
+            let (x0, y0) = (c.col as f64, c.row as f64);
             chart.draw_series(std::iter::once(Rectangle::new(
-                [
-                    (SegmentValue::Exact(c.col), SegmentValue::Exact(c.row)),
-                    (
-                        SegmentValue::Exact(c.col + 1),
-                        SegmentValue::Exact(c.row + 1),
-                    ),
-                ],
+                [(x0, y0), (x0 + 1.0, y0 + 1.0)],
                 RGBColor(r, g, b).filled(),
             )))?;
-            let (x, y) = chart
-                .backend_coord(&(SegmentValue::CenterOf(c.col), SegmentValue::CenterOf(c.row)));
+            let (x, y) = chart.backend_coord(&(x0 + 0.5, y0 + 0.5));
             plot.draw(&Text::new(c.label.as_str(), (x, y - 7), big.clone()))?;
             plot.draw(&Text::new(c.detail.as_str(), (x, y + 11), small.clone()))?;
         }
@@ -122,9 +139,16 @@ impl Chart for Heatmap {
     }
 }
 
-fn center() -> plotters::style::text_anchor::Pos {
-    use plotters::style::text_anchor::{HPos, Pos, VPos};
+fn center() -> Pos {
     Pos::new(HPos::Center, VPos::Center)
+}
+
+fn top_center() -> Pos {
+    Pos::new(HPos::Center, VPos::Top)
+}
+
+fn right_center() -> Pos {
+    Pos::new(HPos::Right, VPos::Center)
 }
 
 /// The colour scale: a vertical bar from 0 % (bottom) to 100 % (top), ticked every 25 %.
@@ -221,6 +245,24 @@ mod tests {
         assert!(
             dark_in_title > 30,
             "{dark_in_title} dark pixels in the title band"
+        );
+    }
+
+    #[test]
+    fn a_single_row_is_drawn_as_a_full_cell() {
+        // The one cell (rate 0.5) fills about a cell's area in its colour; a one-entry
+        // axis once collapsed it to a line at the image's edge.
+        let chart = two_by_one();
+        let pix = tiny_skia::Pixmap::decode_png(&chart::png(&chart).unwrap()).unwrap();
+        let [r, g, b] = rate_rgb(0.5);
+        let filled = pix
+            .data()
+            .chunks(4)
+            .filter(|p| p[0] == r && p[1] == g && p[2] == b)
+            .count() as u32;
+        assert!(
+            filled > CELL_W * CELL_H / 2,
+            "{filled} pixels of the cell's colour"
         );
     }
 }

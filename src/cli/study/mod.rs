@@ -2,6 +2,7 @@
 //! trained, exported and evaluated by this binary's own subcommands ([`run`]), then
 //! joined into tables, intervals across training seeds and power-law fits ([`report`]).
 
+mod effects;
 mod plan;
 mod report;
 mod run;

@@ -8,6 +8,8 @@
 //! - `power_law.csv` and `EVAL-METRIC.png/.svg` where the study varies data minutes:
 //!   the fitted slope with its interval, and the metric against minutes on a log axis.
 //! - `offsets-EVAL.png/.svg` for recovery evaluations: recovery rate by |offset|.
+//! - `perturb_effects.csv`, `perturb-PROTOCOL-METRIC.png/.svg` where the study evaluates
+//!   perturbations: their paired effects ([`super::effects`]).
 //! - `report.md`: the headline metrics as a table, for a README.
 
 use std::collections::BTreeMap;
@@ -20,6 +22,7 @@ use bench_core::eval::summary::{self, Metric, Statistic};
 use bench_core::eval::{Aggregate, EpisodeRecord, METRICS, parse_episodes_csv};
 use bench_core::viz::{Legend, LineChart, Series, chart};
 
+use super::effects;
 use super::plan::{Cell, Study, minutes_label};
 use super::run::{CELL_DONE, eval_label};
 
@@ -52,9 +55,9 @@ fn ratio_metrics() -> impl Iterator<Item = &'static Metric> {
 }
 
 /// A finished cell's episodes, by evaluation label.
-struct Finished<'a> {
-    cell: &'a Cell,
-    runs: BTreeMap<String, Vec<EpisodeRecord>>,
+pub(super) struct Finished<'a> {
+    pub cell: &'a Cell,
+    pub runs: BTreeMap<String, Vec<EpisodeRecord>>,
 }
 
 fn load<'a>(study: &'a Study, out: &Path, labels: &[String]) -> Result<Vec<Finished<'a>>> {
@@ -78,7 +81,7 @@ fn load<'a>(study: &'a Study, out: &Path, labels: &[String]) -> Result<Vec<Finis
 }
 
 /// A stable stream number for a setting's resampling.
-fn stream(parts: &[&str]) -> u64 {
+pub(super) fn stream(parts: &[&str]) -> u64 {
     bench_core::seed::fnv1a(parts.join("\u{1f}").as_bytes())
 }
 
@@ -314,7 +317,34 @@ pub fn write(study: &Study, out: &Path, dir: &Path) -> Result<Written> {
         }
     }
 
-    let md = markdown(study, &heads, &settings, &estimates, &fits);
+    // Evaluation-time perturbations: paired effects against the protocol as it is.
+    let perturbs = effects::perturbations(study);
+    let effects = if perturbs.is_empty() {
+        Vec::new()
+    } else {
+        effects::compute(study, &settings, &heads.iter().cloned().collect())?
+    };
+    if !effects.is_empty() {
+        put("perturb_effects.csv", &effects::csv(study, &effects)?)?;
+        for (stem, chart) in effects::heatmaps(study, &settings, &estimates, &effects) {
+            put(&format!("{stem}.png"), &chart::png(&chart)?)?;
+            put(&format!("{stem}.svg"), chart::svg(&chart)?.as_bytes())?;
+        }
+    }
+
+    // report.md: with perturbations, the main table is the protocols as they are and
+    // the perturbations get a table each.
+    let main_heads: Vec<(String, &'static [&'static str])> = heads
+        .iter()
+        .filter(|(l, _)| effects.is_empty() || effects.iter().any(|e| e.protocol == *l))
+        .cloned()
+        .collect();
+    let mut md = markdown(study, &main_heads, &settings, &estimates, &fits);
+    if !effects.is_empty() {
+        md.push_str(&effects::markdown(
+            &settings, &estimates, &effects, &perturbs,
+        ));
+    }
     put("report.md", md.as_bytes())?;
     Ok(Written {
         cells_done: finished.len(),
