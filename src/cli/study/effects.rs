@@ -156,8 +156,16 @@ fn short_names(settings: &[(&Cell, Vec<&Finished>)]) -> Vec<String> {
         .collect()
 }
 
+/// A signed effect to three decimals; one too small for them in two significant digits,
+/// so a tiny but one-signed effect does not read as "-0.000".
 fn signed(v: f64) -> String {
-    format!("{}{:.3}", if v > 0.0 { "+" } else { "" }, v)
+    if v != 0.0 && v.abs() < 5e-4 {
+        format!("{v:+.1e}")
+    } else if v == 0.0 {
+        "0.000".into()
+    } else {
+        format!("{v:+.3}")
+    }
 }
 
 /// Heat maps (settings x the protocol as it is and each perturbation) of the headline
@@ -317,4 +325,18 @@ pub fn markdown(
         }
     }
     md
+}
+
+#[cfg(test)]
+mod tests {
+    use super::signed;
+
+    #[test]
+    fn effects_are_signed_and_tiny_ones_keep_their_sign() {
+        assert_eq!(signed(0.0421), "+0.042");
+        assert_eq!(signed(-0.349), "-0.349");
+        assert_eq!(signed(0.0), "0.000");
+        assert_eq!(signed(-2.1e-5), "-2.1e-5");
+        assert_eq!(signed(3e-4), "+3.0e-4");
+    }
 }
