@@ -1,6 +1,7 @@
 //! `roadtest study`: a study file's cells (axis values x training seed), each collected,
 //! trained, exported and evaluated by this binary's own subcommands ([`run`]), then
-//! joined into tables, intervals across training seeds and power-law fits ([`report`]).
+//! joined into tables, intervals across training seeds, power-law fits ([`report`]) and
+//! the paired effects of evaluation-time perturbations ([`effects`]).
 
 mod effects;
 mod plan;
