@@ -64,23 +64,47 @@ impl Model {
     }
 
     fn point(&self) -> f64 {
-        self.clusters
-            .iter()
-            .fold(Sums::default(), |a, &b| a + b)
-            .ratio()
+        pooled(&self.clusters)
     }
 
     fn resampled(&self, rng: &mut Rng) -> f64 {
         let mut total = Sums::default();
-        let mut start = 0;
-        for &n in &self.sizes {
-            for _ in 0..n {
-                total = total + self.clusters[start + rng.below(n)];
-            }
-            start += n;
-        }
+        draw_within_strata(&self.sizes, rng, |c| total = total + self.clusters[c]);
         total.ratio()
     }
+}
+
+/// The pooled ratio of clusters' sums.
+fn pooled(clusters: &[Sums]) -> f64 {
+    clusters.iter().fold(Sums::default(), |a, &b| a + b).ratio()
+}
+
+/// Draws, stratum by stratum, as many clusters as the stratum holds with replacement,
+/// handing each drawn cluster's index to `take`. Paired and unpaired resamples share it
+/// so that one stream draws the same clusters for both.
+fn draw_within_strata(sizes: &[usize], rng: &mut Rng, mut take: impl FnMut(usize)) {
+    let mut start = 0;
+    for &n in sizes {
+        for _ in 0..n {
+            take(start + rng.below(n));
+        }
+        start += n;
+    }
+}
+
+/// The hierarchical bootstrap's replicates: each draws `models` training seeds with
+/// replacement and averages `resample(model, rng)` over them.
+fn seed_replicates(
+    models: usize,
+    rng: &mut Rng,
+    mut resample: impl FnMut(usize, &mut Rng) -> f64,
+) -> Vec<f64> {
+    (0..RESAMPLES)
+        .map(|_| {
+            let drawn: Vec<usize> = (0..models).map(|_| rng.below(models)).collect();
+            mean_finite(drawn.into_iter().map(|i| resample(i, rng)))
+        })
+        .collect()
 }
 
 /// The mean of the finite values (NaN for none).
@@ -110,12 +134,7 @@ pub fn across_seeds(
     }
     let value = mean_finite(models.iter().map(Model::point));
     let mut rng = Rng(crate::seed::stream(bootstrap::SEED, stream));
-    let replicates: Vec<f64> = (0..RESAMPLES)
-        .map(|_| {
-            let drawn: Vec<usize> = (0..models.len()).map(|_| rng.below(models.len())).collect();
-            mean_finite(drawn.into_iter().map(|i| models[i].resampled(&mut rng)))
-        })
-        .collect();
+    let replicates = seed_replicates(models.len(), &mut rng, |i, rng| models[i].resampled(rng));
     let mut finite: Vec<f64> = replicates.iter().copied().filter(|v| !v.is_nan()).collect();
     let (mut lo, mut hi) = bootstrap::percentiles(&mut finite, CONFIDENCE);
     // The bootstrap cannot see what it never drew (every route completed, no event): the
@@ -163,22 +182,16 @@ struct PairedModel {
 }
 
 impl PairedModel {
-    fn diff(a: &[Sums], b: &[Sums]) -> f64 {
-        let total = |s: &[Sums]| s.iter().fold(Sums::default(), |acc, &c| acc + c).ratio();
-        total(b) - total(a)
+    fn point(&self) -> f64 {
+        pooled(&self.b) - pooled(&self.a)
     }
 
     fn resampled(&self, rng: &mut Rng) -> f64 {
         let (mut ta, mut tb) = (Sums::default(), Sums::default());
-        let mut start = 0;
-        for &n in &self.sizes {
-            for _ in 0..n {
-                let c = start + rng.below(n);
-                ta = ta + self.a[c];
-                tb = tb + self.b[c];
-            }
-            start += n;
-        }
+        draw_within_strata(&self.sizes, rng, |c| {
+            ta = ta + self.a[c];
+            tb = tb + self.b[c];
+        });
         tb.ratio() - ta.ratio()
     }
 }
@@ -220,15 +233,13 @@ pub fn paired_across_seeds(
     if models.is_empty() {
         return Ok(None);
     }
-    let value = mean_finite(models.iter().map(|m| PairedModel::diff(&m.a, &m.b)));
+    let value = mean_finite(models.iter().map(PairedModel::point));
     let mut rng = Rng(crate::seed::stream(bootstrap::SEED, stream));
-    let mut replicates: Vec<f64> = (0..RESAMPLES)
-        .map(|_| {
-            let drawn: Vec<usize> = (0..models.len()).map(|_| rng.below(models.len())).collect();
-            mean_finite(drawn.into_iter().map(|i| models[i].resampled(&mut rng)))
-        })
-        .filter(|v| !v.is_nan())
-        .collect();
+    let mut replicates: Vec<f64> =
+        seed_replicates(models.len(), &mut rng, |i, rng| models[i].resampled(rng))
+            .into_iter()
+            .filter(|v| !v.is_nan())
+            .collect();
     let (lo, hi) = bootstrap::percentiles(&mut replicates, CONFIDENCE);
     Ok(Some(PairedEffect {
         value,

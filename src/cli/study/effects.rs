@@ -52,14 +52,15 @@ pub fn perturbations(study: &Study) -> Vec<&str> {
 pub fn compute(
     study: &Study,
     settings: &[(&Cell, Vec<&Finished>)],
-    heads: &BTreeMap<String, &'static [&'static str]>,
+    heads: &[(String, &'static [&'static str])],
 ) -> Result<Vec<Effect>> {
     let mut out = Vec::new();
     for protocol in &study.file.study.protocols {
         let base = eval_label(protocol, NO_PERTURB);
         for perturb in perturbations(study) {
             let label = eval_label(protocol, perturb);
-            for &name in heads.get(&base).copied().unwrap_or_default() {
+            let names = heads.iter().find(|(l, _)| *l == base).map(|(_, n)| *n);
+            for &name in names.unwrap_or_default() {
                 let m = summary::metric(name).expect("headline metrics are declared");
                 for (cell, group) in settings {
                     let runs = |l: &str| -> Vec<Vec<&EpisodeRecord>> {
@@ -88,6 +89,30 @@ pub fn compute(
         }
     }
     Ok(out)
+}
+
+/// The effect of `perturb` on `setting`'s models under `protocol` (as it is), if any.
+fn find<'a>(
+    effects: &'a [Effect],
+    setting: &str,
+    protocol: &str,
+    perturb: &str,
+    metric: &str,
+) -> Option<&'a Effect> {
+    effects.iter().find(|e| {
+        e.setting == setting && e.protocol == protocol && e.perturb == perturb && e.metric == metric
+    })
+}
+
+/// The (protocol, metric) pairs that have effects, in the order `compute` made them.
+fn tables(effects: &[Effect]) -> Vec<(&str, &'static str)> {
+    let mut out: Vec<(&str, &'static str)> = Vec::new();
+    for e in effects {
+        if !out.contains(&(e.protocol.as_str(), e.metric)) {
+            out.push((e.protocol.as_str(), e.metric));
+        }
+    }
+    out
 }
 
 /// `perturb_effects.csv`.
@@ -178,66 +203,45 @@ pub fn heatmaps(
 ) -> Vec<(String, Heatmap)> {
     let perturbs = perturbations(study);
     let names = short_names(settings);
-    let protocols: Vec<&str> = {
-        let mut v: Vec<&str> = effects.iter().map(|e| e.protocol.as_str()).collect();
-        v.dedup();
-        v
-    };
     let mut out = Vec::new();
-    for protocol in protocols {
-        let metrics: Vec<&'static str> = {
-            let mut v: Vec<&'static str> = effects
-                .iter()
-                .filter(|e| e.protocol == protocol)
-                .map(|e| e.metric)
-                .collect();
-            v.sort();
-            v.dedup();
-            v
-        };
-        for metric in metrics {
-            let m = summary::metric(metric).expect("declared");
-            if !matches!(
-                m.statistic,
-                Statistic::MeanFraction(_) | Statistic::Proportion { .. }
-            ) {
-                continue;
+    for (protocol, metric) in tables(effects) {
+        let m = summary::metric(metric).expect("declared");
+        if !matches!(
+            m.statistic,
+            Statistic::MeanFraction(_) | Statistic::Proportion { .. }
+        ) {
+            continue;
+        }
+        let mut cells = Vec::new();
+        for (i, (cell, _)) in settings.iter().enumerate() {
+            let row = settings.len() - 1 - i;
+            let setting = cell.setting();
+            if let Some(e) = estimates.get(&(setting.clone(), protocol.to_string(), metric)) {
+                cells.push(HeatCell {
+                    col: 0,
+                    row,
+                    value: e.value,
+                    label: format!("{:.3}", e.value),
+                    detail: format!("[{:.3}, {:.3}]", e.lo, e.hi),
+                });
             }
-            let mut cells = Vec::new();
-            for (i, (cell, _)) in settings.iter().enumerate() {
-                let row = settings.len() - 1 - i;
-                let setting = cell.setting();
-                if let Some(e) = estimates.get(&(setting.clone(), protocol.to_string(), metric)) {
+            for (k, p) in perturbs.iter().enumerate() {
+                let label = eval_label(protocol, p);
+                let value = estimates.get(&(setting.clone(), label, metric));
+                let effect = find(effects, &setting, protocol, p, metric);
+                if let (Some(v), Some(e)) = (value, effect) {
                     cells.push(HeatCell {
-                        col: 0,
+                        col: k + 1,
                         row,
-                        value: e.value,
-                        label: format!("{:.3}", e.value),
-                        detail: format!("[{:.3}, {:.3}]", e.lo, e.hi),
+                        value: v.value,
+                        label: format!("{:.3}", v.value),
+                        detail: format!("{} vs as is", signed(e.effect.value)),
                     });
-                }
-                for (k, p) in perturbs.iter().enumerate() {
-                    let label = eval_label(protocol, p);
-                    let value = estimates.get(&(setting.clone(), label, metric));
-                    let effect = effects.iter().find(|e| {
-                        e.setting == setting
-                            && e.protocol == protocol
-                            && e.perturb == *p
-                            && e.metric == metric
-                    });
-                    if let (Some(v), Some(e)) = (value, effect) {
-                        cells.push(HeatCell {
-                            col: k + 1,
-                            row,
-                            value: v.value,
-                            label: format!("{:.3}", v.value),
-                            detail: format!("{} vs as is", signed(e.effect.value)),
-                        });
-                    }
                 }
             }
-            let seeds = settings.iter().map(|(_, g)| g.len()).min().unwrap_or(0);
-            out.push((
+        }
+        let seeds = settings.iter().map(|(_, g)| g.len()).min().unwrap_or(0);
+        out.push((
                 format!("perturb-{protocol}-{metric}"),
                 Heatmap {
                     title: format!(
@@ -259,7 +263,6 @@ pub fn heatmaps(
                     ),
                 },
             ));
-        }
     }
     out
 }
@@ -274,13 +277,7 @@ pub fn markdown(
     let mut md = String::from(
         "\nEvaluation-time perturbations: the value as it is, then each perturbation's paired effect (perturbed minus as it is, the same models on the same episodes) [95 % hierarchical bootstrap interval] and the clusters (models x routes) whose outcome it changed:\n",
     );
-    let mut tables: Vec<(&str, &'static str)> = Vec::new();
-    for e in effects {
-        if !tables.contains(&(e.protocol.as_str(), e.metric)) {
-            tables.push((e.protocol.as_str(), e.metric));
-        }
-    }
-    for (protocol, metric) in tables {
+    for (protocol, metric) in tables(effects) {
         md.push_str(&format!(
             "\n{protocol}: {metric}\n\n| setting | seeds | as it is |"
         ));
@@ -300,13 +297,7 @@ pub fn markdown(
                 _ => md.push_str(" |"),
             }
             for p in perturbs {
-                let found = effects.iter().find(|e| {
-                    e.setting == setting
-                        && e.protocol == protocol
-                        && e.perturb == *p
-                        && e.metric == metric
-                });
-                match found {
+                match find(effects, &setting, protocol, p, metric) {
                     Some(e) => {
                         let x = &e.effect;
                         md.push_str(&format!(

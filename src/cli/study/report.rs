@@ -23,7 +23,7 @@ use bench_core::eval::{Aggregate, EpisodeRecord, METRICS, parse_episodes_csv};
 use bench_core::viz::{Legend, LineChart, Series, chart};
 
 use super::effects;
-use super::plan::{Cell, Study, minutes_label};
+use super::plan::{Cell, NO_PERTURB, Study, minutes_label};
 use super::run::{CELL_DONE, eval_label};
 
 /// The metrics the plots, fits and report.md show for a route evaluation ...
@@ -322,7 +322,7 @@ pub fn write(study: &Study, out: &Path, dir: &Path) -> Result<Written> {
     let effects = if perturbs.is_empty() {
         Vec::new()
     } else {
-        effects::compute(study, &settings, &heads.iter().cloned().collect())?
+        effects::compute(study, &settings, &heads)?
     };
     if !effects.is_empty() {
         put("perturb_effects.csv", &effects::csv(study, &effects)?)?;
@@ -334,9 +334,12 @@ pub fn write(study: &Study, out: &Path, dir: &Path) -> Result<Written> {
 
     // report.md: with perturbations, the main table is the protocols as they are and
     // the perturbations get a table each.
+    let as_is: Vec<String> = (study.file.study.protocols.iter())
+        .map(|p| eval_label(p, NO_PERTURB))
+        .collect();
     let main_heads: Vec<(String, &'static [&'static str])> = heads
         .iter()
-        .filter(|(l, _)| effects.is_empty() || effects.iter().any(|e| e.protocol == *l))
+        .filter(|(l, _)| effects.is_empty() || as_is.contains(l))
         .cloned()
         .collect();
     let mut md = markdown(study, &main_heads, &settings, &estimates, &fits);
