@@ -1,6 +1,7 @@
 //! End-to-end tests of `roadtest study`: a tiny study (two cells, a tiny model, a micro
 //! protocol under a perturbation) runs, is interrupted mid-cell and resumes without
-//! retraining its finished cell, and its report joins the cells; `--cell` slices cover
+//! retraining its finished cell, and its report joins the cells; a second study on the
+//! same data copies the model of a cell it shares instead of training it; `--cell` slices cover
 //! every cell once; a bad axis key is exit 2 naming the key.
 
 mod common;
@@ -176,6 +177,71 @@ fn a_tiny_study_runs_resumes_mid_cell_and_reports() {
         "{}",
         stdout(&o)
     );
+
+    // A second study beside it, on the first one's collection: seed 2's training is
+    // the first study's, so its model is copied; seed 3's is new and trains.
+    let again = dir.join("again.toml");
+    let text = std::fs::read_to_string(&file)
+        .unwrap()
+        .replace("name = \"tiny\"", "name = \"again\"")
+        .replace("training_seeds = [1, 2]", "training_seeds = [2, 3]")
+        .replace(
+            "[collections.small]",
+            &format!(
+                "[collections.small]\ndataset = {:?}",
+                out.join("collections/small").display().to_string()
+            ),
+        )
+        .replace("perturb = [\"none\", \"lag\"]", "perturb = [\"none\"]");
+    std::fs::write(&again, text).unwrap();
+    let run_again = |to: &str, extra: &[&str]| {
+        let to = dir.join(to);
+        let mut args = vec![
+            "study",
+            "run",
+            again.to_str().unwrap(),
+            "--out",
+            to.to_str().unwrap(),
+            "--jobs",
+            "1",
+            "--engine",
+            "tract",
+        ];
+        args.extend_from_slice(extra);
+        (roadtest(&args), to)
+    };
+    let (o, out2) = run_again("out2", &[]);
+    let text = stdout(&o);
+    assert!(o.status.success(), "{text}\n{}", stderr(&o));
+    assert_eq!(text.matches("model: copied from").count(), 1, "{text}");
+    let copied = out2.join("cells/small-all-seed2");
+    let onnx = |c: &std::path::Path| std::fs::read(c.join("policy/policy.onnx")).unwrap();
+    assert!(onnx(&copied) == onnx(&second), "the first study's model");
+    assert!(!copied.join("train").exists(), "not trained again");
+    let marker = |c: &std::path::Path| std::fs::read_to_string(c.join("cell.toml")).unwrap();
+    assert!(
+        marker(&copied).contains("model = \"copied from "),
+        "{}",
+        marker(&copied)
+    );
+    let trained = out2.join("cells/small-all-seed3");
+    assert!(trained.join("train").is_dir());
+    assert!(marker(&trained).contains("model = \"trained in this cell\""));
+    // --no-reuse trains it anyway, to a model that drives the same episodes to the byte
+    // (training is reproducible, which is why a copy may stand in; the files themselves
+    // differ in the provenance they embed and burn's random parameter ids).
+    let (o, out3) = run_again("out3", &["--cell", "0/2", "--no-reuse"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!stdout(&o).contains("model: copied"), "{}", stdout(&o));
+    let retrained = out3.join("cells/small-all-seed2");
+    assert!(retrained.join("train").is_dir());
+    let read = |c: &std::path::Path, f: &str| std::fs::read(c.join(f)).unwrap();
+    for f in ["policy/offline.csv", "eval/micro-routes/episodes.csv"] {
+        assert!(
+            read(&retrained, f) == read(&second, f),
+            "retrained: {f} differs"
+        );
+    }
 }
 
 #[test]

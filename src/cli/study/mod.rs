@@ -1,11 +1,13 @@
 //! `roadtest study`: a study file's cells (axis values x training seed), each collected,
 //! trained, exported and evaluated by this binary's own subcommands ([`run`]), then
 //! joined into tables, intervals across training seeds, power-law fits ([`report`]) and
-//! the paired effects of evaluation-time perturbations ([`effects`]).
+//! the paired effects of evaluation-time perturbations ([`effects`]); a cell trained
+//! before with the same config and data lends its model ([`reuse`]).
 
 mod effects;
 mod plan;
 mod report;
+mod reuse;
 mod run;
 
 use std::path::{Path, PathBuf};
@@ -61,6 +63,11 @@ pub struct RunArgs {
     /// (exit 1): an interruption at a known point, for testing resume.
     #[arg(long, hide = true)]
     stop_after_step: Option<usize>,
+    /// Train every cell itself, even where a finished cell of this or a sibling study
+    /// (runs/studies/*) trained the same config on the same dataset (by default its
+    /// model is copied: training is reproducible, so it is the same model).
+    #[arg(long)]
+    no_reuse: bool,
 }
 
 #[derive(Args)]
@@ -140,6 +147,7 @@ pub fn run(ctx: &Context, cmd: StudyCommand) -> Result<ExitCode> {
                 jobs: args.jobs,
                 engine: args.engine.clone(),
                 stop_after_step: args.stop_after_step,
+                reuse: !args.no_reuse,
             };
             std::fs::create_dir_all(&out)
                 .map_err(|e| BadInput(format!("{}: cannot create: {e}", out.display())))?;

@@ -12,6 +12,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context as _, Result, bail};
 
 use super::plan::{Cell, CollectionSpec, NO_PERTURB, Study};
+use super::reuse;
 use crate::cli::{BadInput, Context};
 
 /// What a study run may be told beyond its file.
@@ -24,10 +25,15 @@ pub struct RunOptions {
     pub engine: String,
     /// Stop the first training of this run once its checkpoint of this step is written.
     pub stop_after_step: Option<usize>,
+    /// Copy a model another finished cell trained with the same config and dataset
+    /// ([`super::reuse`]) instead of training it again.
+    pub reuse: bool,
 }
 
 /// The marker of a finished cell.
 pub const CELL_DONE: &str = "cell.toml";
+/// Where a cell that copied its model says from where.
+const REUSED: &str = "model-copied-from.txt";
 /// The marker of a finished collection (beside its folder).
 const COLLECTION_DONE: &str = ".study-collection-done";
 
@@ -408,6 +414,22 @@ pub fn run_cells(
         bench_core::fsutil::write(&config, config_text.as_bytes())?;
         let policy = dir.join("policy").join("policy.toml");
         if !policy.exists() {
+            let key = reuse::key(config_text, &dataset)?;
+            let donor = (opts.reuse)
+                .then(|| reuse::donor(&opts.out, &dir, &key))
+                .flatten();
+            if let Some(d) = &donor {
+                reuse::adopt(d, &dir)?;
+                let from = format!("{}\n", d.display());
+                bench_core::fsutil::write(&dir.join(REUSED), from.as_bytes())?;
+                println!(
+                    "model: copied from {} (the same training config and dataset)",
+                    d.display()
+                );
+            }
+            reuse::record(&dir, &key)?;
+        }
+        if !policy.exists() {
             let mut args: Vec<String> = [
                 "train",
                 "--config",
@@ -425,6 +447,11 @@ pub fn run_cells(
             }
             step(ctx, args)?;
         }
+        // Said by a file, so that a cell resumed after its copy still knows.
+        let model = match std::fs::read_to_string(dir.join(REUSED)) {
+            Ok(t) => format!("copied from {}", t.trim()),
+            Err(_) => "trained in this cell".to_string(),
+        };
         for (label, protocol) in &evals {
             let run_dir = dir.join("eval").join(label);
             let mut args: Vec<String> = [
@@ -450,7 +477,7 @@ pub fn run_cells(
             step(ctx, args)?;
         }
         let marker = format!(
-            "# A finished cell of study {} (written by roadtest study run).\nname = {:?}\nindex = {}\nsetting = {:?}\ncollection = {:?}\ninputs = {:?}\nminutes = {}\ntraining_seed = {}\ndataset = {:?}\nseconds = {:.0}\ngit_revision = {:?}\n",
+            "# A finished cell of study {} (written by roadtest study run).\nname = {:?}\nindex = {}\nsetting = {:?}\ncollection = {:?}\ninputs = {:?}\nminutes = {}\ntraining_seed = {}\ndataset = {:?}\nmodel = {:?}\nseconds = {:.0}\ngit_revision = {:?}\n",
             study.file.study.name,
             cell.name,
             cell.index,
@@ -461,6 +488,7 @@ pub fn run_cells(
                 .map_or("\"all\"".to_string(), |m| m.to_string()),
             cell.training_seed,
             dataset.display().to_string(),
+            model,
             t0.elapsed().as_secs_f64(),
             crate::cli::git_revision(),
         );
