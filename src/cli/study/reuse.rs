@@ -118,6 +118,37 @@ pub fn adopt(donor: &Path, dir: &Path) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::cli::study::plan::Study;
+    use crate::cli::study::run::cell_config;
+
+    #[test]
+    fn recovery_attributions_jitter_cells_are_the_ablations_route_command_cells() {
+        let tmp = std::env::temp_dir().join(format!("roadtest-presets-{}", std::process::id()));
+        dataset(&tmp, "recording,frames\nx,600\n");
+        let load = |name: &str| {
+            let path = Path::new("scenarios/studies").join(format!("{name}.toml"));
+            Study::from_file(&path).unwrap()
+        };
+        let (ablations, attribution) = (load("ablations"), load("recovery-attribution"));
+        let key_of = |study: &Study, name: &str| {
+            let cell = study.cells.iter().find(|c| c.name == name).unwrap();
+            key(
+                &cell_config(study, cell, Path::new("data/demos")).unwrap(),
+                &tmp,
+            )
+            .unwrap()
+        };
+        for seed in 1..=3 {
+            let shared = key_of(&ablations, &format!("demos-route-command-all-seed{seed}"));
+            assert_eq!(
+                key_of(&attribution, &format!("jitter-all-seed{seed}")),
+                shared
+            );
+            let other = key_of(&ablations, &format!("demos-waypoints-all-seed{seed}"));
+            assert_ne!(other, shared);
+        }
+        std::fs::remove_dir_all(&tmp).unwrap();
+    }
 
     fn dataset(dir: &Path, manifest: &str) {
         std::fs::create_dir_all(dir).unwrap();
