@@ -88,6 +88,21 @@ fn a_tiny_study_runs_resumes_mid_cell_and_reports() {
     let second = cells.join("small-all-seed2");
     assert!(second.join("train/checkpoints/step_000002.bpk").is_file());
     assert!(!second.join("cell.toml").exists());
+    // `study plan` says where each cell stands.
+    let o = roadtest(&[
+        "study",
+        "plan",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let plan = stdout(&o);
+    assert!(plan.contains("small-all-seed1  done"), "{plan}");
+    assert!(
+        plan.contains("small-all-seed2  training: checkpoint of step 2 of 4"),
+        "{plan}"
+    );
+    assert!(plan.contains("1 of 2 cells done"), "{plan}");
 
     // Resumed: cell 0 untouched, cell 1 continues from its checkpoint.
     let o = run(&[]);
@@ -260,6 +275,7 @@ fn cell_slices_cover_every_cell_once_and_bad_axes_are_exit_2() {
         stdout(&o)
             .lines()
             .skip(1)
+            .filter(|l| !l.ends_with("cells done"))
             .map(|l| l.split_whitespace().nth(1).unwrap().to_string())
             .collect::<Vec<_>>()
     };

@@ -31,7 +31,7 @@ pub enum StudyCommand {
         after_help = "Examples:\n  roadtest study report coverage-quick\n  roadtest study report coverage-quick --to results/studies/coverage-quick"
     )]
     Report(ReportArgs),
-    /// List a study's cells (or one slice's) without running anything.
+    /// List a study's cells (or one slice's) and where each stands, without running anything.
     #[command(after_help = "Example:\n  roadtest study plan coverage --cell 0/4")]
     Plan(PlanArgs),
 }
@@ -94,6 +94,49 @@ fn engine_name(s: &str) -> Result<String, String> {
         .map(|_| s.to_string())
 }
 
+/// Where a cell stands, from its folder: done, or how far its training and its
+/// evaluations got (a long study is watched with `study plan`).
+fn progress(study: &Study, dir: &Path) -> String {
+    if dir.join(run::CELL_DONE).exists() {
+        return "done".into();
+    }
+    if !dir.exists() {
+        return "not started".into();
+    }
+    let labels: Vec<String> = (study.file.study.protocols.iter())
+        .flat_map(|p| study.perturbs.iter().map(move |x| run::eval_label(p, x)))
+        .collect();
+    let evaluated = labels
+        .iter()
+        .filter(|l| dir.join("eval").join(l).join("summary.csv").exists())
+        .count();
+    if dir.join("policy").join("policy.toml").exists() {
+        return format!("trained; {evaluated} of {} evaluations", labels.len());
+    }
+    let steps = std::fs::read_to_string(dir.join("train.toml"))
+        .ok()
+        .and_then(|t| t.parse::<toml::Table>().ok())
+        .and_then(|t| t.get("train")?.get("steps")?.as_integer());
+    // Checkpoints are `step_NNNNNN.state.toml`, the state written last.
+    let checkpoint = std::fs::read_dir(dir.join("train").join("checkpoints"))
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter_map(|e| {
+            let name = e.file_name().to_string_lossy().into_owned();
+            name.strip_prefix("step_")?
+                .strip_suffix(".state.toml")?
+                .parse::<u64>()
+                .ok()
+        })
+        .max();
+    match (checkpoint, steps) {
+        (Some(c), Some(n)) => format!("training: checkpoint of step {c} of {n}"),
+        (Some(c), None) => format!("training: checkpoint of step {c}"),
+        (None, _) => "training: no checkpoint yet".into(),
+    }
+}
+
 fn load(ctx: &Context, arg: &StudyArg) -> Result<(Study, PathBuf)> {
     let given = Path::new(&arg.study);
     let path = if given.exists() || arg.study.ends_with(".toml") {
@@ -124,19 +167,15 @@ pub fn run(ctx: &Context, cmd: StudyCommand) -> Result<ExitCode> {
                 study.perturbs.len(),
                 out.display()
             );
-            for c in study.slice(args.cell) {
-                let done = out
-                    .join("cells")
-                    .join(&c.name)
-                    .join(run::CELL_DONE)
-                    .exists();
-                println!(
-                    "{:>4}  {}{}",
-                    c.index,
-                    c.name,
-                    if done { "  (done)" } else { "" }
-                );
+            let cells = study.slice(args.cell);
+            let width = cells.iter().map(|c| c.name.len()).max().unwrap_or(0);
+            let mut done = 0;
+            for c in &cells {
+                let state = progress(&study, &out.join("cells").join(&c.name));
+                done += usize::from(state == "done");
+                println!("{:>4}  {:<width$}  {state}", c.index, c.name);
             }
+            println!("{done} of {} cells done", cells.len());
             Ok(ExitCode::SUCCESS)
         }
         StudyCommand::Run(args) => {
