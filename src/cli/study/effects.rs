@@ -277,6 +277,7 @@ pub fn markdown(
     let mut md = String::from(
         "\nEvaluation-time perturbations: the value as it is, then each perturbation's paired effect (perturbed minus as it is, the same models on the same episodes) [95 % hierarchical bootstrap interval] and the clusters (models x routes) whose outcome it changed:\n",
     );
+    let mut undefined = false;
     for (protocol, metric) in tables(effects) {
         md.push_str(&format!(
             "\n{protocol}: {metric}\n\n| setting | seeds | as it is |"
@@ -298,6 +299,10 @@ pub fn markdown(
             }
             for p in perturbs {
                 match find(effects, &setting, protocol, p, metric) {
+                    Some(e) if e.effect.value.is_nan() => {
+                        undefined = true;
+                        md.push_str(" n/a |")
+                    }
                     Some(e) => {
                         let x = &e.effect;
                         md.push_str(&format!(
@@ -314,6 +319,9 @@ pub fn markdown(
             }
             md.push('\n');
         }
+    }
+    if undefined {
+        md.push_str("\nn/a: the metric is undefined as it is or under the perturbation (nothing to divide by: no km driven, no trial), so the effect is too.\n");
     }
     md
 }
