@@ -103,9 +103,7 @@ fn progress(study: &Study, dir: &Path) -> String {
     if !dir.exists() {
         return "not started".into();
     }
-    let labels: Vec<String> = (study.file.study.protocols.iter())
-        .flat_map(|p| study.perturbs.iter().map(move |x| run::eval_label(p, x)))
-        .collect();
+    let labels = run::eval_labels(study);
     let evaluated = labels
         .iter()
         .filter(|l| dir.join("eval").join(l).join("summary.csv").exists())

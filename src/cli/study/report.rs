@@ -97,13 +97,7 @@ pub struct Written {
 
 /// Write the report of `study` (its folder `out`) into `dir`.
 pub fn write(study: &Study, out: &Path, dir: &Path) -> Result<Written> {
-    let labels: Vec<String> = study
-        .file
-        .study
-        .protocols
-        .iter()
-        .flat_map(|p| study.perturbs.iter().map(move |x| eval_label(p, x)))
-        .collect();
+    let labels = super::run::eval_labels(study);
     let finished = load(study, out, &labels)?;
     let heads: Vec<(String, &'static [&'static str])> = labels
         .iter()

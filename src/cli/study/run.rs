@@ -349,6 +349,13 @@ pub fn eval_label(protocol: &str, perturb: &str) -> String {
     }
 }
 
+/// Every evaluation label of a cell: each protocol under each perturbation.
+pub fn eval_labels(study: &Study) -> Vec<String> {
+    (study.file.study.protocols.iter())
+        .flat_map(|p| study.perturbs.iter().map(move |x| eval_label(p, x)))
+        .collect()
+}
+
 /// Write every perturbed protocol under the study folder (checked first: a bad key stops
 /// the study before anything trains); returns (label, protocol argument) pairs.
 pub fn evaluations(ctx: &Context, study: &Study, out: &Path) -> Result<Vec<(String, String)>> {
