@@ -97,7 +97,7 @@ pub fn package(out: &Path, p: &PackageInputs) -> Result<Packaged, PackageError> 
         &out.join("metrics.csv"),
         train::history_csv(history).as_bytes(),
     )?;
-    let title = crate::curve::title(&p.name);
+    let title = crate::curve::title(p.name);
     let failed = |e: bench_core::viz::VizError| PackageError::Failed(format!("curve: {e}"));
     let svg = crate::curve::svg(&title, history).map_err(failed)?;
     write(&out.join("curve.svg"), svg.as_bytes())?;

@@ -54,7 +54,8 @@ pub fn offline_report(ds: &Dataset, val: &[WindowRef], pred: &[Act]) -> OfflineR
         s.0.push(pred[i]);
         s.1.push(target[i]);
     }
-    let per_seq = |f: &dyn Fn(&[Act], &[Act]) -> [f64; 3]| -> [f64; 3] {
+    type PerChannel = [f64; 3];
+    let per_seq = |f: &dyn Fn(&[Act], &[Act]) -> PerChannel| -> PerChannel {
         let v: Vec<[f64; 3]> = seqs.iter().map(|(p, t)| f(p, t)).collect();
         [0, 1, 2].map(|c| mean_of(v.iter().map(|x| x[c])))
     };

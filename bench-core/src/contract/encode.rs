@@ -165,7 +165,10 @@ impl FrameRing {
     /// A history holding exactly `window` (`k` frames, oldest first), as a hand-made
     /// observation or a replay has it.
     pub fn from_window(k: usize, window: Vec<f32>) -> Self {
-        assert!(k > 0 && window.len() % k == 0, "k frames of equal length");
+        assert!(
+            k > 0 && window.len().is_multiple_of(k),
+            "k frames of equal length"
+        );
         let frame_len = window.len() / k;
         let mut buf = window;
         buf.resize(2 * k * frame_len, 0.0);

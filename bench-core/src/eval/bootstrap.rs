@@ -40,7 +40,9 @@ pub struct Design<'a> {
 impl<'a> Design<'a> {
     /// The clusters of `records`, stratified by town.
     pub fn of(records: &[&'a EpisodeRecord]) -> Self {
-        let mut strata: Vec<(&str, Vec<(usize, Vec<&EpisodeRecord>)>)> = Vec::new();
+        // (town, [(route, its episodes)]) in the order first seen.
+        type Clusters<'r> = Vec<(usize, Vec<&'r EpisodeRecord>)>;
+        let mut strata: Vec<(&str, Clusters)> = Vec::new();
         for &r in records {
             let (town, route) = cluster_key(r);
             let s = match strata.iter().position(|(t, _)| *t == town) {
@@ -185,9 +187,8 @@ pub fn percentiles(values: &mut [f64], confidence: f64) -> (f64, f64) {
         let h = p * (values.len() - 1) as f64;
         let (i, frac) = (h.floor() as usize, h - h.floor());
         let a = values[i];
-        if frac == 0.0 || i + 1 >= values.len() {
-            a
-        } else if a.is_infinite() {
+        // An infinite lower value would give inf - inf = NaN in the interpolation.
+        if frac == 0.0 || i + 1 >= values.len() || a.is_infinite() {
             a
         } else {
             a + frac * (values[i + 1] - a)

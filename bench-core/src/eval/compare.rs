@@ -53,10 +53,11 @@ impl MetricComparison {
     /// *not* excluded: the non-inferiority test fails (the interval reaches past -delta
     /// in the worse direction).
     pub fn regresses(&self, delta: f64) -> bool {
+        // A NaN bound (no data) cannot show non-inferiority: it regresses.
         if self.higher_is_better {
-            !(self.diff_lo >= -delta)
+            self.diff_lo.is_nan() || self.diff_lo < -delta
         } else {
-            !(self.diff_hi <= delta)
+            self.diff_hi.is_nan() || self.diff_hi > delta
         }
     }
 }

@@ -46,7 +46,7 @@ pub fn wilson(successes: u64, trials: u64, confidence: f64) -> Estimate {
 /// Wilson score interval of a share `p` observed over `n` units (`n` may be any positive
 /// count: the fallback over clusters uses a mean fraction as `p`). NaN for `n` = 0.
 pub fn wilson_of(p: f64, n: f64, confidence: f64) -> Estimate {
-    if !(n > 0.0) || p.is_nan() {
+    if n.is_nan() || n <= 0.0 || p.is_nan() {
         return Estimate {
             value: f64::NAN,
             lo: f64::NAN,

@@ -191,7 +191,8 @@ fn named<T>(
         if values[..i].contains(v) {
             return Err(format!("{source}: {key}: lists {v:?} twice"));
         }
-        if !tables.contains_key(v) && !(key == "axes.perturb" && v == NO_PERTURB) {
+        let as_is = key == "axes.perturb" && v == NO_PERTURB;
+        if !as_is && !tables.contains_key(v) {
             return Err(format!(
                 "{source}: {key}: {v:?} names no [{table}.{v}] table (known: {})",
                 tables.keys().cloned().collect::<Vec<_>>().join(", ")

@@ -173,10 +173,10 @@ impl RoadMap {
         let mut out = Vec::with_capacity(count);
         let mut at = start;
         for k in 0..count {
-            if k > 0 {
-                if let Some(&n) = self.next(at, step_m).first() {
-                    at = n;
-                }
+            if k > 0
+                && let Some(&n) = self.next(at, step_m).first()
+            {
+                at = n;
             }
             out.push(at);
         }
@@ -356,27 +356,26 @@ impl LaneTracker {
                 }
             }
             let (mine, _) = cost_on(ix);
-            if let Some((n, np, c)) = pick(&siblings) {
-                if c < mine - 0.2 {
-                    ix = n;
-                    proj = np;
-                }
+            if let Some((n, np, c)) = pick(&siblings)
+                && c < mine - 0.2
+            {
+                ix = n;
+                proj = np;
             }
         }
         // Drifted across into a same-direction neighbour: a lane change.
-        if proj.lateral_m.abs() > 0.5 * map.lane(ix).width_at(proj.s_m) {
-            if let Some((n, np, _)) = pick(&map.lane(ix).neighbors) {
-                if np.distance_m < proj.distance_m {
-                    ix = n;
-                    proj = np;
-                }
-            }
+        if proj.lateral_m.abs() > 0.5 * map.lane(ix).width_at(proj.s_m)
+            && let Some((n, np, _)) = pick(&map.lane(ix).neighbors)
+            && np.distance_m < proj.distance_m
+        {
+            ix = n;
+            proj = np;
         }
-        if proj.distance_m > LOST_M {
-            if let Some(at) = map.nearest_waypoint(pose, 2.0 * LOST_M) {
-                ix = at.lane;
-                proj = map.project(ix, p, None);
-            }
+        if proj.distance_m > LOST_M
+            && let Some(at) = map.nearest_waypoint(pose, 2.0 * LOST_M)
+        {
+            ix = at.lane;
+            proj = map.project(ix, p, None);
         }
         let errors = map.errors_from(ix, pose, proj);
         self.at = errors.at;

@@ -308,19 +308,19 @@ impl RoadMap {
                 widths.reverse();
             }
             // A vertex without a tangent takes its segment's direction.
-            for i in 0..tangents.len() {
-                if tangents[i].norm() < 1e-6 {
+            for (i, tangent) in tangents.iter_mut().enumerate() {
+                *tangent = if tangent.norm() < 1e-6 {
                     let (a, b) = if i + 1 < points.len() {
                         (i, i + 1)
                     } else {
                         (i - 1, i)
                     };
-                    tangents[i] = (points[b] - points[a])
+                    (points[b] - points[a])
                         .try_normalize(1e-12)
-                        .unwrap_or(Vector2::x());
+                        .unwrap_or(Vector2::x())
                 } else {
-                    tangents[i] = tangents[i].normalize();
-                }
+                    tangent.normalize()
+                };
             }
             let mut cum_s = vec![0.0; points.len()];
             for i in 1..points.len() {
@@ -349,22 +349,22 @@ impl RoadMap {
             });
         }
         // Graph edges restricted to driving lanes, in the importer's order.
-        for ix in 0..lanes.len() {
-            let lane = self.net.lane(lanes[ix].id).expect("lane from this network");
+        for driving in &mut lanes {
+            let lane = self.net.lane(driving.id).expect("lane from this network");
             let map_ids = |ids: &[xodr::LaneId]| -> Vec<LaneIx> {
                 let mut out: Vec<LaneIx> = Vec::new();
                 for id in ids {
-                    if let Some(&l) = self.ix_of.get(id) {
-                        if !out.contains(&l) {
-                            out.push(l);
-                        }
+                    if let Some(&l) = self.ix_of.get(id)
+                        && !out.contains(&l)
+                    {
+                        out.push(l);
                     }
                 }
                 out
             };
-            lanes[ix].successors = map_ids(&lane.successors);
-            lanes[ix].predecessors = map_ids(&lane.predecessors);
-            lanes[ix].neighbors = map_ids(&lane.neighbors);
+            driving.successors = map_ids(&lane.successors);
+            driving.predecessors = map_ids(&lane.predecessors);
+            driving.neighbors = map_ids(&lane.neighbors);
         }
         self.lanes = lanes;
     }

@@ -85,18 +85,18 @@ pub fn repair(xml: &str) -> (String, Vec<RepairAction>) {
                 .collect();
             // Only the common case (one geometry record) is stretched; anything else is
             // left to the importer, which reports it.
-            if let [geometry] = geometries.as_slice() {
-                if let (Some(road_len), Some(geo_len)) = (
+            if let [geometry] = geometries.as_slice()
+                && let (Some(road_len), Some(geo_len)) = (
                     road.attribute_node("length"),
                     geometry.attribute_node("length"),
-                ) {
-                    edits.push((road_len.range_value(), num(STRETCHED_M)));
-                    edits.push((geo_len.range_value(), num(STRETCHED_M)));
-                    actions.push(RepairAction::StretchedMicroRoad {
-                        road_id,
-                        length_m: length,
-                    });
-                }
+                )
+            {
+                edits.push((road_len.range_value(), num(STRETCHED_M)));
+                edits.push((geo_len.range_value(), num(STRETCHED_M)));
+                actions.push(RepairAction::StretchedMicroRoad {
+                    road_id,
+                    length_m: length,
+                });
             }
             continue;
         }
@@ -151,11 +151,11 @@ pub fn repair(xml: &str) -> (String, Vec<RepairAction>) {
                         edits.push((attr.range_value(), num(start)));
                     }
                 }
-                for k in i..=j {
+                for (k, start) in starts.iter().enumerate().take(j + 1).skip(i) {
                     actions.push(RepairAction::WidenedLaneSection {
                         road_id: road_id.clone(),
                         section: k,
-                        length_m: end_of(k) - starts[k],
+                        length_m: end_of(k) - start,
                     });
                 }
             }
