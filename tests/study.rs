@@ -348,6 +348,7 @@ fn the_committed_study_reports_rederive_from_their_cells() {
             "settings.csv",
             "power_law.csv",
             "perturb_effects.csv",
+            "differences.csv",
             "report.md",
         ] {
             let committed = dir.join("report").join(f);

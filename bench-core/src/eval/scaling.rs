@@ -254,6 +254,42 @@ pub fn paired_across_seeds(
     }))
 }
 
+/// Setting B's estimate minus setting A's, for settings trained separately.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Difference {
+    /// B's mean over its training seeds minus A's.
+    pub value: f64,
+    /// The interval's lower end (MOVER: see [`difference`]).
+    pub lo: f64,
+    /// See `lo`.
+    pub hi: f64,
+}
+
+/// B - A with the interval recovered from each setting's own interval (MOVER, "method
+/// of variance estimates recovered": Zou & Donner 2008; for two proportions with Wilson
+/// intervals it is Newcombe's method 10): lo = d - sqrt((b - b_lo)^2 + (a_hi - a)^2),
+/// hi = d + sqrt((b_hi - b)^2 + (a - a_lo)^2). Each setting's interval already holds
+/// its training-seed spread and its floor for what the bootstrap never drew (a setting
+/// that completed every route still has a lower bound), which a difference of bootstrap
+/// replicates would lose: two perfect settings would give [0, 0]. The settings' models
+/// are independent; they drive the same routes, which makes the interval conservative.
+/// NaN where either estimate is.
+pub fn difference(a: &SeedEstimate, b: &SeedEstimate) -> Difference {
+    let value = b.value - a.value;
+    if value.is_nan() {
+        return Difference {
+            value,
+            lo: f64::NAN,
+            hi: f64::NAN,
+        };
+    }
+    Difference {
+        value,
+        lo: value - (b.value - b.lo).hypot(a.hi - a.value),
+        hi: value + (b.hi - b.value).hypot(a.value - a.lo),
+    }
+}
+
 /// What the power law is fitted to: a share where more is better as its shortfall.
 pub fn fit_target(metric: &Metric, value: f64) -> f64 {
     let share = matches!(
@@ -369,6 +405,42 @@ mod tests {
 
     fn refs(m: &[EpisodeRecord]) -> Vec<&EpisodeRecord> {
         m.iter().collect()
+    }
+
+    fn estimate(value: f64, lo: f64, hi: f64) -> SeedEstimate {
+        SeedEstimate {
+            value,
+            lo,
+            hi,
+            seeds: 3,
+            replicates: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn a_difference_recovers_its_interval_from_both_settings() {
+        // d = 0.2; lo = 0.2 - hypot(0.05, 0.1); hi = 0.2 + hypot(0.1, 0.1).
+        let d = difference(&estimate(0.5, 0.4, 0.6), &estimate(0.7, 0.65, 0.8));
+        assert!((d.value - 0.2).abs() < 1e-12, "{d:?}");
+        assert!((d.lo - 0.088_196_601_125_010_5).abs() < 1e-12, "{d:?}");
+        assert!((d.hi - 0.341_421_356_237_309_5).abs() < 1e-12, "{d:?}");
+        // Two perfect settings: no difference seen, but not a zero-width interval.
+        let perfect = estimate(1.0, 0.931, 1.0);
+        let d = difference(&perfect, &perfect);
+        assert_eq!(d.value, 0.0);
+        assert!(
+            (d.lo + 0.069).abs() < 1e-12 && (d.hi - 0.069).abs() < 1e-12,
+            "{d:?}"
+        );
+        // Swapping the settings mirrors the interval.
+        let (a, b) = (estimate(0.3, 0.1, 0.4), estimate(0.9, 0.85, 0.99));
+        let (ab, ba) = (difference(&a, &b), difference(&b, &a));
+        assert!((ab.lo + ba.hi).abs() < 1e-12 && (ab.hi + ba.lo).abs() < 1e-12);
+        assert!(
+            difference(&estimate(f64::NAN, f64::NAN, f64::NAN), &a)
+                .lo
+                .is_nan()
+        );
     }
 
     #[test]

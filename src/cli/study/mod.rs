@@ -1,9 +1,11 @@
 //! `roadtest study`: a study file's cells (axis values x training seed), each collected,
 //! trained, exported and evaluated by this binary's own subcommands ([`run`]), then
 //! joined into tables, intervals across training seeds, power-law fits ([`report`]) and
-//! the paired effects of evaluation-time perturbations ([`effects`]); a cell trained
+//! the paired effects of evaluation-time perturbations ([`effects`]) and each setting
+//! against the reference setting ([`contrasts`]); a cell trained
 //! before with the same config and data lends its model ([`reuse`]).
 
+mod contrasts;
 mod effects;
 mod plan;
 mod report;

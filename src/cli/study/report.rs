@@ -10,6 +10,8 @@
 //! - `offsets-EVAL.png/.svg` for recovery evaluations: recovery rate by |offset|.
 //! - `perturb_effects.csv`, `perturb-PROTOCOL-METRIC.png/.svg` where the study evaluates
 //!   perturbations: their paired effects ([`super::effects`]).
+//! - `differences.csv` where settings differ other than by data size: each setting
+//!   against the reference ([`super::contrasts`]).
 //! - `report.md`: the headline metrics as a table, for a README.
 
 use std::collections::BTreeMap;
@@ -22,9 +24,9 @@ use bench_core::eval::summary::{self, Metric, Statistic};
 use bench_core::eval::{Aggregate, EpisodeRecord, METRICS, parse_episodes_csv};
 use bench_core::viz::{Legend, LineChart, Series, chart};
 
-use super::effects;
 use super::plan::{Cell, NO_PERTURB, Study, minutes_label};
 use super::run::{CELL_DONE, eval_label};
+use super::{contrasts, effects};
 
 /// The metrics the plots, fits and report.md show for a route evaluation ...
 const ROUTE_HEADLINE: &[&str] = &["route_completion", "interventions_per_km"];
@@ -85,7 +87,7 @@ pub(super) fn stream(parts: &[&str]) -> u64 {
     bench_core::seed::fnv1a(parts.join("\u{1f}").as_bytes())
 }
 
-fn num(v: f64) -> String {
+pub(super) fn num(v: f64) -> String {
     if v.is_nan() { String::new() } else { f6(v) }
 }
 
@@ -337,6 +339,16 @@ pub fn write(study: &Study, out: &Path, dir: &Path) -> Result<Written> {
         .cloned()
         .collect();
     let mut md = markdown(study, &main_heads, &settings, &estimates, &fits);
+    if !study.has_minutes_axis() {
+        let contrasts = contrasts::compute(&settings, &main_heads, &estimates);
+        if !contrasts.is_empty() {
+            put(
+                "differences.csv",
+                &contrasts::csv(&study.file.study.name, &contrasts)?,
+            )?;
+            md.push_str(&contrasts::markdown(&contrasts));
+        }
+    }
     if !effects.is_empty() {
         md.push_str(&effects::markdown(
             &settings, &estimates, &effects, &perturbs,
