@@ -108,15 +108,10 @@ pub fn markdown(contrasts: &[Contrast]) -> String {
         }
     }
     let mut md = format!(
-        "\nEach setting minus the reference `{}` ({} seeds) [95 % interval recovered from the two settings' intervals, MOVER: the models are trained separately, so nothing is paired]:\n\n| setting | seeds |",
+        "\nEach setting minus the reference `{}` ({} seeds) [95 % interval recovered from the two settings' intervals, MOVER: the models are trained separately, so nothing is paired]:\n\n",
         first.reference, first.seeds.1
     );
-    for (l, m) in &cols {
-        md.push_str(&format!(" {l}: {m} |"));
-    }
-    md.push_str("\n|---|---|");
-    md.push_str(&"---|".repeat(cols.len()));
-    md.push('\n');
+    md.push_str(&super::report::setting_table_header(&cols));
     for (setting, seeds) in rows {
         md.push_str(&format!("| {setting} | {seeds} |"));
         for (l, m) in &cols {

@@ -518,6 +518,21 @@ fn offsets_chart(
     })
 }
 
+/// The head of a report.md table with a row per setting: `setting`, `seeds`, then an
+/// `EVALUATION: METRIC` column per entry of `cols`.
+pub(super) fn setting_table_header(
+    cols: &[(impl std::fmt::Display, impl std::fmt::Display)],
+) -> String {
+    let mut md = String::from("| setting | seeds |");
+    for (l, m) in cols {
+        md.push_str(&format!(" {l}: {m} |"));
+    }
+    md.push_str("\n|---|---|");
+    md.push_str(&"---|".repeat(cols.len()));
+    md.push('\n');
+    md
+}
+
 fn markdown(
     study: &Study,
     labels: &[(String, &'static [&'static str])],
@@ -540,13 +555,7 @@ fn markdown(
             })
         })
         .collect();
-    md.push_str("| setting | seeds |");
-    for (l, m) in &cols {
-        md.push_str(&format!(" {l}: {m} |"));
-    }
-    md.push_str("\n|---|---|");
-    md.push_str(&"---|".repeat(cols.len()));
-    md.push('\n');
+    md.push_str(&setting_table_header(&cols));
     for (cell, group) in settings {
         md.push_str(&format!("| {} | {} |", cell.setting(), group.len()));
         for (l, m) in &cols {
