@@ -47,13 +47,17 @@ pub fn run(
         jobs: collect.jobs,
     };
     let mut scenes = Vec::new();
+    let mut first = 0;
     for t in towns {
         let map = resolve_map(ctx, t)?;
         let scene = Arc::new(Scene::new(map));
-        let jobs = recovery_routes::jobs(&scene, &cfg).len();
+        let jobs = recovery_routes::jobs(&scene, &cfg, first);
+        first += jobs.len();
         scenes.push((scene.map.name.clone(), scene, jobs));
     }
-    let bar = ProgressBar::new(scenes.iter().map(|s| s.2 as u64).sum());
+    let all: Vec<_> = scenes.iter().flat_map(|s| s.2.iter().cloned()).collect();
+    let uncovered = recovery_routes::uncovered(section, &all);
+    let bar = ProgressBar::new(all.len() as u64);
     bar.set_style(
         ProgressStyle::with_template(
             "{bar:32} {pos}/{len} recovery captures  {elapsed_precise}  ETA {eta}  {msg}",
@@ -61,10 +65,10 @@ pub fn run(
         .expect("template"),
     );
     let mut outcomes: Vec<RecoveryOutcome> = Vec::new();
-    for (name, scene, _) in &scenes {
+    for (name, scene, todo) in &scenes {
         bar.set_message(name.clone());
         outcomes.extend(
-            recovery_routes::collect_recovery_town(scene, name, out, &cfg, &|_| bar.inc(1))
+            recovery_routes::collect_recovery_town(scene, name, out, &cfg, todo, &|_| bar.inc(1))
                 .map_err(|e| anyhow!(e))?,
         );
     }
@@ -72,18 +76,28 @@ pub fn run(
     let rows: Vec<_> = outcomes.iter().filter_map(|o| o.row.clone()).collect();
     super::collect::write_manifest(out, rows.clone(), true)?;
     print_report(&outcomes);
+    let grid = recovery_routes::grid(section).len();
+    let bases = all.len() / offsets_per_base.min(grid).max(1);
     println!(
-        "{} recovery recordings in {} ({} towns, {} base points x {offsets_per_base} offsets of {}'s grid); manifest {}",
+        "{} recovery recordings in {} ({} towns, {bases} base points x {offsets_per_base} offsets of {}'s grid); manifest {}",
         rows.len(),
         out.display(),
         scenes.len(),
-        outcomes.len()
-            / offsets_per_base
-                .min(recovery_routes::grid(section).len())
-                .max(1),
         p.protocol.name,
         out.join(training::dataset::MANIFEST_FILE).display()
     );
+    if !uncovered.is_empty() {
+        let offsets: Vec<String> = uncovered
+            .iter()
+            .map(|o| format!("dy {:+} m dpsi {:+} deg", o.dy_m, o.dpsi_deg))
+            .collect();
+        eprintln!(
+            "warning: {} of the grid's {grid} offsets have no capture ({}): {bases} base points x {offsets_per_base} is fewer than the grid; --offsets-per-base {} covers it",
+            uncovered.len(),
+            offsets.join(", "),
+            grid.div_ceil(bases.max(1))
+        );
+    }
     Ok(ExitCode::SUCCESS)
 }
 

@@ -8,7 +8,10 @@
 //! ([`routes::recovery_set`]), minus the protocol's own base points in that town, so the
 //! protocol never measures a start a policy was trained on. Base point j takes
 //! `offsets_per_base` offsets of the grid in rotation (offsets j*n .. j*n + n - 1, modulo
-//! the grid), so the whole grid is covered evenly. A capture is kept when the protocol
+//! the grid), j counting on across towns — a town with fewer base points than the grid
+//! has offsets must not start the rotation again, or the grid's last offsets (the
+//! largest: dy +3 m) are never shown — so the whole grid is covered evenly once there are
+//! enough captures ([`uncovered`] says which offsets are not). A capture is kept when the protocol
 //! would call it recovered (reached and held the lane within its window) without a
 //! collision; otherwise it is reported and left out. Captures are independent, run in
 //! parallel and are written as they finish (the same bytes for any number of workers); a
@@ -102,8 +105,9 @@ pub fn is_recovery(recording: &str) -> bool {
     recording.contains("_rec_dy")
 }
 
-/// The town's captures to take, in base-point order.
-pub fn jobs(scene: &Scene, cfg: &RecoveryCollectConfig) -> Vec<RecoveryJob> {
+/// The town's captures to take, in base-point order; `first` is the rotation index of
+/// the town's first capture (the number of captures of the towns before it).
+pub fn jobs(scene: &Scene, cfg: &RecoveryCollectConfig, first: usize) -> Vec<RecoveryJob> {
     let map = &scene.map;
     let length_m = route_length_m(&cfg.capture).max(cfg.protocol_length_m);
     let protocol: Vec<usize> = routes::recovery_set(map, cfg.protocol_bases, cfg.protocol_length_m)
@@ -123,11 +127,19 @@ pub fn jobs(scene: &Scene, cfg: &RecoveryCollectConfig) -> Vec<RecoveryJob> {
     bases
         .into_iter()
         .enumerate()
-        .flat_map(|(j, base)| (0..n).map(move |i| (j * n + i, base.clone())))
+        .flat_map(|(j, base)| (0..n).map(move |i| (first + j * n + i, base.clone())))
         .map(|(k, base)| RecoveryJob {
             base,
             offset: grid[k % grid.len()],
         })
+        .collect()
+}
+
+/// The grid's offsets that no job takes.
+pub fn uncovered(section: &RecoverySection, jobs: &[RecoveryJob]) -> Vec<RecoveryOffset> {
+    grid(section)
+        .into_iter()
+        .filter(|o| !jobs.iter().any(|j| j.offset == *o))
         .collect()
 }
 
@@ -140,15 +152,15 @@ fn capture_seed(seed: u64, town: &str, spawn: usize, o: RecoveryOffset) -> u64 {
     bench_core::seed::fnv1a(key.as_bytes())
 }
 
-/// Take the town's recovery captures into `out`. `on_done` sees every job as it settles.
+/// Take `todo` (the town's [`jobs`]) into `out`. `on_done` sees every job as it settles.
 pub fn collect_recovery_town(
     scene: &Arc<Scene>,
     town: &str,
     out: &Path,
     cfg: &RecoveryCollectConfig,
+    todo: &[RecoveryJob],
     on_done: &(dyn Fn(&RecoveryOutcome) + Sync),
 ) -> Result<Vec<RecoveryOutcome>, String> {
-    let todo = jobs(scene, cfg);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(cfg.jobs.max(1))
         .build()
@@ -258,7 +270,7 @@ mod tests {
             .map(|c| c.spawn.index)
             .collect();
         assert_eq!(protocol.len(), 6);
-        let jobs = jobs(&scene, &cfg);
+        let jobs = jobs(&scene, &cfg, 0);
         let bases: Vec<usize> = jobs.iter().map(|j| j.base.spawn.index).collect();
         assert!(bases.len() >= 4 * 10, "{} jobs", bases.len());
         assert!(
@@ -273,6 +285,23 @@ mod tests {
             assert_eq!(job.offset, g[k % 6]);
             assert_eq!(job.base.spawn.index, bases[k / 4 * 4]);
         }
+        assert!(uncovered(&cfg.section, &jobs).is_empty());
+        // A second town's rotation goes on from the first's: with one offset per base
+        // point and a first town of fewer base points than the grid, the rest of the grid
+        // falls to the next town instead of its first offsets again.
+        let one = RecoveryCollectConfig {
+            offsets_per_base: 1,
+            max_bases: Some(4),
+            ..cfg.clone()
+        };
+        let a = super::jobs(&scene, &one, 0);
+        assert_eq!(a.len(), 4);
+        assert_eq!(uncovered(&one.section, &a), vec![g[4], g[5]]);
+        let b = super::jobs(&scene, &one, a.len());
+        let offsets: Vec<_> = b.iter().map(|j| j.offset).collect();
+        assert_eq!(offsets, vec![g[4], g[5], g[0], g[1]]);
+        let both: Vec<_> = a.into_iter().chain(b).collect();
+        assert!(uncovered(&one.section, &both).is_empty());
         let name = recording_name("town-a", 17, g[1]);
         assert_eq!(name, "town-a_0017_rec_dy-1_dpsi+15");
         assert!(is_recovery(&name) && !is_recovery("town-a_0017_p2"));
