@@ -47,17 +47,16 @@ pub fn run(
         jobs: collect.jobs,
     };
     let mut scenes = Vec::new();
-    let mut first = 0;
+    let mut captures = 0;
     for t in towns {
         let map = resolve_map(ctx, t)?;
         let scene = Arc::new(Scene::new(map));
-        let jobs = recovery_routes::jobs(&scene, &cfg, first);
-        first += jobs.len();
+        let jobs = recovery_routes::jobs(&scene, &cfg, captures);
+        captures += jobs.len();
         scenes.push((scene.map.name.clone(), scene, jobs));
     }
-    let all: Vec<_> = scenes.iter().flat_map(|s| s.2.iter().cloned()).collect();
-    let uncovered = recovery_routes::uncovered(section, &all);
-    let bar = ProgressBar::new(all.len() as u64);
+    let uncovered = recovery_routes::uncovered(section, scenes.iter().flat_map(|s| &s.2));
+    let bar = ProgressBar::new(captures as u64);
     bar.set_style(
         ProgressStyle::with_template(
             "{bar:32} {pos}/{len} recovery captures  {elapsed_precise}  ETA {eta}  {msg}",
@@ -77,7 +76,7 @@ pub fn run(
     super::collect::write_manifest(out, rows.clone(), true)?;
     print_report(&outcomes);
     let grid = recovery_routes::grid(section).len();
-    let bases = all.len() / offsets_per_base.min(grid).max(1);
+    let bases = captures / offsets_per_base.min(grid).max(1);
     println!(
         "{} recovery recordings in {} ({} towns, {bases} base points x {offsets_per_base} offsets of {}'s grid); manifest {}",
         rows.len(),

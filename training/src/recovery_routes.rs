@@ -11,8 +11,8 @@
 //! the grid), j counting on across towns — a town with fewer base points than the grid
 //! has offsets must not start the rotation again, or the grid's last offsets (the
 //! largest: dy +3 m) are never shown — so the whole grid is covered evenly once there are
-//! enough captures ([`uncovered`] says which offsets are not). A capture is kept when the protocol
-//! would call it recovered (reached and held the lane within its window) without a
+//! enough captures ([`uncovered`] says which offsets are not). A capture is kept when the
+//! protocol would call it recovered (reached and held the lane within its window) without a
 //! collision; otherwise it is reported and left out. Captures are independent, run in
 //! parallel and are written as they finish (the same bytes for any number of workers); a
 //! committed recording is not taken again (resume).
@@ -136,10 +136,14 @@ pub fn jobs(scene: &Scene, cfg: &RecoveryCollectConfig, first: usize) -> Vec<Rec
 }
 
 /// The grid's offsets that no job takes.
-pub fn uncovered(section: &RecoverySection, jobs: &[RecoveryJob]) -> Vec<RecoveryOffset> {
+pub fn uncovered<'a>(
+    section: &RecoverySection,
+    jobs: impl IntoIterator<Item = &'a RecoveryJob>,
+) -> Vec<RecoveryOffset> {
+    let taken: Vec<RecoveryOffset> = jobs.into_iter().map(|j| j.offset).collect();
     grid(section)
         .into_iter()
-        .filter(|o| !jobs.iter().any(|j| j.offset == *o))
+        .filter(|o| !taken.contains(o))
         .collect()
 }
 
@@ -300,8 +304,7 @@ mod tests {
         let b = super::jobs(&scene, &one, a.len());
         let offsets: Vec<_> = b.iter().map(|j| j.offset).collect();
         assert_eq!(offsets, vec![g[4], g[5], g[0], g[1]]);
-        let both: Vec<_> = a.into_iter().chain(b).collect();
-        assert!(uncovered(&one.section, &both).is_empty());
+        assert!(uncovered(&one.section, a.iter().chain(&b)).is_empty());
         let name = recording_name("town-a", 17, g[1]);
         assert_eq!(name, "town-a_0017_rec_dy-1_dpsi+15");
         assert!(is_recovery(&name) && !is_recovery("town-a_0017_p2"));
