@@ -55,6 +55,10 @@ pub(crate) fn sums(statistic: Statistic, r: &EpisodeRecord) -> Option<Sums> {
         },
         Statistic::PerKm { of, .. } => s(of(r) as f64, r.distance_km),
         Statistic::KmPer(of) => s(r.distance_km, of(r) as f64),
+        Statistic::Mean(f) => match f(r) {
+            Some(v) => s(v, 1.0),
+            None => s(0.0, 0.0),
+        },
         Statistic::Median(_) => None,
     }
 }
@@ -118,6 +122,13 @@ fn per_episode(statistic: Statistic, records: &[&EpisodeRecord], km: f64) -> Val
                 count: None,
             }
         }
+        Statistic::Mean(f) => {
+            let v: Vec<f64> = records.iter().filter_map(|r| f(r)).collect();
+            Value {
+                estimate: metrics::t_interval(&v, CONFIDENCE),
+                count: None,
+            }
+        }
         Statistic::Median(f) => {
             let v: Vec<f64> = records.iter().filter_map(|r| f(r)).collect();
             Value {
@@ -160,7 +171,7 @@ fn over_clusters(statistic: Statistic, design: &Design, method: IntervalMethod, 
     let (lo, hi) = match method {
         IntervalMethod::PerEpisode => return,
         IntervalMethod::ClassicalOverClusters => match statistic {
-            Statistic::PerKm { .. } | Statistic::KmPer(_) => classical,
+            Statistic::PerKm { .. } | Statistic::KmPer(_) | Statistic::Mean(_) => classical,
             _ => wilson_over_clusters(e.value, &clusters),
         },
         IntervalMethod::ClusterBootstrap => {
@@ -170,6 +181,8 @@ fn over_clusters(statistic: Statistic, design: &Design, method: IntervalMethod, 
                 Statistic::PerKm { .. } | Statistic::KmPer(_) => {
                     (lo.min(classical.0), hi.max(classical.1))
                 }
+                // Not a share: Wilson's interval means nothing for it.
+                Statistic::Mean(_) if lo == hi => classical,
                 _ if lo == hi => wilson_over_clusters(e.value, &clusters),
                 _ => (lo, hi),
             }
@@ -189,4 +202,45 @@ pub(crate) fn value(
     let mut v = per_episode(statistic, records, km);
     over_clusters(statistic, design, method, &mut v);
     v
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::eval::scaling;
+    use crate::eval::summary::{any_metric, metric};
+
+    fn trial(i: usize, time_to_recover_s: Option<f64>) -> EpisodeRecord {
+        EpisodeRecord {
+            index: i,
+            town: "a".into(),
+            route: i,
+            recovered: Some(time_to_recover_s.is_some()),
+            time_to_recover_s,
+            ..EpisodeRecord::default()
+        }
+    }
+
+    #[test]
+    fn a_mean_counts_only_the_episodes_where_its_value_is_defined() {
+        let m = any_metric("time_to_recover_mean_s").unwrap();
+        assert!(metric(m.name).is_none(), "not a summary.csv column");
+        let a = [trial(0, Some(2.0)), trial(1, Some(4.0)), trial(2, None)];
+        let b = [trial(0, Some(1.0)), trial(1, None), trial(2, None)];
+        let total = (a.iter())
+            .map(|r| sums(m.statistic, r).unwrap())
+            .fold(Sums::default(), |x, y| x + y);
+        assert_eq!((total.num, total.den), (6.0, 2.0));
+
+        let ra: Vec<&EpisodeRecord> = a.iter().collect();
+        let e = per_episode(m.statistic, &ra, 0.0).estimate;
+        // Student t over [2, 4]: mean 3, standard error 1, t(0.975, 1 df) = 12.706.
+        assert_eq!(e.value, 3.0);
+        assert!((e.hi - 3.0 - 12.706).abs() < 1e-3 && (3.0 - e.lo - 12.706).abs() < 1e-3);
+
+        // Across models every training seed weighs the same: (3 + 1) / 2, not 7 / 3.
+        let across = scaling::across_seeds(m, &[ra, b.iter().collect()], 7).unwrap();
+        assert_eq!(across.value, 2.0);
+        assert!(across.lo <= 2.0 && 2.0 <= across.hi, "{across:?}");
+    }
 }

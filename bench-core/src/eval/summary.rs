@@ -39,6 +39,9 @@ pub enum Statistic {
     KmPer(fn(&EpisodeRecord) -> u64),
     /// The median of the defined per-episode values; no interval.
     Median(fn(&EpisodeRecord) -> Option<f64>),
+    /// The mean of the defined per-episode values: a ratio of sums (their total over
+    /// their count), so it has the hierarchical intervals a median cannot.
+    Mean(fn(&EpisodeRecord) -> Option<f64>),
 }
 
 /// A reported metric.
@@ -139,9 +142,26 @@ pub const METRICS: &[Metric] = &[
     },
 ];
 
+/// Metrics that compare models rather than describe a run, so not `summary.csv`
+/// columns (a new column would change every run's summary): `roadtest study report`
+/// estimates them across training seeds.
+pub const ACROSS_MODELS: &[Metric] = &[Metric {
+    // Over the trials that recovered: a model that recovers more of the hard offsets
+    // carries their longer times, so a difference in favour of the model with the
+    // higher recovery rate is conservative. Read it beside `recovery_rate`.
+    name: "time_to_recover_mean_s",
+    statistic: Statistic::Mean(|r| r.time_to_recover_s),
+    higher_is_better: false,
+}];
+
 /// The declared metric called `name`.
 pub fn metric(name: &str) -> Option<&'static Metric> {
     METRICS.iter().find(|m| m.name == name)
+}
+
+/// The metric called `name`, a `summary.csv` column or one of [`ACROSS_MODELS`].
+pub fn any_metric(name: &str) -> Option<&'static Metric> {
+    METRICS.iter().chain(ACROSS_MODELS).find(|m| m.name == name)
 }
 
 /// Every metric's name, comma-separated (for errors that say what is known).

@@ -61,7 +61,7 @@ pub fn compute(
             let label = eval_label(protocol, perturb);
             let names = heads.iter().find(|(l, _)| *l == base).map(|(_, n)| *n);
             for &name in names.unwrap_or_default() {
-                let m = summary::metric(name).expect("headline metrics are declared");
+                let m = summary::any_metric(name).expect("headline metrics are declared");
                 for (cell, group) in settings {
                     let runs = |l: &str| -> Vec<Vec<&EpisodeRecord>> {
                         group.iter().map(|f| f.runs[l].iter().collect()).collect()
@@ -205,7 +205,7 @@ pub fn heatmaps(
     let names = short_names(settings);
     let mut out = Vec::new();
     for (protocol, metric) in tables(effects) {
-        let m = summary::metric(metric).expect("declared");
+        let m = summary::any_metric(metric).expect("declared");
         if !matches!(
             m.statistic,
             Statistic::MeanFraction(_) | Statistic::Proportion { .. }

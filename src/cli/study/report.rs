@@ -31,8 +31,9 @@ use super::{contrasts, effects};
 /// The metrics the plots, fits and report.md show for a route evaluation ...
 const ROUTE_HEADLINE: &[&str] = &["route_completion", "interventions_per_km"];
 /// ... and for a recovery evaluation (its episodes end at the window: route completion
-/// and interventions mean nothing there).
-const RECOVERY_HEADLINE: &[&str] = &["recovery_rate"];
+/// and interventions mean nothing there). At a recovery rate near 1 the time to recover
+/// is what still tells models apart.
+const RECOVERY_HEADLINE: &[&str] = &["recovery_rate", "time_to_recover_mean_s"];
 
 /// The headline metrics of evaluation `label`: a recovery one if its episodes are
 /// recovery trials.
@@ -53,6 +54,7 @@ fn headline(label: &str, finished: &[Finished]) -> &'static [&'static str] {
 fn ratio_metrics() -> impl Iterator<Item = &'static Metric> {
     METRICS
         .iter()
+        .chain(summary::ACROSS_MODELS)
         .filter(|m| !matches!(m.statistic, Statistic::Median(_) | Statistic::KmPer(_)))
 }
 
@@ -247,7 +249,7 @@ pub fn write(study: &Study, out: &Path, dir: &Path) -> Result<Written> {
         ])?;
         for (label, names) in &heads {
             for &name in names.iter() {
-                let m = summary::metric(name).expect("declared");
+                let m = summary::any_metric(name).expect("declared");
                 let mut lines = Vec::new();
                 for s in &series_names {
                     let points: Vec<(f64, &SeedEstimate)> = settings
