@@ -446,14 +446,8 @@ fn draw_box(target: &mut Target<'_>, b: &PropBox, cam: &Frame3, light: &Lighting
         return;
     }
     let world = |c: &Point2, z: f64| Vector3::new(c.x, c.y, z);
-    let lo: Vec<[f64; 3]> = corners
-        .iter()
-        .map(|c| Camera::to_camera(cam, &world(c, b.bottom_m)))
-        .collect();
-    let hi: Vec<[f64; 3]> = corners
-        .iter()
-        .map(|c| Camera::to_camera(cam, &world(c, b.top_m)))
-        .collect();
+    let lo = corners.map(|c| Camera::to_camera(cam, &world(&c, b.bottom_m)));
+    let hi = corners.map(|c| Camera::to_camera(cam, &world(&c, b.top_m)));
     let tint =
         |shade: f32| light.haze([b.rgb[0] * shade, b.rgb[1] * shade, b.rgb[2] * shade], dist);
     if cam.origin_m.z > b.top_m {

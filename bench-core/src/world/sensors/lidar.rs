@@ -181,7 +181,8 @@ impl Lidar {
             if !bin.is_empty() {
                 let ray = Ray::new(Vec3::ZERO, Vec3::new(d.x as f32, d.y as f32, d.z as f32));
                 let max_t = t_hit.min(LIDAR_RANGE_M) as f32;
-                let run_xy = d.x.hypot(d.y);
+                // Not `hypot` (a libm call per ray): an ulp here is far inside the margin below.
+                let run_xy = (d.x * d.x + d.y * d.y).sqrt();
                 for &k in bin {
                     let (shape, pose, near_m) = &self.boxes[k as usize];
                     // A box that starts farther out than the ray's nearest hit so far

@@ -54,20 +54,18 @@ impl Target<'_> {
         [c + self.f_px * p[0] / p[2], c - self.f_px * p[1] / p[2]]
     }
 
-    /// Fill a convex polygon (camera space, any winding) with one colour.
-    pub fn fill_polygon(&mut self, poly: &[[f64; 3]], rgb: [f32; 3]) {
-        let clipped = clip_near(poly);
-        if clipped.len() < 3 {
+    /// Fill a convex quad (camera space, any winding) with one colour.
+    pub fn fill_polygon(&mut self, poly: &[[f64; 3]; 4], rgb: [f32; 3]) {
+        // On the stack: a box is up to five quads a frame, hundreds of boxes.
+        let (clipped, n) = clip_near(poly);
+        if n < 3 {
             return;
         }
-        let screen: Vec<[f64; 3]> = clipped
-            .iter()
-            .map(|p| {
-                let [x, y] = self.project(*p);
-                [x, y, p[2]]
-            })
-            .collect();
-        for k in 1..screen.len() - 1 {
+        let screen = clipped.map(|p| {
+            let [x, y] = self.project(p);
+            [x, y, p[2]]
+        });
+        for k in 1..n - 1 {
             self.fill_triangle([screen[0], screen[k], screen[k + 1]], rgb);
         }
     }
@@ -109,12 +107,12 @@ impl Target<'_> {
         // first, so most occluded pixels stop here).
         let nearest = v[0][2].min(v[1][2]).min(v[2][2]) as f32;
         let (c0, c1) = (
-            (min_x - 0.5).ceil() as usize,
-            ((max_x - 0.5).floor() as usize).min(self.px - 1),
+            ceil(min_x - 0.5) as usize,
+            (floor(max_x - 0.5) as usize).min(self.px - 1),
         );
         let (r0, r1) = (
-            (min_y - 0.5).ceil() as usize,
-            ((max_y - 0.5).floor() as usize).min(self.px - 1),
+            ceil(min_y - 0.5) as usize,
+            (floor(max_y - 0.5) as usize).min(self.px - 1),
         );
         let sign = area.signum();
         // Top-left-style tie break: an edge owns the pixels exactly on it only on one side.
@@ -137,9 +135,9 @@ impl Target<'_> {
                 let slope = -(b[1] - a[1]) * sign;
                 let at0 = ((b[0] - a[0]) * (y - a[1]) + (b[1] - a[1]) * a[0]) * sign;
                 if slope > 0.0 {
-                    lo = lo.max((-at0 / slope - 0.5).floor() - 1.0);
+                    lo = lo.max(floor(-at0 / slope - 0.5) - 1.0);
                 } else if slope < 0.0 {
-                    hi = hi.min((-at0 / slope - 0.5).ceil() + 1.0);
+                    hi = hi.min(ceil(-at0 / slope - 0.5) + 1.0);
                 } else if at0 < 0.0 {
                     hi = -1.0;
                 }
@@ -178,21 +176,50 @@ fn edge(a: &[f64; 3], b: &[f64; 3], p: &[f64; 3]) -> f64 {
     (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0])
 }
 
-/// Sutherland–Hodgman against z >= NEAR_M.
-fn clip_near(poly: &[[f64; 3]]) -> Vec<[f64; 3]> {
-    let mut out = Vec::with_capacity(poly.len() + 2);
-    for i in 0..poly.len() {
-        let (a, b) = (poly[i], poly[(i + 1) % poly.len()]);
+/// Sutherland–Hodgman against z >= NEAR_M: a quad clipped by one plane keeps at most
+/// five vertices (the first `n` of the array; the others are never drawn).
+fn clip_near(poly: &[[f64; 3]; 4]) -> ([[f64; 3]; 5], usize) {
+    let mut out = [[0.0, 0.0, NEAR_M]; 5];
+    let mut n = 0;
+    for i in 0..4 {
+        let (a, b) = (poly[i], poly[(i + 1) % 4]);
         let (ina, inb) = (a[2] >= NEAR_M, b[2] >= NEAR_M);
         if ina {
-            out.push(a);
+            out[n] = a;
+            n += 1;
         }
         if ina != inb {
             let t = (NEAR_M - a[2]) / (b[2] - a[2]);
-            out.push([a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1]), NEAR_M]);
+            out[n] = [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1]), NEAR_M];
+            n += 1;
         }
     }
-    out
+    (out, n)
+}
+
+/// `x.floor()`, without the libm call it is on x86-64's baseline (no rounding
+/// instruction before SSE4.1): the same value for every finite x, up to the sign of a
+/// zero, which no caller can see (they add or subtract 1, compare, or cast to an index).
+#[inline(always)]
+fn floor(x: f64) -> f64 {
+    // Beyond 2^52 every f64 is an integer already.
+    if x.abs() < 4_503_599_627_370_496.0 {
+        let t = x as i64 as f64;
+        if t > x { t - 1.0 } else { t }
+    } else {
+        x.floor()
+    }
+}
+
+/// `x.ceil()`, as [`floor`].
+#[inline(always)]
+fn ceil(x: f64) -> f64 {
+    if x.abs() < 4_503_599_627_370_496.0 {
+        let t = x as i64 as f64;
+        if t < x { t + 1.0 } else { t }
+    } else {
+        x.ceil()
+    }
 }
 
 #[cfg(test)]
@@ -301,6 +328,46 @@ mod tests {
         );
         // Nothing above the horizon row (a floor below the camera).
         assert!(depth[..10 * 20].iter().all(|z| z.is_infinite()));
+    }
+
+    #[test]
+    fn floor_and_ceil_are_libms_for_every_value_a_triangle_can_give() {
+        let mut values = vec![
+            0.0,
+            -0.0,
+            0.5,
+            -0.5,
+            1.0,
+            -1.0,
+            223.5,
+            224.0,
+            -1e-300,
+            1e-300,
+            2.5e15,
+            4_503_599_627_370_495.5,
+            4_503_599_627_370_496.0,
+            -4_503_599_627_370_497.0,
+            9.3e18,
+            -9.3e18,
+            1e300,
+            -1e300,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ];
+        let mut x = 0.123_456_789f64;
+        for k in 0..20_000 {
+            // Spread over the picture's scale and well beyond it, both signs.
+            x = (x * 3.987_654_321 + 0.1).fract();
+            values.push((x - 0.5) * 10f64.powi(k % 8));
+            values.push((x * 448.0).round() * 0.5); // exact halves and integers
+        }
+        for &v in &values {
+            assert_eq!(floor(v), v.floor(), "floor({v})");
+            assert_eq!(ceil(v), v.ceil(), "ceil({v})");
+            assert_eq!(floor(v) as usize, v.floor() as usize, "floor({v}) as usize");
+            assert_eq!(ceil(v) as usize, v.ceil() as usize, "ceil({v}) as usize");
+        }
+        assert!(floor(f64::NAN).is_nan() && ceil(f64::NAN).is_nan());
     }
 
     #[test]
