@@ -56,7 +56,7 @@ impl Target<'_> {
 
     /// Fill a convex quad (camera space, any winding) with one colour.
     pub fn fill_polygon(&mut self, poly: &[[f64; 3]; 4], rgb: [f32; 3]) {
-        // On the stack: a box is up to five quads a frame, hundreds of boxes.
+        // On the stack: every face of every box drawn comes through here.
         let (clipped, n) = clip_near(poly);
         if n < 3 {
             return;
