@@ -24,11 +24,10 @@ head -1 "$h" | grep -q '^step,epoch,train_loss,val_loss,val_mae_throttle,val_mae
 echo "| | evaluations | val loss | MAE throttle | MAE brake | MAE steer |"
 echo "|---|---|---|---|---|---|"
 echo "| seed, epoch 1 (its last evaluation) | 50 batches | 1.26e-2 | 0.072 | 0.009 | 0.056 |"
-awk -F, -v k="$batches" 'NR > 1 && $2 == 0 { last = $0 }
-  END { split(last, a, ",");
-        printf "| roadtest, epoch 1 (its last evaluation, step %d) | %d batches | %.2e | %.3f | %.3f | %.3f |\n", a[1], k, a[4], a[5], a[6], a[7] }' "$h"
 awk -F, -v k="$batches" 'NR > 1 { e = $2 + 1; n[e]++; v[e] += $4; t[e] += $5; b[e] += $6; s[e] += $7;
-                  if (!(e in lo)) lo[e] = $1; hi[e] = $1; if (e > m) m = e }
-  END { for (e = 2; e <= m; e++)
+                  if (!(e in lo)) lo[e] = $1; hi[e] = $1; if (e > m) m = e; if (e == 1) last = $0 }
+  END { split(last, a, ",");
+        printf "| roadtest, epoch 1 (its last evaluation, step %d) | %d batches | %.2e | %.3f | %.3f | %.3f |\n", a[1], k, a[4], a[5], a[6], a[7];
+        for (e = 2; e <= m; e++)
           printf "| roadtest, epoch %d (mean, steps %d-%d) | %d x %d batches | %.2e | %.3f | %.3f | %.3f |\n", e, lo[e], hi[e], n[e], k, v[e] / n[e], t[e] / n[e], b[e] / n[e], s[e] / n[e] }' "$h"
 echo "| **seed, epoch 10 (mean of its evaluations; the released policy)** | 50 batches each | **1.53e-3** | **0.017** | **0.017** | **0.013** |"
