@@ -14,9 +14,8 @@ recovery-bundled in-distribution-bundled unseen-town-bundled unseen-town-carla-b
 recovery-bundled-v1 in-distribution-bundled-v1 unseen-town-bundled-v1 unseen-town-carla-bundled-v1 free-drive-bundled-v1
 nocrash-regular-expert nocrash-dense-expert nocrash-regular-unseen-expert nocrash-dense-unseen-expert
 nocrash-regular-bundled nocrash-dense-bundled nocrash-regular-unseen-bundled nocrash-dense-unseen-bundled
-nocrash-regular-bundled-v1 nocrash-dense-bundled-v1 nocrash-regular-unseen-bundled-v1 nocrash-dense-unseen-bundled-v1"
-# Not in the default list until policies/seed/ exists (its training has not finished):
-# recovery-seed in-distribution-seed unseen-town-seed unseen-town-carla-seed free-drive-seed
+nocrash-regular-bundled-v1 nocrash-dense-bundled-v1 nocrash-regular-unseen-bundled-v1 nocrash-dense-unseen-bundled-v1
+recovery-seed in-distribution-seed unseen-town-seed unseen-town-carla-seed free-drive-seed"
 for run in ${*:-$all}; do
   case $run in
     *-bundled-v1) policy=bundled-v1; protocol=${run%-bundled-v1} ;;

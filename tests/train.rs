@@ -80,6 +80,16 @@ fn a_tiny_model_trains_exports_with_parity_and_drives_an_episode() {
     assert!(out.join("checkpoints/step_000002.bpk").is_file());
     let card = std::fs::read_to_string(bundle.join("model_card.md")).unwrap();
     assert!(card.contains("max |trainer - engine|"), "{card}");
+    // Epochs are passes over the training windows (4 steps of 16 here), not epochs
+    // completed, which a run that stops short of a pass would call 0.
+    let train_windows: f64 = card
+        .split("`: train ")
+        .nth(1)
+        .and_then(|s| s.split(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("the card names its training windows: {card}"));
+    let epochs = format!("{:.2} epochs.", 64.0 / train_windows);
+    assert!(card.contains(&epochs), "{epochs} in {card}");
     let offline = std::fs::read_to_string(bundle.join("offline.csv")).unwrap();
     assert!(offline.contains("\nr2_dataset,"), "{offline}");
 

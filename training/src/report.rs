@@ -210,7 +210,7 @@ pub fn model_card(c: &CardInputs) -> String {
          - Split `{split:?}`: train {train}; validation {val}.\n\n\
          ## Training\n\n\
          - {steps} steps of batch {batch} (runs of {run} consecutive windows), Adam lr {lr}, the paper's loss\n  \
-         (Huber on throttle and brake, squared error on steer); {epochs} epochs.\n\
+         (Huber on throttle and brake, squared error on steer); {epochs:.2} epochs.\n\
          - Training time {secs:.0} s on this machine ({wps:.1} windows/s); final train loss {tl:.5},\n  \
          validation loss {vl:.5} (on {evalw} fixed validation windows). Curve: `curve.png`, history: `metrics.csv`.\n\n\
          ## Offline metrics (whole validation split, {vw} windows)\n\n\
@@ -238,7 +238,9 @@ pub fn model_card(c: &CardInputs) -> String {
         batch = c.cfg.train.batch,
         run = c.cfg.train.run,
         lr = c.cfg.train.learning_rate,
-        epochs = last.map_or(0, |r| r.epoch),
+        // Passes over the training windows, not the history's `epoch` (epochs completed):
+        // the seed config's 5,344 steps are 10 epochs less 24 windows, which that counts as 9.
+        epochs = (c.cfg.train.steps * c.cfg.train.batch) as f64 / p.split.train.len().max(1) as f64,
         secs = c.outcome.train_seconds,
         wps = c.outcome.windows_per_s,
         tl = last.map_or(f64::NAN, |r| r.train_loss),
