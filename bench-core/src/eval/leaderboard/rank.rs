@@ -152,7 +152,7 @@ pub fn ranked(rows: &[LeaderboardRow], format: Format) -> String {
                         cols[0]
                     ));
                     s.push_str(&format!(
-                        "  {:<4} {:<16} {:<8} {:>5} {:>5}  {:<24} {:<24} {:<22} {:<8} created\n",
+                        "  {:<4} {:<16} {:<11} {:>5} {:>5}  {:<24} {:<24} {:<22} {:<8} created\n",
                         "rank",
                         "policy",
                         "engine",
@@ -166,7 +166,7 @@ pub fn ranked(rows: &[LeaderboardRow], format: Format) -> String {
                     for (k, r) in group.iter().enumerate() {
                         let c = line(k, kind, r);
                         s.push_str(&format!(
-                            "  {:<4} {:<16} {:<8} {:>5} {:>5}  {:<24} {:<24} {:<22} {:<8} {}\n",
+                            "  {:<4} {:<16} {:<11} {:>5} {:>5}  {:<24} {:<24} {:<22} {:<8} {}\n",
                             c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7], c[8], c[9]
                         ));
                     }
