@@ -62,7 +62,7 @@ fn a_tiny_model_trains_exports_with_parity_and_drives_an_episode() {
     assert!(stderr(&again_refused).contains("--force"));
     let metrics = std::fs::read_to_string(out.join("metrics.csv")).unwrap();
     let lines: Vec<&str> = metrics.lines().collect();
-    assert_eq!(lines[0], training::train::HISTORY_COLUMNS);
+    assert_eq!(lines[0], training::history::HISTORY_COLUMNS);
     assert_eq!(lines.len(), 3, "evaluated at steps 2 and 4: {metrics}");
     assert!(text.contains("split form"), "{text}");
     for f in [

@@ -10,6 +10,8 @@
 //! 4. [`eval`] — protocols, the parallel runner and its judge, records, metrics with
 //!    intervals that resample routes, the run's report and every file a run writes; gates,
 //!    paired comparisons and the leaderboard over finished runs.
+//! 5. [`study`] — a grid of train-and-evaluate cells: the study file, its cells, and one
+//!    results value over the finished cells with its sinks (CSV, charts, `report.md`).
 //!
 //! Beside them: planar geometry in the internal frame ([`geom`]), stable hashes and
 //! random streams ([`seed`]), atomic files ([`fsutil`]) and pictures ([`viz`]).
@@ -18,7 +20,7 @@
 //! burn (the `training` crate), command-line parsing, progress bars and exit codes (the
 //! `roadtest` binary). Nothing here prints.
 
-#![warn(missing_docs)]
+#![deny(missing_docs)]
 
 pub mod world;
 
@@ -28,6 +30,8 @@ pub mod episode;
 
 pub mod eval;
 
+pub mod study;
+
 pub mod config;
 pub mod fsutil;
 pub mod geom;
@@ -36,7 +40,7 @@ pub mod viz;
 
 /// The message of a caught panic (what `panic!` was given, where it was text): a policy
 /// or an importer that panics fails its episode or its file, never the run.
-pub fn panic_text(panic: &Box<dyn std::any::Any + Send>) -> String {
+pub fn panic_text(panic: &(dyn std::any::Any + Send)) -> String {
     panic
         .downcast_ref::<&str>()
         .map(|s| s.to_string())
@@ -46,3 +50,16 @@ pub fn panic_text(panic: &Box<dyn std::any::Any + Send>) -> String {
 
 #[cfg(test)]
 mod testutil;
+
+#[cfg(test)]
+mod panic_tests {
+    #[test]
+    fn a_caught_panic_reads_as_its_message() {
+        let text = std::panic::catch_unwind(|| panic!("by {}", "format")).unwrap_err();
+        assert_eq!(super::panic_text(&*text), "by format");
+        let text = std::panic::catch_unwind(|| std::panic::panic_any("literal")).unwrap_err();
+        assert_eq!(super::panic_text(&*text), "literal");
+        let text = std::panic::catch_unwind(|| std::panic::panic_any(7_u8)).unwrap_err();
+        assert_eq!(super::panic_text(&*text), "no message");
+    }
+}

@@ -1,4 +1,4 @@
-//! The expert autopilot's must-show (issue 3): 20 routes with turns on each built-in
+//! The expert autopilot's acceptance check: 20 routes with turns on each built-in
 //! training town and on two CARLA maps, 60 s each, with zero collisions, zero off-road
 //! events and the vehicle centre within 0.5 m of the route's lane centre at least 95 %
 //! of the time. CARLA maps are skipped (with a message) where ../shared is absent.

@@ -5,8 +5,9 @@
 //! Owns: the policy registry and the ONNX engines. Must not touch: the simulator, metrics
 //! or reporting (bench-core), training (training crate), the CLI.
 
-#![warn(missing_docs)]
+#![deny(missing_docs)]
 
+pub mod check;
 pub mod npy;
 pub mod onnx;
 

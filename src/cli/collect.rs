@@ -8,11 +8,10 @@ use anyhow::{Context as _, Result};
 use bench_core::world::map::SpawnRules;
 use bench_core::world::scene::Scene;
 use clap::Args;
-use indicatif::{ProgressBar, ProgressStyle};
 use training::collect::{CollectConfig, collect_town};
 use training::dataset::{self, ManifestRow};
 
-use super::towns::{builtins, resolve_map};
+use super::resolve::{builtins, resolve_map};
 use super::{BadInput, Context};
 
 #[derive(Args)]
@@ -158,13 +157,7 @@ pub fn run(ctx: &Context, args: CollectArgs) -> Result<ExitCode> {
             * args.passes as u64;
         scenes.push((name, Arc::new(Scene::new(map))));
     }
-    let bar = ProgressBar::new(total);
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{bar:32} {pos}/{len} spawn points  {elapsed_precise}  ETA {eta}  {msg}",
-        )
-        .expect("template"),
-    );
+    let bar = super::progress_bar(total, "spawn points");
     let mut rows: Vec<ManifestRow> = Vec::new();
     for (name, scene) in &scenes {
         bar.set_message(name.clone());
@@ -173,7 +166,10 @@ pub fn run(ctx: &Context, args: CollectArgs) -> Result<ExitCode> {
         rows.extend(outcomes.into_iter().filter_map(|o| o.row));
     }
     bar.finish_and_clear();
-    write_manifest(&args.out, rows.clone(), false)?;
+    dataset::write_manifest(&args.out, rows.clone(), |r| {
+        !training::recovery_routes::is_recovery(&r.recording)
+    })
+    .map_err(BadInput)?;
     print_report(&rows);
     println!(
         "{} recordings in {} ({} towns); manifest {}",
@@ -187,33 +183,6 @@ pub fn run(ctx: &Context, args: CollectArgs) -> Result<ExitCode> {
 
 /// A recovery capture's default length: the protocol's 5 s window and 1 s hold.
 pub const RECOVERY_FRAMES: usize = 120;
-
-/// Write the collection's manifest: `rows` of this run's kind (route generator or
-/// recovery) with the rows of the other kind already listed, so either kind of collection
-/// may be added to the other.
-pub fn write_manifest(
-    out: &std::path::Path,
-    mut rows: Vec<ManifestRow>,
-    recovery: bool,
-) -> Result<()> {
-    if out.join(dataset::MANIFEST_FILE).exists() {
-        let path = out.join(dataset::MANIFEST_FILE);
-        let text = std::fs::read_to_string(&path)
-            .with_context(|| format!("{}: cannot read", path.display()))?;
-        let before =
-            dataset::parse_manifest(&text, &path.display().to_string()).map_err(BadInput)?;
-        rows.extend(
-            before
-                .into_iter()
-                .filter(|r| training::recovery_routes::is_recovery(&r.recording) != recovery),
-        );
-    }
-    bench_core::fsutil::write(
-        &out.join(dataset::MANIFEST_FILE),
-        dataset::manifest_csv(&rows).as_bytes(),
-    )?;
-    Ok(())
-}
 
 /// The paper's Table "Training set": captures by verified maneuver and windows by direction.
 fn print_report(rows: &[ManifestRow]) {

@@ -7,11 +7,10 @@ use std::sync::Arc;
 use anyhow::{Result, anyhow};
 use bench_core::eval::Design;
 use bench_core::world::scene::Scene;
-use indicatif::{ProgressBar, ProgressStyle};
 use training::collect::CollectConfig;
 use training::recovery_routes::{self, RecoveryCollectConfig, RecoveryOutcome};
 
-use super::towns::resolve_map;
+use super::resolve::resolve_map;
 use super::{BadInput, Context};
 
 /// Take recovery captures from `protocol`'s grid on `towns` into `out`.
@@ -23,7 +22,7 @@ pub fn run(
     protocol: &str,
     offsets_per_base: usize,
 ) -> Result<ExitCode> {
-    let (p, path, _) = super::evaluate::load_protocol(ctx, protocol)?;
+    let (p, path, _) = super::resolve::load_protocol(ctx, protocol)?;
     let Design::Recovery(section) = &p.design else {
         return Err(BadInput(format!(
             "{}: --protocol {protocol}: kind {:?}, expected a recovery protocol (its grid is what --recovery starts from)",
@@ -56,13 +55,7 @@ pub fn run(
         scenes.push((scene.map.name.clone(), scene, jobs));
     }
     let uncovered = recovery_routes::uncovered(section, scenes.iter().flat_map(|s| &s.2));
-    let bar = ProgressBar::new(captures as u64);
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{bar:32} {pos}/{len} recovery captures  {elapsed_precise}  ETA {eta}  {msg}",
-        )
-        .expect("template"),
-    );
+    let bar = super::progress_bar(captures as u64, "recovery captures");
     let mut outcomes: Vec<RecoveryOutcome> = Vec::new();
     for (name, scene, todo) in &scenes {
         bar.set_message(name.clone());
@@ -73,7 +66,10 @@ pub fn run(
     }
     bar.finish_and_clear();
     let rows: Vec<_> = outcomes.iter().filter_map(|o| o.row.clone()).collect();
-    super::collect::write_manifest(out, rows.clone(), true)?;
+    training::dataset::write_manifest(out, rows.clone(), |r| {
+        recovery_routes::is_recovery(&r.recording)
+    })
+    .map_err(BadInput)?;
     print_report(&outcomes);
     let grid = recovery_routes::grid(section).len();
     let bases = captures / offsets_per_base.min(grid).max(1);

@@ -14,13 +14,13 @@ use bench_core::eval::rundir::{self, Provenance, RunIdentity};
 use bench_core::eval::{self, Aggregate, EpisodeRecord, EpisodeSpec, Protocol, Town};
 use bench_core::world::map::RoadMap;
 use clap::Args;
-use indicatif::{ProgressBar, ProgressStyle};
 
+use super::resolve::load_protocol;
 use super::{BadInput, Context};
 
 #[derive(Args)]
 #[command(
-    after_help = "Examples:\n  roadtest evaluate --protocol recovery\n  roadtest evaluate --protocol recovery --policy expert\n  roadtest evaluate --protocol in-distribution --policy my.onnx --jobs 2 --require 'route_completion>=0.9' --require 'collisions_per_km<=0.5' --gate-on bound\n  roadtest evaluate --protocol unseen-town-maps --maps-dir ../shared/carla-maps --policy expert\n  roadtest evaluate --protocol recovery --shard 0/4 --out runs/rec-0   (then: roadtest merge --out runs/rec runs/rec-*)"
+    after_help = "Examples:\n  roadtest evaluate --protocol recovery\n  roadtest evaluate --protocol recovery --policy expert\n  roadtest evaluate --protocol in-distribution --policy my.onnx --jobs 2 --require 'route_completion>=0.9' --require 'collisions_per_km<=0.5' --gate-on bound\n  roadtest evaluate --protocol unseen-town-maps --maps-dir carla-maps --policy expert\n  roadtest evaluate --protocol recovery --shard 0/4 --out runs/rec-0   (then: roadtest merge --out runs/rec runs/rec-*)"
 )]
 pub struct EvaluateArgs {
     /// A protocol name (scenarios/protocols/NAME.toml) or a protocol file.
@@ -43,7 +43,7 @@ pub struct EvaluateArgs {
     jobs: Option<usize>,
     /// Run only the i-th of N deterministic slices of the episode list (e.g. 0/4); `auto/N`
     /// takes i from JOB_COMPLETION_INDEX (Kubernetes) or SLURM_ARRAY_TASK_ID (Slurm).
-    #[arg(long, value_parser = parse_shard)]
+    #[arg(long, value_parser = super::resolve::parse_shard)]
     shard: Option<(usize, usize)>,
     /// Run directory (default: runs/PROTOCOL-POLICY-TIME).
     #[arg(long)]
@@ -76,29 +76,6 @@ pub struct EvaluateArgs {
     vehicle: Option<PathBuf>,
 }
 
-pub fn parse_shard(s: &str) -> Result<(usize, usize), String> {
-    let (i, n) = s
-        .split_once('/')
-        .ok_or("expected i/N, e.g. 0/4 (or auto/N)")?;
-    let n: usize = n.trim().parse().map_err(|_| "N is not a number")?;
-    // `auto`: the index a job array gives each task (Kubernetes Indexed Job, Slurm).
-    let i: usize = if i.trim() == "auto" {
-        let (var, v) = ["JOB_COMPLETION_INDEX", "SLURM_ARRAY_TASK_ID"]
-            .iter()
-            .find_map(|v| std::env::var(v).ok().map(|x| (*v, x)))
-            .ok_or("--shard auto/N: neither JOB_COMPLETION_INDEX nor SLURM_ARRAY_TASK_ID is set")?;
-        v.trim()
-            .parse()
-            .map_err(|_| format!("{var}={v:?} is not a shard index"))?
-    } else {
-        i.trim().parse().map_err(|_| "i is not a number")?
-    };
-    if n == 0 || i >= n {
-        return Err(format!("shard {i}/{n}: need 0 <= i < N"));
-    }
-    Ok((i, n))
-}
-
 /// `--gate-on`.
 #[derive(Clone, Copy, clap::ValueEnum)]
 enum GateOnArg {
@@ -106,46 +83,6 @@ enum GateOnArg {
     Point,
     /// The interval's bound on the failing side.
     Bound,
-}
-
-fn protocol_path(ctx: &Context, name: &str) -> Result<PathBuf> {
-    let p = Path::new(name);
-    if p.exists() || name.ends_with(".toml") {
-        Ok(p.to_path_buf())
-    } else {
-        Ok(ctx
-            .scenarios()?
-            .join("protocols")
-            .join(format!("{name}.toml")))
-    }
-}
-
-/// Load and validate a protocol; a missing file names the protocols that exist.
-pub fn load_protocol(ctx: &Context, name: &str) -> Result<(Protocol, PathBuf, String)> {
-    let path = protocol_path(ctx, name)?;
-    let bytes = std::fs::read(&path).map_err(|e| {
-        let mut known: Vec<String> = ctx
-            .scenarios()
-            .ok()
-            .and_then(|dir| std::fs::read_dir(dir.join("protocols")).ok())
-            .map(|d| {
-                d.filter_map(|e| e.ok().map(|e| e.path()))
-                    .filter(|p| p.extension().is_some_and(|x| x == "toml"))
-                    .filter_map(|p| p.file_stem().map(|s| s.to_string_lossy().into_owned()))
-                    .collect()
-            })
-            .unwrap_or_default();
-        known.sort();
-        BadInput(format!(
-            "{}: cannot read the protocol ({e}); built-in protocols: {}",
-            path.display(),
-            known.join(", ")
-        ))
-    })?;
-    let text = String::from_utf8_lossy(&bytes);
-    let protocol = Protocol::from_toml(&path.display().to_string(), &text)
-        .map_err(|e| BadInput(e.to_string()))?;
-    Ok((protocol, path, bench_core::fsutil::sha256_hex(&bytes)))
 }
 
 /// The protocol's towns as (name, built-in name or map path) pairs. A map path in the
@@ -162,7 +99,7 @@ fn town_list(
         .towns
         .iter()
         .map(|t| {
-            if !super::towns::is_map_path(t) {
+            if !super::resolve::is_map_path(t) {
                 return (t.clone(), t.clone());
             }
             let path = base.join(t);
@@ -254,7 +191,7 @@ fn plan(ctx: &Context, args: &EvaluateArgs) -> Result<Plan> {
     let mut maps = Vec::new();
     let mut map_texts = Vec::new();
     for (name, source) in &towns {
-        let file = super::towns::map_file(ctx, source)?;
+        let file = super::resolve::map_file(ctx, source)?;
         let text = std::fs::read_to_string(&file)
             .map_err(|e| BadInput(format!("{}: cannot read the map file: {e}", file.display())))?;
         maps.push((
@@ -458,13 +395,8 @@ fn run_pending(plan: &Plan) -> Result<Ran> {
             towns.push(Town::new(name, map, &plan.protocol).map_err(BadInput)?);
         }
     }
-    let bar = ProgressBar::new(plan.specs.len() as u64).with_position(done.len() as u64);
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{bar:32} {pos}/{len} episodes  {elapsed_precise}  ETA {eta}  {msg}",
-        )
-        .expect("valid template"),
-    );
+    let bar =
+        super::progress_bar(plan.specs.len() as u64, "episodes").with_position(done.len() as u64);
     let steps = AtomicU64::new(0);
     let started = Instant::now();
     let factory = || (plan.policy.factory)();

@@ -8,7 +8,7 @@ use anyhow::{Result, bail};
 use bench_core::eval::{leaderboard, rundir};
 use clap::Args;
 
-use super::evaluate::load_protocol;
+use super::resolve::load_protocol;
 use super::{BadInput, Context};
 
 #[derive(Args)]

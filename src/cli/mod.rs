@@ -1,10 +1,6 @@
 //! Subcommands and their arguments.
 
 mod bench;
-mod bench_eval;
-mod bench_protocol;
-mod bench_sim;
-mod bench_train;
 mod builtin;
 mod collect;
 mod collect_recovery;
@@ -12,8 +8,9 @@ mod compare;
 mod evaluate;
 mod leaderboard;
 mod policy;
-mod policy_split;
+mod rederive;
 mod render;
+mod resolve;
 mod study;
 mod towns;
 mod train;
@@ -28,7 +25,7 @@ use clap::{Parser, Subcommand};
     name = "roadtest",
     version,
     about = "Closed-loop benchmark and evaluation suite for learned driving policies",
-    after_help = "Examples:\n  roadtest evaluate --protocol recovery --policy expert\n  roadtest evaluate --protocol in-distribution --policy my.onnx --require 'route_completion>=0.9'\n  roadtest compare results/recovery-bundled-v1 results/recovery-bundled\n  roadtest towns list\n  roadtest towns check ../shared/carla-maps/Town03.xodr\n  roadtest towns show town-a --png town-a.png\n  roadtest bench map\n  roadtest render --town town-a --spawn 3 --out render/\n  roadtest bench sim\n  roadtest collect --out data/demos\n  roadtest train --config training/configs/compact.toml --export policies/bundled\n  roadtest policy check my.onnx\n  roadtest study run coverage-quick"
+    after_help = "Examples:\n  roadtest evaluate --protocol recovery --policy expert\n  roadtest evaluate --protocol in-distribution --policy my.onnx --require 'route_completion>=0.9'\n  roadtest compare results/recovery-bundled-v1 results/recovery-bundled\n  roadtest towns list\n  roadtest towns check carla-maps/Town03.xodr\n  roadtest towns show town-a --png town-a.png\n  roadtest bench map\n  roadtest render --town town-a --spawn 3 --out render/\n  roadtest bench sim\n  roadtest collect --out data/demos\n  roadtest train --config training/configs/compact.toml --export policies/bundled\n  roadtest policy check my.onnx\n  roadtest study run coverage-quick"
 )]
 pub struct Cli {
     /// Folder holding protocols/, towns/ and vehicles/ (default: the built-in ones this
@@ -67,6 +64,8 @@ enum Command {
     /// Check an ONNX policy before evaluating it: contract, real inputs, engines, cases.
     #[command(subcommand)]
     Policy(policy::PolicyCommand),
+    /// Write finished runs' outputs again from their own episodes.csv.
+    Rederive(rederive::RederiveArgs),
     /// Scaling studies and ablations: collect, train and evaluate a grid of cells, then
     /// join them with intervals across training seeds.
     #[command(subcommand)]
@@ -160,6 +159,16 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             train::run(args)
         }
         Command::Policy(cmd) => policy::run(&ctx, cmd),
+        Command::Rederive(args) => rederive::run(&ctx, args),
         Command::Study(cmd) => study::run(&ctx, cmd),
     }
+}
+
+/// The one progress bar style: `UNIT` counted against the total, with elapsed time, ETA
+/// and a message the command keeps current.
+pub fn progress_bar(len: u64, unit: &str) -> indicatif::ProgressBar {
+    let template =
+        format!("{{bar:32}} {{pos}}/{{len}} {unit}  {{elapsed_precise}}  ETA {{eta}}  {{msg}}");
+    let style = indicatif::ProgressStyle::with_template(&template).expect("a valid template");
+    indicatif::ProgressBar::new(len).with_style(style)
 }

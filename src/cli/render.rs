@@ -19,12 +19,12 @@ use bench_core::world::routes::rotated_route;
 use bench_core::world::scene::Scene;
 use clap::Args;
 
-use super::towns::resolve_map;
+use super::resolve::resolve_map;
 use super::{BadInput, Context};
 
 #[derive(Args)]
 #[command(
-    after_help = "Examples:\n  roadtest render --town town-a --spawn 3 --steps 120 --out render/\n  roadtest render --town ../shared/carla-maps/Town02.xodr --spawn 0 --debug-waypoints --out render/\n  roadtest render --town town-a --spawn 3 --steps 200 --traffic 20 --out render-traffic/"
+    after_help = "Examples:\n  roadtest render --town town-a --spawn 3 --steps 120 --out render/\n  roadtest render --town carla-maps/Town02.xodr --spawn 0 --debug-waypoints --out render/\n  roadtest render --town town-a --spawn 3 --steps 200 --traffic 20 --out render-traffic/"
 )]
 pub struct RenderArgs {
     /// A built-in town name or an OpenDRIVE file.

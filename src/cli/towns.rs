@@ -7,9 +7,10 @@ use anyhow::Result;
 use bench_core::viz::{self, Overlay};
 use bench_core::world::map::{Maneuver, RoadMap, SpawnRules};
 use bench_core::world::report::MapReport;
-use bench_core::world::towns::{self, BuiltinTown};
+use bench_core::world::towns;
 use clap::Subcommand;
 
+use super::resolve::{builtins, resolve_map, resolve_map_with};
 use super::{BadInput, Context};
 
 #[derive(Subcommand)]
@@ -19,7 +20,7 @@ pub enum TownsCommand {
     /// Load maps and report what a simulator needs to know; exits 2 on a map that
     /// cannot be used.
     #[command(
-        after_help = "Examples:\n  roadtest towns check ../shared/carla-maps/*.xodr\n  roadtest towns check town-a town-c"
+        after_help = "Examples:\n  roadtest towns check carla-maps/*.xodr\n  roadtest towns check town-a town-c"
     )]
     Check {
         /// OpenDRIVE files or built-in town names.
@@ -75,55 +76,6 @@ pub fn run(ctx: &Context, cmd: TownsCommand) -> Result<ExitCode> {
         } => show(ctx, &map, &png, route_from, &turns, route_length_m, max_px),
         TownsCommand::Generate { check } => generate(ctx, check),
     }
-}
-
-pub fn builtins(ctx: &Context) -> Result<Vec<BuiltinTown>> {
-    towns::builtin_towns(&ctx.towns_dir()?).map_err(Into::into)
-}
-
-/// Whether `name_or_path` names a map file (it holds a path separator or ends in
-/// `.xodr`) rather than a built-in town. The two never shadow each other: a file in the
-/// working directory called `town-b` is not the built-in town-b, and `town-b.xodr` is a file.
-pub fn is_map_path(name_or_path: &str) -> bool {
-    name_or_path.contains('/') || name_or_path.contains('\\') || name_or_path.ends_with(".xodr")
-}
-
-/// The OpenDRIVE file of a built-in town name or a map path.
-pub fn map_file(ctx: &Context, name_or_path: &str) -> Result<PathBuf> {
-    if is_map_path(name_or_path) {
-        let path = PathBuf::from(name_or_path);
-        if !path.is_file() {
-            return Err(BadInput(format!(
-                "{name_or_path}: cannot read the map file: no such file"
-            ))
-            .into());
-        }
-        return Ok(path);
-    }
-    let towns = builtins(ctx)?;
-    match towns.iter().find(|t| t.name() == name_or_path) {
-        Some(town) => Ok(town.xodr_path.clone()),
-        None => {
-            let known: Vec<&str> = towns.iter().map(BuiltinTown::name).collect();
-            Err(BadInput(format!(
-                "{name_or_path}: not a built-in town (built-in: {}); name a map file by its path or its .xodr ending",
-                known.join(", ")
-            ))
-            .into())
-        }
-    }
-}
-
-/// A built-in town name or a path to an OpenDRIVE file.
-pub fn resolve_map(ctx: &Context, name_or_path: &str) -> Result<RoadMap> {
-    resolve_map_with(ctx, name_or_path, true)
-}
-
-fn resolve_map_with(ctx: &Context, name_or_path: &str, repair: bool) -> Result<RoadMap> {
-    Ok(RoadMap::from_file_with(
-        &map_file(ctx, name_or_path)?,
-        repair,
-    )?)
 }
 
 fn list(ctx: &Context) -> Result<ExitCode> {

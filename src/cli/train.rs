@@ -7,9 +7,9 @@ use std::time::Instant;
 
 use anyhow::{Context as _, Result};
 use clap::Args;
-use indicatif::{ProgressBar, ProgressStyle};
+use training::config::TrainConfig;
 use training::package::{PARITY_LIMIT, PackageInputs, Packaged};
-use training::train::{self, Outcome, Prepared, TrainConfig};
+use training::train::{self, Outcome, Prepared, TrainedRun};
 
 use super::BadInput;
 
@@ -97,14 +97,16 @@ pub fn run(args: TrainArgs) -> Result<ExitCode> {
     let packaged = training::package::package(
         &out,
         &PackageInputs {
-            name: &name,
-            config_path: &args.config,
-            config_text: &config_text,
-            cfg: &cfg,
-            prepared: &prepared,
-            outcome: &outcome,
+            run: TrainedRun {
+                name: &name,
+                config_path: &args.config,
+                config_text: &config_text,
+                cfg: &cfg,
+                prepared: &prepared,
+                outcome: &outcome,
+                revision: &super::git_revision(),
+            },
             parity_windows: args.parity_windows,
-            revision: &super::git_revision(),
         },
     )?;
     if let Some(dir) = &args.export {
@@ -132,13 +134,7 @@ fn train_with_progress(
     // `wgpu` (or BURN_DEVICE names one), else the flex CPU backend.
     let device = training::default_device();
     println!("training on {device:?}");
-    let bar = ProgressBar::new(cfg.train.steps as u64);
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{bar:32} {pos}/{len} steps  {elapsed_precise}  ETA {eta}  {msg}",
-        )
-        .expect("template"),
-    );
+    let bar = super::progress_bar(cfg.train.steps as u64, "steps");
     let mut last_val = String::new();
     let outcome = train::train(cfg, prepared, &device, out, control, &mut |p| {
         if let Some(r) = p.evaluated {

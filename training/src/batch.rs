@@ -15,7 +15,7 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use safetensors::{Dtype, SafeTensors};
 
-use crate::dataset::{MANIFEST_FILE, ManifestRow, RECORDINGS_DIR};
+use crate::dataset::{self, MANIFEST_FILE, ManifestRow, RECORDINGS_DIR};
 
 /// Frames per window: the contract's history.
 pub const K: usize = bench_core::contract::HISTORY_K;
@@ -29,7 +29,7 @@ pub const WAYPOINT_FEATURES: usize = bench_core::contract::WAYPOINTS * 3;
 pub const COMMAND_FEATURES: usize = bench_core::contract::COMMANDS;
 /// Telemetry values per frame.
 pub const TELEMETRY_FEATURES: usize = bench_core::contract::TELEMETRY_FEATURES;
-use crate::splits::{WindowRef, decode_directions};
+use crate::holdout::{WindowRef, decode_directions};
 use crate::windows::Direction;
 
 /// One recording's frames, as stored.
@@ -125,22 +125,21 @@ pub fn load_recording(dir: &Path, row: &ManifestRow) -> Result<Recording, String
     let st = SafeTensors::deserialize(&bytes)
         .map_err(|e| format!("{}: not a safetensors file: {e}", path.display()))?;
     let n = row.frames;
-    let directions = decode_directions(tensor(&st, &path, "direction", Dtype::U8, &[n])?, &path)?;
+    // Each tensor as the dataset's one layout declares it.
+    let get = |name: &str| {
+        let (dtype, shape) = dataset::tensor_shape(name, n);
+        tensor(&st, &path, name, dtype, &shape)
+    };
+    let directions = decode_directions(get("direction")?, &path)?;
     Ok(Recording {
         frames: n,
-        rgb: tensor(&st, &path, "rgb", Dtype::U8, &[n, RGB_PX, RGB_PX, 3])?.to_vec(),
-        lidar: f32s(tensor(
-            &st,
-            &path,
-            "lidar",
-            Dtype::F32,
-            &[n, BEV_PX, BEV_PX, 1],
-        )?),
-        telemetry: f32s(tensor(&st, &path, "telemetry", Dtype::F32, &[n, 5])?),
-        waypoints: f32s(tensor(&st, &path, "waypoints", Dtype::F32, &[n, 25, 3])?),
-        route: f32s(tensor(&st, &path, "route", Dtype::F32, &[n, 25, 3])?),
-        command: f32s(tensor(&st, &path, "command", Dtype::F32, &[n, 4])?),
-        actions: f32s(tensor(&st, &path, "actions", Dtype::F32, &[n, 3])?),
+        rgb: get("rgb")?.to_vec(),
+        lidar: f32s(get("lidar")?),
+        telemetry: f32s(get("telemetry")?),
+        waypoints: f32s(get("waypoints")?),
+        route: f32s(get("route")?),
+        command: f32s(get("command")?),
+        actions: f32s(get("actions")?),
         directions,
     })
 }

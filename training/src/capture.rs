@@ -259,7 +259,7 @@ impl Drive<'_> {
             } else {
                 0
             }),
-            telemetry: Vec::with_capacity(frames * 5),
+            telemetry: Vec::with_capacity(frames * bench_core::contract::TELEMETRY_FEATURES),
             waypoints: Vec::with_capacity(frames * WAYPOINTS * 3),
             route: Vec::with_capacity(frames * WAYPOINTS * 3),
             command: Vec::with_capacity(frames * COMMANDS),

@@ -12,8 +12,9 @@ use burn::optim::{AdamConfig, ModuleOptimizer};
 use burn::tensor::Device;
 use serde::Deserialize;
 
+use crate::config::TrainConfig;
+use crate::history::{self, HistoryRow};
 use crate::model::Model;
-use crate::train::{self, HistoryRow, TrainConfig};
 
 /// What the loop carries from step to step besides the weights and the optimiser.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -85,7 +86,7 @@ pub fn save(
     };
     write(
         with_ext(&s, "history.csv"),
-        train::history_csv(&state.history).as_bytes(),
+        history::history_csv(&state.history).as_bytes(),
     )?;
     // `{:?}` writes an f64 so that it parses back to the same bits (the losses are finite:
     // the loop stops on a non-finite one).
@@ -140,7 +141,7 @@ pub fn latest(dir: &Path, c: &TrainConfig, device: &Device) -> Result<Option<Res
     }
     let history_path = with_ext(&s, "history.csv");
     let history =
-        train::parse_history_csv(&read(&history_path)?, &history_path.display().to_string())?;
+        history::parse_history_csv(&read(&history_path)?, &history_path.display().to_string())?;
     let model_path = with_ext(&s, "bpk");
     let model = Model::new(&c.model, device)
         .try_load_file(&model_path)

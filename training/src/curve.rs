@@ -3,7 +3,7 @@
 
 use bench_core::viz::{Legend, LineChart, Series, VizError, chart};
 
-use crate::train::HistoryRow;
+use crate::history::HistoryRow;
 
 /// The title `train --export` gives the curve of policy `name`.
 pub fn title(name: &str) -> String {

@@ -265,6 +265,35 @@ fn le_bytes(v: &[f32]) -> Vec<u8> {
     v.iter().flat_map(|x| x.to_le_bytes()).collect()
 }
 
+/// A recording's tensors in file order: name, dtype and per-frame dims. The inputs' dims
+/// are the contract's; `actions` is the contract's action, `direction` one label a frame.
+/// The one statement of the layout that the writer here and the reader
+/// ([`crate::batch`]) both follow.
+pub fn recording_layout() -> [(&'static str, Dtype, &'static [usize]); 8] {
+    use bench_core::contract::{ACTION_WIDTH, Input};
+    [
+        ("rgb", Dtype::U8, Input::Rgb.frame_dims()),
+        ("lidar", Dtype::F32, Input::Lidar.frame_dims()),
+        ("telemetry", Dtype::F32, Input::Telemetry.frame_dims()),
+        ("waypoints", Dtype::F32, Input::Waypoints.frame_dims()),
+        ("route", Dtype::F32, Input::Route.frame_dims()),
+        ("command", Dtype::F32, Input::Command.frame_dims()),
+        ("actions", Dtype::F32, &[ACTION_WIDTH]),
+        ("direction", Dtype::U8, &[]),
+    ]
+}
+
+/// The shape and dtype of recording tensor `name` over `frames` frames.
+pub fn tensor_shape(name: &str, frames: usize) -> (Dtype, Vec<usize>) {
+    let (_, dtype, dims) = recording_layout()
+        .into_iter()
+        .find(|(n, _, _)| *n == name)
+        .expect("a tensor of the recording layout");
+    let mut shape = vec![frames];
+    shape.extend_from_slice(dims);
+    (dtype, shape)
+}
+
 /// Write a capture's tensors as a candidate (not yet part of the dataset).
 pub fn write_candidate(out: &Path, row: &ManifestRow, c: &Capture) -> Result<PathBuf, String> {
     let n = c.frames;
@@ -276,16 +305,13 @@ pub fn write_candidate(out: &Path, row: &ManifestRow, c: &Capture) -> Result<Pat
     );
     let (route, command) = (le_bytes(&c.route), le_bytes(&c.command));
     let dir: Vec<u8> = directions(&c.actions).iter().map(|d| *d as u8).collect();
-    let tensors = vec![
-        ("rgb", view(Dtype::U8, vec![n, 96, 96, 3], &c.rgb)?),
-        ("lidar", view(Dtype::F32, vec![n, 64, 64, 1], &lidar)?),
-        ("telemetry", view(Dtype::F32, vec![n, 5], &tel)?),
-        ("waypoints", view(Dtype::F32, vec![n, 25, 3], &wp)?),
-        ("route", view(Dtype::F32, vec![n, 25, 3], &route)?),
-        ("command", view(Dtype::F32, vec![n, 4], &command)?),
-        ("actions", view(Dtype::F32, vec![n, 3], &act)?),
-        ("direction", view(Dtype::U8, vec![n], &dir)?),
-    ];
+    let data: [&[u8]; 8] = [&c.rgb, &lidar, &tel, &wp, &route, &command, &act, &dir];
+    let tensors = (recording_layout().into_iter().zip(data))
+        .map(|((name, _, _), bytes)| {
+            let (dtype, shape) = tensor_shape(name, n);
+            Ok((name, view(dtype, shape, bytes)?))
+        })
+        .collect::<Result<Vec<_>, String>>()?;
     // One metadata key: safetensors writes a map's keys in hash order, and the file must
     // be the same bytes on every run.
     let meta: HashMap<String, String> = HashMap::from([(
@@ -341,6 +367,25 @@ pub fn read_row(out: &Path, recording: &str) -> Result<Option<ManifestRow>, Stri
         Some(row) => Ok(Some(row)),
         None => Err(format!("{shown}: no row")),
     }
+}
+
+/// Write the collection's manifest in `out`: `rows`, all of one kind (route generator or
+/// recovery captures: those for which `of_this_kind` holds), with the rows of the other
+/// kind the manifest already lists, so either kind of collection may be added to the
+/// other.
+pub fn write_manifest(
+    out: &Path,
+    mut rows: Vec<ManifestRow>,
+    of_this_kind: impl Fn(&ManifestRow) -> bool,
+) -> Result<(), String> {
+    let path = out.join(MANIFEST_FILE);
+    if path.exists() {
+        let text = std::fs::read_to_string(&path)
+            .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
+        let before = parse_manifest(&text, &path.display().to_string())?;
+        rows.extend(before.into_iter().filter(|r| !of_this_kind(r)));
+    }
+    bench_core::fsutil::write(&path, manifest_csv(&rows).as_bytes()).map_err(|e| e.to_string())
 }
 
 /// `manifest.csv` from rows (sorted by recording name).

@@ -6,15 +6,18 @@
 //! here, so the crates that do not train do not pay for building it.
 //!
 //! The path of data: [`collect`] (the paper's route generator, over [`capture`]) and
-//! [`recovery_routes`] (captures from the recovery grid's offsets) write a [`dataset`]; [`windows`] and [`splits`] choose what trains and validates; [`batch`]
-//! loads it and builds batches; [`model`] is the network, [`train`] the loop, [`offline`]
-//! the paper's offline metrics ([`report`]: with the model card), [`export`] the ONNX file
-//! (`onnx_proto` its messages; [`split`] cuts it into a frame encoder and a temporal
-//! head), [`package`] the policy folder (export checked in the
-//! evaluation engine, manifest, card). The CLI calls [`collect::collect_town`],
-//! [`train::prepare`] and [`train::train`], then [`package::package`].
+//! [`recovery_routes`] (captures from the recovery grid's offsets) write a [`dataset`];
+//! [`windows`] and [`holdout`] choose what trains and what validates; [`batch`] loads it
+//! and builds batches; [`config`] is the training file, [`model`] the network, [`train`]
+//! the loop and [`history`] what it records (`metrics.csv`, with every [`checkpoint`]);
+//! [`offline`] computes the paper's offline metrics, [`model_card`] writes them with the
+//! run's card; [`export`] writes the ONNX file (`onnx_proto` its messages) and
+//! [`graph_cut`] cuts it into a frame encoder and a temporal head; [`package`] makes the
+//! policy folder (export checked in the evaluation engine, manifest, card). The CLI calls
+//! [`collect::collect_town`], [`train::prepare`] and [`train::train`], then
+//! [`package::package`].
 
-#![warn(missing_docs)]
+#![deny(missing_docs)]
 
 /// The CLI drives the trainer through this re-export, so burn is declared in one crate.
 pub use burn;
@@ -23,17 +26,19 @@ pub mod batch;
 pub mod capture;
 pub mod checkpoint;
 pub mod collect;
+pub mod config;
 pub mod curve;
 pub mod dataset;
 pub mod export;
+pub mod graph_cut;
+pub mod history;
+pub mod holdout;
 pub mod model;
+pub mod model_card;
 pub mod offline;
 mod onnx_proto;
 pub mod package;
 pub mod recovery_routes;
-pub mod report;
-pub mod split;
-pub mod splits;
 pub mod train;
 pub mod windows;
 

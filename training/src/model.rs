@@ -358,7 +358,7 @@ mod tests {
     #[test]
     fn the_seed_config_counts_1_358_211_parameters() {
         let path = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/seed.toml");
-        let c = crate::train::TrainConfig::from_file(std::path::Path::new(path)).unwrap();
+        let c = crate::config::TrainConfig::from_file(std::path::Path::new(path)).unwrap();
         assert_eq!(c.model, seed_config());
         let m = Model::new(&c.model, &Device::flex());
         assert_eq!(m.num_params(), 1_358_211);

@@ -8,9 +8,10 @@ use burn::module::Module;
 use policies::onnx::{EngineKind, Manifest, SplitPolicy, load_engine};
 
 use crate::batch::{Dataset, contract_inputs};
-use crate::report::{CardInputs, OfflineReport, model_card, offline_report};
-use crate::splits::WindowRef;
-use crate::train::{self, Outcome, Prepared, TrainConfig};
+use crate::history;
+use crate::holdout::WindowRef;
+use crate::model_card::{CardInputs, OfflineReport, model_card, offline_report};
+use crate::train::{self, TrainedRun};
 
 /// The largest |trainer - engine| an export may show.
 pub const PARITY_LIMIT: f64 = 1e-5;
@@ -55,22 +56,10 @@ fn write(path: &Path, bytes: &[u8]) -> Result<(), PackageError> {
 
 /// What packaging needs besides the trained model.
 pub struct PackageInputs<'a> {
-    /// The policy's name.
-    pub name: &'a str,
-    /// The training config file and its text.
-    pub config_path: &'a Path,
-    /// The config file's text.
-    pub config_text: &'a str,
-    /// The parsed config.
-    pub cfg: &'a TrainConfig,
-    /// The data it trained on.
-    pub prepared: &'a Prepared,
-    /// The training run.
-    pub outcome: &'a Outcome,
+    /// The run to package.
+    pub run: TrainedRun<'a>,
     /// Validation windows for the parity check.
     pub parity_windows: usize,
-    /// The program's source revision (model metadata and card).
-    pub revision: &'a str,
 }
 
 /// What packaging measured.
@@ -92,19 +81,20 @@ pub struct Packaged {
 
 /// Write the policy folder into `out`.
 pub fn package(out: &Path, p: &PackageInputs) -> Result<Packaged, PackageError> {
-    let history = &p.outcome.history;
+    let history = &p.run.outcome.history;
     write(
         &out.join("metrics.csv"),
-        train::history_csv(history).as_bytes(),
+        history::history_csv(history).as_bytes(),
     )?;
-    let title = crate::curve::title(p.name);
+    let title = crate::curve::title(p.run.name);
     let failed = |e: bench_core::viz::VizError| PackageError::Failed(format!("curve: {e}"));
     let svg = crate::curve::svg(&title, history).map_err(failed)?;
     write(&out.join("curve.svg"), svg.as_bytes())?;
     let png = crate::curve::png(&title, history).map_err(failed)?;
     write(&out.join("curve.png"), &png)?;
     let checkpoint = out.join("model.bpk");
-    p.outcome
+    p.run
+        .outcome
         .model
         .clone()
         .save_file(&checkpoint)
@@ -112,23 +102,29 @@ pub fn package(out: &Path, p: &PackageInputs) -> Result<Packaged, PackageError> 
             PackageError::Failed(format!("{}: cannot write: {e:?}", checkpoint.display()))
         })?;
 
-    let val = &p.prepared.split.val;
+    let val = &p.run.prepared.split.val;
     let pred = train::predict(
-        &p.outcome.model,
-        &p.prepared.dataset,
+        &p.run.outcome.model,
+        &p.run.prepared.dataset,
         val,
-        p.cfg.images(),
-        p.cfg.train.batch,
+        p.run.cfg.images(),
+        p.run.cfg.train.batch,
     );
-    let report = offline_report(&p.prepared.dataset, val, &pred);
+    let report = offline_report(&p.run.prepared.dataset, val, &pred);
     write(&out.join("offline.csv"), report.csv().as_bytes())?;
 
     let metadata = vec![
-        ("roadtest.config".to_string(), p.config_text.to_string()),
-        ("roadtest.git_revision".to_string(), p.revision.to_string()),
-        ("roadtest.seed".to_string(), p.cfg.train.seed.to_string()),
+        ("roadtest.config".to_string(), p.run.config_text.to_string()),
+        (
+            "roadtest.git_revision".to_string(),
+            p.run.revision.to_string(),
+        ),
+        (
+            "roadtest.seed".to_string(),
+            p.run.cfg.train.seed.to_string(),
+        ),
     ];
-    let onnx = crate::export::onnx_bytes(&p.outcome.model, &metadata);
+    let onnx = crate::export::onnx_bytes(&p.run.outcome.model, &metadata);
     let onnx_path = out.join("policy.onnx");
     write(&onnx_path, &onnx)?;
     let step = (val.len() / p.parity_windows.max(1)).max(1);
@@ -138,27 +134,25 @@ pub fn package(out: &Path, p: &PackageInputs) -> Result<Packaged, PackageError> 
         .collect();
     let sample: Vec<WindowRef> = picked.iter().map(|&i| val[i]).collect();
     let sample_pred: Vec<[f32; 3]> = picked.iter().map(|&i| pred[i]).collect();
-    let parity_max_abs = parity(&onnx_path, &p.prepared.dataset, &sample, &sample_pred)?;
-    let graphs = crate::split::split(&onnx).map_err(PackageError::Failed)?;
+    let parity_max_abs = parity(&onnx_path, &p.run.prepared.dataset, &sample, &sample_pred)?;
+    let graphs = crate::graph_cut::cut(&onnx).map_err(PackageError::Failed)?;
     write(&out.join("encoder.onnx"), &graphs.encoder)?;
     write(&out.join("head.onnx"), &graphs.head)?;
     let manifest_path = out.join("policy.toml");
     write(&manifest_path, manifest(p).as_bytes())?;
-    let split_parity_max_abs =
-        split_parity(&manifest_path, &p.prepared.dataset, &sample, &sample_pred)?;
+    let split_parity_max_abs = split_parity(
+        &manifest_path,
+        &p.run.prepared.dataset,
+        &sample,
+        &sample_pred,
+    )?;
     let card = model_card(&CardInputs {
-        name: p.name,
-        config_path: p.config_path,
-        config_text: p.config_text,
-        cfg: p.cfg,
-        prepared: p.prepared,
-        params: p.outcome.model.num_params(),
-        outcome: p.outcome,
+        run: &p.run,
+        params: p.run.outcome.model.num_params(),
         report: &report,
         onnx_sha256: &bench_core::fsutil::sha256_hex(&onnx),
         parity_max_abs,
         parity_windows: sample.len(),
-        revision: p.revision,
         created_utc: &bench_core::eval::rundir::utc_now(),
     });
     let card_path = out.join("model_card.md");
@@ -177,8 +171,8 @@ pub fn package(out: &Path, p: &PackageInputs) -> Result<Packaged, PackageError> 
 fn manifest(p: &PackageInputs) -> String {
     format!(
         "# The policy `roadtest train --config {}` exported.\n[policy]\nname = \"{}\"\nmodel = \"policy.onnx\"\ncontract = \"{}\"\nhistory_k = {}\n\n# The same policy as a per-frame encoder and a temporal head; evaluate runs this form\n# (`--single-graph` runs policy.onnx).\n[split]\nencoder = \"encoder.onnx\"\nhead = \"head.onnx\"\n",
-        p.config_path.display(),
-        p.name,
+        p.run.config_path.display(),
+        p.run.name,
         bench_core::contract::NAME,
         crate::batch::K,
     )

@@ -1,135 +1,21 @@
-//! Behavioural cloning: a TOML configuration (data, model, optimisation), the loop (the
-//! paper's loss, Adam, evaluation every N steps on M validation batches, checkpoints), the
-//! metric history, and predictions for the offline metrics.
+//! Behavioural cloning: the loop (the paper's loss, Adam, evaluation every N steps on M
+//! validation batches, checkpoints) and predictions for the offline metrics. The
+//! configuration is [`crate::config`], the history it records [`crate::history`].
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::Instant;
 
 use burn::module::Module;
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::tensor::{Device, Tensor, TensorData};
-use serde::{Deserialize, Serialize};
 
 use crate::batch::{self, Dataset, Images, Sampler};
-use crate::model::{Model, ModelConfig, seed_loss};
-use crate::splits::{
+use crate::config::{SplitKind, TrainConfig};
+use crate::history::HistoryRow;
+use crate::holdout::{
     Split, WindowRef, held_out_route_split, per_recording_split, subset_by_minutes,
 };
-
-/// A training configuration file.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct TrainConfig {
-    /// The `[data]` table.
-    pub data: DataConfig,
-    /// The `[model]` table.
-    pub model: ModelConfig,
-    /// The `[train]` table.
-    pub train: OptimConfig,
-}
-
-/// How windows split into training and validation.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, rename_all = "kebab-case")]
-pub enum SplitKind {
-    /// The paper's: per recording and direction, the first 70 % of windows train.
-    PerRecording,
-    /// Whole recordings validate (about `val_share` of them, chosen by name).
-    HeldOutRoute,
-}
-
-/// The `[data]` table: what trains.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct DataConfig {
-    /// The `roadtest collect --out` folder (relative to the working directory).
-    pub dataset: PathBuf,
-    /// The split.
-    pub split: SplitKind,
-    /// Share of recordings that validate (held-out-route split).
-    #[serde(default = "default_val_share")]
-    pub val_share: f64,
-    /// Train on a subset of about this many minutes of driving (all if absent).
-    #[serde(default)]
-    pub minutes: Option<f64>,
-}
-
-fn default_val_share() -> f64 {
-    0.2
-}
-
-/// The `[train]` table: optimisation.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct OptimConfig {
-    /// Seeds initialisation and sampling.
-    pub seed: u64,
-    /// Optimisation steps.
-    pub steps: usize,
-    /// Windows per step (the paper: 409).
-    pub batch: usize,
-    /// Adam's learning rate.
-    pub learning_rate: f64,
-    /// Consecutive windows drawn together; they share frames (1 = independent windows).
-    pub run: usize,
-    /// Steps between evaluations.
-    pub eval_every: usize,
-    /// Validation batches per evaluation.
-    pub eval_batches: usize,
-    /// Steps between checkpoints.
-    pub checkpoint_every: usize,
-}
-
-impl TrainConfig {
-    /// Parse and check a config; `source` names it in errors.
-    pub fn parse(text: &str, source: &str) -> Result<Self, String> {
-        let c: Self =
-            toml::from_str(text).map_err(|e| format!("{source}: {}", e.to_string().trim_end()))?;
-        c.model.check().map_err(|e| format!("{source}: {e}"))?;
-        let t = &c.train;
-        for (key, v) in [
-            ("steps", t.steps),
-            ("batch", t.batch),
-            ("run", t.run),
-            ("eval_every", t.eval_every),
-            ("eval_batches", t.eval_batches),
-            ("checkpoint_every", t.checkpoint_every),
-        ] {
-            if v == 0 {
-                return Err(format!("{source}: train.{key}: must be at least 1"));
-            }
-        }
-        if !(t.learning_rate > 0.0 && t.learning_rate.is_finite()) {
-            return Err(format!(
-                "{source}: train.learning_rate: must be a positive number"
-            ));
-        }
-        if !(0.0..1.0).contains(&c.data.val_share) || c.data.val_share == 0.0 {
-            return Err(format!("{source}: data.val_share: must be in (0, 1)"));
-        }
-        if let Some(m) = c.data.minutes
-            && !(m > 0.0 && m.is_finite())
-        {
-            return Err(format!("{source}: data.minutes: must be a positive number"));
-        }
-        Ok(c)
-    }
-
-    /// Read and check a config file.
-    pub fn from_file(path: &Path) -> Result<Self, String> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
-        Self::parse(&text, &path.display().to_string())
-    }
-
-    /// Which image inputs batches must carry.
-    pub fn images(&self) -> Images {
-        Images {
-            rgb: self.model.rgb,
-            lidar: self.model.lidar,
-        }
-    }
-}
+use crate::model::{Model, seed_loss};
 
 /// The loaded dataset and its split.
 pub struct Prepared {
@@ -180,107 +66,6 @@ pub fn prepare(c: &TrainConfig, dataset_dir: &Path) -> Result<Prepared, String> 
     })
 }
 
-/// One row of `metrics.csv`.
-#[derive(Debug, Clone, PartialEq)]
-pub struct HistoryRow {
-    /// Step.
-    pub step: usize,
-    /// Epoch.
-    pub epoch: u64,
-    /// Mean training loss since the last row.
-    pub train_loss: f64,
-    /// Validation loss.
-    pub val_loss: f64,
-    /// Validation MAE of throttle, brake, steer.
-    pub val_mae: [f64; 3],
-    /// Seconds since the start.
-    pub elapsed_s: f64,
-    /// Training throughput.
-    pub windows_per_s: f64,
-}
-
-/// The columns of `metrics.csv`.
-pub const HISTORY_COLUMNS: &str = "step,epoch,train_loss,val_loss,val_mae_throttle,val_mae_brake,val_mae_steer,elapsed_s,windows_per_s";
-
-/// A `metrics.csv` row, as written.
-#[derive(serde::Serialize, serde::Deserialize, Default)]
-#[serde(deny_unknown_fields)]
-struct MetricsRow {
-    step: usize,
-    epoch: u64,
-    #[serde(serialize_with = "fixed6")]
-    train_loss: f64,
-    #[serde(serialize_with = "fixed6")]
-    val_loss: f64,
-    #[serde(serialize_with = "fixed6")]
-    val_mae_throttle: f64,
-    #[serde(serialize_with = "fixed6")]
-    val_mae_brake: f64,
-    #[serde(serialize_with = "fixed6")]
-    val_mae_steer: f64,
-    #[serde(serialize_with = "fixed1")]
-    elapsed_s: f64,
-    #[serde(serialize_with = "fixed1")]
-    windows_per_s: f64,
-}
-
-/// `metrics.csv`.
-pub fn history_csv(rows: &[HistoryRow]) -> String {
-    let rows = rows.iter().map(|r| MetricsRow {
-        step: r.step,
-        epoch: r.epoch,
-        train_loss: r.train_loss,
-        val_loss: r.val_loss,
-        val_mae_throttle: r.val_mae[0],
-        val_mae_brake: r.val_mae[1],
-        val_mae_steer: r.val_mae[2],
-        elapsed_s: r.elapsed_s,
-        windows_per_s: r.windows_per_s,
-    });
-    bench_core::eval::record::csv_text(rows, MetricsRow::default())
-}
-
-/// The rows of a `metrics.csv` (`origin` names it in errors): what redraws a policy
-/// folder's curve without training again.
-pub fn parse_history_csv(text: &str, origin: &str) -> Result<Vec<HistoryRow>, String> {
-    let mut reader = csv::Reader::from_reader(text.as_bytes());
-    reader
-        .deserialize::<MetricsRow>()
-        .enumerate()
-        .map(|(k, row)| {
-            let r = row.map_err(|e| {
-                let column = match e.kind() {
-                    csv::ErrorKind::Deserialize { err, .. } => err.field(),
-                    _ => None,
-                }
-                .and_then(|i| HISTORY_COLUMNS.split(',').nth(i as usize));
-                match column {
-                    Some(c) => format!("{origin}: row {}: column `{c}`: expected a number", k + 1),
-                    None => format!("{origin}: row {}: {e}", k + 1),
-                }
-            })?;
-            Ok(HistoryRow {
-                step: r.step,
-                epoch: r.epoch,
-                train_loss: r.train_loss,
-                val_loss: r.val_loss,
-                val_mae: [r.val_mae_throttle, r.val_mae_brake, r.val_mae_steer],
-                elapsed_s: r.elapsed_s,
-                windows_per_s: r.windows_per_s,
-            })
-        })
-        .collect()
-}
-
-/// `{:.6}`, as `metrics.csv` has always written it (NaN stays `NaN`).
-pub(crate) fn fixed6<S: serde::Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
-    s.serialize_str(&format!("{v:.6}"))
-}
-
-fn fixed1<S: serde::Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
-    s.serialize_str(&format!("{v:.1}"))
-}
-
 /// What the loop reports to its caller after every step.
 pub struct Progress<'a> {
     /// Steps done.
@@ -291,6 +76,26 @@ pub struct Progress<'a> {
     pub train_loss: f64,
     /// The evaluation this step ran, if any.
     pub evaluated: Option<&'a HistoryRow>,
+}
+
+/// What one training run was: the policy's name, its config (file, text, parsed), the
+/// data it read, the run and the program revision. Packaging and the model card both
+/// read it.
+pub struct TrainedRun<'a> {
+    /// The policy's name.
+    pub name: &'a str,
+    /// The training config file.
+    pub config_path: &'a Path,
+    /// Its text (model metadata; quoted in the card).
+    pub config_text: &'a str,
+    /// The parsed config.
+    pub cfg: &'a TrainConfig,
+    /// The data it trained on.
+    pub prepared: &'a Prepared,
+    /// The training run.
+    pub outcome: &'a Outcome,
+    /// The program's source revision (model metadata and card).
+    pub revision: &'a str,
 }
 
 /// A finished training run.
@@ -470,6 +275,7 @@ pub fn train(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::config::TrainConfig;
 
     const GOOD: &str = r#"
 [data]
@@ -528,24 +334,5 @@ checkpoint_every = 10
             e.contains("manifest.csv") && e.contains("roadtest collect"),
             "{e}"
         );
-    }
-
-    #[test]
-    fn metrics_csv_reads_back_what_it_wrote_and_names_a_bad_row() {
-        let rows = vec![HistoryRow {
-            step: 50,
-            epoch: 0,
-            train_loss: 0.107010,
-            val_loss: 0.074947,
-            val_mae: [0.189809, 0.038845, 0.142893],
-            elapsed_s: 172.6,
-            windows_per_s: 118.5,
-        }];
-        let text = history_csv(&rows);
-        let back = parse_history_csv(&text, "m.csv").unwrap();
-        assert_eq!(history_csv(&back), text);
-        let bad = text.replace("0.074947", "lots");
-        let e = parse_history_csv(&bad, "m.csv").unwrap_err();
-        assert!(e.contains("m.csv: row 1") && e.contains("val_loss"), "{e}");
     }
 }

@@ -84,7 +84,7 @@ pub fn windows(labels: &[Direction]) -> Vec<Window> {
 
 /// Split one recording's windows: per direction, the first floor(70 %) (by time)
 /// train and the rest validate. Both halves keep time order.
-pub fn split(windows: &[Window]) -> (Vec<Window>, Vec<Window>) {
+pub fn per_direction_holdout(windows: &[Window]) -> (Vec<Window>, Vec<Window>) {
     let (mut train, mut val) = (Vec::new(), Vec::new());
     for d in Direction::ALL {
         let of: Vec<Window> = windows
@@ -150,7 +150,7 @@ mod tests {
     fn split_is_per_direction_and_in_time_order() {
         let mut w: Vec<Window> = (0..10).map(|end| Window { end, direction: S }).collect();
         w.extend((10..13).map(|end| Window { end, direction: L }));
-        let (train, val) = split(&w);
+        let (train, val) = per_direction_holdout(&w);
         // Straight: 7 of 10 train; left: floor(0.7 x 3) = 2 of 3 train.
         assert_eq!(train.iter().filter(|x| x.direction == S).count(), 7);
         assert_eq!(

@@ -560,7 +560,7 @@ impl Env {
 /// a junction that cars have reserved just ahead. Waiting there is not being stuck.
 fn held_up_by_traffic(ahead: &TrafficAhead) -> bool {
     let queued = ahead.leader.is_some_and(|(gap_m, speed_mps)| {
-        gap_m < HELD_UP_GAP_M && speed_mps < crate::eval::judge::STUCK_MPS
+        gap_m < HELD_UP_GAP_M && speed_mps < super::monitor::STUCK_MPS
     });
     let yielding = ahead.yield_at_m.is_some_and(|d| d < HELD_UP_GAP_M);
     queued || yielding

@@ -11,6 +11,10 @@ use crate::world::map::{RoadMap, RoutePath, Surface};
 use crate::world::scene::PropKind;
 use crate::world::sim::{StepEvents, Striker, VehicleCollision, VehicleState};
 
+/// Below this speed a car counts towards "stuck" (the judge's rule), and a car ahead
+/// counts as standing still (the monitor's "held up by traffic").
+pub const STUCK_MPS: f64 = 0.5;
+
 /// A route counts as done when the vehicle centre is this close to its end.
 pub const ROUTE_DONE_M: f64 = 2.0;
 

@@ -9,7 +9,7 @@
 use super::bootstrap::{self, Design, MIN_CLUSTERS, Sums};
 use super::metrics::{self, CONFIDENCE, Estimate};
 use super::record::EpisodeRecord;
-use super::summary::{Statistic, Value};
+use super::statistic::{Statistic, Value};
 
 /// How a group's intervals were made.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -207,7 +207,6 @@ pub(crate) fn value(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::eval::scaling;
     use crate::eval::summary::{any_metric, metric};
 
     fn trial(i: usize, time_to_recover_s: Option<f64>) -> EpisodeRecord {
@@ -226,7 +225,6 @@ mod tests {
         let m = any_metric("time_to_recover_mean_s").unwrap();
         assert!(metric(m.name).is_none(), "not a summary.csv column");
         let a = [trial(0, Some(2.0)), trial(1, Some(4.0)), trial(2, None)];
-        let b = [trial(0, Some(1.0)), trial(1, None), trial(2, None)];
         let total = (a.iter())
             .map(|r| sums(m.statistic, r).unwrap())
             .fold(Sums::default(), |x, y| x + y);
@@ -237,10 +235,5 @@ mod tests {
         // Student t over [2, 4]: mean 3, standard error 1, t(0.975, 1 df) = 12.706.
         assert_eq!(e.value, 3.0);
         assert!((e.hi - 3.0 - 12.706).abs() < 1e-3 && (3.0 - e.lo - 12.706).abs() < 1e-3);
-
-        // Across models every training seed weighs the same: (3 + 1) / 2, not 7 / 3.
-        let across = scaling::across_seeds(m, &[ra, b.iter().collect()], 7).unwrap();
-        assert_eq!(across.value, 2.0);
-        assert!(across.lo <= 2.0 && 2.0 <= across.hi, "{across:?}");
     }
 }

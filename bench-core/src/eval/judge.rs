@@ -18,8 +18,7 @@ use super::protocol::{Design, FailureSection, OnFailure, Protocol, RecoverySecti
 use crate::episode::monitor::MonitorStep;
 use crate::world::sim::STEP_S;
 
-/// Below this speed, a car on an unfinished route counts towards "stuck".
-pub const STUCK_MPS: f64 = 0.5;
+pub use crate::episode::monitor::STUCK_MPS;
 
 /// What the judge decided after a step.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -4,9 +4,9 @@
 //! report with its sinks (`summary.csv`, the recovery grid, the terminal table, the
 //! leaderboard row, the CARLA results JSON), the run directory (atomic episode files,
 //! resume, merge), and what reads finished runs: gates (`gate`), the paired comparison of
-//! two runs (`compare`), the versioned leaderboard, and statistics across trained
-//! models (`scaling`: a study's hierarchical intervals and power-law fits). Progress
-//! bars and exit codes belong to the CLI.
+//! two runs (`compare`), and the versioned leaderboard. Statistics across
+//! trained models are a study's (`crate::study::across_models`). Progress bars and exit
+//! codes belong to the CLI.
 
 pub mod bootstrap;
 pub mod carla_json;
@@ -24,7 +24,7 @@ mod recovery_charts;
 pub mod report;
 pub mod rundir;
 pub mod runner;
-pub mod scaling;
+pub mod statistic;
 pub mod summary;
 
 #[cfg(test)]

@@ -1,5 +1,5 @@
 //! The recovery grid: success rate and time-to-recover per (dy, dpsi) offset, as one
-//! value that feeds `recovery.csv`, the charts ([`super::recovery_charts`]) and the
+//! value that feeds `recovery.csv`, the charts (`recovery_charts`) and the
 //! terminal table. A
 //! cell's interval is Wilson's over its trials (one per base point and seed, so per
 //! cell); the grid's `all` row carries the run's headline interval, which resamples base

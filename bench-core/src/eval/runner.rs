@@ -107,7 +107,7 @@ fn next_action(policy: &mut dyn Policy, observation: &Observation) -> Result<Act
         std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| policy.act(&[observation])));
     let actions = match acted {
         Ok(result) => result.map_err(|e| e.to_string())?,
-        Err(panic) => return Err(format!("the policy panicked: {}", panic_text(&panic))),
+        Err(panic) => return Err(format!("the policy panicked: {}", panic_text(&*panic))),
     };
     let [action] = actions[..] else {
         return Err(format!(

@@ -349,7 +349,7 @@ pub fn open(
         EngineChoice::Tract => EngineKind::Tract,
         EngineChoice::OnnxRuntime => {
             if onnxruntime_library().is_none() {
-                return Err("--engine onnxruntime: set ORT_DYLIB_PATH to libonnxruntime.so (see the README)".into());
+                return Err("--engine onnxruntime: set ORT_DYLIB_PATH to libonnxruntime.so (see docs/policies.md)".into());
             }
             EngineKind::OnnxRuntime
         }

@@ -43,7 +43,7 @@ impl TractEngine {
             Err(format!(
                 "{}: tract failed on this model: {}",
                 path_str(path),
-                bench_core::panic_text(&panic)
+                bench_core::panic_text(&*panic)
             ))
         })
     }
@@ -150,7 +150,7 @@ impl Engine for TractEngine {
         // fails the episode, never the run.
         let state = &mut self.state;
         let out = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| state.run(values)))
-            .map_err(|panic| format!("tract panicked: {}", bench_core::panic_text(&panic)))?
+            .map_err(|panic| format!("tract panicked: {}", bench_core::panic_text(&*panic)))?
             .map_err(|e| format!("tract: {e}"))?;
         out.iter()
             .map(|v| {

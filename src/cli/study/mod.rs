@@ -1,15 +1,8 @@
 //! `roadtest study`: a study file's cells (axis values x training seed), each collected,
-//! trained, exported and evaluated by this binary's own subcommands ([`run`]), then
-//! joined into tables, intervals across training seeds, power-law fits ([`report`]) and
-//! the paired effects of evaluation-time perturbations ([`effects`]) and each setting
-//! against the reference setting ([`contrasts`]); a cell trained
-//! before with the same config and data lends its model ([`reuse`]).
+//! trained, exported and evaluated by this binary's own subcommands ([`mod@run`]), then
+//! joined into a report by `bench_core::study` (the study file, its results and their
+//! sinks, and the reuse of a model a finished cell trained).
 
-mod contrasts;
-mod effects;
-mod plan;
-mod report;
-mod reuse;
 mod run;
 
 use std::path::{Path, PathBuf};
@@ -19,7 +12,7 @@ use anyhow::Result;
 use clap::{Args, Subcommand};
 
 use super::{BadInput, Context};
-use plan::Study;
+use bench_core::study::{self, CELL_DONE, Study, eval_labels};
 
 #[derive(Subcommand)]
 pub enum StudyCommand {
@@ -53,13 +46,13 @@ pub struct RunArgs {
     study: StudyArg,
     /// Run only the i-th of N slices of the cell list (e.g. 0/4); `auto/N` takes i from
     /// JOB_COMPLETION_INDEX (Kubernetes) or SLURM_ARRAY_TASK_ID (Slurm).
-    #[arg(long, value_parser = super::evaluate::parse_shard)]
+    #[arg(long, value_parser = super::resolve::parse_shard)]
     cell: Option<(usize, usize)>,
     /// Worker threads for collection and evaluation (default: all cores).
     #[arg(long)]
     jobs: Option<usize>,
     /// ONNX engine for the evaluations (auto, tract, onnxruntime).
-    #[arg(long, default_value = "auto", value_parser = engine_name)]
+    #[arg(long, default_value = "auto", value_parser = super::resolve::engine_name)]
     engine: String,
     /// Stop the first training of this run once its checkpoint of this step is written
     /// (exit 1): an interruption at a known point, for testing resume.
@@ -86,26 +79,20 @@ pub struct PlanArgs {
     #[command(flatten)]
     study: StudyArg,
     /// Only the i-th of N slices.
-    #[arg(long, value_parser = super::evaluate::parse_shard)]
+    #[arg(long, value_parser = super::resolve::parse_shard)]
     cell: Option<(usize, usize)>,
-}
-
-/// An `--engine` value evaluate accepts, checked here so a typo fails before training.
-fn engine_name(s: &str) -> Result<String, String> {
-    s.parse::<policies::onnx::EngineChoice>()
-        .map(|_| s.to_string())
 }
 
 /// Where a cell stands, from its folder: done, or how far its training and its
 /// evaluations got (a long study is watched with `study plan`).
 fn progress(study: &Study, dir: &Path) -> String {
-    if dir.join(run::CELL_DONE).exists() {
+    if dir.join(CELL_DONE).exists() {
         return "done".into();
     }
     if !dir.exists() {
         return "not started".into();
     }
-    let labels = run::eval_labels(study);
+    let labels = eval_labels(study);
     let evaluated = labels
         .iter()
         .filter(|l| dir.join("eval").join(l).join("summary.csv").exists())
@@ -222,7 +209,7 @@ pub fn run(ctx: &Context, cmd: StudyCommand) -> Result<ExitCode> {
 }
 
 fn print_report(study: &Study, out: &Path, dir: &Path) -> Result<ExitCode> {
-    let w = report::write(study, out, dir)?;
+    let w = study::write_report(study, out, dir)?;
     println!(
         "report of {} of {} cells in {}:",
         w.cells_done,

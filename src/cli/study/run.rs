@@ -11,9 +11,9 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context as _, Result, bail};
 
-use super::plan::{Cell, CollectionSpec, NO_PERTURB, Study};
-use super::reuse;
 use crate::cli::{BadInput, Context};
+use bench_core::study::plan::{CELL_DONE, Cell, CollectionSpec, NO_PERTURB, Study, eval_label};
+use bench_core::study::reuse;
 
 /// What a study run may be told beyond its file.
 pub struct RunOptions {
@@ -26,12 +26,16 @@ pub struct RunOptions {
     /// Stop the first training of this run once its checkpoint of this step is written.
     pub stop_after_step: Option<usize>,
     /// Copy a model another finished cell trained with the same config and dataset
-    /// ([`super::reuse`]) instead of training it again.
+    /// (`bench_core::study::reuse`) instead of training it again.
     pub reuse: bool,
 }
 
-/// The marker of a finished cell.
-pub const CELL_DONE: &str = "cell.toml";
+/// The files of a collection that fingerprint it for [`reuse::key`].
+const DATASET_FINGERPRINT: &[&str] = &[
+    training::dataset::MANIFEST_FILE,
+    training::dataset::FORMAT_FILE,
+];
+
 /// Where a cell that copied its model says from where.
 const REUSED: &str = "model-copied-from.txt";
 /// The marker of a finished collection (beside its folder).
@@ -280,7 +284,7 @@ pub fn cell_config(study: &Study, cell: &Cell, dataset: &Path) -> Result<String>
         toml::to_string(&cfg).context("cannot write the cell's config")?
     );
     // The trainer's own check, before anything runs.
-    training::train::TrainConfig::parse(
+    training::config::TrainConfig::parse(
         &out,
         &format!("{} (cell {})", study.path.display(), cell.name),
     )
@@ -296,7 +300,7 @@ pub fn perturbed_protocol(
     protocol: &str,
     perturb: &str,
 ) -> Result<String> {
-    let (_, path, _) = crate::cli::evaluate::load_protocol(ctx, protocol)?;
+    let (_, path, _) = crate::cli::resolve::load_protocol(ctx, protocol)?;
     let text = std::fs::read_to_string(&path)
         .with_context(|| format!("{}: cannot read", path.display()))?;
     let mut t: toml::Table =
@@ -335,27 +339,6 @@ pub fn perturbed_protocol(
     Ok(out)
 }
 
-/// Folder names of a cell's evaluations: the protocol's file stem, `@PERTURB` when
-/// perturbed.
-pub fn eval_label(protocol: &str, perturb: &str) -> String {
-    let stem = Path::new(protocol)
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_else(|| protocol.to_string());
-    if perturb == NO_PERTURB {
-        stem
-    } else {
-        format!("{stem}@{perturb}")
-    }
-}
-
-/// Every evaluation label of a cell: each protocol under each perturbation.
-pub fn eval_labels(study: &Study) -> Vec<String> {
-    (study.file.study.protocols.iter())
-        .flat_map(|p| study.perturbs.iter().map(move |x| eval_label(p, x)))
-        .collect()
-}
-
 /// Write every perturbed protocol under the study folder (checked first: a bad key stops
 /// the study before anything trains); returns (label, protocol argument) pairs.
 pub fn evaluations(ctx: &Context, study: &Study, out: &Path) -> Result<Vec<(String, String)>> {
@@ -364,7 +347,7 @@ pub fn evaluations(ctx: &Context, study: &Study, out: &Path) -> Result<Vec<(Stri
         for perturb in &study.perturbs {
             let label = eval_label(protocol, perturb);
             let arg = if perturb == NO_PERTURB {
-                crate::cli::evaluate::load_protocol(ctx, protocol)?;
+                crate::cli::resolve::load_protocol(ctx, protocol)?;
                 protocol.clone()
             } else {
                 let text = perturbed_protocol(ctx, study, protocol, perturb)?;
@@ -421,7 +404,7 @@ pub fn run_cells(
         bench_core::fsutil::write(&config, config_text.as_bytes())?;
         let policy = dir.join("policy").join("policy.toml");
         if !policy.exists() {
-            let key = reuse::key(config_text, &dataset)?;
+            let key = reuse::key(config_text, &dataset, DATASET_FINGERPRINT)?;
             let donor = (opts.reuse)
                 .then(|| reuse::donor(&opts.out, &dir, &key))
                 .flatten();
@@ -515,6 +498,42 @@ mod tests {
     use super::*;
 
     #[test]
+    fn recovery_attributions_jitter_cells_are_the_ablations_route_command_cells() {
+        let tmp = std::env::temp_dir().join(format!("roadtest-presets-{}", std::process::id()));
+        std::fs::create_dir_all(&tmp).unwrap();
+        std::fs::write(
+            tmp.join(DATASET_FINGERPRINT[0]),
+            "recording,frames\nx,600\n",
+        )
+        .unwrap();
+        std::fs::write(tmp.join(DATASET_FINGERPRINT[1]), "format = \"v2\"\n").unwrap();
+        let load = |name: &str| {
+            let path = Path::new("scenarios/studies").join(format!("{name}.toml"));
+            Study::from_file(&path).unwrap()
+        };
+        let (ablations, attribution) = (load("ablations"), load("recovery-attribution"));
+        let key_of = |study: &Study, name: &str| {
+            let cell = study.cells.iter().find(|c| c.name == name).unwrap();
+            reuse::key(
+                &cell_config(study, cell, Path::new("data/demos")).unwrap(),
+                &tmp,
+                DATASET_FINGERPRINT,
+            )
+            .unwrap()
+        };
+        for seed in 1..=3 {
+            let shared = key_of(&ablations, &format!("demos-route-command-all-seed{seed}"));
+            assert_eq!(
+                key_of(&attribution, &format!("jitter-all-seed{seed}")),
+                shared
+            );
+            let other = key_of(&ablations, &format!("demos-waypoints-all-seed{seed}"));
+            assert_ne!(other, shared);
+        }
+        std::fs::remove_dir_all(&tmp).unwrap();
+    }
+
+    #[test]
     fn a_cell_config_is_the_base_with_the_cells_data_inputs_seed_and_overrides() {
         let text = r#"
 [study]
@@ -540,15 +559,16 @@ inputs = ["no-route"]
         let study = Study::parse(text, Path::new("s.toml")).unwrap();
         let cell = &study.cells[0];
         let cfg = cell_config(&study, cell, Path::new("data/x")).unwrap();
-        let parsed = training::train::TrainConfig::parse(&cfg, "cell").unwrap();
+        let parsed = training::config::TrainConfig::parse(&cfg, "cell").unwrap();
         assert_eq!(parsed.data.dataset, Path::new("data/x"));
         assert_eq!(parsed.data.minutes, Some(12.5));
         assert!(!parsed.model.route && !parsed.model.command && parsed.model.waypoints);
         assert_eq!((parsed.train.seed, parsed.train.steps), (7, 9));
         assert_eq!(parsed.train.learning_rate, 1e-3);
         // Everything else is the base's.
-        let base = training::train::TrainConfig::from_file(Path::new("tests/data/tiny-train.toml"))
-            .unwrap();
+        let base =
+            training::config::TrainConfig::from_file(Path::new("tests/data/tiny-train.toml"))
+                .unwrap();
         assert_eq!(parsed.model.d_model, base.model.d_model);
         assert_eq!(parsed.train.batch, base.train.batch);
         // An override the trainer rejects is an error naming the study and the cell.

@@ -199,7 +199,7 @@ fn parse(bytes: &[u8], shown: &str) -> Result<Vec<LeaderboardRow>, RunError> {
         .map_err(|e| RunError::Invalid(format!("{shown}: not UTF-8 text ({e})")))?;
     if text.lines().next() != Some(header().as_str()) {
         return Err(RunError::Invalid(format!(
-            "{shown}: not a leaderboard of this roadtest version (header differs; rows now carry protocol hashes and intervals): start a new file, or remake its rows with `cargo run --release --example rederive` for runs under results/"
+            "{shown}: not a leaderboard of this roadtest version (header differs; rows now carry protocol hashes and intervals): start a new file, or remake its rows with `roadtest rederive --leaderboard FILE RUN...` for runs under results/"
         )));
     }
     let mut reader = csv::Reader::from_reader(text.as_bytes());

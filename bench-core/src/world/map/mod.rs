@@ -233,7 +233,7 @@ impl RoadMap {
                 path: source.to_owned(),
                 message: format!(
                     "the OpenDRIVE importer failed: {}",
-                    crate::panic_text(&panic)
+                    crate::panic_text(&*panic)
                 ),
             },
         )?;

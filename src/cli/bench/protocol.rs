@@ -9,7 +9,7 @@ use std::time::Instant;
 
 use anyhow::{Context as _, Result, bail};
 
-use super::BadInput;
+use crate::cli::BadInput;
 
 /// One measured run.
 struct Measured {

@@ -79,11 +79,17 @@ pub struct CollectionSpec {
 #[derive(Debug, Clone, Default, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct InputSet {
+    /// The camera (`model.rgb`).
     pub rgb: Option<bool>,
+    /// The LiDAR bird's-eye view (`model.lidar`).
     pub lidar: Option<bool>,
+    /// The first-successor lane waypoints (`model.waypoints`).
     pub waypoints: Option<bool>,
+    /// Speed and controls (`model.telemetry`).
     pub telemetry: Option<bool>,
+    /// The route's waypoints (`model.route`).
     pub route: Option<bool>,
+    /// The high-level command (`model.command`).
     pub command: Option<bool>,
 }
 
@@ -103,6 +109,30 @@ pub struct Axes {
 
 /// The perturbation name meaning "the protocol as it is".
 pub const NO_PERTURB: &str = "none";
+
+/// The marker file of a finished cell (its folder is `cells/NAME/` of the study folder).
+pub const CELL_DONE: &str = "cell.toml";
+
+/// Folder names of a cell's evaluations: the protocol's file stem, `@PERTURB` when
+/// perturbed.
+pub fn eval_label(protocol: &str, perturb: &str) -> String {
+    let stem = Path::new(protocol)
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| protocol.to_string());
+    if perturb == NO_PERTURB {
+        stem
+    } else {
+        format!("{stem}@{perturb}")
+    }
+}
+
+/// Every evaluation label of a cell: each protocol under each perturbation.
+pub fn eval_labels(study: &Study) -> Vec<String> {
+    (study.file.study.protocols.iter())
+        .flat_map(|p| study.perturbs.iter().map(move |x| eval_label(p, x)))
+        .collect()
+}
 
 /// One model to train.
 #[derive(Debug, Clone, PartialEq)]
@@ -136,7 +166,7 @@ pub fn minutes_label(minutes: Option<f64>) -> String {
     match minutes {
         Some(m) => format!(
             "{}min",
-            bench_core::eval::record::f6(m)
+            crate::eval::record::f6(m)
                 .trim_end_matches('0')
                 .trim_end_matches('.')
         ),

@@ -1,12 +1,10 @@
 //! What a training run reports: the paper's offline metrics over the validation split
 //! and the model card.
 
-use std::path::Path;
-
 use crate::batch::Dataset;
+use crate::holdout::WindowRef;
 use crate::offline::{self, Act};
-use crate::splits::WindowRef;
-use crate::train::{Outcome, Prepared, TrainConfig};
+use crate::train::TrainedRun;
 use crate::windows::Direction;
 
 /// The paper's offline metrics. Set-level ones (MAE, turn P/R/F1, per-direction MSE, R^2)
@@ -121,7 +119,7 @@ impl OfflineReport {
         struct Row<'a> {
             metric: &'a str,
             component: &'a str,
-            #[serde(serialize_with = "crate::train::fixed6")]
+            #[serde(serialize_with = "crate::history::fixed6")]
             value: f64,
         }
         let long = self.long();
@@ -144,20 +142,10 @@ fn f4(x: f64) -> String {
 }
 /// Everything a model card says.
 pub struct CardInputs<'a> {
-    /// The policy's name.
-    pub name: &'a str,
-    /// The training config file.
-    pub config_path: &'a Path,
-    /// Its text (quoted in the card).
-    pub config_text: &'a str,
-    /// The parsed config.
-    pub cfg: &'a TrainConfig,
-    /// The data it trained on.
-    pub prepared: &'a Prepared,
+    /// The run the card describes.
+    pub run: &'a TrainedRun<'a>,
     /// Trainable parameters.
     pub params: usize,
-    /// The training run.
-    pub outcome: &'a Outcome,
     /// The offline metrics.
     pub report: &'a OfflineReport,
     /// SHA-256 of the exported `policy.onnx`.
@@ -166,8 +154,6 @@ pub struct CardInputs<'a> {
     pub parity_max_abs: f64,
     /// Windows the export check ran.
     pub parity_windows: usize,
-    /// The program's source revision.
-    pub revision: &'a str,
     /// When the card was written.
     pub created_utc: &'a str,
 }
@@ -187,14 +173,14 @@ fn direction_mix(ws: &[WindowRef]) -> String {
 
 /// The model card (Markdown).
 pub fn model_card(c: &CardInputs) -> String {
-    let p = c.prepared;
+    let p = c.run.prepared;
     let rows: Vec<_> = p.recordings.iter().map(|&i| &p.dataset.rows[i]).collect();
     let mut towns: Vec<&str> = rows.iter().map(|r| r.town.as_str()).collect();
     towns.sort();
     towns.dedup();
     let frames: usize = rows.iter().map(|r| r.frames).sum();
     let maneuvers = |m: &str| rows.iter().filter(|r| r.verified.to_string() == m).count();
-    let last = c.outcome.history.last();
+    let last = c.run.outcome.history.last();
     let mut s = format!(
         "# Model card: `{name}`\n\n\
          A behavioural-cloning driving policy for roadtest's observation contract\n\
@@ -215,12 +201,12 @@ pub fn model_card(c: &CardInputs) -> String {
          validation loss {vl:.5} (on {evalw} fixed validation windows). Curve: `curve.png`, history: `metrics.csv`.\n\n\
          ## Offline metrics (whole validation split, {vw} windows)\n\n\
          | metric | throttle | brake | steer |\n|---|---|---|---|\n",
-        name = c.name,
+        name = c.run.name,
         contract = bench_core::contract::NAME,
-        cfg = c.config_path.display(),
-        rev = c.revision,
+        cfg = c.run.config_path.display(),
+        rev = c.run.revision,
         created = c.created_utc,
-        seed = c.cfg.train.seed,
+        seed = c.run.cfg.train.seed,
         params = c.params,
         sha = c.onnx_sha256,
         dataset = p.dataset.dir.display(),
@@ -231,21 +217,22 @@ pub fn model_card(c: &CardInputs) -> String {
         l = maneuvers("Left"),
         st = maneuvers("Straight"),
         r = maneuvers("Right"),
-        split = c.cfg.data.split,
+        split = c.run.cfg.data.split,
         train = direction_mix(&p.split.train),
         val = direction_mix(&p.split.val),
-        steps = c.cfg.train.steps,
-        batch = c.cfg.train.batch,
-        run = c.cfg.train.run,
-        lr = c.cfg.train.learning_rate,
+        steps = c.run.cfg.train.steps,
+        batch = c.run.cfg.train.batch,
+        run = c.run.cfg.train.run,
+        lr = c.run.cfg.train.learning_rate,
         // Passes over the training windows, not the history's `epoch` (epochs completed):
         // the seed config's 5,344 steps are 10 epochs less 24 windows, which that counts as 9.
-        epochs = (c.cfg.train.steps * c.cfg.train.batch) as f64 / p.split.train.len().max(1) as f64,
-        secs = c.outcome.train_seconds,
-        wps = c.outcome.windows_per_s,
+        epochs = (c.run.cfg.train.steps * c.run.cfg.train.batch) as f64
+            / p.split.train.len().max(1) as f64,
+        secs = c.run.outcome.train_seconds,
+        wps = c.run.outcome.windows_per_s,
         tl = last.map_or(f64::NAN, |r| r.train_loss),
         vl = last.map_or(f64::NAN, |r| r.val_loss),
-        evalw = (c.cfg.train.eval_batches * c.cfg.train.batch).min(p.split.val.len()),
+        evalw = (c.run.cfg.train.eval_batches * c.run.cfg.train.batch).min(p.split.val.len()),
         vw = c.report.windows,
     );
     for (name, v) in c.report.per_control() {
@@ -271,7 +258,7 @@ pub fn model_card(c: &CardInputs) -> String {
         f4(r.per_direction_mse[1]),
         f4(r.per_direction_mse[2]),
     ));
-    let m = &c.cfg.model;
+    let m = &c.run.cfg.model;
     let inputs: Vec<String> = [
         ("rgb", m.rgb),
         ("lidar", m.lidar),
@@ -294,7 +281,7 @@ pub fn model_card(c: &CardInputs) -> String {
         inputs.join(", "),
         c.parity_windows,
         c.parity_max_abs,
-        c.config_text
+        c.run.config_text
     ));
     s
 }

@@ -6,7 +6,7 @@
 use std::path::Path;
 
 use crate::dataset::ManifestRow;
-use crate::windows::{Direction, Window, split, windows};
+use crate::windows::{Direction, Window, per_direction_holdout, windows};
 
 /// A window of a recording.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -64,7 +64,7 @@ pub fn subset_by_minutes(rows: &[ManifestRow], minutes: f64) -> Vec<usize> {
 pub fn per_recording_split(labels: &[Vec<Direction>], recordings: &[usize]) -> Split {
     let mut s = Split::default();
     for &r in recordings {
-        let (train, val) = split(&windows(&labels[r]));
+        let (train, val) = per_direction_holdout(&windows(&labels[r]));
         s.train.extend(train.into_iter().map(|window| WindowRef {
             recording: r,
             window,

@@ -13,8 +13,8 @@ use bench_core::world::routes::route_set;
 use bench_core::world::scene::Scene;
 use bench_core::world::sim::VehicleSpec;
 
-use super::towns::resolve_map;
-use super::{BadInput, Context};
+use crate::cli::resolve::resolve_map;
+use crate::cli::{BadInput, Context};
 
 /// An environment at the start of the first `length_m` route of `map` (a built-in town
 /// or an OpenDRIVE file), at `speed_mps`, observing `inputs` with `history_k` frames.

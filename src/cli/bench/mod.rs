@@ -1,6 +1,11 @@
 //! `roadtest bench ...`: speed measured on this machine, reported as ratios against a
 //! baseline measured in the same run (the machine is shared and noisy).
 
+pub(super) mod eval;
+mod protocol;
+mod sim;
+mod train;
+
 use std::hint::black_box;
 use std::process::ExitCode;
 use std::time::Instant;
@@ -10,13 +15,13 @@ use bench_core::geom::Pose2;
 use bench_core::world::map::{LaneTracker, RoadMap, SpawnRules};
 use clap::Subcommand;
 
-use super::Context;
-use super::towns::resolve_map;
+use super::resolve::resolve_map;
+use crate::cli::Context;
 
 #[derive(Subcommand)]
 pub enum BenchCommand {
     /// Per-step map queries against xodr's own nearest_lane (the baseline).
-    #[command(after_help = "Example:\n  roadtest bench map --map ../shared/carla-maps/Town03.xodr")]
+    #[command(after_help = "Example:\n  roadtest bench map --map carla-maps/Town03.xodr")]
     Map {
         /// A built-in town name or an OpenDRIVE file.
         #[arg(long, default_value = "town-a")]
@@ -43,7 +48,7 @@ pub enum BenchCommand {
     },
     /// Environment steps/s on one core: physics, each sensor, the full rig, the expert.
     #[command(
-        after_help = "Examples:\n  roadtest bench sim\n  roadtest bench sim --map ../shared/carla-maps/Town01.xodr --steps 400"
+        after_help = "Examples:\n  roadtest bench sim\n  roadtest bench sim --map carla-maps/Town01.xodr --steps 400"
     )]
     Sim {
         /// A built-in town name or an OpenDRIVE file.
@@ -110,7 +115,7 @@ pub fn run(ctx: &Context, cmd: BenchCommand) -> Result<ExitCode> {
             engine,
             map,
             steps,
-        } => super::bench_eval::bench_eval(ctx, &policy, engine, &map, steps),
+        } => eval::bench_eval(ctx, &policy, engine, &map, steps),
         BenchCommand::Protocol {
             protocol,
             policy,
@@ -118,7 +123,7 @@ pub fn run(ctx: &Context, cmd: BenchCommand) -> Result<ExitCode> {
             jobs,
             shard,
             with_single_graph,
-        } => super::bench_protocol::bench_protocol(
+        } => protocol::bench_protocol(
             &protocol,
             &policy,
             &engine,
@@ -126,9 +131,7 @@ pub fn run(ctx: &Context, cmd: BenchCommand) -> Result<ExitCode> {
             shard.as_deref(),
             with_single_graph,
         ),
-        BenchCommand::Sim { map, steps, rounds } => {
-            super::bench_sim::bench_sim(ctx, &map, steps, rounds)
-        }
+        BenchCommand::Sim { map, steps, rounds } => sim::bench_sim(ctx, &map, steps, rounds),
         BenchCommand::Train {
             mut configs,
             batch,
@@ -147,7 +150,7 @@ pub fn run(ctx: &Context, cmd: BenchCommand) -> Result<ExitCode> {
                     })
                     .to_vec();
             }
-            super::bench_train::bench_train(
+            train::bench_train(
                 &configs,
                 batch.max(1),
                 steps.max(1),

@@ -17,8 +17,8 @@ use bench_core::world::scene::Scene;
 use bench_core::world::sim::VehicleSpec;
 use bench_core::world::traffic::{TrafficConfig, TrafficVehicle};
 
-use super::Context;
-use super::towns::resolve_map;
+use crate::cli::Context;
+use crate::cli::resolve::resolve_map;
 
 /// The expert's actions along each start (it drives once per route; every
 /// configuration then replays them, so all step through the same trajectories), and the

@@ -16,7 +16,7 @@ use bench_core::world::sim::VehicleSpec;
 use clap::Args;
 use policies::onnx::{self, EngineKind, Manifest, OnnxPolicy, SplitFiles, SplitPolicy};
 
-use super::{BadInput, Context};
+use crate::cli::{BadInput, Context};
 
 #[derive(Args)]
 pub struct SplitArgs {
@@ -37,7 +37,7 @@ pub struct SplitArgs {
 /// The consecutive observations of an expert drive, with one intervention halfway.
 fn drive(ctx: &Context, town: &str, p: &dyn Policy, steps: usize) -> Result<Vec<Observation>> {
     let mut env =
-        super::bench_eval::env_on_route(ctx, town, 400.0, 6.0, p.inputs(), p.history_k())?;
+        crate::cli::bench::eval::env_on_route(ctx, town, 400.0, 6.0, p.inputs(), p.history_k())?;
     let mut expert = Expert::new(ExpertConfig::default(), &VehicleSpec::default());
     let mut seen = vec![env.observation().clone()];
     for step in 0..steps {
@@ -76,7 +76,7 @@ pub fn split(ctx: &Context, args: &SplitArgs) -> Result<ExitCode> {
     let manifest = Manifest::from_file(path).map_err(BadInput)?;
     let single_bytes = std::fs::read(&manifest.model)
         .map_err(|e| BadInput(format!("{}: cannot read: {e}", manifest.model.display())))?;
-    let graphs = training::split::split(&single_bytes)
+    let graphs = training::graph_cut::cut(&single_bytes)
         .map_err(|e| BadInput(format!("{}: {e}", manifest.model.display())))?;
     if graphs.history_k != manifest.history_k {
         return Err(BadInput(format!(
@@ -118,7 +118,7 @@ pub fn split(ctx: &Context, args: &SplitArgs) -> Result<ExitCode> {
     let obs = drive(ctx, &args.town, &single, args.steps.max(2))?;
     let (a, single_s) = actions(&mut single, &obs)?;
     let (b, split_s) = actions(&mut split, &obs)?;
-    let d = super::policy::max_abs_diff(&a, &b);
+    let d = policies::check::max_abs_diff(&a, &b);
     let n = obs.len() as f64;
     println!(
         "check drive: {} consecutive observations on {} (one intervention), tract",

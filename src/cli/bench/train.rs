@@ -14,12 +14,13 @@ use training::batch::{self, Dataset, Recording, Sampler};
 use training::batch::{BEV_PX, RGB_PX};
 use training::burn::optim::AdamConfig;
 use training::burn::tensor::Device;
+use training::config::TrainConfig;
+use training::holdout::WindowRef;
 use training::model::Model;
-use training::splits::WindowRef;
-use training::train::{self, TrainConfig};
+use training::train;
 use training::windows::{Direction, Window};
 
-use super::BadInput;
+use crate::cli::BadInput;
 
 fn synthetic(recordings: usize, frames: usize) -> Dataset {
     let mut state = 0x9E37_79B9u32;
@@ -119,7 +120,7 @@ pub fn bench_train(
         .collect();
     println!(
         "training throughput, batch {batch_n}, median of {steps} steps, {} threads (synthetic recordings)",
-        super::jobs_or_all_cores(None)
+        crate::cli::jobs_or_all_cores(None)
     );
     println!(
         "{:<22} {:>10} {:>16} {:>14} {:>10}",

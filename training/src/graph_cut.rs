@@ -37,7 +37,7 @@ fn not_ours(why: &str) -> String {
 }
 
 /// Split `single` (the bytes of a roadtest-exported `policy.onnx`).
-pub fn split(single: &[u8]) -> Result<SplitGraphs, String> {
+pub fn cut(single: &[u8]) -> Result<SplitGraphs, String> {
     let model = ModelProto::decode(single).map_err(|e| format!("not an ONNX model: {e}"))?;
     let graph = model.graph.clone().ok_or_else(|| not_ours("no graph"))?;
     let positioned = graph

@@ -16,44 +16,39 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context as _, Result};
-use bench_core::fsutil::sha256_hex;
-
-use super::run::CELL_DONE;
+use super::StudyError;
+use super::plan::CELL_DONE;
+use crate::fsutil::sha256_hex;
 
 /// The key file in a cell's folder.
 pub const KEY_FILE: &str = "train.key";
 
 /// The training key of `config_text` (a cell's `train.toml`) on `dataset`: what makes
-/// two trainings the same — every key of the config but `data.dataset`, and the
-/// dataset's manifest and format file.
-pub fn key(config_text: &str, dataset: &Path) -> Result<String> {
-    let mut cfg: toml::Table = toml::from_str(config_text).context("a cell's config")?;
+/// two trainings the same — every key of the config but `data.dataset`, and the files of
+/// the dataset named in `fingerprint` (the training crate's manifest and format file).
+pub fn key(config_text: &str, dataset: &Path, fingerprint: &[&str]) -> Result<String, StudyError> {
+    let mut cfg: toml::Table = toml::from_str(config_text)
+        .map_err(|e| StudyError::Config(format!("a cell's config: {e}")))?;
     if let Some(data) = cfg.get_mut("data").and_then(|d| d.as_table_mut()) {
         data.remove("dataset");
     }
-    let mut bytes = toml::to_string(&cfg)?.into_bytes();
-    for name in [
-        training::dataset::MANIFEST_FILE,
-        training::dataset::FORMAT_FILE,
-    ] {
+    let mut bytes = toml::to_string(&cfg)
+        .map_err(|e| StudyError::Config(format!("a cell's config: {e}")))?
+        .into_bytes();
+    for name in fingerprint {
         let path = dataset.join(name);
-        let content =
-            std::fs::read(&path).with_context(|| format!("{}: cannot read", path.display()))?;
+        let content = std::fs::read(&path).map_err(StudyError::read(&path))?;
         bytes.extend_from_slice(format!("\n{name} {}", sha256_hex(&content)).as_bytes());
     }
     Ok(sha256_hex(&bytes))
 }
 
 /// Record `key` as the training of the cell in `dir`.
-pub fn record(dir: &Path, key: &str) -> Result<()> {
+pub fn record(dir: &Path, key: &str) -> Result<(), StudyError> {
     let text = format!(
         "# The training key of this cell (roadtest study run): its config less data.dataset, and the dataset's manifest.\n{key}\n"
     );
-    Ok(bench_core::fsutil::write(
-        &dir.join(KEY_FILE),
-        text.as_bytes(),
-    )?)
+    Ok(crate::fsutil::write(&dir.join(KEY_FILE), text.as_bytes())?)
 }
 
 fn recorded(dir: &Path) -> Option<String> {
@@ -96,68 +91,32 @@ pub fn donor(out: &Path, me: &Path, key: &str) -> Option<PathBuf> {
 
 /// Copy `donor`'s exported policy into `dir/policy` (whole or not at all: it is copied
 /// beside and renamed into place).
-pub fn adopt(donor: &Path, dir: &Path) -> Result<()> {
+pub fn adopt(donor: &Path, dir: &Path) -> Result<(), StudyError> {
     let from = donor.join("policy");
     let partial = dir.join("policy.partial");
     let _ = std::fs::remove_dir_all(&partial);
-    std::fs::create_dir_all(&partial)
-        .with_context(|| format!("{}: cannot create", partial.display()))?;
-    for entry in std::fs::read_dir(&from).with_context(|| format!("{}", from.display()))? {
-        let path = entry?.path();
+    std::fs::create_dir_all(&partial).map_err(StudyError::write(&partial))?;
+    for entry in std::fs::read_dir(&from).map_err(StudyError::read(&from))? {
+        let path = entry.map_err(StudyError::read(&from))?.path();
         if path.is_file() {
             let to = partial.join(path.file_name().expect("a file has a name"));
-            std::fs::copy(&path, &to)
-                .with_context(|| format!("cannot copy {} to {}", path.display(), to.display()))?;
+            std::fs::copy(&path, &to).map_err(StudyError::write(&to))?;
         }
     }
     let target = dir.join("policy");
-    std::fs::rename(&partial, &target)
-        .with_context(|| format!("cannot move {} to {}", partial.display(), target.display()))
+    std::fs::rename(&partial, &target).map_err(StudyError::write(&target))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::cli::study::plan::Study;
-    use crate::cli::study::run::cell_config;
 
-    #[test]
-    fn recovery_attributions_jitter_cells_are_the_ablations_route_command_cells() {
-        let tmp = std::env::temp_dir().join(format!("roadtest-presets-{}", std::process::id()));
-        dataset(&tmp, "recording,frames\nx,600\n");
-        let load = |name: &str| {
-            let path = Path::new("scenarios/studies").join(format!("{name}.toml"));
-            Study::from_file(&path).unwrap()
-        };
-        let (ablations, attribution) = (load("ablations"), load("recovery-attribution"));
-        let key_of = |study: &Study, name: &str| {
-            let cell = study.cells.iter().find(|c| c.name == name).unwrap();
-            key(
-                &cell_config(study, cell, Path::new("data/demos")).unwrap(),
-                &tmp,
-            )
-            .unwrap()
-        };
-        for seed in 1..=3 {
-            let shared = key_of(&ablations, &format!("demos-route-command-all-seed{seed}"));
-            assert_eq!(
-                key_of(&attribution, &format!("jitter-all-seed{seed}")),
-                shared
-            );
-            let other = key_of(&ablations, &format!("demos-waypoints-all-seed{seed}"));
-            assert_ne!(other, shared);
-        }
-        std::fs::remove_dir_all(&tmp).unwrap();
-    }
+    const FILES: &[&str] = &["manifest.csv", "dataset.toml"];
 
     fn dataset(dir: &Path, manifest: &str) {
         std::fs::create_dir_all(dir).unwrap();
-        std::fs::write(dir.join(training::dataset::MANIFEST_FILE), manifest).unwrap();
-        std::fs::write(
-            dir.join(training::dataset::FORMAT_FILE),
-            "format = \"v2\"\n",
-        )
-        .unwrap();
+        std::fs::write(dir.join(FILES[0]), manifest).unwrap();
+        std::fs::write(dir.join(FILES[1]), "format = \"v2\"\n").unwrap();
     }
 
     #[test]
@@ -173,10 +132,14 @@ mod tests {
                 path.display().to_string()
             )
         };
-        let k = key(&cfg(&a, 1), &a).unwrap();
-        assert_eq!(key(&cfg(&b, 1), &b).unwrap(), k, "same data elsewhere");
-        assert_ne!(key(&cfg(&c, 1), &c).unwrap(), k, "another manifest");
-        assert_ne!(key(&cfg(&a, 2), &a).unwrap(), k, "another seed");
+        let k = key(&cfg(&a, 1), &a, FILES).unwrap();
+        assert_eq!(
+            key(&cfg(&b, 1), &b, FILES).unwrap(),
+            k,
+            "same data elsewhere"
+        );
+        assert_ne!(key(&cfg(&c, 1), &c, FILES).unwrap(), k, "another manifest");
+        assert_ne!(key(&cfg(&a, 2), &a, FILES).unwrap(), k, "another seed");
         // A cell records its key; a finished cell with it is a donor, not to itself.
         let study = tmp.join("studies/s1/cells");
         let (done, me) = (study.join("x-seed1"), tmp.join("studies/s2/cells/y-seed1"));

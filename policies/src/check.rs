@@ -1,0 +1,209 @@
+//! What `roadtest policy check` decides about a model, without printing: its manifest, the
+//! engines it runs on, their agreement and latency, and reference cases (`.npy` inputs and
+//! the expected action, e.g. from PyTorch) bound to its inputs.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use bench_core::contract::{self, Input};
+use bench_core::episode::policy::{Observation, Policy};
+
+use crate::npy;
+use crate::onnx::{self, EngineKind, Manifest, OnnxPolicy};
+
+/// The manifest of what `policy check` is given: `bundled` / `bundled-v1`, a
+/// `policy.toml` or a bare `.onnx` file.
+pub fn manifest_of(spec: &str) -> Result<Manifest, String> {
+    let path = match spec {
+        "bundled" | "bundled-v1" => crate::bundled_manifest(spec).map_err(|e| e.to_string())?,
+        _ => PathBuf::from(spec),
+    };
+    if !path.is_file() {
+        return Err(format!("{spec}: no such model or policy.toml"));
+    }
+    if path.extension().is_some_and(|x| x == "toml") {
+        Manifest::from_file(&path)
+    } else {
+        Ok(Manifest::for_model(&path))
+    }
+}
+
+/// One engine's instance of a model.
+pub struct Engine {
+    /// Which engine.
+    pub kind: EngineKind,
+    /// The model on it.
+    pub policy: OnnxPolicy,
+}
+
+/// The model of `manifest` on every engine this process has: tract always, ONNX Runtime
+/// where its library is found (else the reason it is not, as the second value).
+pub fn engines(manifest: &Manifest) -> Result<(Vec<Engine>, Option<String>), String> {
+    let mut out = Vec::new();
+    let tract = onnx::load_engine(manifest, EngineKind::Tract)
+        .and_then(|e| OnnxPolicy::new(manifest, e))?;
+    out.push(Engine {
+        kind: EngineKind::Tract,
+        policy: tract,
+    });
+    let missing = if onnx::onnxruntime_library().is_some() {
+        let ort = onnx::load_engine(manifest, EngineKind::OnnxRuntime)
+            .and_then(|e| OnnxPolicy::new(manifest, e))
+            .map_err(|e| format!("onnxruntime: {e}"))?;
+        out.push(Engine {
+            kind: EngineKind::OnnxRuntime,
+            policy: ort,
+        });
+        None
+    } else {
+        Some(
+            "onnxruntime: not available (set ORT_DYLIB_PATH to libonnxruntime.so; see docs/policies.md)"
+                .to_string(),
+        )
+    };
+    Ok((out, missing))
+}
+
+/// The largest |difference| between two lists of actions, element by element.
+pub fn max_abs_diff(a: &[[f32; 3]], b: &[[f32; 3]]) -> f64 {
+    a.iter()
+        .zip(b)
+        .flat_map(|(x, y)| (0..3).map(move |i| (x[i] as f64 - y[i] as f64).abs()))
+        .fold(0.0, f64::max)
+}
+
+/// Median and 90th-percentile ms per call at batch 1, cycling through `obs` after a
+/// warm-up (first calls allocate).
+pub fn latency_ms(p: &mut OnnxPolicy, obs: &[Observation], calls: usize) -> (f64, f64) {
+    let mut times = Vec::with_capacity(calls);
+    for i in 0..calls + 3 {
+        let o = &obs[i % obs.len()];
+        let t = Instant::now();
+        let _ = std::hint::black_box(p.act(&[o]));
+        if i >= 3 {
+            times.push(t.elapsed().as_secs_f64() * 1e3);
+        }
+    }
+    times.sort_by(f64::total_cmp);
+    (
+        times[times.len() / 2],
+        times[(times.len() * 9 / 10).min(times.len() - 1)],
+    )
+}
+
+/// Reference cases split into rows: per row, one `[K, ...]` tensor per model input.
+pub struct Cases {
+    /// Per case row, the model's inputs in `feeds` order.
+    pub rows: Vec<Vec<Vec<f32>>>,
+    /// The expected action of each row.
+    pub expected: Vec<[f32; 3]>,
+}
+
+/// Bind `--case NAME=FILE.npy` arrays to the model's inputs and `--expect action=FILE.npy`
+/// to its output, checking names, shapes and batch sizes; errors name the file or input.
+pub fn bind_cases(
+    m: &Manifest,
+    feeds: &[Input],
+    given: &[String],
+    expect: &str,
+) -> Result<Cases, String> {
+    let bad = |s: String| s;
+    let mut arrays: Vec<Option<(String, npy::Array)>> = vec![None; feeds.len()];
+    for spec in given {
+        let (name, file) = spec
+            .split_once('=')
+            .ok_or_else(|| bad(format!("--case {spec}: expected NAME=FILE.npy")))?;
+        let ix = feeds
+            .iter()
+            .position(|&f| m.onnx_name(f) == name || f.name() == name)
+            .ok_or_else(|| {
+                let names: Vec<&str> = feeds.iter().map(|&f| m.onnx_name(f)).collect();
+                bad(format!(
+                    "--case {name}=...: the model has no input {name:?} (its inputs: {})",
+                    names.join(", ")
+                ))
+            })?;
+        if arrays[ix].is_some() {
+            return Err(bad(format!("--case {name}: given twice")));
+        }
+        arrays[ix] = Some((file.to_string(), npy::read(Path::new(file))?));
+    }
+    let mut batch = None;
+    let mut per_input = Vec::new();
+    for (f, a) in feeds.iter().zip(arrays) {
+        let Some((file, a)) = a else {
+            return Err(bad(format!(
+                "no --case for model input {:?} (contract `{}`)",
+                m.onnx_name(*f),
+                f.name()
+            )));
+        };
+        let dims = f.dims(m.history_k);
+        if a.shape.len() != dims.len() + 1 || a.shape[1..] != dims[..] {
+            return Err(bad(format!(
+                "{file}: shape {:?}; input `{}` expects [B, {}]",
+                a.shape,
+                f.name(),
+                dims.iter()
+                    .map(|d| d.to_string())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )));
+        }
+        match batch {
+            None => batch = Some(a.shape[0]),
+            Some(b) if b != a.shape[0] => {
+                return Err(bad(format!(
+                    "{file}: batch {} differs from the other cases' {b}",
+                    a.shape[0]
+                )));
+            }
+            Some(_) => {}
+        }
+        per_input.push(a);
+    }
+    let b = batch.unwrap_or(0);
+    let (key, file) = expect
+        .split_once('=')
+        .ok_or_else(|| bad(format!("--expect {expect}: expected action=FILE.npy")))?;
+    if key != contract::ACTION {
+        return Err(bad(format!(
+            "--expect {key}=...: the contract has one output, `action`"
+        )));
+    }
+    let e = npy::read(Path::new(file))?;
+    if e.shape != [b, contract::ACTION_WIDTH] {
+        return Err(bad(format!(
+            "{file}: shape {:?}; expected [{b}, 3] (one action per case row)",
+            e.shape
+        )));
+    }
+    let rows = (0..b)
+        .map(|r| {
+            per_input
+                .iter()
+                .map(|a| {
+                    let n = a.data.len() / b;
+                    a.data[r * n..(r + 1) * n].to_vec()
+                })
+                .collect()
+        })
+        .collect();
+    let expected = e.data.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
+    Ok(Cases { rows, expected })
+}
+
+/// The actions `policy` gives for every row of `cases`.
+pub fn case_actions(policy: &mut OnnxPolicy, cases: &Cases) -> Result<Vec<[f32; 3]>, String> {
+    cases
+        .rows
+        .iter()
+        .map(|row| {
+            let values: Vec<&[f32]> = row.iter().map(Vec::as_slice).collect();
+            policy
+                .act_on(&values)
+                .map(|a| [a.throttle, a.brake, a.steer])
+                .map_err(|err| err.to_string())
+        })
+        .collect()
+}

@@ -1,0 +1,124 @@
+//! A training configuration file (`training/configs/*.toml`): its `[data]`, `[model]` and
+//! `[train]` tables, parsed and checked once, errors naming the file and the key.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::batch::Images;
+use crate::model::ModelConfig;
+
+/// A training configuration file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrainConfig {
+    /// The `[data]` table.
+    pub data: DataConfig,
+    /// The `[model]` table.
+    pub model: ModelConfig,
+    /// The `[train]` table.
+    pub train: OptimConfig,
+}
+
+/// How windows split into training and validation.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub enum SplitKind {
+    /// The paper's: per recording and direction, the first 70 % of windows train.
+    PerRecording,
+    /// Whole recordings validate (about `val_share` of them, chosen by name).
+    HeldOutRoute,
+}
+
+/// The `[data]` table: what trains.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DataConfig {
+    /// The `roadtest collect --out` folder (relative to the working directory).
+    pub dataset: PathBuf,
+    /// The split.
+    pub split: SplitKind,
+    /// Share of recordings that validate (held-out-route split).
+    #[serde(default = "default_val_share")]
+    pub val_share: f64,
+    /// Train on a subset of about this many minutes of driving (all if absent).
+    #[serde(default)]
+    pub minutes: Option<f64>,
+}
+
+fn default_val_share() -> f64 {
+    0.2
+}
+
+/// The `[train]` table: optimisation.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OptimConfig {
+    /// Seeds initialisation and sampling.
+    pub seed: u64,
+    /// Optimisation steps.
+    pub steps: usize,
+    /// Windows per step (the paper: 409).
+    pub batch: usize,
+    /// Adam's learning rate.
+    pub learning_rate: f64,
+    /// Consecutive windows drawn together; they share frames (1 = independent windows).
+    pub run: usize,
+    /// Steps between evaluations.
+    pub eval_every: usize,
+    /// Validation batches per evaluation.
+    pub eval_batches: usize,
+    /// Steps between checkpoints.
+    pub checkpoint_every: usize,
+}
+
+impl TrainConfig {
+    /// Parse and check a config; `source` names it in errors.
+    pub fn parse(text: &str, source: &str) -> Result<Self, String> {
+        let c: Self =
+            toml::from_str(text).map_err(|e| format!("{source}: {}", e.to_string().trim_end()))?;
+        c.model.check().map_err(|e| format!("{source}: {e}"))?;
+        let t = &c.train;
+        for (key, v) in [
+            ("steps", t.steps),
+            ("batch", t.batch),
+            ("run", t.run),
+            ("eval_every", t.eval_every),
+            ("eval_batches", t.eval_batches),
+            ("checkpoint_every", t.checkpoint_every),
+        ] {
+            if v == 0 {
+                return Err(format!("{source}: train.{key}: must be at least 1"));
+            }
+        }
+        if !(t.learning_rate > 0.0 && t.learning_rate.is_finite()) {
+            return Err(format!(
+                "{source}: train.learning_rate: must be a positive number"
+            ));
+        }
+        if !(0.0..1.0).contains(&c.data.val_share) || c.data.val_share == 0.0 {
+            return Err(format!("{source}: data.val_share: must be in (0, 1)"));
+        }
+        if let Some(m) = c.data.minutes
+            && !(m > 0.0 && m.is_finite())
+        {
+            return Err(format!("{source}: data.minutes: must be a positive number"));
+        }
+        Ok(c)
+    }
+
+    /// Read and check a config file.
+    pub fn from_file(path: &Path) -> Result<Self, String> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
+        Self::parse(&text, &path.display().to_string())
+    }
+
+    /// Which image inputs batches must carry.
+    pub fn images(&self) -> Images {
+        Images {
+            rgb: self.model.rgb,
+            lidar: self.model.lidar,
+        }
+    }
+}
