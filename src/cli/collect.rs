@@ -84,31 +84,7 @@ pub fn run(ctx: &Context, args: CollectArgs) -> Result<ExitCode> {
     } else {
         args.towns.clone()
     };
-    if !(1..=64).contains(&args.passes) {
-        return Err(BadInput(format!("--passes {}: expected 1..=64", args.passes)).into());
-    }
-    let default_frames = if args.recovery {
-        RECOVERY_FRAMES
-    } else {
-        training::capture::CAPTURE_FRAMES
-    };
-    let frames = args.frames.unwrap_or(default_frames);
-    if !(1..=100_000).contains(&frames) || args.retries == 0 {
-        return Err(
-            BadInput("--frames must be in 1..=100000 and --retries at least 1".into()).into(),
-        );
-    }
-    if !(0.0..=bench_core::eval::protocol::MAX_DENSITY_PER_KM).contains(&args.traffic) {
-        return Err(BadInput(format!(
-            "--traffic {}: expected 0..={} cars per km of driving lane",
-            args.traffic,
-            bench_core::eval::protocol::MAX_DENSITY_PER_KM
-        ))
-        .into());
-    }
-    if !(0.0..=1.0).contains(&args.lidar_noise_std_m) {
-        return Err(BadInput("--lidar-noise-std-m must be in [0, 1] m".into()).into());
-    }
+    let frames = checked_frames(&args)?;
     let manifest = args.out.join(dataset::MANIFEST_FILE);
     if manifest.exists() && !args.resume {
         return Err(BadInput(format!(
@@ -145,18 +121,7 @@ pub fn run(ctx: &Context, args: CollectArgs) -> Result<ExitCode> {
             args.offsets_per_base,
         );
     }
-    let mut scenes = Vec::new();
-    let mut total = 0u64;
-    for t in &towns {
-        let map = resolve_map(ctx, t)?;
-        let name = map.name.clone();
-        total += map
-            .spawn_points(&SpawnRules::default())
-            .len()
-            .min(args.max_spawns.unwrap_or(usize::MAX)) as u64
-            * args.passes as u64;
-        scenes.push((name, Arc::new(Scene::new(map))));
-    }
+    let (scenes, total) = scenes(ctx, &towns, &args)?;
     let bar = super::progress_bar(total, "spawn points");
     let mut rows: Vec<ManifestRow> = Vec::new();
     for (name, scene) in &scenes {
@@ -179,6 +144,58 @@ pub fn run(ctx: &Context, args: CollectArgs) -> Result<ExitCode> {
         manifest.display()
     );
     Ok(ExitCode::SUCCESS)
+}
+
+/// Each town's scene, and the spawn-point visits the collection makes over all of them.
+#[allow(clippy::type_complexity)]
+fn scenes(
+    ctx: &Context,
+    towns: &[String],
+    args: &CollectArgs,
+) -> Result<(Vec<(String, Arc<Scene>)>, u64)> {
+    let mut scenes = Vec::new();
+    let mut total = 0u64;
+    for t in towns {
+        let map = resolve_map(ctx, t)?;
+        let name = map.name.clone();
+        total += map
+            .spawn_points(&SpawnRules::default())
+            .len()
+            .min(args.max_spawns.unwrap_or(usize::MAX)) as u64
+            * args.passes as u64;
+        scenes.push((name, Arc::new(Scene::new(map))));
+    }
+    Ok((scenes, total))
+}
+
+/// The capture length, once every numeric argument is checked.
+fn checked_frames(args: &CollectArgs) -> Result<usize> {
+    if !(1..=64).contains(&args.passes) {
+        return Err(BadInput(format!("--passes {}: expected 1..=64", args.passes)).into());
+    }
+    let default_frames = if args.recovery {
+        RECOVERY_FRAMES
+    } else {
+        training::capture::CAPTURE_FRAMES
+    };
+    let frames = args.frames.unwrap_or(default_frames);
+    if !(1..=100_000).contains(&frames) || args.retries == 0 {
+        return Err(
+            BadInput("--frames must be in 1..=100000 and --retries at least 1".into()).into(),
+        );
+    }
+    if !(0.0..=bench_core::eval::protocol::MAX_DENSITY_PER_KM).contains(&args.traffic) {
+        return Err(BadInput(format!(
+            "--traffic {}: expected 0..={} cars per km of driving lane",
+            args.traffic,
+            bench_core::eval::protocol::MAX_DENSITY_PER_KM
+        ))
+        .into());
+    }
+    if !(0.0..=1.0).contains(&args.lidar_noise_std_m) {
+        return Err(BadInput("--lidar-noise-std-m must be in [0, 1] m".into()).into());
+    }
+    Ok(frames)
 }
 
 /// A recovery capture's default length: the protocol's 5 s window and 1 s hold.

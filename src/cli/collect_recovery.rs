@@ -81,19 +81,31 @@ pub fn run(
         p.protocol.name,
         out.join(training::dataset::MANIFEST_FILE).display()
     );
-    if !uncovered.is_empty() {
-        let offsets: Vec<String> = uncovered
-            .iter()
-            .map(|o| format!("dy {:+} m dpsi {:+} deg", o.dy_m, o.dpsi_deg))
-            .collect();
-        eprintln!(
-            "warning: {} of the grid's {grid} offsets have no capture ({}): {bases} base points x {offsets_per_base} is fewer than the grid; --offsets-per-base {} covers it",
-            uncovered.len(),
-            offsets.join(", "),
-            grid.div_ceil(bases.max(1))
-        );
-    }
+    warn_uncovered(&uncovered, grid, bases, offsets_per_base);
     Ok(ExitCode::SUCCESS)
+}
+
+/// Say which offsets of the grid got no capture, and the `--offsets-per-base` that covers
+/// the grid.
+fn warn_uncovered(
+    uncovered: &[training::capture::RecoveryOffset],
+    grid: usize,
+    bases: usize,
+    offsets_per_base: usize,
+) {
+    if uncovered.is_empty() {
+        return;
+    }
+    let offsets: Vec<String> = uncovered
+        .iter()
+        .map(|o| format!("dy {:+} m dpsi {:+} deg", o.dy_m, o.dpsi_deg))
+        .collect();
+    eprintln!(
+        "warning: {} of the grid's {grid} offsets have no capture ({}): {bases} base points x {offsets_per_base} is fewer than the grid; --offsets-per-base {} covers it",
+        uncovered.len(),
+        offsets.join(", "),
+        grid.div_ceil(bases.max(1))
+    );
 }
 
 /// Kept captures per offset and town, with the expert's median time to recover.

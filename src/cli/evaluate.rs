@@ -188,18 +188,7 @@ fn plan(ctx: &Context, args: &EvaluateArgs) -> Result<Plan> {
         .filter(|s| s.index % shard.1 == shard.0)
         .cloned()
         .collect();
-    let mut maps = Vec::new();
-    let mut map_texts = Vec::new();
-    for (name, source) in &towns {
-        let file = super::resolve::map_file(ctx, source)?;
-        let text = std::fs::read_to_string(&file)
-            .map_err(|e| BadInput(format!("{}: cannot read the map file: {e}", file.display())))?;
-        maps.push((
-            name.clone(),
-            bench_core::fsutil::sha256_hex(text.as_bytes()),
-        ));
-        map_texts.push((file, text));
-    }
+    let (maps, map_texts) = read_maps(ctx, &towns)?;
     let id = RunIdentity {
         suite_version: env!("CARGO_PKG_VERSION").to_string(),
         contract: bench_core::contract::NAME.to_string(),
@@ -214,19 +203,8 @@ fn plan(ctx: &Context, args: &EvaluateArgs) -> Result<Plan> {
         episodes_total: all_specs.len(),
         knows_route,
     };
-    let out = args.out.clone().unwrap_or_else(|| {
-        let stamp: String = rundir::utc_now()
-            .chars()
-            .filter(|c| c.is_ascii_digit())
-            .collect();
-        let name = format!(
-            "{}-{}-{}",
-            protocol.protocol.name,
-            policy.name,
-            &stamp[..14]
-        );
-        PathBuf::from("runs").join(path_safe(&name))
-    });
+    let out =
+        (args.out.clone()).unwrap_or_else(|| default_out(&protocol.protocol.name, &policy.name));
     // More workers than episodes only start idle threads.
     let jobs = super::jobs_or_all_cores(args.jobs).clamp(1, specs.len().max(1));
     if args.jobs.is_some_and(|j| j > jobs) {
@@ -248,6 +226,38 @@ fn plan(ctx: &Context, args: &EvaluateArgs) -> Result<Plan> {
         out,
         jobs,
     })
+}
+
+/// Each town's map file and text, and its name with the text's SHA-256 (the run's
+/// identity).
+#[allow(clippy::type_complexity)]
+fn read_maps(
+    ctx: &Context,
+    towns: &[(String, String)],
+) -> Result<(Vec<(String, String)>, Vec<(PathBuf, String)>)> {
+    let mut maps = Vec::new();
+    let mut map_texts = Vec::new();
+    for (name, source) in towns {
+        let file = super::resolve::map_file(ctx, source)?;
+        let text = std::fs::read_to_string(&file)
+            .map_err(|e| BadInput(format!("{}: cannot read the map file: {e}", file.display())))?;
+        maps.push((
+            name.clone(),
+            bench_core::fsutil::sha256_hex(text.as_bytes()),
+        ));
+        map_texts.push((file, text));
+    }
+    Ok((maps, map_texts))
+}
+
+/// `runs/PROTOCOL-POLICY-TIME/`, where a run goes without `--out`.
+fn default_out(protocol: &str, policy: &str) -> PathBuf {
+    let stamp: String = rundir::utc_now()
+        .chars()
+        .filter(|c| c.is_ascii_digit())
+        .collect();
+    let name = format!("{protocol}-{policy}-{}", &stamp[..14]);
+    PathBuf::from("runs").join(path_safe(&name))
 }
 
 /// Refuse to overwrite a run, and refuse to resume a run of another protocol, policy

@@ -40,6 +40,64 @@ fn not_ours(why: &str) -> String {
 pub fn cut(single: &[u8]) -> Result<SplitGraphs, String> {
     let model = ModelProto::decode(single).map_err(|e| format!("not an ONNX model: {e}"))?;
     let graph = model.graph.clone().ok_or_else(|| not_ours("no graph"))?;
+    let (cut, k, d) = find_cut(&graph)?;
+    let (mut enc_nodes, head_nodes) = partition(&graph, &cut)?;
+    let enc_used = inputs_of(&enc_nodes);
+    let enc_inits = encoder_initializers(&graph, &enc_nodes, &enc_used, k);
+    let enc_inputs = encoder_inputs(&graph, &enc_used, k)?;
+    enc_nodes.push(NodeProto {
+        input: vec![cut.clone()],
+        output: vec![ENCODING.into()],
+        name: ENCODING.into(),
+        op_type: "Identity".into(),
+        attribute: vec![],
+    });
+    let head_used = inputs_of(&head_nodes);
+    let head_inits = graph
+        .initializer
+        .iter()
+        .filter(|t| head_used.contains(&t.name))
+        .cloned()
+        .collect();
+    let encoder = part(
+        &model,
+        "encoder",
+        GraphProto {
+            node: enc_nodes,
+            name: String::new(),
+            initializer: enc_inits,
+            input: enc_inputs,
+            output: vec![crate::export::value_info(
+                ENCODING,
+                &[None, Some(1), Some(d)],
+            )],
+        },
+    );
+    let head = part(
+        &model,
+        "head",
+        GraphProto {
+            node: head_nodes,
+            name: String::new(),
+            initializer: head_inits,
+            input: vec![crate::export::value_info(
+                ENCODINGS,
+                &[None, Some(k), Some(d)],
+            )],
+            output: graph.output.clone(),
+        },
+    );
+    Ok(SplitGraphs {
+        encoder,
+        head,
+        width: d as usize,
+        history_k: k as usize,
+    })
+}
+
+/// The tensor the cut is made at (the per-frame encodings before the positional code)
+/// and the code's [K, d].
+fn find_cut(graph: &GraphProto) -> Result<(String, i64, i64), String> {
     let positioned = graph
         .node
         .iter()
@@ -55,9 +113,19 @@ pub fn cut(single: &[u8]) -> Result<SplitGraphs, String> {
     let [k, d] = code_dims[..] else {
         return Err(not_ours("the positional code is not [K, d]"));
     };
+    Ok((cut, k, d))
+}
 
-    // The encoder: every node the cut depends on, in the graph's order.
-    let mut needed: BTreeSet<String> = BTreeSet::from([cut.clone()]);
+/// Every name the nodes read.
+fn inputs_of(nodes: &[NodeProto]) -> BTreeSet<String> {
+    nodes.iter().flat_map(|n| n.input.iter().cloned()).collect()
+}
+
+/// The encoder's nodes (every node the cut depends on) and the head's (the rest, reading
+/// the encodings where they read the cut), each in the graph's order. The head may read
+/// only the encodings and its own tensors.
+fn partition(graph: &GraphProto, cut: &str) -> Result<(Vec<NodeProto>, Vec<NodeProto>), String> {
+    let mut needed: BTreeSet<String> = BTreeSet::from([cut.to_string()]);
     let mut in_encoder = vec![false; graph.node.len()];
     for (i, n) in graph.node.iter().enumerate().rev() {
         if n.output.iter().any(|o| needed.contains(o)) {
@@ -65,9 +133,6 @@ pub fn cut(single: &[u8]) -> Result<SplitGraphs, String> {
             needed.extend(n.input.iter().cloned());
         }
     }
-    let inits_used = |nodes: &[NodeProto]| -> BTreeSet<String> {
-        nodes.iter().flat_map(|n| n.input.iter().cloned()).collect()
-    };
     let mut enc_nodes: Vec<NodeProto> = Vec::new();
     let mut head_nodes: Vec<NodeProto> = Vec::new();
     for (n, &enc) in graph.node.iter().zip(&in_encoder) {
@@ -77,7 +142,6 @@ pub fn cut(single: &[u8]) -> Result<SplitGraphs, String> {
             head_nodes.push(n.clone());
         }
     }
-    // The head may read only the encodings and its own tensors.
     let enc_outputs: BTreeSet<&String> = enc_nodes.iter().flat_map(|n| &n.output).collect();
     let graph_inputs: BTreeSet<&String> = graph.input.iter().map(|v| &v.name).collect();
     for n in &head_nodes {
@@ -97,21 +161,24 @@ pub fn cut(single: &[u8]) -> Result<SplitGraphs, String> {
             }
         }
     }
+    Ok((enc_nodes, head_nodes))
+}
 
-    // Frame by frame, the encoder's K axis is 1: its window reshapes [-1, K, w] become
-    // [-1, 1, w] (the per-frame reshapes [-1, px, px, c] stay).
-    let enc_used = inits_used(&enc_nodes);
+/// The encoder's initializers. Frame by frame its K axis is 1: its window reshapes
+/// [-1, K, w] become [-1, 1, w] (the per-frame reshapes [-1, px, px, c] stay).
+fn encoder_initializers(
+    graph: &GraphProto,
+    enc_nodes: &[NodeProto],
+    used: &BTreeSet<String>,
+    k: i64,
+) -> Vec<TensorProto> {
     let reshape_shapes: BTreeSet<&String> = enc_nodes
         .iter()
         .filter(|n| n.op_type == "Reshape" && n.input.len() == 2)
         .map(|n| &n.input[1])
         .collect();
-    let mut enc_inits = Vec::new();
-    for t in graph
-        .initializer
-        .iter()
-        .filter(|t| enc_used.contains(&t.name))
-    {
+    let mut inits = Vec::new();
+    for t in graph.initializer.iter().filter(|t| used.contains(&t.name)) {
         let mut t = t.clone();
         if reshape_shapes.contains(&t.name) && t.data_type == INT64 && t.dims == [3] {
             let mut shape: Vec<i64> = t
@@ -124,10 +191,19 @@ pub fn cut(single: &[u8]) -> Result<SplitGraphs, String> {
                 t.raw_data = shape.iter().flat_map(|x| x.to_le_bytes()).collect();
             }
         }
-        enc_inits.push(t);
+        inits.push(t);
     }
-    let mut enc_inputs = Vec::new();
-    for v in graph.input.iter().filter(|v| enc_used.contains(&v.name)) {
+    inits
+}
+
+/// The encoder's inputs: the graph's inputs it reads, each [batch, 1, ...] for [batch, K, ...].
+fn encoder_inputs(
+    graph: &GraphProto,
+    used: &BTreeSet<String>,
+    k: i64,
+) -> Result<Vec<ValueInfoProto>, String> {
+    let mut inputs = Vec::new();
+    for v in graph.input.iter().filter(|v| used.contains(&v.name)) {
         let mut v = v.clone();
         let dims = v
             .r#type
@@ -145,67 +221,20 @@ pub fn cut(single: &[u8]) -> Result<SplitGraphs, String> {
                 )));
             }
         }
-        enc_inputs.push(v);
+        inputs.push(v);
     }
-    enc_nodes.push(NodeProto {
-        input: vec![cut.clone()],
-        output: vec![ENCODING.into()],
-        name: ENCODING.into(),
-        op_type: "Identity".into(),
-        attribute: vec![],
-    });
-    let head_used = inits_used(&head_nodes);
-    let head_inits = graph
-        .initializer
-        .iter()
-        .filter(|t| head_used.contains(&t.name))
-        .cloned()
-        .collect();
+    Ok(inputs)
+}
 
-    let part = |which: &str,
-                nodes: Vec<NodeProto>,
-                inits: Vec<TensorProto>,
-                input: Vec<ValueInfoProto>,
-                output: Vec<ValueInfoProto>| {
-        let mut m = model.clone();
-        m.doc_string = format!("{} ({which} of the split policy)", model.doc_string);
-        m.metadata_props.push(StringStringEntryProto {
-            key: "roadtest.split".into(),
-            value: which.into(),
-        });
-        m.graph = Some(GraphProto {
-            node: nodes,
-            name: format!("policy_{which}"),
-            initializer: inits,
-            input,
-            output,
-        });
-        m.encode_to_vec()
-    };
-    let encoder = part(
-        "encoder",
-        enc_nodes,
-        enc_inits,
-        enc_inputs,
-        vec![crate::export::value_info(
-            ENCODING,
-            &[None, Some(1), Some(d)],
-        )],
-    );
-    let head = part(
-        "head",
-        head_nodes,
-        head_inits,
-        vec![crate::export::value_info(
-            ENCODINGS,
-            &[None, Some(k), Some(d)],
-        )],
-        graph.output.clone(),
-    );
-    Ok(SplitGraphs {
-        encoder,
-        head,
-        width: d as usize,
-        history_k: k as usize,
-    })
+/// `model` with `graph` as its `which` part (named and tagged so).
+fn part(model: &ModelProto, which: &str, mut graph: GraphProto) -> Vec<u8> {
+    let mut m = model.clone();
+    m.doc_string = format!("{} ({which} of the split policy)", model.doc_string);
+    m.metadata_props.push(StringStringEntryProto {
+        key: "roadtest.split".into(),
+        value: which.into(),
+    });
+    graph.name = format!("policy_{which}");
+    m.graph = Some(graph);
+    m.encode_to_vec()
 }

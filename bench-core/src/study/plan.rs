@@ -238,60 +238,7 @@ impl Study {
         let source = path.display().to_string();
         let file: StudyFile =
             toml::from_str(text).map_err(|e| format!("{source}: {}", e.to_string().trim_end()))?;
-        let s = &file.study;
-        check_name(&source, "study.name", &s.name)?;
-        if s.protocols.is_empty() {
-            return Err(format!("{source}: study.protocols: names no protocol"));
-        }
-        if s.training_seeds.is_empty() {
-            return Err(format!("{source}: study.training_seeds: lists no seed"));
-        }
-        let mut seeds = s.training_seeds.clone();
-        seeds.sort();
-        seeds.dedup();
-        if seeds.len() != s.training_seeds.len() {
-            return Err(format!(
-                "{source}: study.training_seeds: lists a seed twice"
-            ));
-        }
-        if file.collections.is_empty() {
-            return Err(format!(
-                "{source}: collections: needs at least one [collections.NAME] table"
-            ));
-        }
-        for name in file
-            .collections
-            .keys()
-            .chain(file.inputs.keys())
-            .chain(file.perturbs.keys())
-        {
-            check_name(&source, "table name", name)?;
-        }
-        for (name, c) in &file.collections {
-            for (key, v) in [
-                ("passes", c.passes),
-                ("frames", c.frames),
-                ("retries", c.retries),
-            ] {
-                if v == Some(0) {
-                    return Err(format!(
-                        "{source}: collections.{name}.{key}: must be at least 1"
-                    ));
-                }
-            }
-        }
-        if file.perturbs.contains_key(NO_PERTURB) {
-            return Err(format!(
-                "{source}: perturbs.{NO_PERTURB}: the name is reserved for the protocol as it is"
-            ));
-        }
-        for key in file.train.keys() {
-            if key == "seed" {
-                return Err(format!(
-                    "{source}: train.seed: set study.training_seeds instead"
-                ));
-            }
-        }
+        check_tables(&source, &file)?;
         let axes = &file.axes;
         let collections = match named(
             &source,
@@ -317,48 +264,17 @@ impl Study {
             "perturbs",
         )?
         .unwrap_or_else(|| vec![NO_PERTURB.to_string()]);
-        let minutes: Vec<Option<f64>> = match &axes.minutes {
-            None => vec![None],
-            Some(ms) => {
-                if ms.is_empty() {
-                    return Err(format!("{source}: axes.minutes: lists no value"));
-                }
-                for (i, m) in ms.iter().enumerate() {
-                    if !(*m > 0.0 && m.is_finite()) {
-                        return Err(format!(
-                            "{source}: axes.minutes: {m} is not a positive number"
-                        ));
-                    }
-                    if ms[..i].contains(m) {
-                        return Err(format!("{source}: axes.minutes: lists {m} twice"));
-                    }
-                }
-                ms.iter().map(|m| Some(*m)).collect()
-            }
-        };
+        let minutes = minutes_axis(&source, axes.minutes.as_deref())?;
         let input_values: Vec<Option<String>> = match &inputs {
             None => vec![None],
             Some(v) => v.iter().cloned().map(Some).collect(),
         };
-        let mut cells = Vec::new();
-        for c in &collections {
-            for i in &input_values {
-                for m in &minutes {
-                    for &seed in &s.training_seeds {
-                        let mut cell = Cell {
-                            index: cells.len(),
-                            name: String::new(),
-                            collection: c.clone(),
-                            inputs: i.clone(),
-                            minutes: *m,
-                            training_seed: seed,
-                        };
-                        cell.name = format!("{}-seed{seed}", cell.setting());
-                        cells.push(cell);
-                    }
-                }
-            }
-        }
+        let cells = expand(
+            &collections,
+            &input_values,
+            &minutes,
+            &file.study.training_seeds,
+        );
         Ok(Self {
             path: path.to_path_buf(),
             file,
@@ -389,6 +305,115 @@ impl Study {
             .as_ref()
             .is_some_and(|m| m.len() >= 2)
     }
+}
+
+/// The `[study]` table, the table names and the keys a study may not set.
+fn check_tables(source: &str, file: &StudyFile) -> Result<(), String> {
+    let s = &file.study;
+    check_name(source, "study.name", &s.name)?;
+    if s.protocols.is_empty() {
+        return Err(format!("{source}: study.protocols: names no protocol"));
+    }
+    if s.training_seeds.is_empty() {
+        return Err(format!("{source}: study.training_seeds: lists no seed"));
+    }
+    let mut seeds = s.training_seeds.clone();
+    seeds.sort();
+    seeds.dedup();
+    if seeds.len() != s.training_seeds.len() {
+        return Err(format!(
+            "{source}: study.training_seeds: lists a seed twice"
+        ));
+    }
+    if file.collections.is_empty() {
+        return Err(format!(
+            "{source}: collections: needs at least one [collections.NAME] table"
+        ));
+    }
+    for name in file
+        .collections
+        .keys()
+        .chain(file.inputs.keys())
+        .chain(file.perturbs.keys())
+    {
+        check_name(source, "table name", name)?;
+    }
+    for (name, c) in &file.collections {
+        for (key, v) in [
+            ("passes", c.passes),
+            ("frames", c.frames),
+            ("retries", c.retries),
+        ] {
+            if v == Some(0) {
+                return Err(format!(
+                    "{source}: collections.{name}.{key}: must be at least 1"
+                ));
+            }
+        }
+    }
+    if file.perturbs.contains_key(NO_PERTURB) {
+        return Err(format!(
+            "{source}: perturbs.{NO_PERTURB}: the name is reserved for the protocol as it is"
+        ));
+    }
+    for key in file.train.keys() {
+        if key == "seed" {
+            return Err(format!(
+                "{source}: train.seed: set study.training_seeds instead"
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The minutes axis: positive, finite, each once (absent: all of the collection).
+fn minutes_axis(source: &str, given: Option<&[f64]>) -> Result<Vec<Option<f64>>, String> {
+    let Some(ms) = given else {
+        return Ok(vec![None]);
+    };
+    if ms.is_empty() {
+        return Err(format!("{source}: axes.minutes: lists no value"));
+    }
+    for (i, m) in ms.iter().enumerate() {
+        if !(*m > 0.0 && m.is_finite()) {
+            return Err(format!(
+                "{source}: axes.minutes: {m} is not a positive number"
+            ));
+        }
+        if ms[..i].contains(m) {
+            return Err(format!("{source}: axes.minutes: lists {m} twice"));
+        }
+    }
+    Ok(ms.iter().map(|m| Some(*m)).collect())
+}
+
+/// Every cell: collection x inputs x minutes x training seed, in that nesting.
+fn expand(
+    collections: &[String],
+    inputs: &[Option<String>],
+    minutes: &[Option<f64>],
+    seeds: &[u64],
+) -> Vec<Cell> {
+    let mut cells = Vec::new();
+    for c in collections {
+        for i in inputs {
+            for m in minutes {
+                for &seed in seeds {
+                    let mut cell = Cell {
+                        index: cells.len(),
+                        name: String::new(),
+                        collection: c.clone(),
+                        inputs: i.clone(),
+                        minutes: *m,
+                        training_seed: seed,
+                    };
+                    cell.name = format!("{}-seed{seed}", cell.setting());
+                    cells.push(cell);
+                }
+            }
+        }
+    }
+    cells
 }
 
 #[cfg(test)]

@@ -81,22 +81,7 @@ pub fn bench_eval(
     let infer_s = t.elapsed().as_secs_f64();
     // A split policy's single graph on the same observations, for comparison.
     let single_s = if loaded.engine.ends_with("/split") {
-        let single = policies::load_with(
-            policy,
-            &VehicleSpec::default(),
-            engine,
-            policies::onnx::Graphs::Single,
-        )
-        .map_err(|e| BadInput(e.to_string()))?;
-        let mut p = (single.factory)().map_err(BadInput)?;
-        for o in seen.iter().take(5) {
-            p.act(&[o])?;
-        }
-        let t = Instant::now();
-        for o in &seen {
-            std::hint::black_box(p.act(&[o])?);
-        }
-        Some(t.elapsed().as_secs_f64())
+        Some(single_graph_s(policy, engine, &seen)?)
     } else {
         None
     };
@@ -130,4 +115,28 @@ pub fn bench_eval(
         loop_s / infer_s
     );
     Ok(ExitCode::SUCCESS)
+}
+
+/// Seconds of pure inference of `policy`'s single graph over `seen`, after a warm-up.
+fn single_graph_s(
+    policy: &str,
+    engine: policies::onnx::EngineChoice,
+    seen: &[Observation],
+) -> Result<f64> {
+    let single = policies::load_with(
+        policy,
+        &VehicleSpec::default(),
+        engine,
+        policies::onnx::Graphs::Single,
+    )
+    .map_err(|e| BadInput(e.to_string()))?;
+    let mut p = (single.factory)().map_err(BadInput)?;
+    for o in seen.iter().take(5) {
+        p.act(&[o])?;
+    }
+    let t = Instant::now();
+    for o in seen {
+        std::hint::black_box(p.act(&[o])?);
+    }
+    Ok(t.elapsed().as_secs_f64())
 }

@@ -99,6 +99,39 @@ fn windows_per_s(
     (median(rates), median(build_shares))
 }
 
+/// The `--dataset` row: the same config on real recordings, against the synthetic run-N
+/// throughput `shared`.
+fn real_data_row(
+    c: &TrainConfig,
+    dir: &Path,
+    batch_n: usize,
+    steps: usize,
+    shared: f64,
+) -> Result<()> {
+    let t = Instant::now();
+    let prepared = train::prepare(c, dir).map_err(BadInput)?;
+    let load_s = t.elapsed().as_secs_f64();
+    let (real, build_share) = windows_per_s(
+        c,
+        &prepared.dataset,
+        &prepared.split.train,
+        batch_n,
+        c.train.run,
+        steps,
+    );
+    println!(
+        "{:<22} {:>10} {:>16} {:>14.1} {:>10.2}   real data: {} recordings loaded in {load_s:.1} s, batch building {:.0} % of a step",
+        "  on --dataset",
+        "",
+        "",
+        real,
+        real / shared,
+        prepared.recordings.len(),
+        100.0 * build_share
+    );
+    Ok(())
+}
+
 pub fn bench_train(
     configs: &[String],
     batch_n: usize,
@@ -152,27 +185,7 @@ pub fn bench_train(
             shared / base
         );
         if let Some(dir) = dataset {
-            let t = Instant::now();
-            let prepared = train::prepare(&c, dir).map_err(BadInput)?;
-            let load_s = t.elapsed().as_secs_f64();
-            let (real, build_share) = windows_per_s(
-                &c,
-                &prepared.dataset,
-                &prepared.split.train,
-                batch_n,
-                c.train.run,
-                steps,
-            );
-            println!(
-                "{:<22} {:>10} {:>16} {:>14.1} {:>10.2}   real data: {} recordings loaded in {load_s:.1} s, batch building {:.0} % of a step",
-                "  on --dataset",
-                "",
-                "",
-                real,
-                real / shared,
-                prepared.recordings.len(),
-                100.0 * build_share
-            );
+            real_data_row(&c, dir, batch_n, steps, shared)?;
         }
     }
     if dataset.is_some() {

@@ -118,34 +118,7 @@ pub fn check(ctx: &Context, args: &CheckArgs) -> Result<ExitCode> {
         save_inputs(dir, &manifest, &feeds, &obs)?;
     }
     let mut fails = Vec::new();
-    let mut actions: Vec<Vec<[f32; 3]>> = Vec::new();
-    println!(
-        "{:<14} {:>12} {:>12}   action on observation 1 (throttle, brake, steer)",
-        "engine", "median ms", "p90 ms"
-    );
-    for e in &mut engines {
-        let mut these = Vec::with_capacity(obs.len());
-        for o in &obs {
-            match e.policy.act(&[o]) {
-                Ok(a) => these.push([a[0].throttle, a[0].brake, a[0].steer]),
-                Err(err) => {
-                    fails.push(format!("{}: on a real observation: {err}", e.kind.as_str()));
-                    break;
-                }
-            }
-        }
-        let ms = latency_ms(&mut e.policy, &obs, args.calls.max(1));
-        let first = these.first().map_or("failed".into(), |a| {
-            format!("{:.4}, {:.4}, {:+.4}", a[0], a[1], a[2])
-        });
-        println!(
-            "{:<14} {:>12.3} {:>12.3}   {first}",
-            e.kind.as_str(),
-            ms.0,
-            ms.1
-        );
-        actions.push(these);
-    }
+    let actions = run_engines(&mut engines, &obs, args.calls.max(1), &mut fails);
     match &missing {
         Some(why) => println!("{why}: engine agreement not checked"),
         None if actions.len() == 2 && actions[0].len() == actions[1].len() => {
@@ -167,31 +140,7 @@ pub fn check(ctx: &Context, args: &CheckArgs) -> Result<ExitCode> {
         None => {}
     }
     if let Some(cases) = &cases {
-        println!("\nreference cases: {} rows", cases.rows.len());
-        for e in &mut engines {
-            let got = case_actions(&mut e.policy, cases);
-            let name = e.kind.as_str();
-            match got {
-                Ok(got) => {
-                    let d = max_abs_diff(&got, &cases.expected);
-                    let ok = d <= args.atol;
-                    println!(
-                        "  {name:<12} max |engine - expected| {d:.3e} (atol {:.0e}): {}",
-                        args.atol,
-                        if ok { "reproduced" } else { "DIFFERS" }
-                    );
-                    if !ok {
-                        fails.push(format!(
-                            "{name} differs from the expected action by {d:.3e}"
-                        ));
-                    }
-                }
-                Err(err) => {
-                    println!("  {name:<12} failed: {err}");
-                    fails.push(format!("{name} on the reference cases: {err}"));
-                }
-            }
-        }
+        check_cases(&mut engines, cases, args.atol, &mut fails);
     }
     if fails.is_empty() {
         println!(
@@ -209,6 +158,78 @@ pub fn check(ctx: &Context, args: &CheckArgs) -> Result<ExitCode> {
             println!("  {f}");
         }
         Ok(ExitCode::from(1))
+    }
+}
+
+/// Every engine on every real observation, timed; prints a row per engine and returns
+/// each engine's actions (a failure is recorded in `fails`).
+fn run_engines(
+    engines: &mut [verdict::Engine],
+    obs: &[Observation],
+    calls: usize,
+    fails: &mut Vec<String>,
+) -> Vec<Vec<[f32; 3]>> {
+    let mut actions: Vec<Vec<[f32; 3]>> = Vec::new();
+    println!(
+        "{:<14} {:>12} {:>12}   action on observation 1 (throttle, brake, steer)",
+        "engine", "median ms", "p90 ms"
+    );
+    for e in engines {
+        let mut these = Vec::with_capacity(obs.len());
+        for o in obs {
+            match e.policy.act(&[o]) {
+                Ok(a) => these.push([a[0].throttle, a[0].brake, a[0].steer]),
+                Err(err) => {
+                    fails.push(format!("{}: on a real observation: {err}", e.kind.as_str()));
+                    break;
+                }
+            }
+        }
+        let ms = latency_ms(&mut e.policy, obs, calls);
+        let first = these.first().map_or("failed".into(), |a| {
+            format!("{:.4}, {:.4}, {:+.4}", a[0], a[1], a[2])
+        });
+        println!(
+            "{:<14} {:>12.3} {:>12.3}   {first}",
+            e.kind.as_str(),
+            ms.0,
+            ms.1
+        );
+        actions.push(these);
+    }
+    actions
+}
+
+/// Each engine on the reference cases against the expected action.
+fn check_cases(
+    engines: &mut [verdict::Engine],
+    cases: &verdict::Cases,
+    atol: f64,
+    fails: &mut Vec<String>,
+) {
+    println!("\nreference cases: {} rows", cases.rows.len());
+    for e in engines {
+        let got = case_actions(&mut e.policy, cases);
+        let name = e.kind.as_str();
+        match got {
+            Ok(got) => {
+                let d = max_abs_diff(&got, &cases.expected);
+                let ok = d <= atol;
+                println!(
+                    "  {name:<12} max |engine - expected| {d:.3e} (atol {atol:.0e}): {}",
+                    if ok { "reproduced" } else { "DIFFERS" }
+                );
+                if !ok {
+                    fails.push(format!(
+                        "{name} differs from the expected action by {d:.3e}"
+                    ));
+                }
+            }
+            Err(err) => {
+                println!("  {name:<12} failed: {err}");
+                fails.push(format!("{name} on the reference cases: {err}"));
+            }
+        }
     }
 }
 

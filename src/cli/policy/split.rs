@@ -64,16 +64,9 @@ fn actions(p: &mut dyn Policy, obs: &[Observation]) -> Result<(Vec<[f32; 3]>, f6
 
 const SECTION: &str = "\n# Written by `roadtest policy split`: the same policy as a per-frame encoder and a\n# temporal head; evaluate runs this form (`--single-graph` runs policy.onnx).\n[split]\nencoder = \"encoder.onnx\"\nhead = \"head.onnx\"\n";
 
-pub fn split(ctx: &Context, args: &SplitArgs) -> Result<ExitCode> {
-    let path = &args.manifest;
-    if path.extension().is_none_or(|x| x != "toml") {
-        return Err(BadInput(format!(
-            "{}: give the policy's policy.toml (the split graphs are declared in it)",
-            path.display()
-        ))
-        .into());
-    }
-    let manifest = Manifest::from_file(path).map_err(BadInput)?;
+/// Cut the manifest's single graph and write `encoder.onnx` and `head.onnx` beside
+/// `path`.
+fn write_graphs(path: &Path, manifest: &Manifest) -> Result<SplitFiles> {
     let single_bytes = std::fs::read(&manifest.model)
         .map_err(|e| BadInput(format!("{}: cannot read: {e}", manifest.model.display())))?;
     let graphs = training::graph_cut::cut(&single_bytes)
@@ -103,6 +96,20 @@ pub fn split(ctx: &Context, args: &SplitArgs) -> Result<ExitCode> {
         graphs.width,
         graphs.history_k
     );
+    Ok(files)
+}
+
+pub fn split(ctx: &Context, args: &SplitArgs) -> Result<ExitCode> {
+    let path = &args.manifest;
+    if path.extension().is_none_or(|x| x != "toml") {
+        return Err(BadInput(format!(
+            "{}: give the policy's policy.toml (the split graphs are declared in it)",
+            path.display()
+        ))
+        .into());
+    }
+    let manifest = Manifest::from_file(path).map_err(BadInput)?;
+    let files = write_graphs(path, &manifest)?;
 
     let single_manifest = manifest.single_graph();
     let mut single = OnnxPolicy::new(

@@ -383,59 +383,22 @@ pub fn run_cells(
     let mut stop = opts.stop_after_step;
     for (cell, config_text) in cells.iter().zip(&configs) {
         let dir = opts.out.join("cells").join(&cell.name);
+        let of = format!("({}/{})", cell.index + 1, study.cells.len());
         if dir.join(CELL_DONE).exists() {
-            println!(
-                "cell {} ({}/{}): done already",
-                cell.name,
-                cell.index + 1,
-                study.cells.len()
-            );
+            println!("cell {} {of}: done already", cell.name);
             continue;
         }
         let t0 = Instant::now();
-        println!(
-            "== cell {} ({}/{})",
-            cell.name,
-            cell.index + 1,
-            study.cells.len()
-        );
+        println!("== cell {} {of}", cell.name);
         let dataset = ensure_collection(ctx, study, opts, &cell.collection)?;
         let config = dir.join("train.toml");
         bench_core::fsutil::write(&config, config_text.as_bytes())?;
         let policy = dir.join("policy").join("policy.toml");
         if !policy.exists() {
-            let key = reuse::key(config_text, &dataset, DATASET_FINGERPRINT)?;
-            let donor = (opts.reuse)
-                .then(|| reuse::donor(&opts.out, &dir, &key))
-                .flatten();
-            if let Some(d) = &donor {
-                reuse::adopt(d, &dir)?;
-                let from = format!("{}\n", d.display());
-                bench_core::fsutil::write(&dir.join(REUSED), from.as_bytes())?;
-                println!(
-                    "model: copied from {} (the same training config and dataset)",
-                    d.display()
-                );
-            }
-            reuse::record(&dir, &key)?;
+            reuse_or_record(&dir, config_text, &dataset, opts)?;
         }
         if !policy.exists() {
-            let mut args: Vec<String> = [
-                "train",
-                "--config",
-                &config.display().to_string(),
-                "--out",
-                &dir.join("train").display().to_string(),
-                "--resume",
-                "--export",
-                &dir.join("policy").display().to_string(),
-            ]
-            .map(String::from)
-            .to_vec();
-            if let Some(s) = stop.take() {
-                args.extend(["--stop-after-step".to_string(), s.to_string()]);
-            }
-            step(ctx, args)?;
+            train_cell(ctx, &dir, &config, stop.take())?;
         }
         // Said by a file, so that a cell resumed after its copy still knows.
         let model = match std::fs::read_to_string(dir.join(REUSED)) {
@@ -443,54 +406,107 @@ pub fn run_cells(
             Err(_) => "trained in this cell".to_string(),
         };
         for (label, protocol) in &evals {
-            let run_dir = dir.join("eval").join(label);
-            let mut args: Vec<String> = [
-                "evaluate",
-                "--protocol",
-                protocol,
-                "--policy",
-                &policy.display().to_string(),
-                "--engine",
-                &opts.engine,
-                "--out",
-                &run_dir.display().to_string(),
-            ]
-            .map(String::from)
-            .to_vec();
-            // A run a killed study left continues; only its missing episodes run.
-            if run_dir.join("run.toml").exists() {
-                args.push("--resume".into());
-            }
-            if let Some(j) = opts.jobs {
-                args.extend(["--jobs".to_string(), j.to_string()]);
-            }
-            step(ctx, args)?;
+            evaluate_cell(ctx, &dir.join("eval").join(label), protocol, &policy, opts)?;
         }
-        let marker = format!(
-            "# A finished cell of study {} (written by roadtest study run).\nname = {:?}\nindex = {}\nsetting = {:?}\ncollection = {:?}\ninputs = {:?}\nminutes = {}\ntraining_seed = {}\ndataset = {:?}\nmodel = {:?}\nseconds = {:.0}\ngit_revision = {:?}\n",
-            study.file.study.name,
-            cell.name,
-            cell.index,
-            cell.setting(),
-            cell.collection,
-            cell.inputs.clone().unwrap_or_default(),
-            cell.minutes
-                .map_or("\"all\"".to_string(), |m| m.to_string()),
-            cell.training_seed,
-            dataset.display().to_string(),
-            model,
-            t0.elapsed().as_secs_f64(),
-            crate::cli::git_revision(),
-        );
+        let seconds = t0.elapsed().as_secs_f64();
+        let marker = cell_marker(study, cell, &dataset, &model, seconds);
         bench_core::fsutil::write(&dir.join(CELL_DONE), marker.as_bytes())?;
-        println!(
-            "cell {} done in {:.0} s",
-            cell.name,
-            t0.elapsed().as_secs_f64()
-        );
+        println!("cell {} done in {seconds:.0} s", cell.name);
         ran += 1;
     }
     Ok(ran)
+}
+
+/// Give the cell in `dir` a finished cell's model when one trained the same config on
+/// the same data (and reuse is on), and record this cell's training key either way.
+fn reuse_or_record(dir: &Path, config_text: &str, dataset: &Path, opts: &RunOptions) -> Result<()> {
+    let key = reuse::key(config_text, dataset, DATASET_FINGERPRINT)?;
+    let donor = (opts.reuse)
+        .then(|| reuse::donor(&opts.out, dir, &key))
+        .flatten();
+    if let Some(d) = &donor {
+        reuse::adopt(d, dir)?;
+        let from = format!("{}\n", d.display());
+        bench_core::fsutil::write(&dir.join(REUSED), from.as_bytes())?;
+        println!(
+            "model: copied from {} (the same training config and dataset)",
+            d.display()
+        );
+    }
+    reuse::record(dir, &key)?;
+    Ok(())
+}
+
+/// `roadtest train` for the cell in `dir`, resumed from its last checkpoint and exported
+/// into its `policy/` folder.
+fn train_cell(ctx: &Context, dir: &Path, config: &Path, stop_after: Option<usize>) -> Result<()> {
+    let mut args: Vec<String> = [
+        "train",
+        "--config",
+        &config.display().to_string(),
+        "--out",
+        &dir.join("train").display().to_string(),
+        "--resume",
+        "--export",
+        &dir.join("policy").display().to_string(),
+    ]
+    .map(String::from)
+    .to_vec();
+    if let Some(s) = stop_after {
+        args.extend(["--stop-after-step".to_string(), s.to_string()]);
+    }
+    step(ctx, args)
+}
+
+/// `roadtest evaluate` of the cell's policy on one protocol into `run_dir`; a run a
+/// killed study left continues, only its missing episodes running.
+fn evaluate_cell(
+    ctx: &Context,
+    run_dir: &Path,
+    protocol: &str,
+    policy: &Path,
+    opts: &RunOptions,
+) -> Result<()> {
+    let mut args: Vec<String> = [
+        "evaluate",
+        "--protocol",
+        protocol,
+        "--policy",
+        &policy.display().to_string(),
+        "--engine",
+        &opts.engine,
+        "--out",
+        &run_dir.display().to_string(),
+    ]
+    .map(String::from)
+    .to_vec();
+    if run_dir.join("run.toml").exists() {
+        args.push("--resume".into());
+    }
+    if let Some(j) = opts.jobs {
+        args.extend(["--jobs".to_string(), j.to_string()]);
+    }
+    step(ctx, args)
+}
+
+/// The finished cell's `cell.toml`.
+fn cell_marker(study: &Study, cell: &Cell, dataset: &Path, model: &str, seconds: f64) -> String {
+    format!(
+        "# A finished cell of study {} (written by roadtest study run).\nname = {:?}\nindex = {}\nsetting = {:?}\ncollection = {:?}\ninputs = {:?}\nminutes = {}\ntraining_seed = {}\ndataset = {:?}\nmodel = {:?}\nseconds = {:.0}\ngit_revision = {:?}\n",
+        study.file.study.name,
+        cell.name,
+        cell.index,
+        cell.setting(),
+        cell.collection,
+        cell.inputs.clone().unwrap_or_default(),
+        cell.minutes
+            .map_or("\"all\"".to_string(), |m| m.to_string()),
+        cell.training_seed,
+        dataset.display().to_string(),
+        model,
+        seconds,
+        crate::cli::git_revision(),
+    )
 }
 
 #[cfg(test)]
