@@ -184,11 +184,11 @@ fn checked_frames(args: &CollectArgs) -> Result<usize> {
             BadInput("--frames must be in 1..=100000 and --retries at least 1".into()).into(),
         );
     }
-    if !(0.0..=bench_core::eval::protocol::MAX_DENSITY_PER_KM).contains(&args.traffic) {
+    if !(0.0..=bench_core::eval::run::protocol::MAX_DENSITY_PER_KM).contains(&args.traffic) {
         return Err(BadInput(format!(
             "--traffic {}: expected 0..={} cars per km of driving lane",
             args.traffic,
-            bench_core::eval::protocol::MAX_DENSITY_PER_KM
+            bench_core::eval::run::protocol::MAX_DENSITY_PER_KM
         ))
         .into());
     }

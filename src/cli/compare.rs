@@ -6,9 +6,9 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::{Context as _, Result, bail};
-use bench_core::eval::compare::{self, Comparison, MetricComparison};
-use bench_core::eval::leaderboard::Format;
-use bench_core::eval::{RunIdentity, parse_episodes_csv, rundir};
+use bench_core::eval::outputs::leaderboard::Format;
+use bench_core::eval::statistics::compare::{self, Comparison, MetricComparison};
+use bench_core::eval::{RunIdentity, parse_episodes_csv, run::rundir};
 use clap::Args;
 
 use super::BadInput;
@@ -55,10 +55,10 @@ fn parse_regression(s: &str) -> Result<(String, f64), String> {
         format!("--max-regression {s:?}: expected METRIC=DELTA, e.g. recovery_rate=0.02")
     })?;
     let k = k.trim();
-    if bench_core::eval::summary::metric(k).is_none() {
+    if bench_core::eval::statistics::summary::metric(k).is_none() {
         return Err(format!(
             "--max-regression {s:?}: unknown metric {k:?}: expected one of {}",
-            bench_core::eval::summary::metric_names()
+            bench_core::eval::statistics::summary::metric_names()
         ));
     }
     let delta: f64 = v

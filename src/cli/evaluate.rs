@@ -8,9 +8,9 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
 use anyhow::{Result, bail};
-use bench_core::eval::gate::{Gate, GateOn};
-use bench_core::eval::leaderboard::{self, LeaderboardRow};
-use bench_core::eval::rundir::{self, Provenance, RunIdentity};
+use bench_core::eval::outputs::leaderboard::{self, LeaderboardRow};
+use bench_core::eval::run::rundir::{self, Provenance, RunIdentity};
+use bench_core::eval::statistics::gate::{Gate, GateOn};
 use bench_core::eval::{self, Aggregate, EpisodeRecord, EpisodeSpec, Protocol, Town};
 use bench_core::world::map::RoadMap;
 use clap::Args;

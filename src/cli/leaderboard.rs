@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::{Result, bail};
-use bench_core::eval::{leaderboard, rundir};
+use bench_core::eval::{outputs::leaderboard, run::rundir};
 use clap::Args;
 
 use super::resolve::load_protocol;

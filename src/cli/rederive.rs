@@ -10,8 +10,8 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::{Context as _, Result};
-use bench_core::eval::leaderboard::{self, LeaderboardRow};
-use bench_core::eval::{Protocol, RunReport, carla_json, parse_episodes_csv, rundir};
+use bench_core::eval::outputs::leaderboard::{self, LeaderboardRow};
+use bench_core::eval::{Protocol, RunReport, carla_json, parse_episodes_csv, run::rundir};
 use clap::Args;
 
 use super::{BadInput, Context};

@@ -20,7 +20,7 @@
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
-use bench_core::eval::record::{csv_text, ser_f6};
+use bench_core::eval::run::record::{csv_text, ser_f6};
 use bench_core::fsutil::write_atomic;
 use bench_core::world::map::Maneuver;
 use safetensors::tensor::TensorView;

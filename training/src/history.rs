@@ -58,7 +58,7 @@ pub fn history_csv(rows: &[HistoryRow]) -> String {
         elapsed_s: r.elapsed_s,
         windows_per_s: r.windows_per_s,
     });
-    bench_core::eval::record::csv_text(rows, MetricsRow::default())
+    bench_core::eval::run::record::csv_text(rows, MetricsRow::default())
 }
 
 /// The rows of a `metrics.csv` (`origin` names it in errors): what redraws a policy

@@ -128,7 +128,7 @@ impl OfflineReport {
             component,
             value: *value,
         });
-        let text = bench_core::eval::record::csv_text(rows, Row::default());
+        let text = bench_core::eval::run::record::csv_text(rows, Row::default());
         format!("# {} validation windows\n{text}", self.windows)
     }
 }

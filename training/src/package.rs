@@ -153,7 +153,7 @@ pub fn package(out: &Path, p: &PackageInputs) -> Result<Packaged, PackageError> 
         onnx_sha256: &bench_core::fsutil::sha256_hex(&onnx),
         parity_max_abs,
         parity_windows: sample.len(),
-        created_utc: &bench_core::eval::rundir::utc_now(),
+        created_utc: &bench_core::eval::run::rundir::utc_now(),
     });
     let card_path = out.join("model_card.md");
     write(&card_path, card.as_bytes())?;

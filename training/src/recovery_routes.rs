@@ -20,7 +20,7 @@
 use std::path::Path;
 use std::sync::Arc;
 
-use bench_core::eval::protocol::RecoverySection;
+use bench_core::eval::run::protocol::RecoverySection;
 use bench_core::world::map::{Maneuver, SpawnRules};
 use bench_core::world::routes::{self, RouteCase};
 use bench_core::world::scene::Scene;

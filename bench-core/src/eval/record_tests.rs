@@ -3,6 +3,7 @@
 
 use super::tests::RECOVERY;
 use super::*;
+use crate::eval::run::record;
 
 #[test]
 fn records_survive_their_csv_row() {

@@ -5,7 +5,7 @@
 //! equally (the mean of each model's pooled metric) and the interval is a hierarchical
 //! bootstrap: draw training seeds with replacement (the outer cluster), then, within each
 //! drawn model, its episode clusters with replacement within towns, as a run's own
-//! interval does ([`crate::eval::bootstrap`]). With one training seed it is that run's cluster
+//! interval does ([`crate::eval::statistics::bootstrap`]). With one training seed it is that run's cluster
 //! bootstrap, and says nothing about seed-to-seed spread (`seeds` tells the reader).
 //!
 //! An evaluation-time change (a perturbation of the route context, say) is run on the
@@ -19,12 +19,12 @@
 //! shortfall 1 - m, so the slope is negative when more data helps, as for a rate where
 //! less is better (interventions per km).
 
-use crate::eval::bootstrap::{self, Design, RESAMPLES, Rng, Sums};
-use crate::eval::compare::{CompareError, pair};
-use crate::eval::interval::cluster_sums;
-use crate::eval::metrics::CONFIDENCE;
-use crate::eval::record::EpisodeRecord;
-use crate::eval::summary::{Aggregate, Metric, Statistic};
+use crate::eval::run::record::EpisodeRecord;
+use crate::eval::statistics::bootstrap::{self, Design, RESAMPLES, Rng, Sums};
+use crate::eval::statistics::compare::{CompareError, pair};
+use crate::eval::statistics::interval::cluster_sums;
+use crate::eval::statistics::metrics::CONFIDENCE;
+use crate::eval::statistics::summary::{Aggregate, Metric, Statistic};
 
 /// Values below this are read as this before taking a logarithm (a setting that never
 /// failed would otherwise have no place on a log axis).
@@ -139,7 +139,7 @@ pub fn across_seeds(
     let (mut lo, mut hi) = bootstrap::percentiles(&mut finite, CONFIDENCE);
     // The bootstrap cannot see what it never drew (every route completed, no event): the
     // interval is never narrower than the pooled episodes' own (Wilson over clusters,
-    // Garwood's exact Poisson interval; `crate::eval::interval`).
+    // Garwood's exact Poisson interval; `crate::eval::statistics::interval`).
     let pooled: Vec<&EpisodeRecord> = runs.iter().flatten().copied().collect();
     let own = Aggregate::of(&pooled, true).estimate(metric.name);
     if !value.is_nan() && own.lo.is_finite() && own.hi.is_finite() {
@@ -380,7 +380,7 @@ pub fn power_law(metric: &Metric, xs: &[f64], settings: &[SeedEstimate]) -> Opti
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::eval::summary::metric;
+    use crate::eval::statistics::summary::metric;
 
     #[test]
     fn across_models_every_training_seed_weighs_the_same() {
@@ -392,7 +392,7 @@ mod tests {
             time_to_recover_s: t,
             ..EpisodeRecord::default()
         };
-        let m = crate::eval::summary::any_metric("time_to_recover_mean_s").unwrap();
+        let m = crate::eval::statistics::summary::any_metric("time_to_recover_mean_s").unwrap();
         let a = [trial(0, Some(2.0)), trial(1, Some(4.0)), trial(2, None)];
         let b = [trial(0, Some(1.0)), trial(1, None), trial(2, None)];
         // Model a's mean is 3, model b's 1: (3 + 1) / 2, not the pooled 7 / 3.

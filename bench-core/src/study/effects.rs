@@ -10,7 +10,7 @@ use super::across_models::{self, PairedEffect};
 use super::finished::{Heads, Setting, stream};
 use super::plan::{NO_PERTURB, Study, eval_label};
 use crate::eval::EpisodeRecord;
-use crate::eval::summary;
+use crate::eval::statistics::summary;
 
 /// One perturbation's effect on one setting's models.
 pub struct Effect {

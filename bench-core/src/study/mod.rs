@@ -55,7 +55,7 @@ pub enum StudyError {
     Output(#[from] crate::fsutil::WriteError),
     /// A cell's `episodes.csv` does not parse.
     #[error(transparent)]
-    Records(#[from] crate::eval::record::RecordError),
+    Records(#[from] crate::eval::run::record::RecordError),
     /// The statistics refused the data (models of a setting disagree in their episodes).
     #[error("{0}")]
     Statistics(String),

@@ -166,7 +166,7 @@ pub fn minutes_label(minutes: Option<f64>) -> String {
     match minutes {
         Some(m) => format!(
             "{}min",
-            crate::eval::record::f6(m)
+            crate::eval::run::record::f6(m)
                 .trim_end_matches('0')
                 .trim_end_matches('.')
         ),

@@ -17,9 +17,9 @@ use super::contrasts::{self, Contrast};
 use super::effects::{self, Effect};
 use super::finished::{Estimates, Finished, Heads, Setting, stream};
 use super::plan::{Cell, NO_PERTURB, Study, eval_label, eval_labels};
-use crate::eval::metrics::Estimate;
-use crate::eval::record::f6;
-use crate::eval::summary::{self, Metric, Statistic};
+use crate::eval::run::record::f6;
+use crate::eval::statistics::metrics::Estimate;
+use crate::eval::statistics::summary::{self, Metric, Statistic};
 use crate::eval::{Aggregate, EpisodeRecord, METRICS};
 
 /// The metrics the plots, fits and report.md show for a route evaluation ...

@@ -2,7 +2,7 @@
 //! recovery rate by offset, and the perturbations' heat maps.
 
 use super::{Charts, Files, Sink, signed};
-use crate::eval::summary::{self, Metric, Statistic};
+use crate::eval::statistics::summary::{self, Metric, Statistic};
 use crate::study::StudyError;
 use crate::study::across_models::fit_target;
 use crate::study::effects;

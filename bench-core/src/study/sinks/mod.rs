@@ -19,7 +19,7 @@ mod tables;
 
 use super::StudyError;
 use super::results::StudyResults;
-use crate::eval::record::f6;
+use crate::eval::run::record::f6;
 
 /// A report's named files, in order.
 pub type Files = Vec<(String, Vec<u8>)>;

@@ -1,7 +1,7 @@
 //! The report's CSV tables (for pandas): one writer per table, rows in the results' order.
 
 use super::{Csv, Files, Sink, num};
-use crate::eval::record::f6;
+use crate::eval::run::record::f6;
 use crate::study::StudyError;
 use crate::study::across_models::fit_target;
 use crate::study::plan::minutes_label;
@@ -125,7 +125,7 @@ fn power_law(r: &StudyResults) -> Result<Vec<u8>, StudyError> {
         "points_at_floor",
     ])?;
     for f in r.fits.iter().flatten() {
-        let m = crate::eval::summary::any_metric(f.metric).expect("declared");
+        let m = crate::eval::statistics::summary::any_metric(f.metric).expect("declared");
         let fitted_to = if fit_target(m, 0.25) != 0.25 {
             format!("1 - {}", f.metric)
         } else {

@@ -10,7 +10,7 @@
 //! - autonomy (PilotNet): 1 - interventions x 6 s / elapsed s, floored at 0.
 //! - driving score (CARLA Leaderboard style): route completion x 0.65^collisions with
 //!   static objects x 0.60^collisions with vehicles.
-//! - recovery success and time-to-recover: see [`super::runner`].
+//! - recovery success and time-to-recover: see [`crate::eval::run::runner`].
 //!
 //! Classical intervals (all two-sided, 95 %, from statrs): Wilson score for rates,
 //! Student t for means, exact Poisson (Garwood) for per-km counts. Headline intervals

@@ -1,5 +1,5 @@
 use super::*;
-use crate::eval::outcome::Outcome;
+use crate::eval::run::outcome::Outcome;
 
 /// 12 routes in each of two towns under two seeds; route `i` of town `t` completed
 /// when `done(t, i)`.

@@ -3,8 +3,8 @@
 //! one line per dpsi, with each cell's Wilson band) and the time-to-recover
 //! distribution (share of trials recovered within t, one line per dpsi).
 
-use super::protocol::RecoverySection;
-use super::recovery::RecoveryGrid;
+use crate::eval::run::protocol::RecoverySection;
+use crate::eval::statistics::recovery::RecoveryGrid;
 use crate::viz::{HeatCell, Heatmap, Legend, LineChart, Series};
 
 /// What "recovered" means, for the small print under each picture.
@@ -146,8 +146,8 @@ impl RecoveryGrid {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::eval::metrics;
-    use crate::eval::recovery::RecoveryCell;
+    use crate::eval::statistics::metrics;
+    use crate::eval::statistics::recovery::RecoveryCell;
 
     fn cell(dy_m: f64, dpsi_deg: f64, successes: u64, times: &[f64]) -> RecoveryCell {
         RecoveryCell {

@@ -8,8 +8,8 @@
 
 use super::bootstrap::{self, Design, MIN_CLUSTERS, Sums};
 use super::metrics::{self, CONFIDENCE, Estimate};
-use super::record::EpisodeRecord;
 use super::statistic::{Statistic, Value};
+use crate::eval::run::record::EpisodeRecord;
 
 /// How a group's intervals were made.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -207,7 +207,7 @@ pub(crate) fn value(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::eval::summary::{any_metric, metric};
+    use crate::eval::statistics::summary::{any_metric, metric};
 
     fn trial(i: usize, time_to_recover_s: Option<f64>) -> EpisodeRecord {
         EpisodeRecord {

@@ -10,8 +10,8 @@ use std::collections::BTreeMap;
 use serde::Serialize;
 
 use super::metrics::{self, CONFIDENCE, Estimate};
-use super::record::{EpisodeRecord, csv_text, ser_f6};
 use super::summary::Aggregate;
+use crate::eval::run::record::{EpisodeRecord, csv_text, ser_f6};
 
 /// One cell of the recovery grid.
 #[derive(Debug, Clone, PartialEq)]

@@ -11,9 +11,9 @@
 //! global infractions are per km. Classes roadtest does not simulate (pedestrians,
 //! vehicles, traffic lights, stop signs) are 0.
 
-use super::metrics;
-use super::outcome::{FailureCause, Outcome};
-use super::record::EpisodeRecord;
+use crate::eval::run::outcome::{FailureCause, Outcome};
+use crate::eval::run::record::EpisodeRecord;
+use crate::eval::statistics::metrics;
 
 fn s(v: &str) -> String {
     let mut out = String::from("\"");

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 use super::protocol::Protocol;
 use super::record::{EpisodeRecord, RecordError, parse_episodes_csv};
-use super::report::RunReport;
+use crate::eval::outputs::report::RunReport;
 
 /// The folder of per-episode files inside a run directory.
 pub const EPISODES_DIR: &str = "episodes";

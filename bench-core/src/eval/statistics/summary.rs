@@ -10,9 +10,9 @@ use super::bootstrap::Design;
 use super::interval;
 pub use super::interval::IntervalMethod;
 use super::metrics::Estimate;
-use super::outcome::Outcome;
-use super::record::{EpisodeRecord, f6};
 pub use super::statistic::{Metric, Statistic, Value};
+use crate::eval::run::outcome::Outcome;
+use crate::eval::run::record::{EpisodeRecord, f6};
 
 /// Every metric of `summary.csv`, in column order.
 pub const METRICS: &[Metric] = &[
@@ -267,7 +267,7 @@ pub fn summary_row(protocol: &str, condition: &str, a: &Aggregate) -> Vec<String
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::eval::metrics::{self, CONFIDENCE};
+    use crate::eval::statistics::metrics::{self, CONFIDENCE};
 
     fn rec(index: usize, completion: f64, collisions: u64, km: f64) -> EpisodeRecord {
         let mut r = EpisodeRecord {

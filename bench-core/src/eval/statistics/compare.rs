@@ -10,8 +10,8 @@ use statrs::distribution::{ContinuousCDF, Normal};
 use super::bootstrap::{self, Design, RESAMPLES, SEED, Sums};
 use super::interval;
 use super::metrics::CONFIDENCE;
-use super::record::EpisodeRecord;
 use super::summary::{self, METRICS, Metric, Statistic};
+use crate::eval::run::record::EpisodeRecord;
 
 /// Power at which [`MetricComparison::detectable`] is stated.
 pub const POWER: f64 = 0.8;

@@ -11,9 +11,9 @@
 
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
-use super::metrics;
 use super::outcome::{CollisionKind, FailureCause, Outcome};
 use super::protocol::{EpisodeSpec, Protocol};
+use crate::eval::statistics::metrics;
 
 /// Fixed six decimals (so CSV bytes do not depend on float printing); `inf` if infinite,
 /// empty if not a number.

@@ -10,8 +10,8 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use super::rundir::{RunError, RunIdentity, io, write_file};
-use super::summary::Aggregate;
+use crate::eval::run::rundir::{RunError, RunIdentity, io, write_file};
+use crate::eval::statistics::summary::Aggregate;
 
 /// One run on the leaderboard: what ran (suite, protocol and policy by hash, engine), its
 /// headline metrics with their 95 % intervals, and where its files are. Rows of
@@ -108,7 +108,7 @@ mod opt6 {
     use serde::{Deserialize, Deserializer, Serializer};
 
     pub fn serialize<S: Serializer>(v: &Option<f64>, s: S) -> Result<S::Ok, S::Error> {
-        s.serialize_str(&v.map(super::super::record::f6).unwrap_or_default())
+        s.serialize_str(&v.map(crate::eval::run::record::f6).unwrap_or_default())
     }
 
     pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Option<f64>, D::Error> {
@@ -184,7 +184,7 @@ impl LeaderboardRow {
 }
 
 fn header() -> String {
-    super::record::csv_header(LeaderboardRow::default())
+    crate::eval::run::record::csv_header(LeaderboardRow::default())
 }
 
 /// Every row of leaderboard `path`; an error names the line that does not parse.
@@ -210,7 +210,7 @@ fn parse(bytes: &[u8], shown: &str) -> Result<Vec<LeaderboardRow>, RunError> {
                 let line = e.position().map_or(0, |p| p.line());
                 RunError::Invalid(format!(
                     "{shown} line {line}: {}",
-                    super::record::csv_error_text(&e)
+                    crate::eval::run::record::csv_error_text(&e)
                 ))
             })
         })

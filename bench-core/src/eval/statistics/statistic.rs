@@ -3,7 +3,7 @@
 //! metrics is [`super::summary::METRICS`]; the intervals are [`super::interval`]'s.
 
 use super::metrics::Estimate;
-use super::record::EpisodeRecord;
+use crate::eval::run::record::EpisodeRecord;
 
 /// How a metric aggregates its episodes.
 #[derive(Clone, Copy)]

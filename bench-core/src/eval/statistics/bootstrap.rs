@@ -13,7 +13,7 @@
 //! reduced to its sums once and a resample only adds them up. Draws come from a fixed
 //! seed: the same episodes give the same interval, bit for bit.
 
-use super::record::EpisodeRecord;
+use crate::eval::run::record::EpisodeRecord;
 use crate::seed::splitmix;
 
 /// Resamples per interval: the 2.5 % percentile of 10 000 draws moves by well under a
@@ -201,7 +201,7 @@ pub fn percentiles(values: &mut [f64], confidence: f64) -> (f64, f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::eval::metrics;
+    use crate::eval::statistics::metrics;
 
     fn rec(town: &str, route: usize, seed: u64) -> EpisodeRecord {
         EpisodeRecord {

@@ -3,11 +3,13 @@
 //! output (`summary.csv`, the terminal table, the recovery files). criterion's split:
 //! measuring produced the records; this only analyses them.
 
-use super::metrics::Estimate;
-use super::protocol::Protocol;
-use super::record::{EpisodeRecord, episodes_csv};
-use super::recovery::RecoveryGrid;
-use super::summary::{Aggregate, IntervalMethod, by_condition, summary_columns, summary_row};
+use crate::eval::run::protocol::Protocol;
+use crate::eval::run::record::{EpisodeRecord, episodes_csv};
+use crate::eval::statistics::metrics::Estimate;
+use crate::eval::statistics::recovery::RecoveryGrid;
+use crate::eval::statistics::summary::{
+    Aggregate, IntervalMethod, by_condition, summary_columns, summary_row,
+};
 
 /// What a run's outputs say, derived from its records.
 #[derive(Debug, Clone)]
