@@ -15,13 +15,15 @@ recovery-bundled-v1 in-distribution-bundled-v1 unseen-town-bundled-v1 unseen-tow
 nocrash-regular-expert nocrash-dense-expert nocrash-regular-unseen-expert nocrash-dense-unseen-expert
 nocrash-regular-bundled nocrash-dense-bundled nocrash-regular-unseen-bundled nocrash-dense-unseen-bundled
 nocrash-regular-bundled-v1 nocrash-dense-bundled-v1 nocrash-regular-unseen-bundled-v1 nocrash-dense-unseen-bundled-v1
-recovery-seed in-distribution-seed unseen-town-seed unseen-town-carla-seed free-drive-seed"
+recovery-paper in-distribution-paper unseen-town-paper unseen-town-carla-paper free-drive-paper"
 for run in ${*:-$all}; do
   case $run in
     *-bundled-v1) policy=bundled-v1; protocol=${run%-bundled-v1} ;;
     *-bundled) policy=bundled; protocol=${run%-bundled} ;;
     *-expert) policy=expert; protocol=${run%-expert} ;;
-    *-seed) policy=policies/seed/policy.toml; protocol=${run%-seed} ;;
+    *-paper) policy=policies/paper/policy.toml; protocol=${run%-paper} ;;
+    *-seed) echo "note: $run is now ${run%-seed}-paper (the old name works for this version)" >&2
+            run=${run%-seed}-paper; policy=policies/paper/policy.toml; protocol=${run%-paper} ;;
     *) echo "unknown run $run" >&2; exit 2 ;;
   esac
   extra=""

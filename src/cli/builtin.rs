@@ -116,12 +116,12 @@ pub const FILES: &Embedded = &[
         include_bytes!("../../training/configs/compact.toml"),
     ),
     (
-        "training/configs/seed-scale.toml",
-        include_bytes!("../../training/configs/seed-scale.toml"),
+        "training/configs/paper-scale.toml",
+        include_bytes!("../../training/configs/paper-scale.toml"),
     ),
     (
-        "training/configs/seed.toml",
-        include_bytes!("../../training/configs/seed.toml"),
+        "training/configs/paper.toml",
+        include_bytes!("../../training/configs/paper.toml"),
     ),
 ];
 

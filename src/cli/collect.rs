@@ -16,7 +16,7 @@ use super::{BadInput, Context};
 
 #[derive(Args)]
 #[command(
-    after_help = "Examples:\n  roadtest collect --out data/demos\n  roadtest collect --towns town-a --frames 200 --retries 5 --out data/small\n  roadtest collect --out data/demos --resume\n  roadtest collect --out data/seed-scale --passes 5 --resume   # the seed's scale, in resumable pieces\n  roadtest collect --recovery --out data/recovery               # the expert's corrections from the recovery grid's offsets\n  roadtest collect --traffic 3 --out data/demos-traffic           # demonstrations among other cars\n  roadtest collect --recovery --offsets-per-base 3 --out data/demos --resume   # added to a collection"
+    after_help = "Examples:\n  roadtest collect --out data/demos\n  roadtest collect --towns town-a --frames 200 --retries 5 --out data/small\n  roadtest collect --out data/demos --resume\n  roadtest collect --out data/seed-scale --passes 5 --resume   # the paper's scale, in resumable pieces\n  roadtest collect --recovery --out data/recovery               # the expert's corrections from the recovery grid's offsets\n  roadtest collect --traffic 3 --out data/demos-traffic           # demonstrations among other cars\n  roadtest collect --recovery --offsets-per-base 3 --out data/demos --resume   # added to a collection"
 )]
 pub struct CollectArgs {
     /// Comma-separated towns (built-in names or .xodr files); default: the training towns.

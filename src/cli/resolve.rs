@@ -129,3 +129,51 @@ pub fn engine_name(s: &str) -> Result<String, String> {
     s.parse::<policies::onnx::EngineChoice>()
         .map(|_| s.to_string())
 }
+
+/// A training config path, with the names the paper's configs had before this version
+/// (`seed.toml`, `seed-scale.toml`) taken as their new names (`paper.toml`,
+/// `paper-scale.toml`) where the old file is gone, with a note.
+pub fn training_config(given: &Path) -> PathBuf {
+    let renamed = match given.file_name().and_then(|n| n.to_str()) {
+        Some("seed.toml") => "paper.toml",
+        Some("seed-scale.toml") => "paper-scale.toml",
+        _ => return given.to_path_buf(),
+    };
+    let new = given.with_file_name(renamed);
+    if given.exists() || !new.exists() {
+        return given.to_path_buf();
+    }
+    eprintln!(
+        "note: {} is now {} (the old name works for this version)",
+        given.display(),
+        new.display()
+    );
+    new
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_papers_configs_answer_to_their_old_names() {
+        let dir =
+            std::env::temp_dir().join(format!("roadtest-config-alias-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join("paper.toml"), "").unwrap();
+        assert_eq!(
+            training_config(&dir.join("seed.toml")),
+            dir.join("paper.toml")
+        );
+        // No new file beside it: the name is left for the config loader to refuse.
+        assert_eq!(
+            training_config(&dir.join("seed-scale.toml")),
+            dir.join("seed-scale.toml")
+        );
+        assert_eq!(
+            training_config(&dir.join("compact.toml")),
+            dir.join("compact.toml")
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

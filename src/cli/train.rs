@@ -15,7 +15,7 @@ use super::BadInput;
 
 #[derive(Args)]
 #[command(
-    after_help = "Examples:\n  roadtest collect --out data/demos\n  roadtest train --config training/configs/compact.toml\n  roadtest train --config training/configs/compact.toml --export policies/bundled\n  roadtest train --config training/configs/seed.toml --steps 50 --out runs/train/seed-smoke\n  roadtest train --config training/configs/seed.toml --resume   # continue a killed run"
+    after_help = "Examples:\n  roadtest collect --out data/demos\n  roadtest train --config training/configs/compact.toml\n  roadtest train --config training/configs/compact.toml --export policies/bundled\n  roadtest train --config training/configs/paper.toml --steps 50 --out runs/train/paper-smoke\n  roadtest train --config training/configs/paper.toml --resume   # continue a killed run"
 )]
 pub struct TrainArgs {
     /// A training configuration (TOML: `[data]`, `[model]`, `[train]`).
@@ -49,7 +49,8 @@ pub struct TrainArgs {
     stop_after_step: Option<usize>,
 }
 
-pub fn run(args: TrainArgs) -> Result<ExitCode> {
+pub fn run(mut args: TrainArgs) -> Result<ExitCode> {
+    args.config = super::resolve::training_config(&args.config);
     let mut cfg = TrainConfig::from_file(&args.config).map_err(BadInput)?;
     if let Some(s) = args.steps {
         if s == 0 {

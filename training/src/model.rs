@@ -357,7 +357,7 @@ mod tests {
 
     #[test]
     fn the_seed_config_counts_1_358_211_parameters() {
-        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/seed.toml");
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/paper.toml");
         let c = crate::config::TrainConfig::from_file(std::path::Path::new(path)).unwrap();
         assert_eq!(c.model, seed_config());
         let m = Model::new(&c.model, &Device::flex());

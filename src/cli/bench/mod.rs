@@ -87,10 +87,10 @@ pub enum BenchCommand {
     },
     /// Training windows/s of the committed configurations (synthetic data, no dataset needed).
     #[command(
-        after_help = "Examples:\n  roadtest bench train\n  roadtest bench train --config training/configs/seed.toml --batch 64 --steps 5\n  roadtest bench train --config training/configs/compact.toml --batch 409 --dataset data/demos"
+        after_help = "Examples:\n  roadtest bench train\n  roadtest bench train --config training/configs/paper.toml --batch 64 --steps 5\n  roadtest bench train --config training/configs/compact.toml --batch 409 --dataset data/demos"
     )]
     Train {
-        /// Training configurations to measure (default: seed and compact).
+        /// Training configurations to measure (default: paper and compact).
         #[arg(long = "config")]
         configs: Vec<String>,
         #[arg(long, default_value_t = 128)]
@@ -142,7 +142,7 @@ pub fn run(ctx: &Context, cmd: BenchCommand) -> Result<ExitCode> {
             crate::keep_freed_pages();
             if configs.is_empty() {
                 let root = super::builtin::root()?;
-                configs = ["seed", "compact"]
+                configs = ["paper", "compact"]
                     .map(|n| {
                         root.join(format!("training/configs/{n}.toml"))
                             .display()
@@ -150,6 +150,12 @@ pub fn run(ctx: &Context, cmd: BenchCommand) -> Result<ExitCode> {
                     })
                     .to_vec();
             }
+            let configs: Vec<String> = (configs.iter())
+                .map(|c| {
+                    let path = super::resolve::training_config(std::path::Path::new(c));
+                    path.display().to_string()
+                })
+                .collect();
             train::bench_train(
                 &configs,
                 batch.max(1),
