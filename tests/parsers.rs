@@ -136,6 +136,7 @@ fn policy_manifests_never_panic() {
         policies::onnx::Manifest::from_file(&path)
             .map(|_| ())
             .map_err(|e| {
+                let e = e.to_string();
                 assert!(e.contains("policy.toml"), "the file is named: {e}");
                 e
             })

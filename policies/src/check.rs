@@ -22,7 +22,7 @@ pub fn manifest_of(spec: &str) -> Result<Manifest, String> {
         return Err(format!("{spec}: no such model or policy.toml"));
     }
     if path.extension().is_some_and(|x| x == "toml") {
-        Manifest::from_file(&path)
+        Manifest::from_file(&path).map_err(|e| e.to_string())
     } else {
         Ok(Manifest::for_model(&path))
     }
@@ -126,7 +126,10 @@ pub fn bind_cases(
         if arrays[ix].is_some() {
             return Err(bad(format!("--case {name}: given twice")));
         }
-        arrays[ix] = Some((file.to_string(), npy::read(Path::new(file))?));
+        arrays[ix] = Some((
+            file.to_string(),
+            npy::read(Path::new(file)).map_err(|e| e.to_string())?,
+        ));
     }
     let mut batch = None;
     let mut per_input = Vec::new();
@@ -171,7 +174,7 @@ pub fn bind_cases(
             "--expect {key}=...: the contract has one output, `action`"
         )));
     }
-    let e = npy::read(Path::new(file))?;
+    let e = npy::read(Path::new(file)).map_err(|e| e.to_string())?;
     if e.shape != [b, contract::ACTION_WIDTH] {
         return Err(bad(format!(
             "{file}: shape {:?}; expected [{b}, 3] (one action per case row)",

@@ -8,6 +8,7 @@
 #![deny(missing_docs)]
 
 pub mod check;
+pub mod error;
 pub mod npy;
 pub mod onnx;
 
@@ -152,7 +153,7 @@ pub fn load_with(
     let manifest = if path.extension().is_some_and(|x| x == "toml") {
         onnx::Manifest::from_file(path).map_err(|m| LoadError::Invalid {
             path: String::new(),
-            message: m,
+            message: m.to_string(),
         })?
     } else {
         onnx::Manifest::for_model(path)

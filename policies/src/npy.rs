@@ -7,6 +7,8 @@
 
 use std::path::Path;
 
+use crate::error::{FileError, NpyError};
+
 /// An array read from or written to `.npy`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Array {
@@ -19,13 +21,23 @@ pub struct Array {
 const MAGIC: &[u8] = b"\x93NUMPY";
 
 /// Read `path`.
-pub fn read(path: &Path) -> Result<Array, String> {
-    let bytes = std::fs::read(path).map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
-    parse(&bytes).map_err(|e| format!("{}: {e}", path.display()))
+pub fn read(path: &Path) -> Result<Array, FileError> {
+    let bytes = std::fs::read(path).map_err(|source| FileError::Read {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    parse(&bytes).map_err(|e| FileError::Format {
+        path: path.to_path_buf(),
+        message: e.0,
+    })
 }
 
 /// Parse the bytes of a `.npy` file.
-pub fn parse(bytes: &[u8]) -> Result<Array, String> {
+pub fn parse(bytes: &[u8]) -> Result<Array, NpyError> {
+    parse_bytes(bytes).map_err(NpyError)
+}
+
+fn parse_bytes(bytes: &[u8]) -> Result<Array, String> {
     if bytes.len() < 10 || &bytes[..6] != MAGIC {
         return Err("not a .npy file (no \\x93NUMPY magic); save it with numpy.save".into());
     }
@@ -177,14 +189,19 @@ mod tests {
             b[at..at + from.len()].copy_from_slice(to);
             b
         };
-        let e = parse(&edit(b"<f4", b"<f8")).unwrap_err();
+        let e = parse(&edit(b"<f4", b"<f8")).unwrap_err().0;
         assert!(e.contains("\"<f8\"") && e.contains("float32"), "{e}");
         let fortran = edit(b"False", b"True ");
-        assert!(parse(&fortran).unwrap_err().contains("Fortran"));
+        assert!(parse(&fortran).unwrap_err().0.contains("Fortran"));
         let mut short = numpy_file();
         short.truncate(short.len() - 4);
-        let e = parse(&short).unwrap_err();
+        let e = parse(&short).unwrap_err().0;
         assert!(e.contains("needs 24 bytes") && e.contains("has 20"), "{e}");
-        assert!(parse(b"PK\x03\x04 zip").unwrap_err().contains("not a .npy"));
+        assert!(
+            parse(b"PK\x03\x04 zip")
+                .unwrap_err()
+                .0
+                .contains("not a .npy")
+        );
     }
 }

@@ -51,7 +51,7 @@ pub struct TrainArgs {
 
 pub fn run(mut args: TrainArgs) -> Result<ExitCode> {
     args.config = super::resolve::training_config(&args.config);
-    let mut cfg = TrainConfig::from_file(&args.config).map_err(BadInput)?;
+    let mut cfg = TrainConfig::from_file(&args.config).map_err(|e| BadInput(e.to_string()))?;
     if let Some(s) = args.steps {
         if s == 0 {
             return Err(BadInput("--steps must be at least 1".into()).into());

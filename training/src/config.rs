@@ -74,43 +74,53 @@ pub struct OptimConfig {
 
 impl TrainConfig {
     /// Parse and check a config; `source` names it in errors.
-    pub fn parse(text: &str, source: &str) -> Result<Self, String> {
-        let c: Self =
-            toml::from_str(text).map_err(|e| format!("{source}: {}", e.to_string().trim_end()))?;
-        c.model.check().map_err(|e| format!("{source}: {e}"))?;
+    pub fn parse(text: &str, source: &str) -> Result<Self, ConfigError> {
+        let c: Self = toml::from_str(text).map_err(|e| ConfigError::Format {
+            file: source.to_string(),
+            message: e.to_string().trim_end().to_string(),
+        })?;
+        c.model.check().map_err(|message| ConfigError::Format {
+            file: source.to_string(),
+            message,
+        })?;
+        let bad = |key: &str, message: &str| ConfigError::Key {
+            file: source.to_string(),
+            key: key.to_string(),
+            message: message.to_string(),
+        };
         let t = &c.train;
         for (key, v) in [
-            ("steps", t.steps),
-            ("batch", t.batch),
-            ("run", t.run),
-            ("eval_every", t.eval_every),
-            ("eval_batches", t.eval_batches),
-            ("checkpoint_every", t.checkpoint_every),
+            ("train.steps", t.steps),
+            ("train.batch", t.batch),
+            ("train.run", t.run),
+            ("train.eval_every", t.eval_every),
+            ("train.eval_batches", t.eval_batches),
+            ("train.checkpoint_every", t.checkpoint_every),
         ] {
             if v == 0 {
-                return Err(format!("{source}: train.{key}: must be at least 1"));
+                return Err(bad(key, "must be at least 1"));
             }
         }
         if !(t.learning_rate > 0.0 && t.learning_rate.is_finite()) {
-            return Err(format!(
-                "{source}: train.learning_rate: must be a positive number"
-            ));
+            return Err(bad("train.learning_rate", "must be a positive number"));
         }
         if !(0.0..1.0).contains(&c.data.val_share) || c.data.val_share == 0.0 {
-            return Err(format!("{source}: data.val_share: must be in (0, 1)"));
+            return Err(bad("data.val_share", "must be in (0, 1)"));
         }
         if let Some(m) = c.data.minutes
             && !(m > 0.0 && m.is_finite())
         {
-            return Err(format!("{source}: data.minutes: must be a positive number"));
+            return Err(bad("data.minutes", "must be a positive number"));
         }
         Ok(c)
     }
 
     /// Read and check a config file.
-    pub fn from_file(path: &Path) -> Result<Self, String> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
+    pub fn from_file(path: &Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+            path: path.to_path_buf(),
+            source,
+        })?;
         Self::parse(&text, &path.display().to_string())
     }
 
@@ -121,4 +131,37 @@ impl TrainConfig {
             lidar: self.model.lidar,
         }
     }
+}
+
+/// A training config that cannot be used: names the file and, where one key is at fault,
+/// the key.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// The file could not be read.
+    #[error("{}: cannot read: {source}", path.display())]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// The system's reason.
+        source: std::io::Error,
+    },
+    /// Not a config: TOML syntax, an unknown key, a wrong type, or a model that cannot be
+    /// built (the message names the key).
+    #[error("{file}: {message}")]
+    Format {
+        /// The file (or what stands for it, such as a study's cell).
+        file: String,
+        /// What is wrong, and what was expected.
+        message: String,
+    },
+    /// A key whose value is out of range.
+    #[error("{file}: {key}: {message}")]
+    Key {
+        /// The file.
+        file: String,
+        /// The key, as `table.key`.
+        key: String,
+        /// What was expected.
+        message: String,
+    },
 }

@@ -235,7 +235,8 @@ fn split_parity(
     windows: &[WindowRef],
     reference: &[[f32; 3]],
 ) -> Result<f64, PackageError> {
-    let manifest = Manifest::from_file(manifest_path).map_err(PackageError::Failed)?;
+    let manifest =
+        Manifest::from_file(manifest_path).map_err(|e| PackageError::Failed(e.to_string()))?;
     let mut split =
         SplitPolicy::load(&manifest, EngineKind::Tract).map_err(PackageError::Failed)?;
     let mut max_diff = 0f64;

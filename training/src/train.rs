@@ -312,16 +312,20 @@ checkpoint_every = 10
         assert_eq!(c.model.d_model, 16);
         assert_eq!(c.data.val_share, 0.2);
         let e = TrainConfig::parse(&GOOD.replace("run = 4", "run = 4\nlr = 1"), "bad.toml")
-            .unwrap_err();
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("bad.toml") && e.contains("lr"), "{e}");
-        let e =
-            TrainConfig::parse(&GOOD.replace("steps = 10", "steps = 0"), "bad.toml").unwrap_err();
+        let e = TrainConfig::parse(&GOOD.replace("steps = 10", "steps = 0"), "bad.toml")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("train.steps"), "{e}");
-        let e =
-            TrainConfig::parse(&GOOD.replace("per-recording", "random"), "bad.toml").unwrap_err();
+        let e = TrainConfig::parse(&GOOD.replace("per-recording", "random"), "bad.toml")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("random"), "{e}");
-        let e =
-            TrainConfig::parse(&GOOD.replace("heads = 2", "heads = 3"), "bad.toml").unwrap_err();
+        let e = TrainConfig::parse(&GOOD.replace("heads = 2", "heads = 3"), "bad.toml")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("model.heads"), "{e}");
     }
 

@@ -8,6 +8,8 @@ use std::path::{Path, PathBuf};
 use bench_core::contract::{self, Input};
 use serde::Deserialize;
 
+use crate::error::FileError;
+
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct File {
@@ -98,48 +100,66 @@ impl Manifest {
     }
 
     /// Read and check a `policy.toml`; the model path is relative to it.
-    pub fn from_file(path: &Path) -> Result<Self, String> {
-        let where_ = path.display().to_string();
-        let text =
-            std::fs::read_to_string(path).map_err(|e| format!("{where_}: cannot read: {e}"))?;
-        let f: File =
-            toml::from_str(&text).map_err(|e| format!("{where_}: {}", e.to_string().trim_end()))?;
+    pub fn from_file(path: &Path) -> Result<Self, FileError> {
+        let text = std::fs::read_to_string(path).map_err(|source| FileError::Read {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let f: File = toml::from_str(&text).map_err(|e| FileError::Format {
+            path: path.to_path_buf(),
+            message: e.to_string().trim_end().to_string(),
+        })?;
+        let bad = |key: &str, message: String| FileError::Key {
+            path: path.to_path_buf(),
+            key: key.to_string(),
+            message,
+        };
         let p = f.policy;
         // A v1 policy is a valid v2 policy; only v2 has `route` and `command`.
         if p.contract != contract::NAME && p.contract != contract::NAME_V1 {
-            return Err(format!(
-                "{where_}: key `policy.contract`: {:?} is not supported (expected {:?} or {:?})",
-                p.contract,
-                contract::NAME,
-                contract::NAME_V1
+            return Err(bad(
+                "policy.contract",
+                format!(
+                    "{:?} is not supported (expected {:?} or {:?})",
+                    p.contract,
+                    contract::NAME,
+                    contract::NAME_V1
+                ),
             ));
         }
         if p.layout != "channels-last" {
-            return Err(format!(
-                "{where_}: key `policy.layout`: {:?} is not supported (expected \"channels-last\")",
-                p.layout
+            return Err(bad(
+                "policy.layout",
+                format!(
+                    "{:?} is not supported (expected \"channels-last\")",
+                    p.layout
+                ),
             ));
         }
         if !(1..=64).contains(&p.history_k) {
-            return Err(format!(
-                "{where_}: key `policy.history_k`: {} is not in 1..=64",
-                p.history_k
+            return Err(bad(
+                "policy.history_k",
+                format!("{} is not in 1..=64", p.history_k),
             ));
         }
         for key in f.inputs.keys() {
+            let at = format!("inputs.{key}");
             match Input::parse(key) {
                 None => {
-                    return Err(format!(
-                        "{where_}: key `inputs.{key}`: not a contract input ({})",
-                        input_names()
+                    return Err(bad(
+                        &at,
+                        format!("not a contract input ({})", input_names()),
                     ));
                 }
                 Some(i) if i.knows_route() && p.contract == contract::NAME_V1 => {
-                    return Err(format!(
-                        "{where_}: key `inputs.{key}`: `{key}` is an input of {:?}; this manifest declares {:?} (set `policy.contract = {:?}`)",
-                        i.since(),
-                        p.contract,
-                        contract::NAME
+                    return Err(bad(
+                        &at,
+                        format!(
+                            "`{key}` is an input of {:?}; this manifest declares {:?} (set `policy.contract = {:?}`)",
+                            i.since(),
+                            p.contract,
+                            contract::NAME
+                        ),
                     ));
                 }
                 Some(_) => {}
@@ -147,9 +167,9 @@ impl Manifest {
         }
         for key in f.outputs.keys() {
             if key != contract::ACTION {
-                return Err(format!(
-                    "{where_}: key `outputs.{key}`: the contract has one output, `{}`",
-                    contract::ACTION
+                return Err(bad(
+                    &format!("outputs.{key}"),
+                    format!("the contract has one output, `{}`", contract::ACTION),
                 ));
             }
         }

@@ -160,7 +160,7 @@ pub fn bench_train(
         "config", "params", "run 1 windows/s", "run windows/s", "x run 1"
     );
     for path in configs {
-        let mut c = TrainConfig::from_file(Path::new(path)).map_err(BadInput)?;
+        let mut c = TrainConfig::from_file(Path::new(path)).map_err(|e| BadInput(e.to_string()))?;
         if let Some(r) = run {
             c.train.run = r.max(1);
         }

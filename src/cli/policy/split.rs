@@ -108,7 +108,7 @@ pub fn split(ctx: &Context, args: &SplitArgs) -> Result<ExitCode> {
         ))
         .into());
     }
-    let manifest = Manifest::from_file(path).map_err(BadInput)?;
+    let manifest = Manifest::from_file(path).map_err(|e| BadInput(e.to_string()))?;
     let files = write_graphs(path, &manifest)?;
 
     let single_manifest = manifest.single_graph();

@@ -288,7 +288,7 @@ pub fn cell_config(study: &Study, cell: &Cell, dataset: &Path) -> Result<String>
         &out,
         &format!("{} (cell {})", study.path.display(), cell.name),
     )
-    .map_err(BadInput)?;
+    .map_err(|e| BadInput(e.to_string()))?;
     Ok(out)
 }
 
