@@ -210,3 +210,59 @@ pub fn case_actions(policy: &mut OnnxPolicy, cases: &Cases) -> Result<Vec<[f32; 
         })
         .collect()
 }
+
+/// What `policy check` prints first: the model, the contract it declares, what each of
+/// its inputs receives and its output.
+pub fn contract_text(m: &Manifest, feeds: &[Input]) -> String {
+    use std::fmt::Write as _;
+    let mut out = String::new();
+    let _ = writeln!(out, "model     {}", m.model.display());
+    let how = if m.source.is_some() {
+        "declared in policy.toml"
+    } else {
+        "a bare .onnx: the current contract, inputs matched by name"
+    };
+    let _ = writeln!(
+        out,
+        "contract  {} (history K = {}; {how})",
+        m.contract, m.history_k
+    );
+    let _ = writeln!(
+        out,
+        "inputs    (all {}, batch B any, frames oldest first)",
+        contract::DTYPE
+    );
+    for &f in feeds {
+        let onnx_name = m.onnx_name(f);
+        let dims: Vec<String> = f.dims(m.history_k).iter().map(|d| d.to_string()).collect();
+        let _ = writeln!(
+            out,
+            "  {:<12} <- contract `{}` [B, {}]",
+            format!("{onnx_name:?}"),
+            f.name(),
+            dims.join(", ")
+        );
+    }
+    let unused: Vec<&str> = Input::ALL
+        .iter()
+        .filter(|i| !feeds.contains(i))
+        .map(|i| i.name())
+        .collect();
+    if !unused.is_empty() {
+        let _ = writeln!(out, "  not taken: {}", unused.join(", "));
+    }
+    let knows_route = feeds.iter().any(|f| f.knows_route());
+    let _ = writeln!(
+        out,
+        "output    {:?} {} [B, {}] (throttle, brake, steer){}",
+        m.action_output.as_deref().unwrap_or(contract::ACTION),
+        contract::DTYPE,
+        contract::ACTION_WIDTH,
+        if knows_route {
+            ""
+        } else {
+            "; takes neither route nor command: route-blind"
+        }
+    );
+    out
+}

@@ -135,7 +135,7 @@ pub fn run(ctx: &Context, args: CollectArgs) -> Result<ExitCode> {
         !training::recovery_routes::is_recovery(&r.recording)
     })
     .map_err(BadInput)?;
-    print_report(&rows);
+    print!("{}", dataset::training_set_table(&rows));
     println!(
         "{} recordings in {} ({} towns); manifest {}",
         rows.len(),
@@ -200,38 +200,3 @@ fn checked_frames(args: &CollectArgs) -> Result<usize> {
 
 /// A recovery capture's default length: the protocol's 5 s window and 1 s hold.
 pub const RECOVERY_FRAMES: usize = 120;
-
-/// The paper's Table "Training set": captures by verified maneuver and windows by direction.
-fn print_report(rows: &[ManifestRow]) {
-    let mut towns: Vec<&str> = rows.iter().map(|r| r.town.as_str()).collect();
-    towns.dedup();
-    println!(
-        "{:<10} {:>5} {:>8} {:>7}   {:<26} {:<34}",
-        "town", "recs", "frames", "min", "captures L / S / R", "windows L / S / R"
-    );
-    let line = |label: &str, rs: Vec<&ManifestRow>| {
-        let frames: usize = rs.iter().map(|r| r.frames).sum();
-        let m = |k: &str| rs.iter().filter(|r| r.verified.to_string() == k).count();
-        let w: [usize; 3] = [0, 1, 2].map(|i| rs.iter().map(|r| r.windows[i]).sum());
-        let wt = w.iter().sum::<usize>().max(1) as f64;
-        println!(
-            "{:<10} {:>5} {:>8} {:>7.1}   {:<26} {:<34}",
-            label,
-            rs.len(),
-            frames,
-            frames as f64 * 0.05 / 60.0,
-            format!("{} / {} / {}", m("Left"), m("Straight"), m("Right")),
-            format!(
-                "{:.1} / {:.1} / {:.1} % of {}",
-                100.0 * w[0] as f64 / wt,
-                100.0 * w[1] as f64 / wt,
-                100.0 * w[2] as f64 / wt,
-                w.iter().sum::<usize>()
-            )
-        );
-    };
-    for t in &towns {
-        line(t, rows.iter().filter(|r| r.town == *t).collect());
-    }
-    line("all", rows.iter().collect());
-}

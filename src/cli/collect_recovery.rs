@@ -70,7 +70,7 @@ pub fn run(
         recovery_routes::is_recovery(&r.recording)
     })
     .map_err(BadInput)?;
-    print_report(&outcomes);
+    print!("{}", recovery_routes::report_table(&outcomes));
     let grid = recovery_routes::grid(section).len();
     let bases = captures / offsets_per_base.min(grid).max(1);
     println!(
@@ -105,61 +105,5 @@ fn warn_uncovered(
         uncovered.len(),
         offsets.join(", "),
         grid.div_ceil(bases.max(1))
-    );
-}
-
-/// Kept captures per offset and town, with the expert's median time to recover.
-fn print_report(outcomes: &[RecoveryOutcome]) {
-    println!(
-        "{:<10} {:>7} {:>9} {:>6} {:>6} {:>8} {:>10}",
-        "town", "dy_m", "dpsi_deg", "tried", "kept", "windows", "median_s"
-    );
-    let mut keys: Vec<(String, i64, i64)> = outcomes
-        .iter()
-        .map(|o| {
-            (
-                o.town.clone(),
-                (o.offset.dy_m * 1000.0).round() as i64,
-                (o.offset.dpsi_deg * 1000.0).round() as i64,
-            )
-        })
-        .collect();
-    keys.sort();
-    keys.dedup();
-    let line = |label: &str, dy: String, dpsi: String, os: Vec<&RecoveryOutcome>| {
-        let kept: Vec<_> = os.iter().filter_map(|o| o.row.as_ref()).collect();
-        let windows: usize = kept.iter().map(|r| r.windows.iter().sum::<usize>()).sum();
-        let mut times: Vec<f64> = os.iter().filter_map(|o| o.time_to_recover_s).collect();
-        times.sort_by(f64::total_cmp);
-        let median = times
-            .get(times.len() / 2)
-            .map_or("-".to_string(), |t| format!("{t:.2}"));
-        println!(
-            "{label:<10} {dy:>7} {dpsi:>9} {:>6} {:>6} {windows:>8} {median:>10}",
-            os.len(),
-            kept.len()
-        );
-    };
-    for (town, dy, dpsi) in &keys {
-        let os = outcomes
-            .iter()
-            .filter(|o| {
-                &o.town == town
-                    && (o.offset.dy_m * 1000.0).round() as i64 == *dy
-                    && (o.offset.dpsi_deg * 1000.0).round() as i64 == *dpsi
-            })
-            .collect();
-        line(
-            town,
-            format!("{:+}", *dy as f64 / 1000.0),
-            format!("{:+}", *dpsi as f64 / 1000.0),
-            os,
-        );
-    }
-    line(
-        "all",
-        String::new(),
-        String::new(),
-        outcomes.iter().collect(),
     );
 }

@@ -6,8 +6,9 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::{Context as _, Result, bail};
+use bench_core::eval::outputs::compare_table;
 use bench_core::eval::outputs::leaderboard::Format;
-use bench_core::eval::statistics::compare::{self, Comparison, MetricComparison};
+use bench_core::eval::statistics::compare::{self, MetricComparison};
 use bench_core::eval::{RunIdentity, parse_episodes_csv, run::rundir};
 use clap::Args;
 
@@ -91,22 +92,28 @@ pub fn run(args: CompareArgs) -> Result<ExitCode> {
             "{} ran protocol {} ({}), {} ran {} ({}): only runs of the same protocol file and maps compare",
             args.run_a.display(),
             ida.protocol_name,
-            short(&ida.protocol_sha256),
+            compare_table::short(&ida.protocol_sha256),
             args.run_b.display(),
             idb.protocol_name,
-            short(&idb.protocol_sha256)
+            compare_table::short(&idb.protocol_sha256)
         )));
     }
     let c = compare::compare(&ra, &rb).map_err(|e| BadInput(e.to_string()))?;
     let md = matches!(args.format, FormatArg::Md);
-    print!("{}", header(&args, &ida, &idb, &c, md));
-    print!("{}", table(&c.overall, "metric", md));
+    print!(
+        "{}",
+        compare_table::header([(&ida, &args.run_a), (&idb, &args.run_b)], &c, md)
+    );
+    print!("{}", compare_table::table(&c.overall, "metric", md));
     if !c.by_condition.is_empty() {
         let head = c.by_condition[0].1.metric;
         println!();
         let rows: Vec<MetricComparison> = c.by_condition.iter().map(|(_, m)| m.clone()).collect();
         let names: Vec<&str> = c.by_condition.iter().map(|(n, _)| n.as_str()).collect();
-        print!("{}", condition_table(head, &names, &rows, md));
+        print!(
+            "{}",
+            compare_table::condition_table(head, &names, &rows, md)
+        );
     }
     let mut failed = false;
     for (metric, delta) in &args.max_regression {
@@ -137,141 +144,6 @@ pub fn run(args: CompareArgs) -> Result<ExitCode> {
     } else {
         ExitCode::SUCCESS
     })
-}
-
-fn short(sha: &str) -> String {
-    sha.chars().take(12).collect()
-}
-
-fn header(
-    args: &CompareArgs,
-    a: &RunIdentity,
-    b: &RunIdentity,
-    c: &Comparison,
-    md: bool,
-) -> String {
-    let mut notes = Vec::new();
-    for (what, x, y) in [
-        ("engine", &a.engine, &b.engine),
-        ("vehicle", &a.vehicle_sha256, &b.vehicle_sha256),
-        ("contract", &a.contract, &b.contract),
-        ("suite version", &a.suite_version, &b.suite_version),
-    ] {
-        if x != y {
-            notes.push(format!("note: the runs differ in {what} ({x} vs {y})"));
-        }
-    }
-    let lines = [
-        format!(
-            "{} (protocol {}): {} matched episodes in {} clusters; 95 % paired cluster-bootstrap intervals",
-            a.protocol_name,
-            short(&a.protocol_sha256),
-            c.episodes,
-            c.clusters
-        ),
-        format!(
-            "A: {} ({}) in {}",
-            a.policy_name,
-            short(&a.policy_sha256),
-            args.run_a.display()
-        ),
-        format!(
-            "B: {} ({}) in {}",
-            b.policy_name,
-            short(&b.policy_sha256),
-            args.run_b.display()
-        ),
-    ];
-    let mut s = String::new();
-    for l in lines.iter().chain(&notes) {
-        s.push_str(l);
-        s.push_str(if md { "  \n" } else { "\n" });
-    }
-    s.push('\n');
-    s
-}
-
-fn num(v: f64) -> String {
-    if v.is_infinite() {
-        "inf".into()
-    } else {
-        format!("{v:.3}")
-    }
-}
-
-fn diff(m: &MetricComparison) -> String {
-    format!("{:+.3} [{:+.3}, {:+.3}]", m.diff, m.diff_lo, m.diff_hi)
-}
-
-fn opt(v: Option<f64>, digits: usize) -> String {
-    v.map_or("-".into(), |x| format!("{x:.digits$}"))
-}
-
-fn row(label: &str, m: &MetricComparison) -> [String; 7] {
-    [
-        label.to_string(),
-        num(m.a),
-        num(m.b),
-        diff(m),
-        m.mcnemar_p.map_or("-".into(), |p| {
-            if p < 1e-4 {
-                format!("{p:.1e}")
-            } else {
-                format!("{p:.4}")
-            }
-        }),
-        opt(m.p_improvement, 3),
-        format!("±{:.3}", m.detectable),
-    ]
-}
-
-const HEAD: [&str; 6] = [
-    "A",
-    "B",
-    "B - A [95 % CI]",
-    "McNemar p",
-    "P(B > A)",
-    "detectable",
-];
-
-fn render(first: &str, rows: &[[String; 7]], md: bool) -> String {
-    let mut s = String::new();
-    if md {
-        s.push_str(&format!("| {first} | {} |\n", HEAD.join(" | ")));
-        s.push_str("|---|---:|---:|---|---:|---:|---:|\n");
-        for r in rows {
-            s.push_str(&format!("| {} |\n", r.join(" | ")));
-        }
-    } else {
-        let w0 = rows
-            .iter()
-            .map(|r| r[0].len())
-            .max()
-            .unwrap_or(0)
-            .max(first.len());
-        s.push_str(&format!(
-            "{first:<w0$}  {:>8} {:>8}  {:<28} {:>10} {:>9} {:>11}\n",
-            HEAD[0], HEAD[1], HEAD[2], HEAD[3], HEAD[4], HEAD[5]
-        ));
-        for r in rows {
-            s.push_str(&format!(
-                "{:<w0$}  {:>8} {:>8}  {:<28} {:>10} {:>9} {:>11}\n",
-                r[0], r[1], r[2], r[3], r[4], r[5], r[6]
-            ));
-        }
-    }
-    s
-}
-
-fn table(ms: &[MetricComparison], first: &str, md: bool) -> String {
-    let rows: Vec<[String; 7]> = ms.iter().map(|m| row(m.metric, m)).collect();
-    render(first, &rows, md)
-}
-
-fn condition_table(metric: &str, names: &[&str], ms: &[MetricComparison], md: bool) -> String {
-    let rows: Vec<[String; 7]> = names.iter().zip(ms).map(|(n, m)| row(n, m)).collect();
-    let title = format!("{metric} by condition");
-    render(&title, &rows, md)
 }
 
 #[cfg(test)]

@@ -7,12 +7,11 @@ use std::sync::Arc;
 use bench_core::world::traffic::{TrafficConfig, TrafficVehicle};
 
 use anyhow::Result;
-use bench_core::contract::{BEV_CELLS, CAMERA_OBS_PX, CAMERA_RENDER_PX, Input};
 use bench_core::episode::env::{Env, EnvConfig, EpisodeStart};
 use bench_core::episode::expert::{Expert, ExpertConfig};
+use bench_core::episode::pictures;
 use bench_core::episode::policy::{Inputs, Policy};
 use bench_core::geom::Point2;
-use bench_core::viz;
 use bench_core::world::map::RoutePath;
 use bench_core::world::map::SpawnRules;
 use bench_core::world::routes::rotated_route;
@@ -60,51 +59,11 @@ fn write(dir: &Path, name: &str, bytes: &[u8]) -> Result<()> {
     Ok(bench_core::fsutil::write(&path, bytes)?)
 }
 
-/// What the policy sees now, and the drive so far over the map.
+/// What the policy sees now, and the drive so far over the map, as files in `dir`.
 fn write_pictures(dir: &Path, env: &Env, path: &RoutePath, trajectory: Vec<Point2>) -> Result<()> {
-    let scene = env.scene();
-    let obs = env.observation();
-    let rgb96 = obs.newest(Input::Rgb);
-    write(dir, "rgb.png", &viz::rgb_png(rgb96, CAMERA_OBS_PX, 1)?)?;
-    write(dir, "rgb_x4.png", &viz::rgb_png(rgb96, CAMERA_OBS_PX, 4)?)?;
-    write(
-        dir,
-        "rgb_224.png",
-        &viz::rgb_png(env.rgb_224(), CAMERA_RENDER_PX, 1)?,
-    )?;
-    let bev = obs.newest(Input::Lidar);
-    write(dir, "lidar_bev.png", &viz::bev_png(bev, BEV_CELLS, 4)?)?;
-    let wp: Vec<[f32; 3]> = obs
-        .newest(Input::Waypoints)
-        .chunks(3)
-        .map(|c| [c[0], c[1], c[2]])
-        .collect();
-    let chart = viz::waypoints_chart(
-        &wp,
-        &format!("{}: the waypoints the policy sees", scene.map.name),
-    );
-    write(dir, "waypoints.png", &viz::chart::png(&chart)?)?;
-    write(dir, "waypoints.svg", viz::chart::svg(&chart)?.as_bytes())?;
-    let overlay = viz::Overlay {
-        title: format!(
-            "{}: the expert's drive ({:.0} s) along its planned route",
-            scene.map.name,
-            trajectory.len().saturating_sub(1) as f64 * bench_core::world::sim::STEP_S
-        ),
-        spawn_points: &[],
-        route: path.points.clone(),
-        paths: vec![trajectory],
-        boxes: scene.props.iter().map(|p| p.boxes[0].corners()).collect(),
-        vehicles: env
-            .traffic()
-            .map(|t| t.boxes().iter().map(|b| b.corners()).collect())
-            .unwrap_or_default(),
-    };
-    write(
-        dir,
-        "trajectory.png",
-        &viz::draw_map(&scene.map, &overlay, 1200)?,
-    )?;
+    for (name, bytes) in pictures::of(env, path, trajectory)? {
+        write(dir, name, &bytes)?;
+    }
     Ok(())
 }
 

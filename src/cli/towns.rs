@@ -114,7 +114,7 @@ fn check(ctx: &Context, maps: &[String], repair: bool) -> Result<ExitCode> {
             }
         };
         let report = MapReport::of(&map);
-        print_report(&report);
+        print!("{report}");
         let problems = report.problems();
         for p in &problems {
             eprintln!("error: {}: {p}", report.source);
@@ -128,62 +128,6 @@ fn check(ctx: &Context, maps: &[String], repair: bool) -> Result<ExitCode> {
     } else {
         ExitCode::SUCCESS
     })
-}
-
-fn print_report(r: &MapReport) {
-    println!("{} ({})", r.name, r.source);
-    println!(
-        "  roads {}  junctions {}  driving lanes {}  driving km {:.2}",
-        r.roads, r.junctions, r.driving_lanes, r.driving_km
-    );
-    println!(
-        "  largest strongly connected component: {:.2} % of driving length",
-        100.0 * r.largest_scc_share
-    );
-    println!(
-        "  random routes found: {}/{}",
-        r.routes_found,
-        bench_core::world::report::CHECK_ROUTES
-    );
-    println!(
-        "  spawn points {}  (without a fork within 80 m: {})",
-        r.spawn_points, r.spawn_points_without_fork
-    );
-    println!(
-        "  junction lanes without predecessor or successor: {}",
-        r.junction_lanes_unlinked
-    );
-    let labels: Vec<String> = r
-        .maneuvers
-        .iter()
-        .map(|(k, v)| format!("{k} {v}"))
-        .collect();
-    println!(
-        "  maneuvers at the first fork: {}",
-        if labels.is_empty() {
-            "none".into()
-        } else {
-            labels.join(", ")
-        }
-    );
-    if r.warnings_by_kind.is_empty() {
-        println!("  warnings: none");
-    } else {
-        let w: Vec<String> = r
-            .warnings_by_kind
-            .iter()
-            .map(|(k, v)| format!("{k} x{v}"))
-            .collect();
-        println!("  warnings: {}", w.join(", "));
-    }
-    if r.repairs.is_empty() {
-        println!("  repairs: none");
-    } else {
-        println!("  repairs ({}):", r.repairs.len());
-        for a in &r.repairs {
-            println!("    {a}");
-        }
-    }
 }
 
 fn show(

@@ -395,6 +395,46 @@ pub fn manifest_csv(rows: &[ManifestRow]) -> String {
     csv_text(sorted.iter().map(|r| r.csv_row()), CsvRow::default())
 }
 
+/// The paper's Table "Training set": captures by verified maneuver and windows by direction.
+pub fn training_set_table(rows: &[ManifestRow]) -> String {
+    use std::fmt::Write as _;
+    let mut out = String::new();
+    let mut towns: Vec<&str> = rows.iter().map(|r| r.town.as_str()).collect();
+    towns.dedup();
+    let _ = writeln!(
+        out,
+        "{:<10} {:>5} {:>8} {:>7}   {:<26} {:<34}",
+        "town", "recs", "frames", "min", "captures L / S / R", "windows L / S / R"
+    );
+    let mut line = |label: &str, rs: Vec<&ManifestRow>| {
+        let frames: usize = rs.iter().map(|r| r.frames).sum();
+        let m = |k: &str| rs.iter().filter(|r| r.verified.to_string() == k).count();
+        let w: [usize; 3] = [0, 1, 2].map(|i| rs.iter().map(|r| r.windows[i]).sum());
+        let wt = w.iter().sum::<usize>().max(1) as f64;
+        let _ = writeln!(
+            out,
+            "{:<10} {:>5} {:>8} {:>7.1}   {:<26} {:<34}",
+            label,
+            rs.len(),
+            frames,
+            frames as f64 * 0.05 / 60.0,
+            format!("{} / {} / {}", m("Left"), m("Straight"), m("Right")),
+            format!(
+                "{:.1} / {:.1} / {:.1} % of {}",
+                100.0 * w[0] as f64 / wt,
+                100.0 * w[1] as f64 / wt,
+                100.0 * w[2] as f64 / wt,
+                w.iter().sum::<usize>()
+            )
+        );
+    };
+    for t in &towns {
+        line(t, rows.iter().filter(|r| r.town == *t).collect());
+    }
+    line("all", rows.iter().collect());
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -9,13 +9,15 @@
 //!    ([`contrasts`]). The statistics across trained models are [`across_models`].
 //! 3. [`sinks`] — the files a report writes from that one value: CSV tables, charts and
 //!    `report.md`, each a [`Sink`] (one measurement, many reports).
-//! 4. [`reuse`] — a finished cell's model given to a cell with the same training.
+//! 4. [`configs`] — the training config and perturbed protocols a cell runs with.
+//! 5. [`reuse`] — a finished cell's model given to a cell with the same training.
 //!
 //! Must not touch: training, collection and evaluation themselves (a study's cells run as
 //! the `roadtest` binary's own subcommands, in child processes the CLI starts), command-line
 //! parsing and printing.
 
 pub mod across_models;
+pub mod configs;
 pub mod contrasts;
 pub mod effects;
 pub mod finished;

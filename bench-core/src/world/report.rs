@@ -136,3 +136,69 @@ pub fn random_routes(map: &RoadMap, count: usize, seed: u64) -> (usize, usize) {
         .count();
     (ok, count)
 }
+
+impl std::fmt::Display for MapReport {
+    /// The report as `towns check` prints it.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let r = self;
+        writeln!(f, "{} ({})", r.name, r.source)?;
+        writeln!(
+            f,
+            "  roads {}  junctions {}  driving lanes {}  driving km {:.2}",
+            r.roads, r.junctions, r.driving_lanes, r.driving_km
+        )?;
+        writeln!(
+            f,
+            "  largest strongly connected component: {:.2} % of driving length",
+            100.0 * r.largest_scc_share
+        )?;
+        writeln!(
+            f,
+            "  random routes found: {}/{}",
+            r.routes_found, CHECK_ROUTES
+        )?;
+        writeln!(
+            f,
+            "  spawn points {}  (without a fork within 80 m: {})",
+            r.spawn_points, r.spawn_points_without_fork
+        )?;
+        writeln!(
+            f,
+            "  junction lanes without predecessor or successor: {}",
+            r.junction_lanes_unlinked
+        )?;
+        let labels: Vec<String> = r
+            .maneuvers
+            .iter()
+            .map(|(k, v)| format!("{k} {v}"))
+            .collect();
+        writeln!(
+            f,
+            "  maneuvers at the first fork: {}",
+            if labels.is_empty() {
+                "none".into()
+            } else {
+                labels.join(", ")
+            }
+        )?;
+        if r.warnings_by_kind.is_empty() {
+            writeln!(f, "  warnings: none")?;
+        } else {
+            let w: Vec<String> = r
+                .warnings_by_kind
+                .iter()
+                .map(|(k, v)| format!("{k} x{v}"))
+                .collect();
+            writeln!(f, "  warnings: {}", w.join(", "))?;
+        }
+        if r.repairs.is_empty() {
+            writeln!(f, "  repairs: none")?;
+        } else {
+            writeln!(f, "  repairs ({}):", r.repairs.len())?;
+            for a in &r.repairs {
+                writeln!(f, "    {a}")?;
+            }
+        }
+        Ok(())
+    }
+}

@@ -9,7 +9,7 @@ use std::path::Path;
 use std::process::ExitCode;
 
 use anyhow::Result;
-use bench_core::contract::{self, Input};
+use bench_core::contract::Input;
 use bench_core::episode::expert::{Expert, ExpertConfig};
 use bench_core::episode::policy::{Inputs, Observation, Policy};
 use bench_core::world::sim::VehicleSpec;
@@ -19,53 +19,6 @@ use policies::onnx::Manifest;
 
 use super::CheckArgs;
 use crate::cli::{BadInput, Context};
-
-fn print_contract(m: &Manifest, feeds: &[Input]) {
-    println!("model     {}", m.model.display());
-    let how = if m.source.is_some() {
-        "declared in policy.toml"
-    } else {
-        "a bare .onnx: the current contract, inputs matched by name"
-    };
-    println!(
-        "contract  {} (history K = {}; {how})",
-        m.contract, m.history_k
-    );
-    println!(
-        "inputs    (all {}, batch B any, frames oldest first)",
-        contract::DTYPE
-    );
-    for &f in feeds {
-        let onnx_name = m.onnx_name(f);
-        let dims: Vec<String> = f.dims(m.history_k).iter().map(|d| d.to_string()).collect();
-        println!(
-            "  {:<12} <- contract `{}` [B, {}]",
-            format!("{onnx_name:?}"),
-            f.name(),
-            dims.join(", ")
-        );
-    }
-    let unused: Vec<&str> = Input::ALL
-        .iter()
-        .filter(|i| !feeds.contains(i))
-        .map(|i| i.name())
-        .collect();
-    if !unused.is_empty() {
-        println!("  not taken: {}", unused.join(", "));
-    }
-    let knows_route = feeds.iter().any(|f| f.knows_route());
-    println!(
-        "output    {:?} {} [B, {}] (throttle, brake, steer){}",
-        m.action_output.as_deref().unwrap_or(contract::ACTION),
-        contract::DTYPE,
-        contract::ACTION_WIDTH,
-        if knows_route {
-            ""
-        } else {
-            "; takes neither route nor command: route-blind"
-        }
-    );
-}
 
 /// Real observations: the expert drives a route of `town`, one kept every 10 steps.
 fn observations(
@@ -93,7 +46,7 @@ pub fn check(ctx: &Context, args: &CheckArgs) -> Result<ExitCode> {
     let (mut engines, missing) = verdict::engines(&manifest).map_err(BadInput)?;
     let feeds = engines[0].policy.feeds().to_vec();
     let k = manifest.history_k;
-    print_contract(&manifest, &feeds);
+    print!("{}", verdict::contract_text(&manifest, &feeds));
     // Bind the reference cases before any driving: a wrong file is exit 2 at once.
     let cases = match args.expect.as_deref() {
         Some(expect) => Some(bind_cases(&manifest, &feeds, &args.cases, expect).map_err(BadInput)?),

@@ -12,8 +12,9 @@ use std::time::{Duration, Instant};
 use anyhow::{Context as _, Result, bail};
 
 use crate::cli::{BadInput, Context};
-use bench_core::study::plan::{CELL_DONE, Cell, CollectionSpec, NO_PERTURB, Study, eval_label};
-use bench_core::study::reuse;
+use bench_core::study::configs::collection_dir;
+use bench_core::study::plan::{CELL_DONE, Cell, NO_PERTURB, Study, eval_label};
+use bench_core::study::{configs, reuse};
 
 /// What a study run may be told beyond its file.
 pub struct RunOptions {
@@ -63,13 +64,6 @@ fn step(ctx: &Context, args: Vec<String>) -> Result<()> {
         );
     }
     Ok(())
-}
-
-/// Where a study's collection lives.
-pub fn collection_dir(out: &Path, name: &str, spec: &CollectionSpec) -> PathBuf {
-    spec.dataset
-        .clone()
-        .unwrap_or_else(|| out.join("collections").join(name))
 }
 
 /// Make collection `name` unless it is made: a `dataset` holding a manifest is used as it
@@ -231,59 +225,14 @@ pub fn base_config(study: &Study) -> Result<PathBuf> {
     }
 }
 
-/// The cell's training config: the base with the cell's data, inputs, seed and the
-/// study's `[train]` overrides.
+/// The cell's training config (`bench_core::study::configs::cell_config` on the study's
+/// base), checked by the trainer before anything runs.
 pub fn cell_config(study: &Study, cell: &Cell, dataset: &Path) -> Result<String> {
     let path = base_config(study)?;
     let text = std::fs::read_to_string(&path)
         .with_context(|| format!("{}: cannot read", path.display()))?;
-    let mut cfg: toml::Table =
-        toml::from_str(&text).map_err(|e| BadInput(format!("{}: {e}", path.display())))?;
-    let table = |cfg: &mut toml::Table, key: &str| -> Result<toml::Table> {
-        match cfg.remove(key) {
-            Some(toml::Value::Table(t)) => Ok(t),
-            _ => Err(BadInput(format!("{}: has no [{key}] table", path.display())).into()),
-        }
-    };
-    let mut data = table(&mut cfg, "data")?;
-    data.insert("dataset".into(), dataset.display().to_string().into());
-    match cell.minutes {
-        Some(m) => data.insert("minutes".into(), m.into()),
-        None => data.remove("minutes"),
-    };
-    let mut model = table(&mut cfg, "model")?;
-    if let Some(name) = &cell.inputs {
-        let set = &study.file.inputs[name];
-        for (key, v) in [
-            ("rgb", set.rgb),
-            ("lidar", set.lidar),
-            ("waypoints", set.waypoints),
-            ("telemetry", set.telemetry),
-            ("route", set.route),
-            ("command", set.command),
-        ] {
-            if let Some(v) = v {
-                model.insert(key.into(), v.into());
-            }
-        }
-    }
-    let mut train = table(&mut cfg, "train")?;
-    for (k, v) in &study.file.train {
-        train.insert(k.clone(), v.clone());
-    }
-    train.insert("seed".into(), (cell.training_seed as i64).into());
-    cfg.insert("data".into(), data.into());
-    cfg.insert("model".into(), model.into());
-    cfg.insert("train".into(), train.into());
-    let out = format!(
-        "# Cell {} of study {} ({}): {} with the cell's data, inputs and seed.\n{}",
-        cell.name,
-        study.file.study.name,
-        study.path.display(),
-        study.file.study.base,
-        toml::to_string(&cfg).context("cannot write the cell's config")?
-    );
-    // The trainer's own check, before anything runs.
+    let out = configs::cell_config(study, cell, &path, &text, dataset)
+        .map_err(|e| BadInput(e.to_string()))?;
     training::config::TrainConfig::parse(
         &out,
         &format!("{} (cell {})", study.path.display(), cell.name),
@@ -292,8 +241,7 @@ pub fn cell_config(study: &Study, cell: &Cell, dataset: &Path) -> Result<String>
     Ok(out)
 }
 
-/// A protocol with a perturbation's keys in its `[perturb]` table, renamed
-/// `NAME@PERTURB` so its runs are never taken for the protocol's own. Checked.
+/// The protocol `protocol` under the study's perturbation `perturb`, checked.
 pub fn perturbed_protocol(
     ctx: &Context,
     study: &Study,
@@ -303,40 +251,10 @@ pub fn perturbed_protocol(
     let (_, path, _) = crate::cli::resolve::load_protocol(ctx, protocol)?;
     let text = std::fs::read_to_string(&path)
         .with_context(|| format!("{}: cannot read", path.display()))?;
-    let mut t: toml::Table =
-        toml::from_str(&text).map_err(|e| BadInput(format!("{}: {e}", path.display())))?;
-    let keys = &study.file.perturbs[perturb];
-    let section = t
-        .entry("perturb")
-        .or_insert_with(|| toml::Table::new().into());
-    let Some(section) = section.as_table_mut() else {
-        return Err(BadInput(format!("{}: [perturb] is not a table", path.display())).into());
-    };
-    for (k, v) in keys {
-        section.insert(k.clone(), v.clone());
-    }
-    let name = t
-        .get("protocol")
-        .and_then(|p| p.get("name"))
-        .and_then(|n| n.as_str())
-        .unwrap_or(protocol)
-        .to_string();
-    if let Some(p) = t.get_mut("protocol").and_then(|p| p.as_table_mut()) {
-        p.insert("name".into(), format!("{name}@{perturb}").into());
-    }
-    let out = format!(
-        "# {} under perturbation {perturb} of study {} ({}).\n{}",
-        path.display(),
-        study.file.study.name,
-        study.path.display(),
-        toml::to_string(&t).context("cannot write the perturbed protocol")?
-    );
-    let source = format!(
-        "{} (perturbs.{perturb} on {protocol})",
-        study.path.display()
-    );
-    bench_core::eval::Protocol::from_toml(&source, &out)?;
-    Ok(out)
+    Ok(
+        configs::perturbed_protocol(study, protocol, &path, &text, perturb)
+            .map_err(|e| BadInput(e.to_string()))?,
+    )
 }
 
 /// Write every perturbed protocol under the study folder (checked first: a bad key stops

@@ -1,8 +1,10 @@
 //! The files and tables a run's statistics become: the run's report ([`report`]:
 //! `summary.csv`, the terminal table), the recovery charts, the CARLA results JSON
-//! ([`carla_json`]) and the versioned leaderboard ([`leaderboard`]).
+//! ([`carla_json`]), the versioned leaderboard ([`leaderboard`]) and the paired
+//! comparison's tables ([`compare_table`]).
 
 pub mod carla_json;
+pub mod compare_table;
 pub mod leaderboard;
 mod recovery_charts;
 pub mod report;
