@@ -107,79 +107,22 @@ pub fn bind_cases(
     given: &[String],
     expect: &str,
 ) -> Result<Cases, String> {
-    let bad = |s: String| s;
-    let mut arrays: Vec<Option<(String, npy::Array)>> = vec![None; feeds.len()];
-    for spec in given {
-        let (name, file) = spec
-            .split_once('=')
-            .ok_or_else(|| bad(format!("--case {spec}: expected NAME=FILE.npy")))?;
-        let ix = feeds
-            .iter()
-            .position(|&f| m.onnx_name(f) == name || f.name() == name)
-            .ok_or_else(|| {
-                let names: Vec<&str> = feeds.iter().map(|&f| m.onnx_name(f)).collect();
-                bad(format!(
-                    "--case {name}=...: the model has no input {name:?} (its inputs: {})",
-                    names.join(", ")
-                ))
-            })?;
-        if arrays[ix].is_some() {
-            return Err(bad(format!("--case {name}: given twice")));
-        }
-        arrays[ix] = Some((
-            file.to_string(),
-            npy::read(Path::new(file)).map_err(|e| e.to_string())?,
-        ));
-    }
-    let mut batch = None;
-    let mut per_input = Vec::new();
-    for (f, a) in feeds.iter().zip(arrays) {
-        let Some((file, a)) = a else {
-            return Err(bad(format!(
-                "no --case for model input {:?} (contract `{}`)",
-                m.onnx_name(*f),
-                f.name()
-            )));
-        };
-        let dims = f.dims(m.history_k);
-        if a.shape.len() != dims.len() + 1 || a.shape[1..] != dims[..] {
-            return Err(bad(format!(
-                "{file}: shape {:?}; input `{}` expects [B, {}]",
-                a.shape,
-                f.name(),
-                dims.iter()
-                    .map(|d| d.to_string())
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            )));
-        }
-        match batch {
-            None => batch = Some(a.shape[0]),
-            Some(b) if b != a.shape[0] => {
-                return Err(bad(format!(
-                    "{file}: batch {} differs from the other cases' {b}",
-                    a.shape[0]
-                )));
-            }
-            Some(_) => {}
-        }
-        per_input.push(a);
-    }
-    let b = batch.unwrap_or(0);
+    let per_input = read_cases(m, feeds, given)?;
+    let b = per_input.first().map_or(0, |a| a.shape[0]);
     let (key, file) = expect
         .split_once('=')
-        .ok_or_else(|| bad(format!("--expect {expect}: expected action=FILE.npy")))?;
+        .ok_or_else(|| format!("--expect {expect}: expected action=FILE.npy"))?;
     if key != contract::ACTION {
-        return Err(bad(format!(
+        return Err(format!(
             "--expect {key}=...: the contract has one output, `action`"
-        )));
+        ));
     }
     let e = npy::read(Path::new(file)).map_err(|e| e.to_string())?;
     if e.shape != [b, contract::ACTION_WIDTH] {
-        return Err(bad(format!(
+        return Err(format!(
             "{file}: shape {:?}; expected [{b}, 3] (one action per case row)",
             e.shape
-        )));
+        ));
     }
     let rows = (0..b)
         .map(|r| {
@@ -194,6 +137,69 @@ pub fn bind_cases(
         .collect();
     let expected = e.data.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
     Ok(Cases { rows, expected })
+}
+
+/// One array per model input (in `feeds` order) from `--case NAME=FILE.npy`, each of the
+/// input's shape and all of one batch size.
+fn read_cases(m: &Manifest, feeds: &[Input], given: &[String]) -> Result<Vec<npy::Array>, String> {
+    let mut arrays: Vec<Option<(String, npy::Array)>> = vec![None; feeds.len()];
+    for spec in given {
+        let (name, file) = spec
+            .split_once('=')
+            .ok_or_else(|| format!("--case {spec}: expected NAME=FILE.npy"))?;
+        let ix = feeds
+            .iter()
+            .position(|&f| m.onnx_name(f) == name || f.name() == name)
+            .ok_or_else(|| {
+                let names: Vec<&str> = feeds.iter().map(|&f| m.onnx_name(f)).collect();
+                format!(
+                    "--case {name}=...: the model has no input {name:?} (its inputs: {})",
+                    names.join(", ")
+                )
+            })?;
+        if arrays[ix].is_some() {
+            return Err(format!("--case {name}: given twice"));
+        }
+        arrays[ix] = Some((
+            file.to_string(),
+            npy::read(Path::new(file)).map_err(|e| e.to_string())?,
+        ));
+    }
+    let mut batch = None;
+    let mut per_input = Vec::new();
+    for (f, a) in feeds.iter().zip(arrays) {
+        let Some((file, a)) = a else {
+            return Err(format!(
+                "no --case for model input {:?} (contract `{}`)",
+                m.onnx_name(*f),
+                f.name()
+            ));
+        };
+        let dims = f.dims(m.history_k);
+        if a.shape.len() != dims.len() + 1 || a.shape[1..] != dims[..] {
+            return Err(format!(
+                "{file}: shape {:?}; input `{}` expects [B, {}]",
+                a.shape,
+                f.name(),
+                dims.iter()
+                    .map(|d| d.to_string())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ));
+        }
+        match batch {
+            None => batch = Some(a.shape[0]),
+            Some(b) if b != a.shape[0] => {
+                return Err(format!(
+                    "{file}: batch {} differs from the other cases' {b}",
+                    a.shape[0]
+                ));
+            }
+            Some(_) => {}
+        }
+        per_input.push(a);
+    }
+    Ok(per_input)
 }
 
 /// The actions `policy` gives for every row of `cases`.

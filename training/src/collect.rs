@@ -173,23 +173,17 @@ pub fn collect_town(
     Ok(all)
 }
 
-/// One pass over the town's spawn points; `before` are the earlier passes' outcomes
-/// (their maneuvers are avoided where the fork allows, and their captures fill quotas).
-fn collect_pass(
+/// The spawn points of this pass already settled on disk: resumed rows whose recording
+/// reads back whole (a truncated or corrupt file is removed and collected again).
+fn settled(
     scene: &Arc<Scene>,
     town: &str,
     out: &Path,
-    cfg: &CollectConfig,
     pass: usize,
-    before: &[SpawnOutcome],
-    on_spawn: &(dyn Fn(&SpawnOutcome) + Sync),
-) -> Result<Vec<SpawnOutcome>, String> {
-    let mut spawns = scene.map.spawn_points(&SpawnRules::default());
-    spawns.truncate(cfg.max_spawns.unwrap_or(usize::MAX));
+    spawns: &[SpawnPoint],
+) -> Result<BTreeMap<usize, SpawnOutcome>, String> {
     let mut outcomes: BTreeMap<usize, SpawnOutcome> = BTreeMap::new();
-    // Resume: rows already on disk are settled, once their recording reads back whole (a
-    // truncated or corrupt file is removed and collected again).
-    for sp in &spawns {
+    for sp in spawns {
         let row =
             dataset::read_row(out, &dataset::recording_name(town, sp.index, pass))?.filter(|row| {
                 match crate::batch::load_recording(out, row) {
@@ -214,6 +208,56 @@ fn collect_pass(
             );
         }
     }
+    Ok(outcomes)
+}
+
+/// One attempt round over the pending spawn points, in parallel: a capture that verified
+/// is written as a candidate. (spawn index, candidate file, its row, attempts).
+#[allow(clippy::too_many_arguments, clippy::type_complexity)]
+fn attempt_all(
+    scene: &Arc<Scene>,
+    town: &str,
+    out: &Path,
+    cfg: &CollectConfig,
+    pass: usize,
+    pending: &[&SpawnPoint],
+    excluded: &BTreeMap<usize, Vec<Maneuver>>,
+    had: &BTreeMap<usize, Vec<Maneuver>>,
+) -> Result<Vec<(usize, Option<PathBuf>, Option<dataset::ManifestRow>, usize)>, String> {
+    pending
+        .par_iter()
+        .with_max_len(1)
+        .map(|sp| {
+            let ex = excluded.get(&sp.index).cloned().unwrap_or_default();
+            let had = had.get(&sp.index).map_or(&[][..], Vec::as_slice);
+            let (capture, attempts) = try_spawn(scene, town, sp, pass, cfg, &ex, had);
+            match capture {
+                Some(c) => {
+                    let row =
+                        dataset::ManifestRow::of(town, pass, &c, &feasible(scene, sp), attempts);
+                    let path = dataset::write_candidate(out, &row, &c)?;
+                    Ok((sp.index, Some(path), Some(row), attempts))
+                }
+                None => Ok((sp.index, None, None, attempts)),
+            }
+        })
+        .collect()
+}
+
+/// One pass over the town's spawn points; `before` are the earlier passes' outcomes
+/// (their maneuvers are avoided where the fork allows, and their captures fill quotas).
+fn collect_pass(
+    scene: &Arc<Scene>,
+    town: &str,
+    out: &Path,
+    cfg: &CollectConfig,
+    pass: usize,
+    before: &[SpawnOutcome],
+    on_spawn: &(dyn Fn(&SpawnOutcome) + Sync),
+) -> Result<Vec<SpawnOutcome>, String> {
+    let mut spawns = scene.map.spawn_points(&SpawnRules::default());
+    spawns.truncate(cfg.max_spawns.unwrap_or(usize::MAX));
+    let mut outcomes = settled(scene, town, out, pass, &spawns)?;
     // The maneuvers each spawn point has from earlier passes: preferred against.
     let had: BTreeMap<usize, Vec<Maneuver>> = spawns
         .iter()
@@ -240,32 +284,8 @@ fn collect_pass(
             break;
         }
         // Drive in parallel; captures are written as candidates and settled below.
-        let tried: Vec<(usize, Option<PathBuf>, Option<dataset::ManifestRow>, usize)> = pool
-            .install(|| {
-                pending
-                    .par_iter()
-                    .with_max_len(1)
-                    .map(|sp| {
-                        let ex = excluded.get(&sp.index).cloned().unwrap_or_default();
-                        let had = had.get(&sp.index).map_or(&[][..], Vec::as_slice);
-                        let (capture, attempts) = try_spawn(scene, town, sp, pass, cfg, &ex, had);
-                        match capture {
-                            Some(c) => {
-                                let row = dataset::ManifestRow::of(
-                                    town,
-                                    pass,
-                                    &c,
-                                    &feasible(scene, sp),
-                                    attempts,
-                                );
-                                let path = dataset::write_candidate(out, &row, &c)?;
-                                Ok((sp.index, Some(path), Some(row), attempts))
-                            }
-                            None => Ok((sp.index, None, None, attempts)),
-                        }
-                    })
-                    .collect::<Result<Vec<_>, String>>()
-            })?;
+        let tried =
+            pool.install(|| attempt_all(scene, town, out, cfg, pass, &pending, &excluded, &had))?;
         let mut changed = false;
         for (index, path, row, attempts) in tried {
             let sp = spawns.iter().find(|s| s.index == index).expect("spawn");

@@ -235,8 +235,15 @@ pub fn model_card(c: &CardInputs) -> String {
         evalw = (c.run.cfg.train.eval_batches * c.run.cfg.train.batch).min(p.split.val.len()),
         vw = c.report.windows,
     );
+    s.push_str(&offline_and_export(c));
+    s
+}
+/// The card's sections after the offline metrics' header: the per-control table, turn
+/// detection and per-direction error, the export and the config.
+fn offline_and_export(c: &CardInputs) -> String {
+    let mut out = String::new();
     for (name, v) in c.report.per_control() {
-        s.push_str(&format!(
+        out.push_str(&format!(
             "| {name} | {} | {} | {} |\n",
             f4(v[0]),
             f4(v[1]),
@@ -244,7 +251,7 @@ pub fn model_card(c: &CardInputs) -> String {
         ));
     }
     let r = c.report;
-    s.push_str(&format!(
+    out.push_str(&format!(
         "\nTurn detection (|steer| > 0.1): precision {}, recall {}, F1 {}; mean turn-onset delay\n\
          {} frames. MSE over all controls by target direction: left {}, straight {}, right {}.\n\
          Lagged error, smoothness and onset delay are per recording (its validation windows in\n\
@@ -271,7 +278,7 @@ pub fn model_card(c: &CardInputs) -> String {
     .filter(|(_, on)| *on)
     .map(|(n, _)| format!("`{n}`"))
     .collect();
-    s.push_str(&format!(
+    out.push_str(&format!(
         "## Export\n\n\
          ONNX opset 17 written node by node by `training::export`, inputs {}\n\
          (channels-last, batch axis `batch`), output `action` [batch, 3]. Run in the\n\
@@ -283,5 +290,5 @@ pub fn model_card(c: &CardInputs) -> String {
         c.parity_max_abs,
         c.run.config_text
     ));
-    s
+    out
 }

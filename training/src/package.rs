@@ -86,12 +86,7 @@ pub fn package(out: &Path, p: &PackageInputs) -> Result<Packaged, PackageError> 
         &out.join("metrics.csv"),
         history::history_csv(history).as_bytes(),
     )?;
-    let title = crate::curve::title(p.run.name);
-    let failed = |e: bench_core::viz::VizError| PackageError::Failed(format!("curve: {e}"));
-    let svg = crate::curve::svg(&title, history).map_err(failed)?;
-    write(&out.join("curve.svg"), svg.as_bytes())?;
-    let png = crate::curve::png(&title, history).map_err(failed)?;
-    write(&out.join("curve.png"), &png)?;
+    write_curve(out, p.run.name, history)?;
     let checkpoint = out.join("model.bpk");
     p.run
         .outcome
@@ -127,13 +122,7 @@ pub fn package(out: &Path, p: &PackageInputs) -> Result<Packaged, PackageError> 
     let onnx = crate::export::onnx_bytes(&p.run.outcome.model, &metadata);
     let onnx_path = out.join("policy.onnx");
     write(&onnx_path, &onnx)?;
-    let step = (val.len() / p.parity_windows.max(1)).max(1);
-    let picked: Vec<usize> = (0..val.len())
-        .step_by(step)
-        .take(p.parity_windows)
-        .collect();
-    let sample: Vec<WindowRef> = picked.iter().map(|&i| val[i]).collect();
-    let sample_pred: Vec<[f32; 3]> = picked.iter().map(|&i| pred[i]).collect();
+    let (sample, sample_pred) = parity_sample(val, &pred, p.parity_windows);
     let parity_max_abs = parity(&onnx_path, &p.run.prepared.dataset, &sample, &sample_pred)?;
     let graphs = crate::graph_cut::cut(&onnx).map_err(PackageError::Failed)?;
     write(&out.join("encoder.onnx"), &graphs.encoder)?;
@@ -165,6 +154,36 @@ pub fn package(out: &Path, p: &PackageInputs) -> Result<Packaged, PackageError> 
         split_parity_max_abs,
         card_path,
     })
+}
+
+/// `n` validation windows spread over the split, with the trainer's predictions for them:
+/// what the export's parity check runs.
+fn parity_sample(
+    val: &[WindowRef],
+    pred: &[[f32; 3]],
+    n: usize,
+) -> (Vec<WindowRef>, Vec<[f32; 3]>) {
+    let step = (val.len() / n.max(1)).max(1);
+    let picked: Vec<usize> = (0..val.len()).step_by(step).take(n).collect();
+    (
+        picked.iter().map(|&i| val[i]).collect(),
+        picked.iter().map(|&i| pred[i]).collect(),
+    )
+}
+
+/// `curve.svg` and `curve.png` of the training history.
+fn write_curve(
+    out: &Path,
+    name: &str,
+    history: &[crate::history::HistoryRow],
+) -> Result<(), PackageError> {
+    let title = crate::curve::title(name);
+    let failed = |e: bench_core::viz::VizError| PackageError::Failed(format!("curve: {e}"));
+    let svg = crate::curve::svg(&title, history).map_err(failed)?;
+    write(&out.join("curve.svg"), svg.as_bytes())?;
+    let png = crate::curve::png(&title, history).map_err(failed)?;
+    write(&out.join("curve.png"), &png)?;
+    Ok(())
 }
 
 /// The exported policy's `policy.toml`.

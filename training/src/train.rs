@@ -183,6 +183,31 @@ pub struct RunControl {
     pub stop_after: Option<usize>,
 }
 
+/// The model, optimiser and loop state a run starts from: its latest checkpoint when
+/// resuming (and there is one), else a fresh model.
+fn start(
+    c: &TrainConfig,
+    device: &Device,
+    checkpoints: &Path,
+    resume: bool,
+) -> Result<(Model, ModuleOptimizer, crate::checkpoint::LoopState), String> {
+    std::fs::create_dir_all(checkpoints)
+        .map_err(|e| format!("{}: cannot create: {e}", checkpoints.display()))?;
+    let restored = if resume {
+        crate::checkpoint::latest(checkpoints, c, device)?
+    } else {
+        None
+    };
+    Ok(match restored {
+        Some(r) => (r.model, r.optim, r.state),
+        None => (
+            Model::new(&c.model, device),
+            AdamConfig::new().init(),
+            crate::checkpoint::LoopState::default(),
+        ),
+    })
+}
+
 /// Train, from scratch or (`control.resume`) from the latest checkpoint. Checkpoints go
 /// to `out/checkpoints/step_NNNNNN.*` ([`crate::checkpoint`]).
 pub fn train(
@@ -195,21 +220,7 @@ pub fn train(
 ) -> Result<Outcome, String> {
     device.seed(c.train.seed);
     let checkpoints = out.join("checkpoints");
-    std::fs::create_dir_all(&checkpoints)
-        .map_err(|e| format!("{}: cannot create: {e}", checkpoints.display()))?;
-    let restored = if control.resume {
-        crate::checkpoint::latest(&checkpoints, c, device)?
-    } else {
-        None
-    };
-    let (mut model, mut optim, mut st) = match restored {
-        Some(r) => (r.model, r.optim, r.state),
-        None => (
-            Model::new(&c.model, device),
-            AdamConfig::new().init(),
-            crate::checkpoint::LoopState::default(),
-        ),
-    };
+    let (mut model, mut optim, mut st) = start(c, device, &checkpoints, control.resume)?;
     let mut sampler = Sampler::new(&p.split.train, c.train.run, c.train.seed);
     // The data order of the steps done: replayed from the seed (indices only, no data).
     for _ in 0..st.step {

@@ -71,6 +71,61 @@ fn lane_color(kind: xodr::LaneType, junction: bool) -> [u8; 3] {
     }
 }
 
+/// Where the map's metres land in the picture: below the header strip, north up.
+struct Frame {
+    lo: Point2,
+    hi: Point2,
+    margin: f64,
+    scale: f64,
+    header_px: u32,
+}
+
+impl Frame {
+    fn to_px(&self, x: f64, y: f64) -> (f32, f32) {
+        (
+            ((x - self.lo.x + self.margin) * self.scale) as f32,
+            ((self.hi.y + self.margin - y) * self.scale) as f32 + self.header_px as f32,
+        )
+    }
+
+    fn polyline(&self, pix: &mut Pixmap, pts: &[Point2], rgb: [u8; 3], width: f32) {
+        let mut pb = PathBuilder::new();
+        for (k, p) in pts.iter().enumerate() {
+            let (x, y) = self.to_px(p.x, p.y);
+            if k == 0 {
+                pb.move_to(x, y)
+            } else {
+                pb.line_to(x, y)
+            }
+        }
+        if let Some(path) = pb.finish() {
+            let stroke = Stroke {
+                width,
+                ..Stroke::default()
+            };
+            pix.stroke_path(
+                &path,
+                &paint(rgb, 220),
+                &stroke,
+                Transform::identity(),
+                None,
+            );
+        }
+    }
+
+    fn dot(&self, pix: &mut Pixmap, x: f32, y: f32, radius: f32, rgb: [u8; 3]) {
+        if let Some(c) = PathBuilder::from_circle(x, y, radius) {
+            pix.fill_path(
+                &c,
+                &paint(rgb, 255),
+                FillRule::Winding,
+                Transform::identity(),
+                None,
+            );
+        }
+    }
+}
+
 /// Draw the map with `overlay`; `max_px` bounds the longer side.
 pub fn draw_map(map: &RoadMap, overlay: &Overlay, max_px: u32) -> Result<Vec<u8>, VizError> {
     let (lo, hi) = map.bounds();
@@ -92,12 +147,14 @@ pub fn draw_map(map: &RoadMap, overlay: &Overlay, max_px: u32) -> Result<Vec<u8>
             None,
         );
     }
-    let to_px = |x: f64, y: f64| -> (f32, f32) {
-        (
-            ((x - lo.x + margin) * scale) as f32,
-            ((hi.y + margin - y) * scale) as f32 + header_px as f32,
-        )
+    let frame = Frame {
+        lo,
+        hi,
+        margin,
+        scale,
+        header_px,
     };
+    let to_px = |x: f64, y: f64| frame.to_px(x, y);
     crate::world::scene::paint_road(&mut pix, map, &to_px, &lane_color, &|yellow| {
         if yellow {
             [236, 200, 40]
@@ -105,36 +162,12 @@ pub fn draw_map(map: &RoadMap, overlay: &Overlay, max_px: u32) -> Result<Vec<u8>
             [240, 240, 240]
         }
     });
-    let polyline = |pix: &mut Pixmap, pts: &[Point2], rgb: [u8; 3], width: f32| {
-        let mut pb = PathBuilder::new();
-        for (k, p) in pts.iter().enumerate() {
-            let (x, y) = to_px(p.x, p.y);
-            if k == 0 {
-                pb.move_to(x, y)
-            } else {
-                pb.line_to(x, y)
-            }
-        }
-        if let Some(path) = pb.finish() {
-            let stroke = Stroke {
-                width,
-                ..Stroke::default()
-            };
-            pix.stroke_path(
-                &path,
-                &paint(rgb, 220),
-                &stroke,
-                Transform::identity(),
-                None,
-            );
-        }
-    };
     for quad in &overlay.boxes {
         let corners = quad.iter().map(|c| to_px(c.x, c.y));
         fill_polygon(&mut pix, corners, &paint([70, 62, 58], 255));
     }
     if overlay.route.len() > 1 {
-        polyline(
+        frame.polyline(
             &mut pix,
             &overlay.route,
             [40, 140, 255],
@@ -145,19 +178,11 @@ pub fn draw_map(map: &RoadMap, overlay: &Overlay, max_px: u32) -> Result<Vec<u8>
             (*overlay.route.last().unwrap(), [230, 40, 40]),
         ] {
             let (x, y) = to_px(p.x, p.y);
-            if let Some(c) = PathBuilder::from_circle(x, y, (2.5 * scale).max(4.0) as f32) {
-                pix.fill_path(
-                    &c,
-                    &paint(rgb, 255),
-                    FillRule::Winding,
-                    Transform::identity(),
-                    None,
-                );
-            }
+            frame.dot(&mut pix, x, y, (2.5 * scale).max(4.0) as f32, rgb);
         }
     }
     for path in &overlay.paths {
-        polyline(
+        frame.polyline(
             &mut pix,
             path,
             [255, 150, 30],
@@ -168,28 +193,30 @@ pub fn draw_map(map: &RoadMap, overlay: &Overlay, max_px: u32) -> Result<Vec<u8>
         let corners = quad.iter().map(|c| to_px(c.x, c.y));
         fill_polygon(&mut pix, corners, &paint(VEHICLE_RGB, 255));
     }
-    let dot = (0.9 * scale).max(2.5) as f32;
-    let label_px = 9.0 + 2.0 * (0.35 * scale).round().clamp(1.0, 3.0);
     let mut labels = header(&mut pix, overlay, k);
     labels.extend(scale_bar(&mut pix, scale, k));
+    labels.extend(spawn_points(&mut pix, &frame, overlay));
+    chart::label_pixmap(&mut pix, &labels);
+    pix.encode_png()
+        .map_err(|e| VizError::Encode(e.to_string()))
+}
+
+/// Each spawn point as a dot with its heading; their numbers, to be labelled.
+fn spawn_points(pix: &mut Pixmap, frame: &Frame, overlay: &Overlay) -> Vec<chart::Label> {
+    let scale = frame.scale;
+    let dot = (0.9 * scale).max(2.5) as f32;
+    let label_px = 9.0 + 2.0 * (0.35 * scale).round().clamp(1.0, 3.0);
+    let mut labels = Vec::new();
     for sp in overlay.spawn_points {
-        let (x, y) = to_px(sp.pose.position_m.x, sp.pose.position_m.y);
+        let (x, y) = frame.to_px(sp.pose.position_m.x, sp.pose.position_m.y);
         let tip = sp.pose.from_local(3.0, 0.0);
-        polyline(
-            &mut pix,
+        frame.polyline(
+            pix,
             &[sp.pose.position_m, tip],
             [230, 60, 60],
             (0.4 * scale).max(1.0) as f32,
         );
-        if let Some(c) = PathBuilder::from_circle(x, y, dot) {
-            pix.fill_path(
-                &c,
-                &paint([230, 60, 60], 255),
-                FillRule::Winding,
-                Transform::identity(),
-                None,
-            );
-        }
+        frame.dot(pix, x, y, dot, [230, 60, 60]);
         labels.push(chart::Label {
             x: x + dot + 1.0,
             y: y - dot - label_px as f32,
@@ -199,9 +226,7 @@ pub fn draw_map(map: &RoadMap, overlay: &Overlay, max_px: u32) -> Result<Vec<u8>
             backing: true,
         });
     }
-    chart::label_pixmap(&mut pix, &labels);
-    pix.encode_png()
-        .map_err(|e| VizError::Encode(e.to_string()))
+    labels
 }
 
 /// Height of the white strip above a 1000 px map: title, then the legend.

@@ -109,70 +109,8 @@ impl Manifest {
             path: path.to_path_buf(),
             message: e.to_string().trim_end().to_string(),
         })?;
-        let bad = |key: &str, message: String| FileError::Key {
-            path: path.to_path_buf(),
-            key: key.to_string(),
-            message,
-        };
+        check(path, &f)?;
         let p = f.policy;
-        // A v1 policy is a valid v2 policy; only v2 has `route` and `command`.
-        if p.contract != contract::NAME && p.contract != contract::NAME_V1 {
-            return Err(bad(
-                "policy.contract",
-                format!(
-                    "{:?} is not supported (expected {:?} or {:?})",
-                    p.contract,
-                    contract::NAME,
-                    contract::NAME_V1
-                ),
-            ));
-        }
-        if p.layout != "channels-last" {
-            return Err(bad(
-                "policy.layout",
-                format!(
-                    "{:?} is not supported (expected \"channels-last\")",
-                    p.layout
-                ),
-            ));
-        }
-        if !(1..=64).contains(&p.history_k) {
-            return Err(bad(
-                "policy.history_k",
-                format!("{} is not in 1..=64", p.history_k),
-            ));
-        }
-        for key in f.inputs.keys() {
-            let at = format!("inputs.{key}");
-            match Input::parse(key) {
-                None => {
-                    return Err(bad(
-                        &at,
-                        format!("not a contract input ({})", input_names()),
-                    ));
-                }
-                Some(i) if i.knows_route() && p.contract == contract::NAME_V1 => {
-                    return Err(bad(
-                        &at,
-                        format!(
-                            "`{key}` is an input of {:?}; this manifest declares {:?} (set `policy.contract = {:?}`)",
-                            i.since(),
-                            p.contract,
-                            contract::NAME
-                        ),
-                    ));
-                }
-                Some(_) => {}
-            }
-        }
-        for key in f.outputs.keys() {
-            if key != contract::ACTION {
-                return Err(bad(
-                    &format!("outputs.{key}"),
-                    format!("the contract has one output, `{}`", contract::ACTION),
-                ));
-            }
-        }
         let dir = path.parent().unwrap_or(Path::new("."));
         let inputs = if f.inputs.is_empty() {
             default_inputs()
@@ -216,6 +154,75 @@ impl Manifest {
             .find(|(_, v)| v.as_str() == onnx_name)
             .and_then(|(k, _)| Input::parse(k))
     }
+}
+
+/// The keys of a parsed `policy.toml` that the contract constrains.
+fn check(path: &Path, f: &File) -> Result<(), FileError> {
+    let bad = |key: &str, message: String| FileError::Key {
+        path: path.to_path_buf(),
+        key: key.to_string(),
+        message,
+    };
+    let p = &f.policy;
+    // A v1 policy is a valid v2 policy; only v2 has `route` and `command`.
+    if p.contract != contract::NAME && p.contract != contract::NAME_V1 {
+        return Err(bad(
+            "policy.contract",
+            format!(
+                "{:?} is not supported (expected {:?} or {:?})",
+                p.contract,
+                contract::NAME,
+                contract::NAME_V1
+            ),
+        ));
+    }
+    if p.layout != "channels-last" {
+        return Err(bad(
+            "policy.layout",
+            format!(
+                "{:?} is not supported (expected \"channels-last\")",
+                p.layout
+            ),
+        ));
+    }
+    if !(1..=64).contains(&p.history_k) {
+        return Err(bad(
+            "policy.history_k",
+            format!("{} is not in 1..=64", p.history_k),
+        ));
+    }
+    for key in f.inputs.keys() {
+        let at = format!("inputs.{key}");
+        match Input::parse(key) {
+            None => {
+                return Err(bad(
+                    &at,
+                    format!("not a contract input ({})", input_names()),
+                ));
+            }
+            Some(i) if i.knows_route() && p.contract == contract::NAME_V1 => {
+                return Err(bad(
+                    &at,
+                    format!(
+                        "`{key}` is an input of {:?}; this manifest declares {:?} (set `policy.contract = {:?}`)",
+                        i.since(),
+                        p.contract,
+                        contract::NAME
+                    ),
+                ));
+            }
+            Some(_) => {}
+        }
+    }
+    for key in f.outputs.keys() {
+        if key != contract::ACTION {
+            return Err(bad(
+                &format!("outputs.{key}"),
+                format!("the contract has one output, `{}`", contract::ACTION),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// Each contract input read from the ONNX input of its own name.

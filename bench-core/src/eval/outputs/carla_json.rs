@@ -140,34 +140,9 @@ pub fn carla_json(records: &[EpisodeRecord]) -> String {
             format!("{}: {}", s(k), n(metrics::per_km(count, km)))
         })
         .collect();
-    let mut records_json = Vec::new();
-    for (r, lists) in rs.iter().zip(&lists) {
-        let inf: Vec<String> = INFRACTIONS
-            .iter()
-            .zip(lists)
-            .map(|(k, items)| format!("{}: [{}]", s(k), items.join(", ")))
-            .collect();
-        records_json.push(format!(
-            "{{\"index\": {}, \"route_id\": {}, \"status\": {}, \"num_infractions\": {}, \"infractions\": {{{}}}, \"scores\": {{\"score_route\": {}, \"score_penalty\": {}, \"score_composed\": {}}}, \"meta\": {{\"route_length\": {}, \"duration_game\": {}, \"duration_system\": 0.0}}, \"town_name\": {}, \"condition\": {}, \"seed\": {}}}",
-            r.index,
-            s(&format!("RouteScenario_{}", r.index)),
-            s(status(r)),
-            lists.iter().map(Vec::len).sum::<usize>(),
-            inf.join(", "),
-            n(100.0 * r.route_completion),
-            n(metrics::driving_score(
-                1.0,
-                r.collisions_unassisted,
-                r.collisions_vehicle_unassisted,
-            )),
-            n(100.0 * r.driving_score),
-            n(r.route_length_m),
-            n(r.duration_s),
-            s(&r.town),
-            s(&r.condition),
-            r.seed
-        ));
-    }
+    let records_json: Vec<String> = (rs.iter().zip(&lists))
+        .map(|(r, lists)| record_json(r, lists))
+        .collect();
     let all_ok = rs.iter().all(|r| status(r) == "Completed");
     let labels = [
         "Avg. driving score",
@@ -200,6 +175,35 @@ pub fn carla_json(records: &[EpisodeRecord]) -> String {
         records_json.join(",\n      "),
         values.iter().map(|v| s(v)).collect::<Vec<_>>().join(", "),
         labels.iter().map(|l| s(l)).collect::<Vec<_>>().join(", ")
+    )
+}
+
+/// One episode's record in CARLA's shape; `lists` holds its events per infraction class.
+fn record_json(r: &EpisodeRecord, lists: &[Vec<String>]) -> String {
+    let inf: Vec<String> = INFRACTIONS
+        .iter()
+        .zip(lists)
+        .map(|(k, items)| format!("{}: [{}]", s(k), items.join(", ")))
+        .collect();
+    format!(
+        "{{\"index\": {}, \"route_id\": {}, \"status\": {}, \"num_infractions\": {}, \"infractions\": {{{}}}, \"scores\": {{\"score_route\": {}, \"score_penalty\": {}, \"score_composed\": {}}}, \"meta\": {{\"route_length\": {}, \"duration_game\": {}, \"duration_system\": 0.0}}, \"town_name\": {}, \"condition\": {}, \"seed\": {}}}",
+        r.index,
+        s(&format!("RouteScenario_{}", r.index)),
+        s(status(r)),
+        lists.iter().map(Vec::len).sum::<usize>(),
+        inf.join(", "),
+        n(100.0 * r.route_completion),
+        n(metrics::driving_score(
+            1.0,
+            r.collisions_unassisted,
+            r.collisions_vehicle_unassisted,
+        )),
+        n(100.0 * r.driving_score),
+        n(r.route_length_m),
+        n(r.duration_s),
+        s(&r.town),
+        s(&r.condition),
+        r.seed
     )
 }
 

@@ -279,54 +279,106 @@ impl EpisodeSpec {
     }
 }
 
+/// The `[protocol]` and `[routes]` keys: a name, towns, distinct seeds, an episode
+/// length, a start speed, and a route set of sensible size.
+fn check_episodes(
+    file: &ProtocolFile,
+    bad: &dyn Fn(&str, String) -> ConfigError,
+) -> Result<(), ConfigError> {
+    let p = &file.protocol;
+    if p.name.trim().is_empty() {
+        return Err(bad("protocol.name", "must not be empty".into()));
+    }
+    if p.towns.is_empty() && !p.towns_from_maps_dir {
+        return Err(bad(
+            "protocol.towns",
+            "names no town (or set towns_from_maps_dir = true)".into(),
+        ));
+    }
+    if p.seeds.is_empty() {
+        return Err(bad("protocol.seeds", "needs at least one seed".into()));
+    }
+    let mut seeds = p.seeds.clone();
+    seeds.sort();
+    seeds.dedup();
+    if seeds.len() != p.seeds.len() {
+        return Err(bad("protocol.seeds", "lists a seed twice".into()));
+    }
+    if !(p.episode_s > 0.0 && p.episode_s <= 3600.0) {
+        return Err(bad(
+            "protocol.episode_s",
+            format!("{} is not in (0, 3600] seconds", p.episode_s),
+        ));
+    }
+    if !(p.initial_speed_mps >= 0.0 && p.initial_speed_mps <= 30.0) {
+        return Err(bad(
+            "protocol.initial_speed_mps",
+            format!("{} is not in [0, 30] m/s", p.initial_speed_mps),
+        ));
+    }
+    if file.routes.per_town == 0 || file.routes.per_town > 1000 {
+        return Err(bad(
+            "routes.per_town",
+            format!("{} is not in 1..=1000", file.routes.per_town),
+        ));
+    }
+    if !(file.routes.length_m >= 10.0 && file.routes.length_m <= 20_000.0) {
+        return Err(bad(
+            "routes.length_m",
+            format!("{} is not in [10, 20000] m", file.routes.length_m),
+        ));
+    }
+    Ok(())
+}
+
+/// The episode design the protocol's kind and `[recovery]` table make.
+fn design_of(
+    file: &ProtocolFile,
+    bad: &dyn Fn(&str, String) -> ConfigError,
+) -> Result<Design, ConfigError> {
+    let p = &file.protocol;
+    Ok(match (p.kind, file.recovery.clone()) {
+        (Kind::Recovery, None) => {
+            return Err(bad(
+                "recovery",
+                "a recovery protocol needs a [recovery] table".into(),
+            ));
+        }
+        (Kind::Routes | Kind::FreeDrive, Some(_)) => {
+            return Err(bad(
+                "recovery",
+                "only a protocol of kind \"recovery\" takes a [recovery] table".into(),
+            ));
+        }
+        (Kind::FreeDrive, None) => {
+            // The expert follows a first-successor path of routes.length_m; it must
+            // outlast the episode at the fastest a car drives here.
+            let need_m = p.episode_s * FREE_DRIVE_MAX_SPEED_MPS;
+            if file.routes.length_m < need_m {
+                return Err(bad(
+                    "routes.length_m",
+                    format!(
+                        "{} m is shorter than episode_s x {FREE_DRIVE_MAX_SPEED_MPS} m/s = {need_m} m (the path a free drive's expert follows must outlast the episode)",
+                        file.routes.length_m
+                    ),
+                ));
+            }
+            Design::FreeDrive
+        }
+        (Kind::Recovery, Some(r)) => {
+            validate_recovery(&r, p.episode_s, bad)?;
+            Design::Recovery(r)
+        }
+        (Kind::Routes, None) => Design::Routes,
+    })
+}
+
 impl Protocol {
     /// Parse and validate a protocol's TOML text; `path` names it in errors.
     pub fn from_toml(path: &str, text: &str) -> Result<Self, ConfigError> {
         let file: ProtocolFile = config::parse(path, text)?;
         let bad = |key: &str, message: String| ConfigError::value(path, key, message);
-        let p = &file.protocol;
-        if p.name.trim().is_empty() {
-            return Err(bad("protocol.name", "must not be empty".into()));
-        }
-        if p.towns.is_empty() && !p.towns_from_maps_dir {
-            return Err(bad(
-                "protocol.towns",
-                "names no town (or set towns_from_maps_dir = true)".into(),
-            ));
-        }
-        if p.seeds.is_empty() {
-            return Err(bad("protocol.seeds", "needs at least one seed".into()));
-        }
-        let mut seeds = p.seeds.clone();
-        seeds.sort();
-        seeds.dedup();
-        if seeds.len() != p.seeds.len() {
-            return Err(bad("protocol.seeds", "lists a seed twice".into()));
-        }
-        if !(p.episode_s > 0.0 && p.episode_s <= 3600.0) {
-            return Err(bad(
-                "protocol.episode_s",
-                format!("{} is not in (0, 3600] seconds", p.episode_s),
-            ));
-        }
-        if !(p.initial_speed_mps >= 0.0 && p.initial_speed_mps <= 30.0) {
-            return Err(bad(
-                "protocol.initial_speed_mps",
-                format!("{} is not in [0, 30] m/s", p.initial_speed_mps),
-            ));
-        }
-        if file.routes.per_town == 0 || file.routes.per_town > 1000 {
-            return Err(bad(
-                "routes.per_town",
-                format!("{} is not in 1..=1000", file.routes.per_town),
-            ));
-        }
-        if !(file.routes.length_m >= 10.0 && file.routes.length_m <= 20_000.0) {
-            return Err(bad(
-                "routes.length_m",
-                format!("{} is not in [10, 20000] m", file.routes.length_m),
-            ));
-        }
+        check_episodes(&file, &bad)?;
         validate_perturb(&file.perturb).map_err(|(key, m)| bad(key, m))?;
         let f = &file.failure;
         for (key, v) in [
@@ -338,40 +390,7 @@ impl Protocol {
                 return Err(bad(key, format!("{v} must be positive")));
             }
         }
-        let design = match (p.kind, file.recovery) {
-            (Kind::Recovery, None) => {
-                return Err(bad(
-                    "recovery",
-                    "a recovery protocol needs a [recovery] table".into(),
-                ));
-            }
-            (Kind::Routes | Kind::FreeDrive, Some(_)) => {
-                return Err(bad(
-                    "recovery",
-                    "only a protocol of kind \"recovery\" takes a [recovery] table".into(),
-                ));
-            }
-            (Kind::FreeDrive, None) => {
-                // The expert follows a first-successor path of routes.length_m; it must
-                // outlast the episode at the fastest a car drives here.
-                let need_m = p.episode_s * FREE_DRIVE_MAX_SPEED_MPS;
-                if file.routes.length_m < need_m {
-                    return Err(bad(
-                        "routes.length_m",
-                        format!(
-                            "{} m is shorter than episode_s x {FREE_DRIVE_MAX_SPEED_MPS} m/s = {need_m} m (the path a free drive's expert follows must outlast the episode)",
-                            file.routes.length_m
-                        ),
-                    ));
-                }
-                Design::FreeDrive
-            }
-            (Kind::Recovery, Some(r)) => {
-                validate_recovery(&r, p.episode_s, &bad)?;
-                Design::Recovery(r)
-            }
-            (Kind::Routes, None) => Design::Routes,
-        };
+        let design = design_of(&file, &bad)?;
         if let Some(t) = &file.traffic {
             let d = t.density_per_km;
             if !(d.is_finite() && (0.0..=MAX_DENSITY_PER_KM).contains(&d)) {
