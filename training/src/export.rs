@@ -265,55 +265,7 @@ pub(crate) fn value_info(name: &str, dims: &[Option<i64>]) -> ValueInfoProto {
 pub fn onnx_bytes(model: &Model, metadata: &[(String, String)]) -> Vec<u8> {
     let mut g = Graph::default();
     let (k, d) = (K as i64, model.d_model as i64);
-    let mut inputs = Vec::new();
-    let mut parts = Vec::new();
-    if let Some(e) = &model.rgb {
-        inputs.push(value_info(
-            "rgb",
-            &[
-                None,
-                Some(k),
-                Some(RGB_PX as i64),
-                Some(RGB_PX as i64),
-                Some(3),
-            ],
-        ));
-        parts.push(g.encoder("rgb", "rgb", e, RGB_PX as i64, 3));
-    }
-    if let Some(e) = &model.lidar {
-        inputs.push(value_info(
-            "lidar",
-            &[
-                None,
-                Some(k),
-                Some(BEV_PX as i64),
-                Some(BEV_PX as i64),
-                Some(1),
-            ],
-        ));
-        parts.push(g.encoder("lidar", "lidar", e, BEV_PX as i64, 1));
-    }
-    // The dense inputs, in the order `Model::forward` concatenates them.
-    for (input, layer) in [
-        (Input::Waypoints, &model.waypoints),
-        (Input::Telemetry, &model.telemetry),
-        (Input::Route, &model.route),
-        (Input::Command, &model.command),
-    ] {
-        let Some(l) = layer else { continue };
-        let (name, dims) = (input.name(), input.frame_dims());
-        let mut shape = vec![None, Some(k)];
-        shape.extend(dims.iter().map(|&d| Some(d as i64)));
-        inputs.push(value_info(name, &shape));
-        let x = if dims.len() > 1 {
-            let flat = [-1, k, input.frame_len() as i64];
-            g.reshape(&format!("{name}_flat"), name, &flat)
-        } else {
-            name.to_string()
-        };
-        let y = g.linear(&format!("{name}.dense"), &x, l);
-        parts.push(g.relu(&format!("{name}.relu"), &y));
-    }
+    let (inputs, parts) = g.inputs(model);
     let refs: Vec<&str> = parts.iter().map(|s| s.as_str()).collect();
     let x = g.node("Concat", "features", &refs, vec![attr_int("axis", 2)]);
     let x = g.linear("proj", &x, &model.proj);
@@ -377,6 +329,64 @@ pub fn onnx_bytes(model: &Model, metadata: &[(String, String)]) -> Vec<u8> {
             .collect(),
     };
     model_proto.encode_to_vec()
+}
+
+impl Graph {
+    /// The graph's inputs and each one's per-frame features, in the order
+    /// `Model::forward` concatenates them: the image encoders, then the dense inputs.
+    fn inputs(&mut self, model: &Model) -> (Vec<ValueInfoProto>, Vec<String>) {
+        let k = K as i64;
+        let mut inputs = Vec::new();
+        let mut parts = Vec::new();
+        if let Some(e) = &model.rgb {
+            inputs.push(value_info(
+                "rgb",
+                &[
+                    None,
+                    Some(k),
+                    Some(RGB_PX as i64),
+                    Some(RGB_PX as i64),
+                    Some(3),
+                ],
+            ));
+            parts.push(self.encoder("rgb", "rgb", e, RGB_PX as i64, 3));
+        }
+        if let Some(e) = &model.lidar {
+            inputs.push(value_info(
+                "lidar",
+                &[
+                    None,
+                    Some(k),
+                    Some(BEV_PX as i64),
+                    Some(BEV_PX as i64),
+                    Some(1),
+                ],
+            ));
+            parts.push(self.encoder("lidar", "lidar", e, BEV_PX as i64, 1));
+        }
+        // The dense inputs, in the order `Model::forward` concatenates them.
+        for (input, layer) in [
+            (Input::Waypoints, &model.waypoints),
+            (Input::Telemetry, &model.telemetry),
+            (Input::Route, &model.route),
+            (Input::Command, &model.command),
+        ] {
+            let Some(l) = layer else { continue };
+            let (name, dims) = (input.name(), input.frame_dims());
+            let mut shape = vec![None, Some(k)];
+            shape.extend(dims.iter().map(|&d| Some(d as i64)));
+            inputs.push(value_info(name, &shape));
+            let x = if dims.len() > 1 {
+                let flat = [-1, k, input.frame_len() as i64];
+                self.reshape(&format!("{name}_flat"), name, &flat)
+            } else {
+                name.to_string()
+            };
+            let y = self.linear(&format!("{name}.dense"), &x, l);
+            parts.push(self.relu(&format!("{name}.relu"), &y));
+        }
+        (inputs, parts)
+    }
 }
 
 /// Models that fail in the evaluation engine, written with the exporter's own graph

@@ -100,67 +100,7 @@ pub fn repair(xml: &str) -> (String, Vec<RepairAction>) {
             }
             continue;
         }
-        let Some(lanes) = road.children().find(|n| n.has_tag_name("lanes")) else {
-            continue;
-        };
-        let sections: Vec<_> = lanes
-            .children()
-            .filter(|n| n.has_tag_name("laneSection"))
-            .collect();
-        let starts: Vec<f64> = sections
-            .iter()
-            .map(|s| {
-                s.attribute("s")
-                    .and_then(|v| v.trim().parse().ok())
-                    .unwrap_or(0.0)
-            })
-            .collect();
-        let end_of = |i: usize| starts.get(i + 1).copied().unwrap_or(length);
-        let tiny = |i: usize| end_of(i) - starts[i] < DROPPED_BELOW_M && end_of(i) >= starts[i];
-        // Runs of consecutive tiny sections are re-laid 1.5 mm apart, taking the room
-        // from the section after the run (a run at a road's start) or else from the one
-        // before it (a run at a road's end).
-        let mut i = 0;
-        while i < sections.len() {
-            if !tiny(i) {
-                i += 1;
-                continue;
-            }
-            let mut j = i;
-            while j + 1 < sections.len() && tiny(j + 1) {
-                j += 1;
-            }
-            let (a, b) = (starts[i], end_of(j));
-            let need = (j - i + 1) as f64 * STRETCHED_M;
-            let forward = j + 1 < sections.len() && end_of(j + 1) - (a + need) > DROPPED_BELOW_M;
-            let backward = i > 0 && (b - need) - starts[i - 1] > DROPPED_BELOW_M;
-            let new_starts: Vec<(usize, f64)> = if forward {
-                (i + 1..=j + 1)
-                    .map(|k| (k, a + (k - i) as f64 * STRETCHED_M))
-                    .collect()
-            } else if backward {
-                (i..=j)
-                    .map(|k| (k, b - need + (k - i) as f64 * STRETCHED_M))
-                    .collect()
-            } else {
-                Vec::new()
-            };
-            if !new_starts.is_empty() {
-                for (k, start) in new_starts {
-                    if let Some(attr) = sections[k].attribute_node("s") {
-                        edits.push((attr.range_value(), num(start)));
-                    }
-                }
-                for (k, start) in starts.iter().enumerate().take(j + 1).skip(i) {
-                    actions.push(RepairAction::WidenedLaneSection {
-                        road_id: road_id.clone(),
-                        section: k,
-                        length_m: end_of(k) - start,
-                    });
-                }
-            }
-            i = j + 1;
-        }
+        widen_sections(road, &road_id, length, &mut edits, &mut actions);
     }
     if edits.is_empty() {
         return (xml.to_owned(), actions);
@@ -175,6 +115,80 @@ pub fn repair(xml: &str) -> (String, Vec<RepairAction>) {
     }
     out.push_str(&xml[at..]);
     (out, actions)
+}
+
+/// Runs of consecutive tiny lane sections of `road` re-laid 1.5 mm apart, taking the room
+/// from the section after the run (a run at a road's start) or else from the one before
+/// it (a run at a road's end): the edits and what they did.
+fn widen_sections(
+    road: roxmltree::Node,
+    road_id: &str,
+    length: f64,
+    edits: &mut Vec<(std::ops::Range<usize>, String)>,
+    actions: &mut Vec<RepairAction>,
+) {
+    let num = |v: f64| format!("{v:.17e}");
+    let Some(lanes) = road.children().find(|n| n.has_tag_name("lanes")) else {
+        return;
+    };
+    let sections: Vec<_> = lanes
+        .children()
+        .filter(|n| n.has_tag_name("laneSection"))
+        .collect();
+    let starts: Vec<f64> = sections
+        .iter()
+        .map(|s| {
+            s.attribute("s")
+                .and_then(|v| v.trim().parse().ok())
+                .unwrap_or(0.0)
+        })
+        .collect();
+    let end_of = |i: usize| starts.get(i + 1).copied().unwrap_or(length);
+    let tiny = |i: usize| end_of(i) - starts[i] < DROPPED_BELOW_M && end_of(i) >= starts[i];
+    // Runs of consecutive tiny sections are re-laid 1.5 mm apart, taking the room
+    // from the section after the run (a run at a road's start) or else from the one
+    // before it (a run at a road's end).
+    let mut i = 0;
+    while i < sections.len() {
+        if !tiny(i) {
+            i += 1;
+            continue;
+        }
+        let mut j = i;
+        while j + 1 < sections.len() && tiny(j + 1) {
+            j += 1;
+        }
+        let (a, b) = (starts[i], end_of(j));
+        let need = (j - i + 1) as f64 * STRETCHED_M;
+        let forward = j + 1 < sections.len() && end_of(j + 1) - (a + need) > DROPPED_BELOW_M;
+        let backward = i > 0 && (b - need) - starts[i - 1] > DROPPED_BELOW_M;
+        let new_starts: Vec<(usize, f64)> = if forward {
+            (i + 1..=j + 1)
+                .map(|k| (k, a + (k - i) as f64 * STRETCHED_M))
+                .collect()
+        } else if backward {
+            (i..=j)
+                .map(|k| (k, b - need + (k - i) as f64 * STRETCHED_M))
+                .collect()
+        } else {
+            Vec::new()
+        };
+        if !new_starts.is_empty() {
+            for (k, start) in new_starts {
+                if let Some(attr) = sections[k].attribute_node("s") {
+                    edits.push((attr.range_value(), num(start)));
+                }
+            }
+            for (k, start) in starts.iter().enumerate().take(j + 1).skip(i) {
+                actions.push(RepairAction::WidenedLaneSection {
+                    road_id: road_id.to_string(),
+                    section: k,
+                    length_m: end_of(k) - start,
+                });
+            }
+        }
+        i = j + 1;
+    }
 }
 
 #[cfg(test)]

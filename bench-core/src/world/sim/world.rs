@@ -130,6 +130,74 @@ fn v3(v: Vector) -> Vector3 {
     Vector3::new(v.x as f64, v.y as f64, v.z as f64)
 }
 
+/// The ground (the map's extent and 500 m around it) and every prop's boxes as fixed
+/// colliders, in the scene's order (a prop's collider carries its index + 1).
+fn insert_scene(phys: &mut PhysicsWorld, scene: &Scene) {
+    let (lo, hi) = scene.map.bounds();
+    let centre = Point2::new(0.5 * (lo.x + hi.x), 0.5 * (lo.y + hi.y));
+    let half = 0.5 * (hi - lo) + Vector2::new(500.0, 500.0);
+    phys.insert_collider(
+        ColliderBuilder::cuboid(half.x as f32, half.y as f32, 1.0)
+            .translation(Vector::new(centre.x as f32, centre.y as f32, -1.0))
+            .friction(1.0)
+            .user_data(GROUND_USER_DATA),
+        None,
+    );
+    for (i, prop) in scene.props.iter().enumerate() {
+        for b in &prop.boxes {
+            let half_h = 0.5 * (b.top_m - b.bottom_m);
+            phys.insert_collider(
+                ColliderBuilder::cuboid(
+                    b.half_length_m as f32,
+                    b.half_width_m as f32,
+                    half_h as f32,
+                )
+                .translation(Vector::new(
+                    b.center_m.x as f32,
+                    b.center_m.y as f32,
+                    (b.bottom_m + half_h) as f32,
+                ))
+                .rotation(Vector::new(0.0, 0.0, b.heading_rad as f32))
+                .friction(0.6)
+                .user_data(i as u128 + 1),
+                None,
+            );
+        }
+    }
+}
+
+/// The four wheels of `s` on the ray-cast vehicle, with their suspension and tyres.
+fn add_wheels(vehicle: &mut DynamicRayCastVehicleController, s: &VehicleSpec) {
+    let m = s.mass_kg;
+    let tuning = WheelTuning {
+        suspension_stiffness: s.suspension_stiffness as f32,
+        suspension_compression: s.suspension_compression as f32,
+        suspension_damping: s.suspension_relaxation as f32,
+        max_suspension_travel: s.suspension_travel_m as f32,
+        side_friction_stiffness: s.tyre_side_stiffness as f32,
+        friction_slip: s.tyre_friction as f32,
+        max_suspension_force: (4.0 * m * 9.81) as f32,
+    };
+    // Hard points sit where a rest-length suspension puts the wheel on the ground
+    // with the static sag taken up.
+    let sag = 9.81 / (4.0 * s.suspension_stiffness);
+    let hard_z = s.wheel_radius_m + s.suspension_rest_m - sag - s.cg_height_m;
+    for (fx, fy) in [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)] {
+        vehicle.add_wheel(
+            Vector::new(
+                (0.5 * fx * s.wheelbase_m) as f32,
+                (0.5 * fy * s.track_m) as f32,
+                hard_z as f32,
+            ),
+            Vector::new(0.0, 0.0, -1.0),
+            Vector::new(0.0, -1.0, 0.0),
+            s.suspension_rest_m as f32,
+            s.wheel_radius_m as f32,
+            &tuning,
+        );
+    }
+}
+
 impl World {
     /// A world with the vehicle resting at `start` (on the ground, level) and moving
     /// forward at `speed_mps`.
@@ -137,37 +205,7 @@ impl World {
         let mut phys = PhysicsWorld::new();
         phys.gravity = Vector::new(0.0, 0.0, -9.81);
         phys.integration_parameters.dt = (STEP_S / PHYSICS_SUBSTEPS as f64) as f32;
-        let (lo, hi) = scene.map.bounds();
-        let centre = Point2::new(0.5 * (lo.x + hi.x), 0.5 * (lo.y + hi.y));
-        let half = 0.5 * (hi - lo) + Vector2::new(500.0, 500.0);
-        phys.insert_collider(
-            ColliderBuilder::cuboid(half.x as f32, half.y as f32, 1.0)
-                .translation(Vector::new(centre.x as f32, centre.y as f32, -1.0))
-                .friction(1.0)
-                .user_data(GROUND_USER_DATA),
-            None,
-        );
-        for (i, prop) in scene.props.iter().enumerate() {
-            for b in &prop.boxes {
-                let half_h = 0.5 * (b.top_m - b.bottom_m);
-                phys.insert_collider(
-                    ColliderBuilder::cuboid(
-                        b.half_length_m as f32,
-                        b.half_width_m as f32,
-                        half_h as f32,
-                    )
-                    .translation(Vector::new(
-                        b.center_m.x as f32,
-                        b.center_m.y as f32,
-                        (b.bottom_m + half_h) as f32,
-                    ))
-                    .rotation(Vector::new(0.0, 0.0, b.heading_rad as f32))
-                    .friction(0.6)
-                    .user_data(i as u128 + 1),
-                    None,
-                );
-            }
-        }
+        insert_scene(&mut phys, &scene);
         let s = spec;
         let (l, w, h) = (s.length_m, s.width_m, s.height_m);
         let m = s.mass_kg;
@@ -203,33 +241,7 @@ impl World {
         let mut vehicle = DynamicRayCastVehicleController::new(chassis);
         vehicle.index_up_axis = 2;
         vehicle.index_forward_axis = 0;
-        let tuning = WheelTuning {
-            suspension_stiffness: s.suspension_stiffness as f32,
-            suspension_compression: s.suspension_compression as f32,
-            suspension_damping: s.suspension_relaxation as f32,
-            max_suspension_travel: s.suspension_travel_m as f32,
-            side_friction_stiffness: s.tyre_side_stiffness as f32,
-            friction_slip: s.tyre_friction as f32,
-            max_suspension_force: (4.0 * m * 9.81) as f32,
-        };
-        // Hard points sit where a rest-length suspension puts the wheel on the ground
-        // with the static sag taken up.
-        let sag = 9.81 / (4.0 * s.suspension_stiffness);
-        let hard_z = s.wheel_radius_m + s.suspension_rest_m - sag - s.cg_height_m;
-        for (fx, fy) in [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)] {
-            vehicle.add_wheel(
-                Vector::new(
-                    (0.5 * fx * s.wheelbase_m) as f32,
-                    (0.5 * fy * s.track_m) as f32,
-                    hard_z as f32,
-                ),
-                Vector::new(0.0, 0.0, -1.0),
-                Vector::new(0.0, -1.0, 0.0),
-                s.suspension_rest_m as f32,
-                s.wheel_radius_m as f32,
-                &tuning,
-            );
-        }
+        add_wheels(&mut vehicle, s);
         let v0 = Vector2::new(speed_mps * c, speed_mps * sn);
         Self {
             scene,

@@ -284,6 +284,76 @@ fn junction_id(node: usize) -> String {
     format!("{}", 1000 + node)
 }
 
+impl Writer<'_> {
+    /// Every junction's connecting roads (written to the document as they are made) and
+    /// the `<junction>` elements that list them, with each connecting road's intended turn.
+    fn junctions(&mut self, layout: &Layout) -> (String, BTreeMap<String, Maneuver>) {
+        let mut intended_turns = BTreeMap::new();
+        let mut junctions = String::new();
+        let mut next_road = 10_000;
+        for node in 0..layout.nodes.len() {
+            let arms = layout.arms(node);
+            let jid = junction_id(node);
+            let _ = writeln!(junctions, "  <junction id=\"{jid}\" name=\"node {node}\">");
+            let mut connection = 0;
+            for inc in &arms {
+                for out in &arms {
+                    if inc.edge == out.edge && inc.at_start == out.at_start {
+                        continue;
+                    }
+                    let h0 = inc.dir_rad + PI;
+                    let delta = wrap_angle_rad(out.dir_rad - h0);
+                    if delta.abs() > 150f64.to_radians() {
+                        continue; // no U-turns
+                    }
+                    let id = format!("{next_road}");
+                    next_road += 1;
+                    // Lanes flowing into the junction: -k at the incoming road's end, +k at
+                    // its start; lanes flowing out: -k at the outgoing road's start.
+                    let from_sign = if inc.at_start { 1 } else { -1 };
+                    let to_sign = if out.at_start { -1 } else { 1 };
+                    let contact = |at_start: bool| if at_start { "start" } else { "end" };
+                    let link = format!(
+                        "<predecessor elementType=\"road\" elementId=\"{}\" contactPoint=\"{}\"/><successor elementType=\"road\" elementId=\"{}\" contactPoint=\"{}\"/>",
+                        inc.edge + 1,
+                        contact(inc.at_start),
+                        out.edge + 1,
+                        contact(out.at_start)
+                    );
+                    let start = layout.arm_point(node, inc);
+                    self.road(
+                        &id,
+                        &jid,
+                        &link,
+                        start,
+                        h0,
+                        &junction_curve(layout.radius_m, delta),
+                        Some((from_sign, to_sign)),
+                    );
+                    let _ = writeln!(
+                        junctions,
+                        "    <connection id=\"{connection}\" incomingRoad=\"{}\" connectingRoad=\"{id}\" contactPoint=\"start\">",
+                        inc.edge + 1
+                    );
+                    for k in 1..=self.spec.road.lanes_per_direction as i32 {
+                        let _ = writeln!(
+                            junctions,
+                            "      <laneLink from=\"{}\" to=\"{}\"/>",
+                            from_sign * k,
+                            -k
+                        );
+                    }
+                    junctions.push_str("    </connection>\n");
+                    connection += 1;
+                    intended_turns.insert(id, intended(delta));
+                }
+            }
+            junctions.push_str("  </junction>\n");
+        }
+        (junctions, intended_turns)
+    }
+}
+
 /// Generate the OpenDRIVE document for a town.
 pub fn write(spec: &TownSpec, layout: &Layout) -> Generated {
     let mut w = Writer {
@@ -344,68 +414,7 @@ pub fn write(spec: &TownSpec, layout: &Layout) -> Generated {
             None,
         );
     }
-    let mut intended_turns = BTreeMap::new();
-    let mut junctions = String::new();
-    let mut next_road = 10_000;
-    for node in 0..layout.nodes.len() {
-        let arms = layout.arms(node);
-        let jid = junction_id(node);
-        let _ = writeln!(junctions, "  <junction id=\"{jid}\" name=\"node {node}\">");
-        let mut connection = 0;
-        for inc in &arms {
-            for out in &arms {
-                if inc.edge == out.edge && inc.at_start == out.at_start {
-                    continue;
-                }
-                let h0 = inc.dir_rad + PI;
-                let delta = wrap_angle_rad(out.dir_rad - h0);
-                if delta.abs() > 150f64.to_radians() {
-                    continue; // no U-turns
-                }
-                let id = format!("{next_road}");
-                next_road += 1;
-                // Lanes flowing into the junction: -k at the incoming road's end, +k at
-                // its start; lanes flowing out: -k at the outgoing road's start.
-                let from_sign = if inc.at_start { 1 } else { -1 };
-                let to_sign = if out.at_start { -1 } else { 1 };
-                let contact = |at_start: bool| if at_start { "start" } else { "end" };
-                let link = format!(
-                    "<predecessor elementType=\"road\" elementId=\"{}\" contactPoint=\"{}\"/><successor elementType=\"road\" elementId=\"{}\" contactPoint=\"{}\"/>",
-                    inc.edge + 1,
-                    contact(inc.at_start),
-                    out.edge + 1,
-                    contact(out.at_start)
-                );
-                let start = layout.arm_point(node, inc);
-                w.road(
-                    &id,
-                    &jid,
-                    &link,
-                    start,
-                    h0,
-                    &junction_curve(layout.radius_m, delta),
-                    Some((from_sign, to_sign)),
-                );
-                let _ = writeln!(
-                    junctions,
-                    "    <connection id=\"{connection}\" incomingRoad=\"{}\" connectingRoad=\"{id}\" contactPoint=\"start\">",
-                    inc.edge + 1
-                );
-                for k in 1..=spec.road.lanes_per_direction as i32 {
-                    let _ = writeln!(
-                        junctions,
-                        "      <laneLink from=\"{}\" to=\"{}\"/>",
-                        from_sign * k,
-                        -k
-                    );
-                }
-                junctions.push_str("    </connection>\n");
-                connection += 1;
-                intended_turns.insert(id, intended(delta));
-            }
-        }
-        junctions.push_str("  </junction>\n");
-    }
+    let (junctions, intended_turns) = w.junctions(layout);
     w.out.push_str(&junctions);
     w.out.push_str("</OpenDRIVE>\n");
     Generated {

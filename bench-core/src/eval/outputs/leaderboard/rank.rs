@@ -144,50 +144,56 @@ pub fn ranked(rows: &[LeaderboardRow], format: Format) -> String {
             } else {
                 "older version: not comparable with the current one".to_string()
             };
-            let cols = columns(kind);
-            match format {
-                Format::Text => {
-                    s.push_str(&format!(
-                        "{p}, protocol {short} ({state}; ranked by {})\n",
-                        cols[0]
-                    ));
-                    s.push_str(&format!(
-                        "  {:<4} {:<16} {:<11} {:>5} {:>5}  {:<24} {:<24} {:<22} {:<8} created\n",
-                        "rank",
-                        "policy",
-                        "engine",
-                        "eps",
-                        "clus",
-                        cols[0],
-                        cols[1],
-                        cols[2],
-                        "suite"
-                    ));
-                    for (k, r) in group.iter().enumerate() {
-                        let c = line(k, kind, r);
-                        s.push_str(&format!(
-                            "  {:<4} {:<16} {:<11} {:>5} {:>5}  {:<24} {:<24} {:<22} {:<8} {}\n",
-                            c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7], c[8], c[9]
-                        ));
-                    }
-                }
-                Format::Markdown => {
-                    s.push_str(&format!(
-                        "### {p} — protocol `{short}` ({state}; ranked by {})\n\n",
-                        cols[0]
-                    ));
-                    s.push_str(&format!(
-                        "| rank | policy | engine | episodes | clusters | {} | {} | {} | suite | created |\n|---:|---|---|---:|---:|---|---|---|---|---|\n",
-                        cols[0], cols[1], cols[2]
-                    ));
-                    for (k, r) in group.iter().enumerate() {
-                        let mut c = line(k, kind, r);
-                        c[1] = c[1].replace('|', "\\|");
-                        s.push_str(&format!("| {} |\n", c.join(" | ")));
-                    }
-                    s.push('\n');
-                }
+            s.push_str(&group_table(p, &short, &state, kind, &group, format));
+        }
+    }
+    s
+}
+
+/// One protocol version's rows (`group`, ranked) as a text or Markdown table.
+fn group_table(
+    p: &str,
+    short: &str,
+    state: &str,
+    kind: &str,
+    group: &[&LeaderboardRow],
+    format: Format,
+) -> String {
+    let mut s = String::new();
+    let cols = columns(kind);
+    match format {
+        Format::Text => {
+            s.push_str(&format!(
+                "{p}, protocol {short} ({state}; ranked by {})\n",
+                cols[0]
+            ));
+            s.push_str(&format!(
+                "  {:<4} {:<16} {:<11} {:>5} {:>5}  {:<24} {:<24} {:<22} {:<8} created\n",
+                "rank", "policy", "engine", "eps", "clus", cols[0], cols[1], cols[2], "suite"
+            ));
+            for (k, r) in group.iter().enumerate() {
+                let c = line(k, kind, r);
+                s.push_str(&format!(
+                    "  {:<4} {:<16} {:<11} {:>5} {:>5}  {:<24} {:<24} {:<22} {:<8} {}\n",
+                    c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7], c[8], c[9]
+                ));
             }
+        }
+        Format::Markdown => {
+            s.push_str(&format!(
+                "### {p} — protocol `{short}` ({state}; ranked by {})\n\n",
+                cols[0]
+            ));
+            s.push_str(&format!(
+                "| rank | policy | engine | episodes | clusters | {} | {} | {} | suite | created |\n|---:|---|---|---:|---:|---|---|---|---|---|\n",
+                cols[0], cols[1], cols[2]
+            ));
+            for (k, r) in group.iter().enumerate() {
+                let mut c = line(k, kind, r);
+                c[1] = c[1].replace('|', "\\|");
+                s.push_str(&format!("| {} |\n", c.join(" | ")));
+            }
+            s.push('\n');
         }
     }
     s
