@@ -218,21 +218,7 @@ impl RoadMap {
         if !dist[target].is_finite() {
             return None;
         }
-        let mut lanes = vec![to.lane];
-        let mut at = target;
-        // Walk back until we reach the start lane (which may also be the target lane,
-        // reached again round a loop).
-        loop {
-            let p = prev[at];
-            lanes.push(LaneIx(p));
-            if p == from.lane.0 {
-                break;
-            }
-            at = p as usize;
-            if lanes.len() > n + 1 {
-                return None;
-            }
-        }
+        let mut lanes = walk_back(&prev, from.lane, to.lane, n)?;
         lanes.reverse();
         Some(Route {
             lanes,
@@ -340,4 +326,25 @@ pub const LANE_CHANGE_PENALTY_M: f64 = 30.0;
 /// Non-negative distances as integer micrometres, so the heap orders them totally.
 fn ordered(d_m: f64) -> u64 {
     (d_m * 1e6).round() as u64
+}
+
+/// The lanes from `from` to `to` (last first) along the search's `prev` links; None if
+/// the walk does not reach `from` within `n + 1` lanes.
+fn walk_back(prev: &[u32], from: LaneIx, to: LaneIx, n: usize) -> Option<Vec<LaneIx>> {
+    let mut lanes = vec![to];
+    let mut at = to.0 as usize;
+    // Walk back until we reach the start lane (which may also be the target lane,
+    // reached again round a loop).
+    loop {
+        let p = prev[at];
+        lanes.push(LaneIx(p));
+        if p == from.0 {
+            break;
+        }
+        at = p as usize;
+        if lanes.len() > n + 1 {
+            return None;
+        }
+    }
+    Some(lanes)
 }

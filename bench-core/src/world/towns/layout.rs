@@ -7,7 +7,7 @@ use std::f64::consts::PI;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use super::spec::TownSpec;
+use super::spec::{GridSection, TownSpec};
 use crate::config::ConfigError;
 use crate::geom::{Point2, Vector2, wrap_angle_rad};
 
@@ -46,6 +46,51 @@ pub struct Arm {
     pub dir_rad: f64,
 }
 
+/// The grid's nodes with their jitter, and each node's rotation of its arms; both drawn
+/// per node in row order from `rng`.
+fn jittered_nodes(
+    g: &GridSection,
+    rng: &mut ChaCha8Rng,
+    (cols, rows): (usize, usize),
+    (e1, e2): (Vector2, Vector2),
+) -> (Vec<Point2>, Vec<f64>) {
+    let cum = |blocks: &[f64], k: usize| blocks[..k].iter().sum::<f64>();
+    let mut nodes = Vec::with_capacity(cols * rows);
+    let mut rotation = Vec::with_capacity(cols * rows);
+    for r in 0..rows {
+        for c in 0..cols {
+            let base = Point2::origin() + e1 * cum(&g.block_x_m, c) + e2 * cum(&g.block_y_m, r);
+            // Draw both numbers for every node so a zero jitter does not shift the
+            // stream that rotations read.
+            let jx: f64 = rng.random_range(-1.0..=1.0);
+            let jy: f64 = rng.random_range(-1.0..=1.0);
+            let rot: f64 = rng.random_range(-1.0..=1.0);
+            nodes.push(base + Vector2::new(jx, jy) * g.jitter_m);
+            rotation.push(rot * g.rotation_deg.to_radians());
+        }
+    }
+    (nodes, rotation)
+}
+
+/// Every removed edge names two neighbouring nodes of the grid.
+fn check_removed(g: &GridSection, path: &str, cols: usize, rows: usize) -> Result<(), ConfigError> {
+    for e in &g.removed_edges {
+        let (a, b) = (e[0].min(e[1]), e[0].max(e[1]));
+        let neighbours = b < cols * rows && ((b == a + 1 && a / cols == b / cols) || b == a + cols);
+        if !neighbours {
+            return Err(ConfigError::Value {
+                path: path.to_owned(),
+                key: "grid.removed_edges".into(),
+                message: format!(
+                    "[{}, {}] is not a pair of neighbouring nodes of the {cols}x{rows} grid",
+                    e[0], e[1]
+                ),
+            });
+        }
+    }
+    Ok(())
+}
+
 impl Layout {
     /// The layout of `spec`; `path` names the spec in errors.
     pub fn from_spec(spec: &TownSpec, path: &str) -> Result<Self, ConfigError> {
@@ -57,42 +102,14 @@ impl Layout {
             Vector2::new(1.0, 0.0),
             Vector2::new(alpha.cos(), alpha.sin()),
         );
-        let cum = |blocks: &[f64], k: usize| blocks[..k].iter().sum::<f64>();
-        let mut nodes = Vec::with_capacity(cols * rows);
-        let mut rotation = Vec::with_capacity(cols * rows);
-        for r in 0..rows {
-            for c in 0..cols {
-                let base = Point2::origin() + e1 * cum(&g.block_x_m, c) + e2 * cum(&g.block_y_m, r);
-                // Draw both numbers for every node so a zero jitter does not shift the
-                // stream that rotations read.
-                let jx: f64 = rng.random_range(-1.0..=1.0);
-                let jy: f64 = rng.random_range(-1.0..=1.0);
-                let rot: f64 = rng.random_range(-1.0..=1.0);
-                nodes.push(base + Vector2::new(jx, jy) * g.jitter_m);
-                rotation.push(rot * g.rotation_deg.to_radians());
-            }
-        }
+        let (nodes, rotation) = jittered_nodes(g, &mut rng, (cols, rows), (e1, e2));
         let idx = |r: usize, c: usize| r * cols + c;
         let removed = |a: usize, b: usize| {
             g.removed_edges
                 .iter()
                 .any(|e| (e[0] == a && e[1] == b) || (e[0] == b && e[1] == a))
         };
-        for e in &g.removed_edges {
-            let (a, b) = (e[0].min(e[1]), e[0].max(e[1]));
-            let neighbours =
-                b < cols * rows && ((b == a + 1 && a / cols == b / cols) || b == a + cols);
-            if !neighbours {
-                return Err(ConfigError::Value {
-                    path: path.to_owned(),
-                    key: "grid.removed_edges".into(),
-                    message: format!(
-                        "[{}, {}] is not a pair of neighbouring nodes of the {cols}x{rows} grid",
-                        e[0], e[1]
-                    ),
-                });
-            }
-        }
+        check_removed(g, path, cols, rows)?;
         let bow = g.bow_deg.to_radians();
         let centre =
             nodes.iter().fold(Vector2::zeros(), |acc, p| acc + p.coords) / nodes.len() as f64;

@@ -191,6 +191,17 @@ impl Writer<'_> {
             "    <type s=\"0.000000\" type=\"town\"><speed max=\"{}\" unit=\"km/h\"/></type>",
             f(self.spec.road.speed_limit_kmh)
         );
+        self.plan_view(start, hdg, geom, length);
+        self.out.push_str("    <elevationProfile><elevation s=\"0.000000\" a=\"0.000000\" b=\"0.000000\" c=\"0.000000\" d=\"0.000000\"/></elevationProfile>\n");
+        self.out
+            .push_str("    <lateralProfile/>\n    <lanes>\n      <laneSection s=\"0.000000\">\n");
+        self.lanes(connecting);
+        self.out
+            .push_str("      </laneSection>\n    </lanes>\n  </road>\n");
+    }
+
+    /// The `<planView>`: one geometry record of `geom` from `start` at `hdg`.
+    fn plan_view(&mut self, start: Point2, hdg: f64, geom: &Geometry, length: f64) {
         self.out.push_str("    <planView>\n");
         let _ = write!(
             self.out,
@@ -221,9 +232,11 @@ impl Writer<'_> {
             }
         }
         self.out.push_str("</geometry>\n    </planView>\n");
-        self.out.push_str("    <elevationProfile><elevation s=\"0.000000\" a=\"0.000000\" b=\"0.000000\" c=\"0.000000\" d=\"0.000000\"/></elevationProfile>\n");
-        self.out
-            .push_str("    <lateralProfile/>\n    <lanes>\n      <laneSection s=\"0.000000\">\n");
+    }
+
+    /// The lane section's lanes: both directions with markings (and sidewalks) on a road
+    /// between junctions, the right lanes only, linked lane by lane, on a connecting road.
+    fn lanes(&mut self, connecting: Option<(i32, i32)>) {
         let (n, w) = (
             self.spec.road.lanes_per_direction as i32,
             self.spec.road.lane_width_m,
@@ -275,8 +288,6 @@ impl Writer<'_> {
                 self.out.push_str("      </right>\n");
             }
         }
-        self.out
-            .push_str("      </laneSection>\n    </lanes>\n  </road>\n");
     }
 }
 
