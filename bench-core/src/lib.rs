@@ -13,8 +13,9 @@
 //! 5. [`study`] — a grid of train-and-evaluate cells: the study file, its cells, and one
 //!    results value over the finished cells with its sinks (CSV, charts, `report.md`).
 //!
-//! Beside them: planar geometry in the internal frame ([`geom`]), stable hashes and
-//! random streams ([`seed`]), atomic files ([`fsutil`]) and pictures ([`viz`]).
+//! Beside them: the measurement kernels of `roadtest bench` ([`mod@bench`]), planar
+//! geometry in the internal frame ([`geom`]), stable hashes and random streams
+//! ([`seed`]), atomic files ([`fsutil`]) and pictures ([`viz`]).
 //!
 //! Must not touch: ONNX engines and policy files (the `policies` crate), training and
 //! burn (the `training` crate), command-line parsing, progress bars and exit codes (the
@@ -31,6 +32,8 @@ pub mod episode;
 pub mod eval;
 
 pub mod study;
+
+pub mod bench;
 
 pub mod config;
 pub mod fsutil;

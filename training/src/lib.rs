@@ -15,7 +15,7 @@
 //! [`graph_cut`] cuts it into a frame encoder and a temporal head; [`package`] makes the
 //! policy folder (export checked in the evaluation engine, manifest, card). The CLI calls
 //! [`collect::collect_town`], [`train::prepare`] and [`train::train`], then
-//! [`package::package`].
+//! [`package::package`]. [`mod@bench`] is what `roadtest bench train` measures.
 
 #![deny(missing_docs)]
 
@@ -23,6 +23,7 @@
 pub use burn;
 
 pub mod batch;
+pub mod bench;
 pub mod capture;
 pub mod checkpoint;
 pub mod collect;

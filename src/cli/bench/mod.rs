@@ -6,13 +6,10 @@ mod protocol;
 mod sim;
 mod train;
 
-use std::hint::black_box;
 use std::process::ExitCode;
-use std::time::Instant;
 
 use anyhow::Result;
-use bench_core::geom::Pose2;
-use bench_core::world::map::{LaneTracker, RoadMap, SpawnRules};
+use bench_core::bench;
 use clap::Subcommand;
 
 use super::resolve::resolve_map;
@@ -167,96 +164,11 @@ pub fn run(ctx: &Context, cmd: BenchCommand) -> Result<ExitCode> {
     }
 }
 
-/// Median nanoseconds per call of `f` over `rounds` rounds of `calls` calls.
-fn median_ns(rounds: usize, calls: usize, mut f: impl FnMut(usize)) -> f64 {
-    let mut per_call: Vec<f64> = (0..rounds.max(1))
-        .map(|_| {
-            let t = Instant::now();
-            for i in 0..calls {
-                f(i);
-            }
-            t.elapsed().as_nanos() as f64 / calls as f64
-        })
-        .collect();
-    per_call.sort_by(f64::total_cmp);
-    per_call[per_call.len() / 2]
-}
-
-/// A realistic query stream: poses every 0.5 m (10 m/s at 20 Hz) along planned routes
-/// from the first spawn points, 0.3 m off centre and 2 degrees off heading.
-fn query_poses(map: &RoadMap) -> Vec<Pose2> {
-    let spawns = map.spawn_points(&SpawnRules::default());
-    let mut poses: Vec<Pose2> = Vec::new();
-    for sp in spawns.iter().take(20) {
-        if let Ok(route) = map.plan_route(sp.at, &[], 300.0) {
-            for p in route.sample(map, 0.5) {
-                let lane = map.pose_at(p);
-                poses.push(Pose2 {
-                    position_m: lane.from_local(0.0, 0.3),
-                    heading_rad: lane.heading_rad + 2f64.to_radians(),
-                });
-            }
-        }
-    }
-    poses
-}
-
 fn bench_map(ctx: &Context, name: &str, rounds: usize) -> Result<ExitCode> {
     let map = resolve_map(ctx, name)?;
-    let poses = query_poses(&map);
-    anyhow::ensure!(
-        !poses.is_empty(),
-        "{}: no routes to benchmark along",
-        map.name
-    );
-    let n = poses.len();
-    let net = map.network();
-    let xp = |p: &Pose2| xodr::Point::new(p.position_m.x as f32, p.position_m.y as f32, 0.0);
-    let baseline = median_ns(rounds, n, |i| {
-        black_box(net.nearest_lane(xp(&poses[i])));
-    });
-    let mut tracker = LaneTracker::acquire(&map, &poses[0]).expect("first pose is on a lane");
-    let tracker_ns = median_ns(rounds, n, |i| {
-        black_box(tracker.update(&map, &poses[i]));
-    });
-    let lane_of: Vec<_> = poses
-        .iter()
-        .map(|p| map.nearest_waypoint(p, 10.0).expect("on a lane"))
-        .collect();
-    let rows: Vec<(&str, f64)> = vec![
-        ("xodr nearest_lane (baseline)", baseline),
-        ("LaneTracker::update (e_y, e_psi)", tracker_ns),
-        (
-            "nearest_waypoint (heading-aware)",
-            median_ns(rounds, n, |i| {
-                black_box(map.nearest_waypoint(&poses[i], 10.0));
-            }),
-        ),
-        (
-            "lane_errors (whole-lane projection)",
-            median_ns(rounds, n, |i| {
-                black_box(map.lane_errors(lane_of[i].lane, &poses[i]));
-            }),
-        ),
-        (
-            "next(2 m), all branches",
-            median_ns(rounds, n, |i| {
-                black_box(map.next(lane_of[i], 2.0));
-            }),
-        ),
-        (
-            "waypoint walk 25 x 2 m",
-            median_ns(rounds, n, |i| {
-                black_box(map.walk(lane_of[i], 25, 2.0));
-            }),
-        ),
-        (
-            "surface_at (lane type)",
-            median_ns(rounds, n, |i| {
-                black_box(map.surface_at(&poses[i].position_m));
-            }),
-        ),
-    ];
+    let (n, rows) = bench::map_queries(&map, rounds);
+    anyhow::ensure!(n > 0, "{}: no routes to benchmark along", map.name);
+    let baseline = rows[0].1;
     println!(
         "map {} ({} query poses, median of {} rounds)",
         map.name, n, rounds

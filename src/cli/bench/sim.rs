@@ -2,107 +2,21 @@
 //! against physics alone measured in the same run; what the expert costs; and the full rig
 //! with 0, 10 and 30 other cars.
 
-use std::hint::black_box;
 use std::process::ExitCode;
 use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::Result;
-use bench_core::episode::env::{Env, EnvConfig, EpisodeStart};
-use bench_core::episode::expert::{Expert, ExpertConfig};
-use bench_core::episode::policy::{Action, Inputs, Policy};
+use bench_core::bench;
+use bench_core::episode::env::EpisodeStart;
+use bench_core::episode::policy::Inputs;
 use bench_core::world::map::RoutePath;
 use bench_core::world::routes::route_set;
 use bench_core::world::scene::Scene;
-use bench_core::world::sim::VehicleSpec;
 use bench_core::world::traffic::{TrafficConfig, TrafficVehicle};
 
 use crate::cli::Context;
 use crate::cli::resolve::resolve_map;
-
-/// The expert's actions along each start (it drives once per route; every
-/// configuration then replays them, so all step through the same trajectories), and the
-/// seconds its `act` took in all.
-fn expert_actions(
-    scene: &Arc<Scene>,
-    starts: &[EpisodeStart],
-    steps: usize,
-) -> Result<(Vec<Vec<Action>>, f64)> {
-    let mut expert = Expert::new(ExpertConfig::default(), &VehicleSpec::default());
-    let mut actions: Vec<Vec<Action>> = Vec::new();
-    let mut expert_s = 0.0;
-    for start in starts {
-        let config = EnvConfig {
-            inputs: Inputs::NONE,
-            ..EnvConfig::default()
-        };
-        let mut env = Env::new(scene.clone(), config, start);
-        expert.reset(0);
-        let mut seq = Vec::with_capacity(steps);
-        for _ in 0..steps {
-            let t = Instant::now();
-            let a = expert.act(&[env.observation()])?[0];
-            expert_s += t.elapsed().as_secs_f64();
-            env.step(&a);
-            seq.push(a);
-        }
-        actions.push(seq);
-    }
-    Ok((actions, expert_s))
-}
-
-/// The configurations measured, baseline first.
-fn configurations() -> [(&'static str, Inputs); 5] {
-    let only = |f: fn(&mut Inputs)| {
-        let mut i = Inputs::NONE;
-        f(&mut i);
-        i
-    };
-    [
-        ("physics + monitor (baseline)", Inputs::NONE),
-        (
-            "+ telemetry + waypoints",
-            only(|i| {
-                i.telemetry = true;
-                i.waypoints = true;
-            }),
-        ),
-        ("+ LiDAR (2,500 rays, BEV)", only(|i| i.lidar = true)),
-        ("+ camera (224 px, resize)", only(|i| i.rgb = true)),
-        ("full rig", Inputs::ALL),
-    ]
-}
-
-/// Median seconds over `rounds` of replaying `actions` from `starts` with `inputs` on.
-fn replay_s(
-    scene: &Arc<Scene>,
-    starts: &[EpisodeStart],
-    actions: &[Vec<Action>],
-    inputs: Inputs,
-    traffic: Option<&TrafficConfig>,
-    rounds: usize,
-) -> f64 {
-    let mut per_round: Vec<f64> = (0..rounds.max(1))
-        .map(|_| {
-            let t = Instant::now();
-            for (start, seq) in starts.iter().zip(actions) {
-                let config = EnvConfig {
-                    inputs,
-                    traffic: traffic.cloned(),
-                    ..EnvConfig::default()
-                };
-                let mut env = Env::new(scene.clone(), config, start);
-                for a in seq {
-                    black_box(env.step(a));
-                }
-                black_box(env.observation());
-            }
-            t.elapsed().as_secs_f64()
-        })
-        .collect();
-    per_round.sort_by(f64::total_cmp);
-    per_round[per_round.len() / 2]
-}
 
 pub fn bench_sim(ctx: &Context, name: &str, steps: usize, rounds: usize) -> Result<ExitCode> {
     let map = resolve_map(ctx, name)?;
@@ -125,7 +39,7 @@ pub fn bench_sim(ctx: &Context, name: &str, steps: usize, rounds: usize) -> Resu
             seed: c.index as u64,
         })
         .collect();
-    let (actions, expert_s) = expert_actions(&scene, &starts, steps)?;
+    let (actions, expert_s) = bench::expert_actions(&scene, &starts, steps)?;
     let total_steps = (steps * starts.len()) as f64;
     println!(
         "bench sim: {} ({} props), {} routes x {} steps, median of {} rounds, one thread; ground texture built in {:.2} s",
@@ -150,8 +64,9 @@ pub fn bench_sim(ctx: &Context, name: &str, steps: usize, rounds: usize) -> Resu
             ms / baseline
         );
     };
-    for (label, inputs) in configurations() {
-        let ms = 1e3 * replay_s(&scene, &starts, &actions, inputs, None, rounds) / total_steps;
+    for (label, inputs) in bench::configurations() {
+        let ms =
+            1e3 * bench::replay_s(&scene, &starts, &actions, inputs, None, rounds) / total_steps;
         if baseline == 0.0 {
             baseline = ms;
         }
@@ -172,7 +87,8 @@ pub fn bench_sim(ctx: &Context, name: &str, steps: usize, rounds: usize) -> Resu
             vehicle: TrafficVehicle::default(),
         };
         let on = (cars > 0).then_some(&traffic);
-        let ms = 1e3 * replay_s(&scene, &starts, &actions, Inputs::ALL, on, rounds) / total_steps;
+        let ms =
+            1e3 * bench::replay_s(&scene, &starts, &actions, Inputs::ALL, on, rounds) / total_steps;
         if cars == 0 {
             alone = ms;
         }
