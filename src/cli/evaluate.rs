@@ -2,7 +2,7 @@
 //! the run itself, its files and its report are bench-core's (`eval`).
 
 use std::collections::BTreeSet;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
@@ -85,70 +85,6 @@ enum GateOnArg {
     Bound,
 }
 
-/// The protocol's towns as (name, built-in name or map path) pairs. A map path in the
-/// protocol resolves against the protocol file's folder; a town is named by its built-in
-/// name or its file stem, and no name may appear twice.
-fn town_list(
-    protocol: &Protocol,
-    protocol_file: &Path,
-    maps_dir: Option<&Path>,
-) -> Result<Vec<(String, String)>> {
-    let base = protocol_file.parent().unwrap_or(Path::new(""));
-    let mut out: Vec<(String, String)> = protocol
-        .protocol
-        .towns
-        .iter()
-        .map(|t| {
-            if !super::resolve::is_map_path(t) {
-                return (t.clone(), t.clone());
-            }
-            let path = base.join(t);
-            let name = path
-                .file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_else(|| t.clone());
-            (name, path.display().to_string())
-        })
-        .collect();
-    if protocol.protocol.towns_from_maps_dir {
-        let Some(dir) = maps_dir else {
-            bail!(BadInput(format!(
-                "protocol {} takes its towns from --maps-dir; pass --maps-dir DIR",
-                protocol.protocol.name
-            )));
-        };
-        let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
-            .map_err(|e| BadInput(format!("{}: cannot read --maps-dir: {e}", dir.display())))?
-            .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| p.extension().is_some_and(|x| x == "xodr"))
-            .collect();
-        files.sort();
-        if files.is_empty() {
-            bail!(BadInput(format!(
-                "{}: no .xodr files in --maps-dir",
-                dir.display()
-            )));
-        }
-        for f in files {
-            let name = f
-                .file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_default();
-            out.push((name, f.display().to_string()));
-        }
-    }
-    let mut names: Vec<&str> = out.iter().map(|(n, _)| n.as_str()).collect();
-    names.sort();
-    if let Some(w) = names.windows(2).find(|w| w[0] == w[1]) {
-        bail!(BadInput(format!(
-            "{}: key `protocol.towns`: town {} appears twice (a built-in name and a map file's stem count alike)",
-            protocol_file.display(),
-            w[0]
-        )));
-    }
-    Ok(out)
-}
-
 /// What a run is about to do: its protocol, policy, episodes and directory.
 struct Plan {
     protocol: Protocol,
@@ -179,7 +115,9 @@ fn plan(ctx: &Context, args: &EvaluateArgs) -> Result<Plan> {
     // Build one instance now: a policy that cannot load fails before any episode.
     let probe = (policy.factory)().map_err(|e| BadInput(format!("{}: {e}", args.policy)))?;
     let knows_route = probe.knows_route();
-    let towns = town_list(&protocol, &protocol_file, args.maps_dir.as_deref())?;
+    let towns = protocol
+        .towns_of(&protocol_file, args.maps_dir.as_deref())
+        .map_err(|e| BadInput(e.to_string()))?;
     let names: Vec<String> = towns.iter().map(|(n, _)| n.clone()).collect();
     let all_specs = protocol.episodes(&names);
     let shard = args.shard.unwrap_or((0, 1));

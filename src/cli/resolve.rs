@@ -15,16 +15,9 @@ pub fn builtins(ctx: &Context) -> Result<Vec<BuiltinTown>> {
     towns::builtin_towns(&ctx.towns_dir()?).map_err(Into::into)
 }
 
-/// Whether `name_or_path` names a map file (it holds a path separator or ends in
-/// `.xodr`) rather than a built-in town. The two never shadow each other: a file in the
-/// working directory called `town-b` is not the built-in town-b, and `town-b.xodr` is a file.
-pub fn is_map_path(name_or_path: &str) -> bool {
-    name_or_path.contains('/') || name_or_path.contains('\\') || name_or_path.ends_with(".xodr")
-}
-
 /// The OpenDRIVE file of a built-in town name or a map path.
 pub fn map_file(ctx: &Context, name_or_path: &str) -> Result<PathBuf> {
-    if is_map_path(name_or_path) {
+    if towns::is_map_path(name_or_path) {
         let path = PathBuf::from(name_or_path);
         if !path.is_file() {
             return Err(BadInput(format!(

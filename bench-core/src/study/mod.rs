@@ -29,7 +29,7 @@ pub mod sinks;
 use std::path::{Path, PathBuf};
 
 pub use finished::Finished;
-pub use plan::{CELL_DONE, Cell, NO_PERTURB, Study, eval_label, eval_labels};
+pub use plan::{CELL_DONE, Cell, NO_PERTURB, Study, eval_label, eval_labels, progress};
 pub use results::StudyResults;
 pub use sinks::{Charts, Csv, Markdown, SINKS, Sink};
 

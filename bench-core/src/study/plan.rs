@@ -416,6 +416,47 @@ fn expand(
     cells
 }
 
+/// Where a cell stands, from its folder: done, or how far its training and its
+/// evaluations got (a long study is watched with `study plan`).
+pub fn progress(study: &Study, dir: &Path) -> String {
+    if dir.join(CELL_DONE).exists() {
+        return "done".into();
+    }
+    if !dir.exists() {
+        return "not started".into();
+    }
+    let labels = eval_labels(study);
+    let evaluated = labels
+        .iter()
+        .filter(|l| dir.join("eval").join(l).join("summary.csv").exists())
+        .count();
+    if dir.join("policy").join("policy.toml").exists() {
+        return format!("trained; {evaluated} of {} evaluations", labels.len());
+    }
+    let steps = std::fs::read_to_string(dir.join("train.toml"))
+        .ok()
+        .and_then(|t| t.parse::<toml::Table>().ok())
+        .and_then(|t| t.get("train")?.get("steps")?.as_integer());
+    // Checkpoints are `step_NNNNNN.state.toml`, the state written last.
+    let checkpoint = std::fs::read_dir(dir.join("train").join("checkpoints"))
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter_map(|e| {
+            let name = e.file_name().to_string_lossy().into_owned();
+            name.strip_prefix("step_")?
+                .strip_suffix(".state.toml")?
+                .parse::<u64>()
+                .ok()
+        })
+        .max();
+    match (checkpoint, steps) {
+        (Some(c), Some(n)) => format!("training: checkpoint of step {c} of {n}"),
+        (Some(c), None) => format!("training: checkpoint of step {c}"),
+        (None, _) => "training: no checkpoint yet".into(),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

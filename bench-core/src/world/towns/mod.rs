@@ -61,3 +61,9 @@ pub fn builtin_towns(dir: &Path) -> Result<Vec<BuiltinTown>, ConfigError> {
     towns.sort_by(|a, b| a.spec.town.name.cmp(&b.spec.town.name));
     Ok(towns)
 }
+/// Whether `name_or_path` names a map file (it holds a path separator or ends in
+/// `.xodr`) rather than a built-in town. The two never shadow each other: a file in the
+/// working directory called `town-b` is not the built-in town-b, and `town-b.xodr` is a file.
+pub fn is_map_path(name_or_path: &str) -> bool {
+    name_or_path.contains('/') || name_or_path.contains('\\') || name_or_path.ends_with(".xodr")
+}
