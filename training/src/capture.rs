@@ -220,23 +220,7 @@ impl Drive<'_> {
     ) -> Result<Capture, String> {
         let frames = capture.frames;
         let sensed = self.sensors == Sensors::On;
-        let config = EnvConfig {
-            inputs: Inputs {
-                rgb: sensed,
-                lidar: sensed,
-                ..Inputs::ALL
-            },
-            history_k: 1,
-            vary_lighting: true,
-            lidar_noise_std_m: capture.lidar_noise_std_m,
-            traffic: (capture.traffic_per_km > 0.0).then(|| TrafficConfig {
-                count: (capture.traffic_per_km * scene.map.driving_length_m() / 1000.0).round()
-                    as usize,
-                reactive: true,
-                vehicle: TrafficVehicle::default(),
-            }),
-            ..EnvConfig::default()
-        };
+        let config = env_config(scene, capture, sensed);
         let episode = EpisodeStart {
             route: Arc::new(RoutePath::new(&scene.map, self.route)),
             pose: self.pose,
@@ -245,32 +229,14 @@ impl Drive<'_> {
         };
         let mut env = Env::new(scene.clone(), config, &episode);
         let mut expert = Expert::new(ExpertConfig::default(), &VehicleSpec::default());
-        let frame_rgb = CAMERA_OBS_PX * CAMERA_OBS_PX * 3;
-        let mut c = Capture {
+        let mut c = Capture::empty(
             spawn_index,
             planned,
-            executed: None,
-            start: *start,
-            start_pose: env.observation().privileged.pose,
+            start,
+            env.observation().privileged.pose,
             frames,
-            rgb: Vec::with_capacity(if sensed { frames * frame_rgb } else { 0 }),
-            lidar: Vec::with_capacity(if sensed {
-                frames * BEV_CELLS * BEV_CELLS
-            } else {
-                0
-            }),
-            telemetry: Vec::with_capacity(frames * bench_core::contract::TELEMETRY_FEATURES),
-            waypoints: Vec::with_capacity(frames * WAYPOINTS * 3),
-            route: Vec::with_capacity(frames * WAYPOINTS * 3),
-            command: Vec::with_capacity(frames * COMMANDS),
-            actions: Vec::with_capacity(frames * 3),
-            yaw_rad: Vec::with_capacity(frames),
-            collisions: 0,
-            off_road_events: 0,
-            time_to_recover_s: None,
-            end_e_y_m: f64::NAN,
-            end_e_psi_rad: f64::NAN,
-        };
+            sensed,
+        );
         let mut judged = false;
         for t in 0..frames {
             let o = env.observation();
@@ -305,6 +271,68 @@ impl Drive<'_> {
         c.collisions = env.monitor().collisions.len() + env.monitor().vehicle_collisions.len();
         c.off_road_events = env.monitor().off_road_events;
         Ok(c)
+    }
+}
+
+/// The environment a capture drives in: every input but the camera and the LiDAR
+/// unless `sensed`, history 1, lighting varied, and traffic at the capture's density.
+fn env_config(scene: &Scene, capture: &CaptureConfig, sensed: bool) -> EnvConfig {
+    EnvConfig {
+        inputs: Inputs {
+            rgb: sensed,
+            lidar: sensed,
+            ..Inputs::ALL
+        },
+        history_k: 1,
+        vary_lighting: true,
+        lidar_noise_std_m: capture.lidar_noise_std_m,
+        traffic: (capture.traffic_per_km > 0.0).then(|| TrafficConfig {
+            count: (capture.traffic_per_km * scene.map.driving_length_m() / 1000.0).round()
+                as usize,
+            reactive: true,
+            vehicle: TrafficVehicle::default(),
+        }),
+        ..EnvConfig::default()
+    }
+}
+
+impl Capture {
+    /// A capture of `frames` frames about to be recorded (room reserved for each tensor;
+    /// none for the camera and LiDAR unless `sensed`).
+    fn empty(
+        spawn_index: usize,
+        planned: Maneuver,
+        start: &StartPerturbation,
+        start_pose: Pose2,
+        frames: usize,
+        sensed: bool,
+    ) -> Self {
+        let frame_rgb = CAMERA_OBS_PX * CAMERA_OBS_PX * 3;
+        Capture {
+            spawn_index,
+            planned,
+            executed: None,
+            start: *start,
+            start_pose,
+            frames,
+            rgb: Vec::with_capacity(if sensed { frames * frame_rgb } else { 0 }),
+            lidar: Vec::with_capacity(if sensed {
+                frames * BEV_CELLS * BEV_CELLS
+            } else {
+                0
+            }),
+            telemetry: Vec::with_capacity(frames * bench_core::contract::TELEMETRY_FEATURES),
+            waypoints: Vec::with_capacity(frames * WAYPOINTS * 3),
+            route: Vec::with_capacity(frames * WAYPOINTS * 3),
+            command: Vec::with_capacity(frames * COMMANDS),
+            actions: Vec::with_capacity(frames * 3),
+            yaw_rad: Vec::with_capacity(frames),
+            collisions: 0,
+            off_road_events: 0,
+            time_to_recover_s: None,
+            end_e_y_m: f64::NAN,
+            end_e_psi_rad: f64::NAN,
+        }
     }
 }
 
