@@ -135,15 +135,20 @@ fn a_shortfall_that_halves_per_doubling_fits_a_slope_of_minus_one() {
     );
 }
 
-#[test]
-fn settings_without_a_minutes_axis_are_contrasted_with_the_first() {
-    let study = Study::parse(INPUTS, Path::new("u.toml")).unwrap();
-    // Model seed 1 of setting b completes 0.9, seed 2 0.7: b's mean is 0.8.
-    let done = finished(&study, |c| match (c.inputs.as_deref(), c.training_seed) {
+/// Setting a's models complete 0.5 of every route; b's seed 1 0.9 and seed 2 0.7 (b's
+/// mean is 0.8).
+fn two_settings(c: &Cell) -> f64 {
+    match (c.inputs.as_deref(), c.training_seed) {
         (Some("a"), _) => 0.5,
         (_, 1) => 0.9,
         _ => 0.7,
-    });
+    }
+}
+
+#[test]
+fn settings_without_a_minutes_axis_are_contrasted_with_the_first() {
+    let study = Study::parse(INPUTS, Path::new("u.toml")).unwrap();
+    let done = finished(&study, two_settings);
     let r = StudyResults::compute(&study, &done).unwrap();
     assert!(r.fits.is_none());
     let b = r
@@ -214,11 +219,7 @@ impl Sink for SpreadCsv {
 #[test]
 fn a_new_table_is_a_computation_and_a_sink() {
     let study = Study::parse(INPUTS, Path::new("u.toml")).unwrap();
-    let done = finished(&study, |c| match (c.inputs.as_deref(), c.training_seed) {
-        (Some("a"), _) => 0.5,
-        (_, 1) => 0.9,
-        _ => 0.7,
-    });
+    let done = finished(&study, two_settings);
     let r = StudyResults::compute(&study, &done).unwrap();
     let csv = text(&SpreadCsv.files(&r).unwrap(), "seed_spread.csv");
     assert!(
