@@ -194,6 +194,62 @@ impl std::fmt::Debug for RoadMap {
     }
 }
 
+/// A driving lane's centre line in its direction of travel: points, unit tangents (a
+/// vertex without one takes its segment's direction), widths and arc length at each
+/// point.
+#[allow(clippy::type_complexity)]
+fn centreline(
+    lane: &xodr::Lane,
+    backward: bool,
+) -> (Vec<Point2>, Vec<Vector2>, Vec<f64>, Vec<f64>) {
+    let pts = lane.center.points();
+    let mut points: Vec<Point2> = pts
+        .iter()
+        .map(|p| Point2::new(p.x as f64, p.y as f64))
+        .collect();
+    let mut tangents: Vec<Vector2> = lane
+        .center
+        .tangents()
+        .iter()
+        .map(|t| Vector2::new(t.x as f64, t.y as f64))
+        .collect();
+    let mut widths: Vec<f64> = (0..points.len())
+        .map(|i| {
+            lane.widths
+                .get(i)
+                .or(lane.widths.last())
+                .copied()
+                .unwrap_or(lane.width) as f64
+        })
+        .collect();
+    if backward {
+        points.reverse();
+        tangents.reverse();
+        tangents.iter_mut().for_each(|t| *t = -*t);
+        widths.reverse();
+    }
+    // A vertex without a tangent takes its segment's direction.
+    for (i, tangent) in tangents.iter_mut().enumerate() {
+        *tangent = if tangent.norm() < 1e-6 {
+            let (a, b) = if i + 1 < points.len() {
+                (i, i + 1)
+            } else {
+                (i - 1, i)
+            };
+            (points[b] - points[a])
+                .try_normalize(1e-12)
+                .unwrap_or(Vector2::x())
+        } else {
+            tangent.normalize()
+        };
+    }
+    let mut cum_s = vec![0.0; points.len()];
+    for i in 1..points.len() {
+        cum_s[i] = cum_s[i - 1] + (points[i] - points[i - 1]).norm();
+    }
+    (points, tangents, widths, cum_s)
+}
+
 impl RoadMap {
     /// Load an OpenDRIVE file. The map's name is the file stem.
     pub fn from_file(path: impl AsRef<Path>) -> Result<Self, MapError> {
@@ -282,50 +338,7 @@ impl RoadMap {
                 continue;
             }
             let backward = lane.direction == xodr::Direction::Backward;
-            let mut points: Vec<Point2> = pts
-                .iter()
-                .map(|p| Point2::new(p.x as f64, p.y as f64))
-                .collect();
-            let mut tangents: Vec<Vector2> = lane
-                .center
-                .tangents()
-                .iter()
-                .map(|t| Vector2::new(t.x as f64, t.y as f64))
-                .collect();
-            let mut widths: Vec<f64> = (0..points.len())
-                .map(|i| {
-                    lane.widths
-                        .get(i)
-                        .or(lane.widths.last())
-                        .copied()
-                        .unwrap_or(lane.width) as f64
-                })
-                .collect();
-            if backward {
-                points.reverse();
-                tangents.reverse();
-                tangents.iter_mut().for_each(|t| *t = -*t);
-                widths.reverse();
-            }
-            // A vertex without a tangent takes its segment's direction.
-            for (i, tangent) in tangents.iter_mut().enumerate() {
-                *tangent = if tangent.norm() < 1e-6 {
-                    let (a, b) = if i + 1 < points.len() {
-                        (i, i + 1)
-                    } else {
-                        (i - 1, i)
-                    };
-                    (points[b] - points[a])
-                        .try_normalize(1e-12)
-                        .unwrap_or(Vector2::x())
-                } else {
-                    tangent.normalize()
-                };
-            }
-            let mut cum_s = vec![0.0; points.len()];
-            for i in 1..points.len() {
-                cum_s[i] = cum_s[i - 1] + (points[i] - points[i - 1]).norm();
-            }
+            let (points, tangents, widths, cum_s) = centreline(lane, backward);
             let place = self.net.road_lane(lane.id);
             let road = place.and_then(|p| self.net.road(p.road));
             self.ix_of.insert(lane.id, LaneIx(lanes.len() as u32));
