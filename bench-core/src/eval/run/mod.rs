@@ -1,8 +1,8 @@
 //! Running a protocol: the protocol file and its episode list ([`protocol`]), the
 //! parallel runner ([`runner`]) and its judge ([`judge`], the rules that end an episode
 //! or call the safety driver, typed in [`outcome`]), the episode record ([`record`]: the
-//! `episodes.csv` row) and the run directory ([`rundir`]: atomic episode files,
-//! provenance, resume, merge).
+//! `episodes.csv` row), the run directory ([`rundir`]: atomic episode files,
+//! provenance, resume, merge) and a protocol's towns ([`towns`]).
 
 pub mod judge;
 pub mod outcome;
@@ -10,3 +10,4 @@ pub mod protocol;
 pub mod record;
 pub mod rundir;
 pub mod runner;
+pub mod towns;
