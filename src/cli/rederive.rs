@@ -75,7 +75,13 @@ fn rederive(ctx: &Context, dir: &Path) -> Result<LeaderboardRow> {
     let run: toml::Table = std::fs::read_to_string(dir.join("run.toml"))?
         .parse()
         .map_err(|e| BadInput(format!("{}: run.toml: {e}", dir.display())))?;
-    let field = |key: &str| run["run"][key].as_str().unwrap_or_default().to_string();
+    // A run.toml without [run] (or one of these keys) gives an empty field, not a panic.
+    let field = |key: &str| {
+        (run.get("run").and_then(|r| r.get(key)))
+            .and_then(|v| v.as_str())
+            .unwrap_or_default()
+            .to_string()
+    };
     let report = RunReport::new(&protocol, &records);
     println!("{}: {} episodes re-derived", dir.display(), records.len());
     Ok(LeaderboardRow::new(
@@ -98,8 +104,8 @@ fn redraw_curve(dir: &Path) -> Result<()> {
     let manifest: toml::Table = read("policy.toml")?
         .parse()
         .map_err(|e| BadInput(format!("{}: policy.toml: {e}", dir.display())))?;
-    let name = manifest["policy"]["name"]
-        .as_str()
+    let name = (manifest.get("policy").and_then(|p| p.get("name")))
+        .and_then(|v| v.as_str())
         .ok_or_else(|| BadInput(format!("{}: policy.toml: no [policy] name", dir.display())))?;
     let rows = training::history::parse_history_csv(&read("metrics.csv")?, "metrics.csv")
         .map_err(BadInput)?;
