@@ -98,10 +98,6 @@ pub struct OffsetsPlot {
 pub struct StudyResults<'a> {
     /// The study.
     pub study: &'a Study,
-    /// Every evaluation label of a cell.
-    pub labels: Vec<String>,
-    /// Headline metrics of every evaluation label.
-    pub heads: Heads,
     /// The settings with their finished models, in the study's order.
     pub settings: Vec<Setting<'a>>,
     /// `cells.csv`'s rows.
@@ -199,8 +195,6 @@ impl<'a> StudyResults<'a> {
         };
         Ok(Self {
             study,
-            labels,
-            heads,
             settings,
             cell_rows,
             setting_rows,

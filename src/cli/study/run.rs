@@ -208,18 +208,20 @@ fn host() -> String {
 
 /// The base training config's file: as given, or among the built-ins.
 pub fn base_config(study: &Study) -> Result<PathBuf> {
-    let base = Path::new(&study.file.study.base);
+    // The paper's configs answer to their old names here as on `train --config`.
+    let given = Path::new(&study.file.study.base);
+    let base = crate::cli::resolve::training_config(given);
     if base.exists() {
-        return Ok(base.to_path_buf());
+        return Ok(base);
     }
-    let builtin = crate::cli::builtin::root()?.join(base);
+    let builtin = crate::cli::resolve::training_config(&crate::cli::builtin::root()?.join(given));
     if builtin.exists() {
         Ok(builtin)
     } else {
         Err(BadInput(format!(
             "{}: study.base: {} is neither a file nor a built-in config (training/configs/*.toml)",
             study.path.display(),
-            base.display()
+            given.display()
         ))
         .into())
     }
