@@ -8,21 +8,93 @@ use std::time::Instant;
 use bench_core::contract::{self, Input};
 use bench_core::episode::policy::{Observation, Policy};
 
+use crate::error::{FileError, ModelError};
 use crate::npy;
 use crate::onnx::{self, EngineKind, Manifest, OnnxPolicy};
+use crate::{LoadError, PolicyError};
+
+/// Why `policy check` cannot check what it was given: each names the argument, the file or
+/// the case row at fault.
+#[derive(Debug, thiserror::Error)]
+pub enum CheckError {
+    /// The model argument names no file and no built-in policy.
+    #[error("{0}: no such model or policy.toml")]
+    NotFound(String),
+    /// A built-in policy that cannot be unpacked.
+    #[error(transparent)]
+    Builtin(#[from] LoadError),
+    /// A `policy.toml` or `.npy` file that cannot be used.
+    #[error(transparent)]
+    File(#[from] FileError),
+    /// The model does not load or does not fit the contract on tract.
+    #[error(transparent)]
+    Model(#[from] ModelError),
+    /// The model does not load or does not fit the contract on ONNX Runtime.
+    #[error("onnxruntime: {0}")]
+    OnnxRuntime(ModelError),
+    /// A `--case` or `--expect` argument that is not what it must be.
+    #[error("{arg} {given}: {message}")]
+    Argument {
+        /// The flag (`--case`, `--expect`).
+        arg: &'static str,
+        /// What it was given.
+        given: String,
+        /// What was expected.
+        message: String,
+    },
+    /// A model input no `--case` feeds.
+    #[error("no --case for model input {input:?} (contract `{contract}`)")]
+    MissingCase {
+        /// The model's name for the input.
+        input: String,
+        /// The contract input it reads.
+        contract: String,
+    },
+    /// A reference array whose shape does not fit the model.
+    #[error("{}: {message}", path.display())]
+    Reference {
+        /// The `.npy` file.
+        path: PathBuf,
+        /// Its shape, and what was expected.
+        message: String,
+    },
+    /// The model failed on a reference case.
+    #[error("case row {row}: {source}")]
+    Case {
+        /// The row, from 0.
+        row: usize,
+        /// What the model did wrong.
+        source: PolicyError,
+    },
+}
+
+fn argument(arg: &'static str, given: &str, message: impl Into<String>) -> CheckError {
+    CheckError::Argument {
+        arg,
+        given: given.to_string(),
+        message: message.into(),
+    }
+}
+
+fn reference(path: &str, message: String) -> CheckError {
+    CheckError::Reference {
+        path: PathBuf::from(path),
+        message,
+    }
+}
 
 /// The manifest of what `policy check` is given: `bundled` / `bundled-v1`, a
 /// `policy.toml` or a bare `.onnx` file.
-pub fn manifest_of(spec: &str) -> Result<Manifest, String> {
+pub fn manifest_of(spec: &str) -> Result<Manifest, CheckError> {
     let path = match spec {
-        "bundled" | "bundled-v1" => crate::bundled_manifest(spec).map_err(|e| e.to_string())?,
+        "bundled" | "bundled-v1" => crate::bundled_manifest(spec)?,
         _ => PathBuf::from(spec),
     };
     if !path.is_file() {
-        return Err(format!("{spec}: no such model or policy.toml"));
+        return Err(CheckError::NotFound(spec.to_string()));
     }
     if path.extension().is_some_and(|x| x == "toml") {
-        Manifest::from_file(&path).map_err(|e| e.to_string())
+        Ok(Manifest::from_file(&path)?)
     } else {
         Ok(Manifest::for_model(&path))
     }
@@ -38,7 +110,7 @@ pub struct Engine {
 
 /// The model of `manifest` on every engine this process has: tract always, ONNX Runtime
 /// where its library is found (else the reason it is not, as the second value).
-pub fn engines(manifest: &Manifest) -> Result<(Vec<Engine>, Option<String>), String> {
+pub fn engines(manifest: &Manifest) -> Result<(Vec<Engine>, Option<String>), CheckError> {
     let mut out = Vec::new();
     let tract = onnx::load_engine(manifest, EngineKind::Tract)
         .and_then(|e| OnnxPolicy::new(manifest, e))?;
@@ -49,7 +121,7 @@ pub fn engines(manifest: &Manifest) -> Result<(Vec<Engine>, Option<String>), Str
     let missing = if onnx::onnxruntime_library().is_some() {
         let ort = onnx::load_engine(manifest, EngineKind::OnnxRuntime)
             .and_then(|e| OnnxPolicy::new(manifest, e))
-            .map_err(|e| format!("onnxruntime: {e}"))?;
+            .map_err(CheckError::OnnxRuntime)?;
         out.push(Engine {
             kind: EngineKind::OnnxRuntime,
             policy: ort,
@@ -106,22 +178,27 @@ pub fn bind_cases(
     feeds: &[Input],
     given: &[String],
     expect: &str,
-) -> Result<Cases, String> {
+) -> Result<Cases, CheckError> {
     let per_input = read_cases(m, feeds, given)?;
     let b = per_input.first().map_or(0, |a| a.shape[0]);
     let (key, file) = expect
         .split_once('=')
-        .ok_or_else(|| format!("--expect {expect}: expected action=FILE.npy"))?;
+        .ok_or_else(|| argument("--expect", expect, "expected action=FILE.npy"))?;
     if key != contract::ACTION {
-        return Err(format!(
-            "--expect {key}=...: the contract has one output, `action`"
+        return Err(argument(
+            "--expect",
+            &format!("{key}=..."),
+            "the contract has one output, `action`",
         ));
     }
-    let e = npy::read(Path::new(file)).map_err(|e| e.to_string())?;
+    let e = npy::read(Path::new(file))?;
     if e.shape != [b, contract::ACTION_WIDTH] {
-        return Err(format!(
-            "{file}: shape {:?}; expected [{b}, 3] (one action per case row)",
-            e.shape
+        return Err(reference(
+            file,
+            format!(
+                "shape {:?}; expected [{b}, 3] (one action per case row)",
+                e.shape
+            ),
         ));
     }
     let rows = (0..b)
@@ -141,58 +218,65 @@ pub fn bind_cases(
 
 /// One array per model input (in `feeds` order) from `--case NAME=FILE.npy`, each of the
 /// input's shape and all of one batch size.
-fn read_cases(m: &Manifest, feeds: &[Input], given: &[String]) -> Result<Vec<npy::Array>, String> {
+fn read_cases(
+    m: &Manifest,
+    feeds: &[Input],
+    given: &[String],
+) -> Result<Vec<npy::Array>, CheckError> {
     let mut arrays: Vec<Option<(String, npy::Array)>> = vec![None; feeds.len()];
     for spec in given {
         let (name, file) = spec
             .split_once('=')
-            .ok_or_else(|| format!("--case {spec}: expected NAME=FILE.npy"))?;
+            .ok_or_else(|| argument("--case", spec, "expected NAME=FILE.npy"))?;
         let ix = feeds
             .iter()
             .position(|&f| m.onnx_name(f) == name || f.name() == name)
             .ok_or_else(|| {
                 let names: Vec<&str> = feeds.iter().map(|&f| m.onnx_name(f)).collect();
-                format!(
-                    "--case {name}=...: the model has no input {name:?} (its inputs: {})",
-                    names.join(", ")
+                argument(
+                    "--case",
+                    &format!("{name}=..."),
+                    format!(
+                        "the model has no input {name:?} (its inputs: {})",
+                        names.join(", ")
+                    ),
                 )
             })?;
         if arrays[ix].is_some() {
-            return Err(format!("--case {name}: given twice"));
+            return Err(argument("--case", name, "given twice"));
         }
-        arrays[ix] = Some((
-            file.to_string(),
-            npy::read(Path::new(file)).map_err(|e| e.to_string())?,
-        ));
+        arrays[ix] = Some((file.to_string(), npy::read(Path::new(file))?));
     }
     let mut batch = None;
     let mut per_input = Vec::new();
     for (f, a) in feeds.iter().zip(arrays) {
         let Some((file, a)) = a else {
-            return Err(format!(
-                "no --case for model input {:?} (contract `{}`)",
-                m.onnx_name(*f),
-                f.name()
-            ));
+            return Err(CheckError::MissingCase {
+                input: m.onnx_name(*f).to_string(),
+                contract: f.name().to_string(),
+            });
         };
         let dims = f.dims(m.history_k);
         if a.shape.len() != dims.len() + 1 || a.shape[1..] != dims[..] {
-            return Err(format!(
-                "{file}: shape {:?}; input `{}` expects [B, {}]",
-                a.shape,
-                f.name(),
-                dims.iter()
-                    .map(|d| d.to_string())
-                    .collect::<Vec<_>>()
-                    .join(", ")
+            return Err(reference(
+                &file,
+                format!(
+                    "shape {:?}; input `{}` expects [B, {}]",
+                    a.shape,
+                    f.name(),
+                    dims.iter()
+                        .map(|d| d.to_string())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
             ));
         }
         match batch {
             None => batch = Some(a.shape[0]),
             Some(b) if b != a.shape[0] => {
-                return Err(format!(
-                    "{file}: batch {} differs from the other cases' {b}",
-                    a.shape[0]
+                return Err(reference(
+                    &file,
+                    format!("batch {} differs from the other cases' {b}", a.shape[0]),
                 ));
             }
             Some(_) => {}
@@ -203,16 +287,17 @@ fn read_cases(m: &Manifest, feeds: &[Input], given: &[String]) -> Result<Vec<npy
 }
 
 /// The actions `policy` gives for every row of `cases`.
-pub fn case_actions(policy: &mut OnnxPolicy, cases: &Cases) -> Result<Vec<[f32; 3]>, String> {
+pub fn case_actions(policy: &mut OnnxPolicy, cases: &Cases) -> Result<Vec<[f32; 3]>, CheckError> {
     cases
         .rows
         .iter()
-        .map(|row| {
-            let values: Vec<&[f32]> = row.iter().map(Vec::as_slice).collect();
+        .enumerate()
+        .map(|(row, values)| {
+            let values: Vec<&[f32]> = values.iter().map(Vec::as_slice).collect();
             policy
                 .act_on(&values)
                 .map(|a| [a.throttle, a.brake, a.steer])
-                .map_err(|err| err.to_string())
+                .map_err(|source| CheckError::Case { row, source })
         })
         .collect()
 }

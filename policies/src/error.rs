@@ -38,3 +38,48 @@ pub enum FileError {
 #[derive(Debug, thiserror::Error)]
 #[error("{0}")]
 pub struct NpyError(pub String);
+
+/// A model graph that cannot be loaded, does not fit the contract, or fails to run.
+#[derive(Debug, Clone, thiserror::Error)]
+pub enum ModelError {
+    /// A graph's declared inputs or outputs do not fit the contract or its manifest.
+    #[error("{}: {message}", path.display())]
+    Contract {
+        /// The graph file.
+        path: PathBuf,
+        /// Which tensor is at fault, and what was expected.
+        message: String,
+    },
+    /// An engine cannot read, optimise or plan the graph file.
+    #[error("{}: {message}", path.display())]
+    Load {
+        /// The graph file.
+        path: PathBuf,
+        /// The engine's reason.
+        message: String,
+    },
+    /// The engine itself is unavailable (ONNX Runtime's library).
+    #[error("{0}")]
+    Engine(String),
+    /// A run of a loaded graph failed.
+    #[error("{0}")]
+    Run(String),
+}
+
+impl ModelError {
+    /// A [`ModelError::Contract`] for the graph at `path`.
+    pub fn contract(path: &std::path::Path, message: impl Into<String>) -> Self {
+        Self::Contract {
+            path: path.to_path_buf(),
+            message: message.into(),
+        }
+    }
+
+    /// A [`ModelError::Load`] for the graph at `path`.
+    pub fn load(path: &std::path::Path, message: impl Into<String>) -> Self {
+        Self::Load {
+            path: path.to_path_buf(),
+            message: message.into(),
+        }
+    }
+}

@@ -96,7 +96,7 @@ pub enum LoadError {
 }
 
 /// Makes policy instances, one per worker.
-pub type Factory = Box<dyn Fn() -> Result<Box<dyn Policy>, String> + Send + Sync>;
+pub type Factory = Box<dyn Fn() -> Result<Box<dyn Policy>, onnx::ModelError> + Send + Sync>;
 
 /// A loaded policy: how to make instances, and what a run records about it.
 pub struct LoadedPolicy {
@@ -184,7 +184,7 @@ pub fn load_with(
     let (engine, factory) =
         onnx::open(Arc::new(manifest), engine, graphs).map_err(|m| LoadError::Invalid {
             path: String::new(),
-            message: m,
+            message: m.to_string(),
         })?;
     Ok(LoadedPolicy {
         name,

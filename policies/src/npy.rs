@@ -70,11 +70,14 @@ fn parse_bytes(bytes: &[u8]) -> Result<Array, String> {
     let shape = field(header, "shape").ok_or("the .npy header has no 'shape'")?;
     let shape = parse_shape(shape)?;
     let body = &bytes[start + len..];
-    let n: usize = shape.iter().product();
-    if body.len() != 4 * n {
+    // Checked: a header's sizes come from the file and may overflow.
+    let needed = shape
+        .iter()
+        .try_fold(4usize, |bytes, &d| bytes.checked_mul(d));
+    if needed != Some(body.len()) {
+        let needed = needed.map_or_else(|| "more than 2^64".to_string(), |n| n.to_string());
         return Err(format!(
-            "shape {shape:?} needs {} bytes of data, the file has {}",
-            4 * n,
+            "shape {shape:?} needs {needed} bytes of data, the file has {}",
             body.len()
         ));
     }
@@ -203,5 +206,19 @@ mod tests {
                 .0
                 .contains("not a .npy")
         );
+    }
+
+    #[test]
+    fn a_shape_whose_size_overflows_is_an_error_not_a_panic() {
+        // 2^32 x 2^32 elements: the product (times 4 bytes) overflows 64 bits.
+        let b = numpy_file();
+        let text =
+            String::from_utf8_lossy(&b[10..128]).replace("(2, 3)", "(4294967296, 4294967296)");
+        let mut big = b[..10].to_vec();
+        big[8..10].copy_from_slice(&(text.len() as u16).to_le_bytes());
+        big.extend_from_slice(text.as_bytes());
+        big.extend_from_slice(&b[128..]);
+        let e = parse(&big).unwrap_err().0;
+        assert!(e.contains("more than 2^64") && e.contains("has 24"), "{e}");
     }
 }

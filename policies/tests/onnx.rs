@@ -10,7 +10,7 @@ use bench_core::contract::encode::FrameRing;
 use bench_core::episode::policy::{Observation, Policy, PolicyError, Privileged};
 use bench_core::geom::Pose2;
 use bench_core::world::map::RoutePath;
-use policies::onnx::{EngineChoice, EngineKind, Manifest, OnnxPolicy};
+use policies::onnx::{EngineChoice, EngineKind, Manifest, ModelError, OnnxPolicy};
 
 fn example(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -75,7 +75,7 @@ fn observation(right_m: f32, speed_mps: f32) -> Observation {
     }
 }
 
-fn tract_policy(manifest: &Manifest) -> Result<OnnxPolicy, String> {
+fn tract_policy(manifest: &Manifest) -> Result<OnnxPolicy, ModelError> {
     OnnxPolicy::new(
         manifest,
         policies::onnx::load_engine(manifest, EngineKind::Tract)?,
@@ -117,13 +117,15 @@ fn shape_and_name_mismatches_name_the_input_expected_and_actual() {
     let mut m = Manifest::for_model(&example("tiny.onnx"));
     m.history_k = 4;
     let e = tract_policy(&m).err().unwrap();
+    assert!(matches!(e, ModelError::Contract { .. }), "{e}");
+    let e = e.to_string();
     assert!(
         e.contains("\"rgb\"") && e.contains("[B, 4, 96, 96, 3]") && e.contains("[?, 5, 96, 96, 3]"),
         "{e}"
     );
     let mut m = Manifest::for_model(&example("tiny.onnx"));
     m.inputs.remove("lidar");
-    let e = tract_policy(&m).err().unwrap();
+    let e = tract_policy(&m).err().unwrap().to_string();
     assert!(
         e.contains("\"lidar\"") && e.contains("maps to no contract input"),
         "{e}"
@@ -132,6 +134,8 @@ fn shape_and_name_mismatches_name_the_input_expected_and_actual() {
     let bad = dir.join("bad.onnx");
     std::fs::write(&bad, b"not a model").unwrap();
     let e = tract_policy(&Manifest::for_model(&bad)).err().unwrap();
+    assert!(matches!(e, ModelError::Load { .. }), "{e}");
+    let e = e.to_string();
     assert!(
         e.contains("bad.onnx") && e.contains("not a loadable ONNX model"),
         "{e}"

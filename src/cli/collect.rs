@@ -93,7 +93,7 @@ pub fn run(ctx: &Context, args: CollectArgs) -> Result<ExitCode> {
         ))
         .into());
     }
-    dataset::check_format(&args.out, true).map_err(BadInput)?;
+    dataset::check_format(&args.out, true)?;
     std::fs::create_dir_all(args.out.join(dataset::RECORDINGS_DIR))
         .with_context(|| format!("{}: cannot create", args.out.display()))?;
     let jobs = super::jobs_or_all_cores(args.jobs);
@@ -133,8 +133,7 @@ pub fn run(ctx: &Context, args: CollectArgs) -> Result<ExitCode> {
     bar.finish_and_clear();
     dataset::write_manifest(&args.out, rows.clone(), |r| {
         !training::recovery_routes::is_recovery(&r.recording)
-    })
-    .map_err(BadInput)?;
+    })?;
     print!("{}", dataset::training_set_table(&rows));
     println!(
         "{} recordings in {} ({} towns); manifest {}",

@@ -68,8 +68,7 @@ pub fn run(
     let rows: Vec<_> = outcomes.iter().filter_map(|o| o.row.clone()).collect();
     training::dataset::write_manifest(out, rows.clone(), |r| {
         recovery_routes::is_recovery(&r.recording)
-    })
-    .map_err(BadInput)?;
+    })?;
     print!("{}", recovery_routes::report_table(&outcomes));
     let grid = recovery_routes::grid(section).len();
     let bases = captures / offsets_per_base.min(grid).max(1);

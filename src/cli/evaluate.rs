@@ -110,8 +110,7 @@ fn plan(ctx: &Context, args: &EvaluateArgs) -> Result<Plan> {
         &vehicle,
         args.engine,
         graphs(args.single_graph),
-    )
-    .map_err(|e| BadInput(e.to_string()))?;
+    )?;
     // Build one instance now: a policy that cannot load fails before any episode.
     let probe = (policy.factory)().map_err(|e| BadInput(format!("{}: {e}", args.policy)))?;
     let knows_route = probe.knows_route();
@@ -347,7 +346,7 @@ fn run_pending(plan: &Plan) -> Result<Ran> {
         super::progress_bar(plan.specs.len() as u64, "episodes").with_position(done.len() as u64);
     let steps = AtomicU64::new(0);
     let started = Instant::now();
-    let factory = || (plan.policy.factory)();
+    let factory = || (plan.policy.factory)().map_err(|e| e.to_string());
     let result = eval::run_all(
         &plan.protocol,
         &towns,

@@ -81,6 +81,12 @@ pub fn is_bad_input(err: &anyhow::Error) -> bool {
     use bench_core::eval::RunError;
     err.chain().any(|e| {
         e.is::<BadInput>()
+            || e.is::<policies::onnx::ModelError>()
+            || e.is::<policies::check::CheckError>()
+            || e.is::<policies::LoadError>()
+            || e.is::<policies::error::FileError>()
+            || e.is::<training::error::DataError>()
+            || e.is::<training::config::ConfigError>()
             || e.is::<bench_core::world::map::MapError>()
             || e.is::<bench_core::config::ConfigError>()
             || e.downcast_ref::<RunError>()

@@ -107,8 +107,7 @@ fn redraw_curve(dir: &Path) -> Result<()> {
     let name = (manifest.get("policy").and_then(|p| p.get("name")))
         .and_then(|v| v.as_str())
         .ok_or_else(|| BadInput(format!("{}: policy.toml: no [policy] name", dir.display())))?;
-    let rows = training::history::parse_history_csv(&read("metrics.csv")?, "metrics.csv")
-        .map_err(BadInput)?;
+    let rows = training::history::parse_history_csv(&read("metrics.csv")?, "metrics.csv")?;
     let title = training::curve::title(name);
     let svg = training::curve::svg(&title, &rows)?;
     bench_core::fsutil::write(&dir.join("curve.svg"), svg.as_bytes())?;

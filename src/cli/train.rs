@@ -80,7 +80,7 @@ pub fn run(mut args: TrainArgs) -> Result<ExitCode> {
     }
     std::fs::create_dir_all(&out).with_context(|| format!("{}: cannot create", out.display()))?;
     let t_load = Instant::now();
-    let prepared: Prepared = train::prepare(&cfg, &dataset_dir).map_err(BadInput)?;
+    let prepared: Prepared = train::prepare(&cfg, &dataset_dir)?;
     println!(
         "{name}: {} recordings loaded in {:.1} s; {} train / {} validation windows",
         prepared.recordings.len(),

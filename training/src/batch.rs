@@ -16,6 +16,7 @@ use rayon::prelude::*;
 use safetensors::{Dtype, SafeTensors};
 
 use crate::dataset::{self, MANIFEST_FILE, ManifestRow, RECORDINGS_DIR};
+use crate::error::DataError;
 
 /// Frames per window: the contract's history.
 pub const K: usize = bench_core::contract::HISTORY_K;
@@ -67,22 +68,24 @@ pub struct Dataset {
 }
 
 /// The rows of `DIR/manifest.csv`.
-pub fn read_manifest(dir: &Path) -> Result<Vec<ManifestRow>, String> {
+pub fn read_manifest(dir: &Path) -> Result<Vec<ManifestRow>, DataError> {
     let path = dir.join(MANIFEST_FILE);
     if path.exists() {
         crate::dataset::check_format(dir, false)?;
     }
     let text = std::fs::read_to_string(&path).map_err(|e| {
-        format!(
-            "{}: cannot read the dataset manifest ({e}); make one with `roadtest collect --out {}`",
+        DataError::format(
             path.display(),
-            dir.display()
+            format!(
+                "cannot read the dataset manifest ({e}); make one with `roadtest collect --out {}`",
+                dir.display()
+            ),
         )
     })?;
     let src = path.display().to_string();
     let rows = crate::dataset::parse_manifest(&text, &src)?;
     if rows.is_empty() {
-        return Err(format!("{src}: lists no recordings"));
+        return Err(DataError::format(src, "lists no recordings"));
     }
     Ok(rows)
 }
@@ -93,16 +96,18 @@ fn tensor<'a>(
     name: &str,
     dtype: Dtype,
     shape: &[usize],
-) -> Result<&'a [u8], String> {
+) -> Result<&'a [u8], DataError> {
     let t = st
         .tensor(name)
-        .map_err(|e| format!("{}: tensor `{name}`: {e}", path.display()))?;
+        .map_err(|e| DataError::format(path.display(), format!("tensor `{name}`: {e}")))?;
     if t.dtype() != dtype || t.shape() != shape {
-        return Err(format!(
-            "{}: tensor `{name}` is {:?} {:?}; expected {dtype:?} {shape:?}",
+        return Err(DataError::format(
             path.display(),
-            t.dtype(),
-            t.shape()
+            format!(
+                "tensor `{name}` is {:?} {:?}; expected {dtype:?} {shape:?}",
+                t.dtype(),
+                t.shape()
+            ),
         ));
     }
     Ok(t.data())
@@ -116,14 +121,13 @@ fn f32s(bytes: &[u8]) -> Vec<f32> {
 }
 
 /// Read one recording file, checking every tensor's dtype and shape against its row.
-pub fn load_recording(dir: &Path, row: &ManifestRow) -> Result<Recording, String> {
+pub fn load_recording(dir: &Path, row: &ManifestRow) -> Result<Recording, DataError> {
     let path = dir
         .join(RECORDINGS_DIR)
         .join(format!("{}.safetensors", row.recording));
-    let bytes =
-        std::fs::read(&path).map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
+    let bytes = std::fs::read(&path).map_err(DataError::io(&path, "read"))?;
     let st = SafeTensors::deserialize(&bytes)
-        .map_err(|e| format!("{}: not a safetensors file: {e}", path.display()))?;
+        .map_err(|e| DataError::format(path.display(), format!("not a safetensors file: {e}")))?;
     let n = row.frames;
     // Each tensor as the dataset's one layout declares it.
     let get = |name: &str| {
@@ -147,7 +151,7 @@ pub fn load_recording(dir: &Path, row: &ManifestRow) -> Result<Recording, String
 impl Dataset {
     /// Load the recordings `which` (indices into the manifest) of a dataset folder, in
     /// parallel. Recordings not chosen stay empty (zero frames).
-    pub fn open(dir: &Path, rows: Vec<ManifestRow>, which: &[usize]) -> Result<Self, String> {
+    pub fn open(dir: &Path, rows: Vec<ManifestRow>, which: &[usize]) -> Result<Self, DataError> {
         let loaded: Vec<(usize, Recording)> = which
             .par_iter()
             .map(|&i| load_recording(dir, &rows[i]).map(|r| (i, r)))

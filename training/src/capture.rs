@@ -27,6 +27,8 @@ use bench_core::world::scene::Scene;
 use bench_core::world::sim::VehicleSpec;
 use bench_core::world::traffic::{TrafficConfig, TrafficVehicle};
 
+use crate::error::DataError;
+
 /// The paper's capture length: 30 s at 20 Hz.
 pub const CAPTURE_FRAMES: usize = 600;
 /// LiDAR range noise of the demonstrations, metres (standard deviation).
@@ -107,7 +109,7 @@ pub fn roll_out(
     start: &StartPerturbation,
     capture: &CaptureConfig,
     seed: u64,
-) -> Result<Capture, String> {
+) -> Result<Capture, DataError> {
     roll_out_with(scene, spawn, planned, start, capture, seed, Sensors::On)
 }
 
@@ -132,11 +134,10 @@ pub fn roll_out_with(
     capture: &CaptureConfig,
     seed: u64,
     sensors: Sensors,
-) -> Result<Capture, String> {
+) -> Result<Capture, DataError> {
     let route = scene
         .map
-        .plan_route(spawn.at, &[planned], route_length_m(capture))
-        .map_err(|e| e.to_string())?;
+        .plan_route(spawn.at, &[planned], route_length_m(capture))?;
     let drive = Drive {
         route: &route,
         pose: start.apply(&spawn.pose),
@@ -166,7 +167,7 @@ pub fn roll_out_recovery(
     initial_speed_mps: f64,
     capture: &CaptureConfig,
     seed: u64,
-) -> Result<Capture, String> {
+) -> Result<Capture, DataError> {
     let lane = RoutePath::new(&scene.map, &base.route).pose_at(0.0);
     let drive = Drive {
         route: &base.route,
@@ -217,7 +218,7 @@ impl Drive<'_> {
         start: &StartPerturbation,
         capture: &CaptureConfig,
         seed: u64,
-    ) -> Result<Capture, String> {
+    ) -> Result<Capture, DataError> {
         let frames = capture.frames;
         let sensed = self.sensors == Sensors::On;
         let config = env_config(scene, capture, sensed);
@@ -253,7 +254,7 @@ impl Drive<'_> {
             c.route.extend_from_slice(&o.route);
             c.command.extend_from_slice(&o.command);
             c.yaw_rad.push(o.privileged.pose.heading_rad);
-            let a = expert.act(&[o]).map_err(|e| e.to_string())?[0];
+            let a = expert.act(&[o])?[0];
             c.actions.extend([a.throttle, a.brake, a.steer]);
             let step = env.step(&a);
             (c.end_e_y_m, c.end_e_psi_rad) = (step.route_e_y_m, step.route_e_psi_rad);

@@ -13,6 +13,7 @@ use burn::tensor::Device;
 use serde::Deserialize;
 
 use crate::config::TrainConfig;
+use crate::error::DataError;
 use crate::history::{self, HistoryRow};
 use crate::model::Model;
 
@@ -67,22 +68,24 @@ pub fn save(
     model: &Model,
     optim: &ModuleOptimizer,
     state: &LoopState,
-) -> Result<(), String> {
+) -> Result<(), DataError> {
     let s = stem(dir, state.step);
     let model_path = with_ext(&s, "bpk");
-    model
-        .clone()
-        .save_file(&model_path)
-        .map_err(|e| format!("{}: cannot write checkpoint: {e:?}", model_path.display()))?;
-    let optim_path = with_ext(&s, "optim");
-    optim.save(&optim_path).map_err(|e| {
-        format!(
-            "{}: cannot write optimiser state: {e:?}",
-            optim_path.display()
+    model.clone().save_file(&model_path).map_err(|e| {
+        DataError::format(
+            model_path.display(),
+            format!("cannot write checkpoint: {e:?}"),
         )
     })?;
-    let write = |path: PathBuf, bytes: &[u8]| {
-        bench_core::fsutil::write(&path, bytes).map_err(|e| e.to_string())
+    let optim_path = with_ext(&s, "optim");
+    optim.save(&optim_path).map_err(|e| {
+        DataError::format(
+            optim_path.display(),
+            format!("cannot write optimiser state: {e:?}"),
+        )
+    })?;
+    let write = |path: PathBuf, bytes: &[u8]| -> Result<(), DataError> {
+        Ok(bench_core::fsutil::write(&path, bytes)?)
     };
     write(
         with_ext(&s, "history.csv"),
@@ -114,7 +117,7 @@ pub struct Restored {
 
 /// The latest complete checkpoint in `dir` of configuration `c`, if any. A checkpoint of
 /// another configuration is an error naming what to do.
-pub fn latest(dir: &Path, c: &TrainConfig, device: &Device) -> Result<Option<Restored>, String> {
+pub fn latest(dir: &Path, c: &TrainConfig, device: &Device) -> Result<Option<Restored>, DataError> {
     let Ok(entries) = std::fs::read_dir(dir) else {
         return Ok(None);
     };
@@ -130,13 +133,13 @@ pub fn latest(dir: &Path, c: &TrainConfig, device: &Device) -> Result<Option<Res
     let Some(step) = step else { return Ok(None) };
     let s = stem(dir, step);
     let state_path = with_ext(&s, "state.toml");
-    let read = |p: &Path| std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()));
+    let read = |p: &Path| std::fs::read_to_string(p).map_err(DataError::io(p, "read"));
     let file: StateFile = toml::from_str(&read(&state_path)?)
-        .map_err(|e| format!("{}: {}", state_path.display(), e.to_string().trim_end()))?;
+        .map_err(|e| DataError::format(state_path.display(), e.to_string().trim_end()))?;
     if file.config_key != config_key(c) {
-        return Err(format!(
-            "{}: a checkpoint of another configuration (only train.steps may change between a run and its resume); pass --force to start over",
-            state_path.display()
+        return Err(DataError::format(
+            state_path.display(),
+            "a checkpoint of another configuration (only train.steps may change between a run and its resume); pass --force to start over",
         ));
     }
     let history_path = with_ext(&s, "history.csv");
@@ -146,16 +149,16 @@ pub fn latest(dir: &Path, c: &TrainConfig, device: &Device) -> Result<Option<Res
     let model = Model::new(&c.model, device)
         .try_load_file(&model_path)
         .map_err(|e| {
-            format!(
-                "{}: cannot load the checkpoint: {e:?}",
-                model_path.display()
+            DataError::format(
+                model_path.display(),
+                format!("cannot load the checkpoint: {e:?}"),
             )
         })?;
     let optim_path = with_ext(&s, "optim");
     let optim = AdamConfig::new().init().load(&optim_path).map_err(|e| {
-        format!(
-            "{}: cannot load the optimiser state: {e:?}",
-            optim_path.display()
+        DataError::format(
+            optim_path.display(),
+            format!("cannot load the optimiser state: {e:?}"),
         )
     })?;
     Ok(Some(Restored {

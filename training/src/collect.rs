@@ -28,6 +28,7 @@ use rayon::prelude::*;
 
 use crate::capture::{Capture, CaptureConfig, Sensors, roll_out_with};
 use crate::dataset;
+use crate::error::DataError;
 use bench_core::episode::env::StartPerturbation;
 
 /// How a collection runs.
@@ -164,7 +165,7 @@ pub fn collect_town(
     out: &Path,
     cfg: &CollectConfig,
     on_spawn: &(dyn Fn(&SpawnOutcome) + Sync),
-) -> Result<Vec<SpawnOutcome>, String> {
+) -> Result<Vec<SpawnOutcome>, DataError> {
     let mut all: Vec<SpawnOutcome> = Vec::new();
     for pass in 0..cfg.passes.max(1) {
         let outcomes = collect_pass(scene, town, out, cfg, pass, &all, on_spawn)?;
@@ -181,7 +182,7 @@ fn settled(
     out: &Path,
     pass: usize,
     spawns: &[SpawnPoint],
-) -> Result<BTreeMap<usize, SpawnOutcome>, String> {
+) -> Result<BTreeMap<usize, SpawnOutcome>, DataError> {
     let mut outcomes: BTreeMap<usize, SpawnOutcome> = BTreeMap::new();
     for sp in spawns {
         let row =
@@ -223,7 +224,7 @@ fn attempt_all(
     pending: &[&SpawnPoint],
     excluded: &BTreeMap<usize, Vec<Maneuver>>,
     had: &BTreeMap<usize, Vec<Maneuver>>,
-) -> Result<Vec<(usize, Option<PathBuf>, Option<dataset::ManifestRow>, usize)>, String> {
+) -> Result<Vec<(usize, Option<PathBuf>, Option<dataset::ManifestRow>, usize)>, DataError> {
     pending
         .par_iter()
         .with_max_len(1)
@@ -254,7 +255,7 @@ fn collect_pass(
     pass: usize,
     before: &[SpawnOutcome],
     on_spawn: &(dyn Fn(&SpawnOutcome) + Sync),
-) -> Result<Vec<SpawnOutcome>, String> {
+) -> Result<Vec<SpawnOutcome>, DataError> {
     let mut spawns = scene.map.spawn_points(&SpawnRules::default());
     spawns.truncate(cfg.max_spawns.unwrap_or(usize::MAX));
     let mut outcomes = settled(scene, town, out, pass, &spawns)?;
@@ -273,8 +274,7 @@ fn collect_pass(
     let mut excluded: BTreeMap<usize, Vec<Maneuver>> = BTreeMap::new();
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(cfg.jobs.max(1))
-        .build()
-        .map_err(|e| e.to_string())?;
+        .build()?;
     loop {
         let pending: Vec<&SpawnPoint> = spawns
             .iter()

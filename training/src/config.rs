@@ -79,9 +79,10 @@ impl TrainConfig {
             file: source.to_string(),
             message: e.to_string().trim_end().to_string(),
         })?;
-        c.model.check().map_err(|message| ConfigError::Format {
+        c.model.check().map_err(|e| ConfigError::Key {
             file: source.to_string(),
-            message,
+            key: e.key,
+            message: e.message,
         })?;
         let bad = |key: &str, message: &str| ConfigError::Key {
             file: source.to_string(),

@@ -28,6 +28,7 @@ use safetensors::{Dtype, serialize};
 use serde::{Deserialize, Serialize};
 
 use crate::capture::Capture;
+use crate::error::DataError;
 use crate::windows::{Direction, windows};
 
 /// The dataset format this roadtest writes and reads.
@@ -37,7 +38,7 @@ pub const FORMAT_FILE: &str = "dataset.toml";
 
 /// Check that the dataset folder `dir` is of [`FORMAT`] (an error that says to collect
 /// again otherwise). `creating`: a folder with no manifest yet is stamped with the format.
-pub fn check_format(dir: &Path, creating: bool) -> Result<(), String> {
+pub fn check_format(dir: &Path, creating: bool) -> Result<(), DataError> {
     let path = dir.join(FORMAT_FILE);
     let recollect = format!(
         "re-collect it with `roadtest collect --out {}`",
@@ -51,13 +52,15 @@ pub fn check_format(dir: &Path, creating: bool) -> Result<(), String> {
                 .map(|v| v.trim().trim_matches('"').to_string());
             match format.as_deref() {
                 Some(FORMAT) => Ok(()),
-                Some(other) => Err(format!(
-                    "{}: key `format`: {other:?}, expected {FORMAT:?}: a dataset of another roadtest version; {recollect}",
-                    path.display()
+                Some(other) => Err(DataError::format(
+                    path.display(),
+                    format!(
+                        "key `format`: {other:?}, expected {FORMAT:?}: a dataset of another roadtest version; {recollect}"
+                    ),
                 )),
-                None => Err(format!(
-                    "{}: key `format`: missing (expected format = {FORMAT:?}); {recollect}",
-                    path.display()
+                None => Err(DataError::format(
+                    path.display(),
+                    format!("key `format`: missing (expected format = {FORMAT:?}); {recollect}"),
                 )),
             }
         }
@@ -66,14 +69,15 @@ pub fn check_format(dir: &Path, creating: bool) -> Result<(), String> {
                 "# Written by `roadtest collect`; the trainer refuses other formats.\nformat = \"{FORMAT}\"\ncontract = \"{}\"\n",
                 bench_core::contract::NAME
             );
-            std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
-            write_atomic(&path, text.as_bytes())
-                .map_err(|e| format!("{}: cannot write: {e}", path.display()))
+            std::fs::create_dir_all(dir).map_err(DataError::io(dir, "create"))?;
+            write_atomic(&path, text.as_bytes()).map_err(DataError::io(&path, "write"))
         }
-        Err(_) => Err(format!(
-            "{}: no {FORMAT_FILE}: this dataset predates format {FORMAT:?} (its recordings lack the `route` and `command` tensors of contract {}); {recollect}",
+        Err(_) => Err(DataError::format(
             dir.display(),
-            bench_core::contract::NAME
+            format!(
+                "no {FORMAT_FILE}: this dataset predates format {FORMAT:?} (its recordings lack the `route` and `command` tensors of contract {}); {recollect}",
+                bench_core::contract::NAME
+            ),
         )),
     }
 }
@@ -236,10 +240,13 @@ struct CsvRow {
 
 /// Manifest rows from `manifest.csv`-shaped text; `source` names it in errors, with the
 /// line at fault.
-pub fn parse_manifest(text: &str, source: &str) -> Result<Vec<ManifestRow>, String> {
+pub fn parse_manifest(text: &str, source: &str) -> Result<Vec<ManifestRow>, DataError> {
     if text.lines().next() != Some(MANIFEST_COLUMNS) {
-        return Err(format!(
-            "{source}: the header is not the manifest's ({MANIFEST_COLUMNS}); a dataset of another roadtest version: re-collect it with `roadtest collect`"
+        return Err(DataError::format(
+            source,
+            format!(
+                "the header is not the manifest's ({MANIFEST_COLUMNS}); a dataset of another roadtest version: re-collect it with `roadtest collect`"
+            ),
         ));
     }
     let mut reader = csv::Reader::from_reader(text.as_bytes());
@@ -247,8 +254,10 @@ pub fn parse_manifest(text: &str, source: &str) -> Result<Vec<ManifestRow>, Stri
         .deserialize::<CsvRow>()
         .map(|row| {
             let line = |e: &csv::Error| e.position().map_or(0, |p| p.line());
-            let row = row.map_err(|e| format!("{source} line {}: {e}", line(&e)))?;
-            ManifestRow::from_csv_row(row).map_err(|e| format!("{source}: {e}"))
+            let row = row.map_err(|e| {
+                DataError::format(format!("{source} line {}", line(&e)), e.to_string())
+            })?;
+            ManifestRow::from_csv_row(row).map_err(|e| DataError::format(source, e))
         })
         .collect()
 }
@@ -257,8 +266,15 @@ fn recording_path(out: &Path, recording: &str, ext: &str) -> PathBuf {
     out.join(RECORDINGS_DIR).join(format!("{recording}.{ext}"))
 }
 
-fn view(dtype: Dtype, shape: Vec<usize>, data: &[u8]) -> Result<TensorView<'_>, String> {
-    TensorView::new(dtype, shape, data).map_err(|e| e.to_string())
+fn view<'a>(
+    recording: &str,
+    name: &str,
+    dtype: Dtype,
+    shape: Vec<usize>,
+    data: &'a [u8],
+) -> Result<TensorView<'a>, DataError> {
+    TensorView::new(dtype, shape, data)
+        .map_err(|e| DataError::format(recording, format!("tensor `{name}`: {e}")))
 }
 
 fn le_bytes(v: &[f32]) -> Vec<u8> {
@@ -295,7 +311,7 @@ pub fn tensor_shape(name: &str, frames: usize) -> (Dtype, Vec<usize>) {
 }
 
 /// Write a capture's tensors as a candidate (not yet part of the dataset).
-pub fn write_candidate(out: &Path, row: &ManifestRow, c: &Capture) -> Result<PathBuf, String> {
+pub fn write_candidate(out: &Path, row: &ManifestRow, c: &Capture) -> Result<PathBuf, DataError> {
     let n = c.frames;
     let (lidar, tel, wp, act) = (
         le_bytes(&c.lidar),
@@ -309,9 +325,9 @@ pub fn write_candidate(out: &Path, row: &ManifestRow, c: &Capture) -> Result<Pat
     let tensors = (recording_layout().into_iter().zip(data))
         .map(|((name, _, _), bytes)| {
             let (dtype, shape) = tensor_shape(name, n);
-            Ok((name, view(dtype, shape, bytes)?))
+            Ok((name, view(&row.recording, name, dtype, shape, bytes)?))
         })
-        .collect::<Result<Vec<_>, String>>()?;
+        .collect::<Result<Vec<_>, DataError>>()?;
     // One metadata key: safetensors writes a map's keys in hash order, and the file must
     // be the same bytes on every run.
     let meta: HashMap<String, String> = HashMap::from([(
@@ -320,23 +336,23 @@ pub fn write_candidate(out: &Path, row: &ManifestRow, c: &Capture) -> Result<Pat
             .trim_end()
             .to_string(),
     )]);
-    let bytes = serialize(tensors, Some(meta)).map_err(|e| format!("{}: {e}", row.recording))?;
+    let bytes = serialize(tensors, Some(meta))
+        .map_err(|e| DataError::format(&row.recording, e.to_string()))?;
     let path = recording_path(out, &row.recording, "candidate");
-    write_atomic(&path, &bytes).map_err(|e| format!("{}: cannot write: {e}", path.display()))?;
+    write_atomic(&path, &bytes).map_err(DataError::io(&path, "write"))?;
     Ok(path)
 }
 
 /// Make a candidate part of the dataset: the tensors under their final name, then the row.
-pub fn commit_candidate(out: &Path, candidate: &Path, row: &ManifestRow) -> Result<(), String> {
+pub fn commit_candidate(out: &Path, candidate: &Path, row: &ManifestRow) -> Result<(), DataError> {
     let final_path = recording_path(out, &row.recording, "safetensors");
-    std::fs::rename(candidate, &final_path)
-        .map_err(|e| format!("{}: {e}", final_path.display()))?;
+    std::fs::rename(candidate, &final_path).map_err(DataError::io(&final_path, "rename to"))?;
     let row_path = recording_path(out, &row.recording, "csv");
     write_atomic(
         &row_path,
         manifest_csv(std::slice::from_ref(row)).as_bytes(),
     )
-    .map_err(|e| format!("{}: cannot write: {e}", row_path.display()))
+    .map_err(DataError::io(&row_path, "write"))
 }
 
 /// Remove a recording's files (a damaged one, before it is collected again).
@@ -357,7 +373,7 @@ pub fn recording_name(town: &str, spawn_index: usize, pass: usize) -> String {
 }
 
 /// The row of recording `recording`, if it was committed.
-pub fn read_row(out: &Path, recording: &str) -> Result<Option<ManifestRow>, String> {
+pub fn read_row(out: &Path, recording: &str) -> Result<Option<ManifestRow>, DataError> {
     let path = recording_path(out, recording, "csv");
     let Ok(text) = std::fs::read_to_string(&path) else {
         return Ok(None);
@@ -365,7 +381,7 @@ pub fn read_row(out: &Path, recording: &str) -> Result<Option<ManifestRow>, Stri
     let shown = path.display().to_string();
     match parse_manifest(&text, &shown)?.into_iter().next() {
         Some(row) => Ok(Some(row)),
-        None => Err(format!("{shown}: no row")),
+        None => Err(DataError::format(shown, "no row")),
     }
 }
 
@@ -377,15 +393,17 @@ pub fn write_manifest(
     out: &Path,
     mut rows: Vec<ManifestRow>,
     of_this_kind: impl Fn(&ManifestRow) -> bool,
-) -> Result<(), String> {
+) -> Result<(), DataError> {
     let path = out.join(MANIFEST_FILE);
     if path.exists() {
-        let text = std::fs::read_to_string(&path)
-            .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
+        let text = std::fs::read_to_string(&path).map_err(DataError::io(&path, "read"))?;
         let before = parse_manifest(&text, &path.display().to_string())?;
         rows.extend(before.into_iter().filter(|r| !of_this_kind(r)));
     }
-    bench_core::fsutil::write(&path, manifest_csv(&rows).as_bytes()).map_err(|e| e.to_string())
+    Ok(bench_core::fsutil::write(
+        &path,
+        manifest_csv(&rows).as_bytes(),
+    )?)
 }
 
 /// `manifest.csv` from rows (sorted by recording name).
@@ -472,10 +490,12 @@ mod tests {
             "sorted by name"
         );
         let bad = text.replacen(",left+right,", ",left+sideways,", 1);
-        let e = parse_manifest(&bad, "m.csv").unwrap_err();
+        let e = parse_manifest(&bad, "m.csv").unwrap_err().to_string();
         assert!(e.contains("m.csv") && e.contains("sideways"), "{e}");
         assert_eq!(manifest_csv(&[]), format!("{MANIFEST_COLUMNS}\n"));
-        let e = parse_manifest("recording,town\n", "m.csv").unwrap_err();
+        let e = parse_manifest("recording,town\n", "m.csv")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("re-collect"), "{e}");
     }
 
@@ -492,7 +512,7 @@ mod tests {
         std::fs::remove_file(dir.join(FORMAT_FILE)).unwrap();
         std::fs::write(dir.join(MANIFEST_FILE), format!("{MANIFEST_COLUMNS}\n")).unwrap();
         for creating in [false, true] {
-            let e = check_format(&dir, creating).unwrap_err();
+            let e = check_format(&dir, creating).unwrap_err().to_string();
             assert!(
                 e.contains("predates")
                     && e.contains("route")
@@ -500,10 +520,10 @@ mod tests {
                 "{e}"
             );
         }
-        let e = crate::batch::read_manifest(&dir).unwrap_err();
+        let e = crate::batch::read_manifest(&dir).unwrap_err().to_string();
         assert!(e.contains("re-collect"), "{e}");
         std::fs::write(dir.join(FORMAT_FILE), "format = \"roadtest.dataset.v1\"\n").unwrap();
-        let e = check_format(&dir, false).unwrap_err();
+        let e = check_format(&dir, false).unwrap_err().to_string();
         assert!(
             e.contains("key `format`") && e.contains("re-collect"),
             "{e}"

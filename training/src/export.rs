@@ -394,7 +394,7 @@ impl Graph {
 #[cfg(test)]
 mod faulty_models {
     use super::*;
-    use policies::onnx::{EngineKind, Manifest, load_engine};
+    use policies::onnx::{EngineKind, Manifest, ModelError, load_engine};
 
     /// telemetry `[B, 5, 5]` -> Gather of row `max(telemetry) x scale + 100` of a
     /// `[10, width]` table. With `scale` 1 the index depends on the input, so tract meets
@@ -468,7 +468,10 @@ mod faulty_models {
         let e = engine
             .run(vec![(vec![1, 5, 5], vec![0.0; 25])])
             .expect_err("index 100 of 10 rows");
-        assert!(e.contains("tract"), "{e}");
+        assert!(
+            matches!(&e, ModelError::Run(m) if m.contains("tract")),
+            "{e}"
+        );
         // The engine still answers afterwards (the next episode may run).
         assert!(engine.run(vec![(vec![1, 5, 5], vec![0.0; 25])]).is_err());
     }
@@ -479,7 +482,12 @@ mod faulty_models {
         let e = load_engine(&Manifest::for_model(&path), EngineKind::Tract)
             .err()
             .expect("a [1, 2] action is refused at load");
-        assert!(e.contains("narrow.onnx") && e.contains("[1, 2]"), "{e}");
+        let text = e.to_string();
+        assert!(matches!(e, ModelError::Contract { .. }), "{e}");
+        assert!(
+            text.contains("narrow.onnx") && text.contains("[1, 2]"),
+            "{e}"
+        );
     }
 
     #[test]
@@ -488,6 +496,11 @@ mod faulty_models {
         let e = load_engine(&Manifest::for_model(&path), EngineKind::Tract)
             .err()
             .expect("the constant index 100 of 10 rows fails at load");
-        assert!(e.contains("folded.onnx") && e.contains("tract"), "{e}");
+        let text = e.to_string();
+        assert!(matches!(e, ModelError::Load { .. }), "{e}");
+        assert!(
+            text.contains("folded.onnx") && text.contains("tract"),
+            "{e}"
+        );
     }
 }

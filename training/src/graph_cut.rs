@@ -32,13 +32,24 @@ pub struct SplitGraphs {
     pub history_k: usize,
 }
 
-fn not_ours(why: &str) -> String {
-    format!("not a graph roadtest's exporter wrote ({why}); only those can be split")
+/// Why a graph cannot be cut (the caller names the file).
+#[derive(Debug, thiserror::Error)]
+pub enum CutError {
+    /// The bytes are not an ONNX model.
+    #[error("not an ONNX model: {0}")]
+    NotOnnx(#[from] prost::DecodeError),
+    /// An ONNX model, but not one roadtest's exporter wrote.
+    #[error("not a graph roadtest's exporter wrote ({0}); only those can be split")]
+    NotOurs(String),
+}
+
+fn not_ours(why: &str) -> CutError {
+    CutError::NotOurs(why.to_string())
 }
 
 /// Split `single` (the bytes of a roadtest-exported `policy.onnx`).
-pub fn cut(single: &[u8]) -> Result<SplitGraphs, String> {
-    let model = ModelProto::decode(single).map_err(|e| format!("not an ONNX model: {e}"))?;
+pub fn cut(single: &[u8]) -> Result<SplitGraphs, CutError> {
+    let model = ModelProto::decode(single)?;
     let graph = model.graph.clone().ok_or_else(|| not_ours("no graph"))?;
     let (cut, k, d) = find_cut(&graph)?;
     let (mut enc_nodes, head_nodes) = partition(&graph, &cut)?;
@@ -97,7 +108,7 @@ pub fn cut(single: &[u8]) -> Result<SplitGraphs, String> {
 
 /// The tensor the cut is made at (the per-frame encodings before the positional code)
 /// and the code's [K, d].
-fn find_cut(graph: &GraphProto) -> Result<(String, i64, i64), String> {
+fn find_cut(graph: &GraphProto) -> Result<(String, i64, i64), CutError> {
     let positioned = graph
         .node
         .iter()
@@ -124,7 +135,7 @@ fn inputs_of(nodes: &[NodeProto]) -> BTreeSet<String> {
 /// The encoder's nodes (every node the cut depends on) and the head's (the rest, reading
 /// the encodings where they read the cut), each in the graph's order. The head may read
 /// only the encodings and its own tensors.
-fn partition(graph: &GraphProto, cut: &str) -> Result<(Vec<NodeProto>, Vec<NodeProto>), String> {
+fn partition(graph: &GraphProto, cut: &str) -> Result<(Vec<NodeProto>, Vec<NodeProto>), CutError> {
     let mut needed: BTreeSet<String> = BTreeSet::from([cut.to_string()]);
     let mut in_encoder = vec![false; graph.node.len()];
     for (i, n) in graph.node.iter().enumerate().rev() {
@@ -201,7 +212,7 @@ fn encoder_inputs(
     graph: &GraphProto,
     used: &BTreeSet<String>,
     k: i64,
-) -> Result<Vec<ValueInfoProto>, String> {
+) -> Result<Vec<ValueInfoProto>, CutError> {
     let mut inputs = Vec::new();
     for v in graph.input.iter().filter(|v| used.contains(&v.name)) {
         let mut v = v.clone();

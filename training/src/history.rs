@@ -63,7 +63,11 @@ pub fn history_csv(rows: &[HistoryRow]) -> String {
 
 /// The rows of a `metrics.csv` (`origin` names it in errors): what redraws a policy
 /// folder's curve without training again.
-pub fn parse_history_csv(text: &str, origin: &str) -> Result<Vec<HistoryRow>, String> {
+pub fn parse_history_csv(
+    text: &str,
+    origin: &str,
+) -> Result<Vec<HistoryRow>, crate::error::DataError> {
+    use crate::error::DataError;
     let mut reader = csv::Reader::from_reader(text.as_bytes());
     reader
         .deserialize::<MetricsRow>()
@@ -76,8 +80,11 @@ pub fn parse_history_csv(text: &str, origin: &str) -> Result<Vec<HistoryRow>, St
                 }
                 .and_then(|i| HISTORY_COLUMNS.split(',').nth(i as usize));
                 match column {
-                    Some(c) => format!("{origin}: row {}: column `{c}`: expected a number", k + 1),
-                    None => format!("{origin}: row {}: {e}", k + 1),
+                    Some(c) => DataError::format(
+                        origin,
+                        format!("row {}: column `{c}`: expected a number", k + 1),
+                    ),
+                    None => DataError::format(origin, format!("row {}: {e}", k + 1)),
                 }
             })?;
             Ok(HistoryRow {
@@ -121,7 +128,7 @@ mod tests {
         let back = parse_history_csv(&text, "m.csv").unwrap();
         assert_eq!(history_csv(&back), text);
         let bad = text.replace("0.074947", "lots");
-        let e = parse_history_csv(&bad, "m.csv").unwrap_err();
+        let e = parse_history_csv(&bad, "m.csv").unwrap_err().to_string();
         assert!(e.contains("m.csv: row 1") && e.contains("val_loss"), "{e}");
     }
 }

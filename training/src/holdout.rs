@@ -102,15 +102,18 @@ pub fn held_out_route_split(
 }
 
 /// A recording's `direction` tensor (0 left, 1 straight, 2 right) as directions.
-pub fn decode_directions(data: &[u8], path: &Path) -> Result<Vec<Direction>, String> {
+pub fn decode_directions(
+    data: &[u8],
+    path: &Path,
+) -> Result<Vec<Direction>, crate::error::DataError> {
     data.iter()
         .map(|&d| match d {
             0 => Ok(Direction::Left),
             1 => Ok(Direction::Straight),
             2 => Ok(Direction::Right),
-            other => Err(format!(
-                "{}: tensor `direction` holds {other}, expected 0, 1 or 2",
-                path.display()
+            other => Err(crate::error::DataError::format(
+                path.display(),
+                format!("tensor `direction` holds {other}, expected 0, 1 or 2"),
             )),
         })
         .collect()

@@ -30,6 +30,7 @@ pub mod collect;
 pub mod config;
 pub mod curve;
 pub mod dataset;
+pub mod error;
 pub mod export;
 pub mod graph_cut;
 pub mod history;

@@ -68,7 +68,11 @@ impl ModelConfig {
     }
 
     /// What is wrong with this configuration, naming the key.
-    pub fn check(&self) -> Result<(), String> {
+    pub fn check(&self) -> Result<(), ModelConfigError> {
+        let bad = |key: &str, message: String| ModelConfigError {
+            key: key.to_string(),
+            message,
+        };
         if !(self.rgb
             || self.lidar
             || self.waypoints
@@ -76,10 +80,11 @@ impl ModelConfig {
             || self.route
             || self.command)
         {
-            return Err(
-                "model: every input is switched off (rgb, lidar, waypoints, telemetry, route, command)"
+            return Err(bad(
+                "model",
+                "every input is switched off (rgb, lidar, waypoints, telemetry, route, command)"
                     .into(),
-            );
+            ));
         }
         let positive = [
             ("conv_channels[0]", self.conv_channels[0]),
@@ -93,17 +98,30 @@ impl ModelConfig {
         ];
         for (key, v) in positive {
             if v == 0 {
-                return Err(format!("model.{key}: must be at least 1"));
+                return Err(bad(&format!("model.{key}"), "must be at least 1".into()));
             }
         }
         if !self.d_model.is_multiple_of(self.heads) {
-            return Err(format!(
-                "model.heads: {} does not divide model.d_model {}",
-                self.heads, self.d_model
+            return Err(bad(
+                "model.heads",
+                format!(
+                    "{} does not divide model.d_model {}",
+                    self.heads, self.d_model
+                ),
             ));
         }
         Ok(())
     }
+}
+
+/// A `[model]` key whose value the network cannot be built with.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{key}: {message}")]
+pub struct ModelConfigError {
+    /// The key, as `model.KEY` (`model` when no one key is at fault).
+    pub key: String,
+    /// What is wrong, and what was expected.
+    pub message: String,
 }
 
 /// The fixed positional code: `sin(t / 10000^(i/d))` at even i, `cos` of the same at i + 1.
@@ -403,9 +421,9 @@ mod tests {
         assert_eq!(c.frame_features(), 64);
         c.waypoints = false;
         c.telemetry = false;
-        assert!(c.check().unwrap_err().contains("every input"));
+        assert!(c.check().unwrap_err().message.contains("every input"));
         let mut c = seed_config();
         c.heads = 3;
-        assert!(c.check().unwrap_err().contains("model.heads"));
+        assert_eq!(c.check().unwrap_err().key, "model.heads");
     }
 }

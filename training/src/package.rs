@@ -45,9 +45,37 @@ pub enum PackageError {
     /// An output could not be written.
     #[error(transparent)]
     Write(#[from] bench_core::fsutil::WriteError),
-    /// The checkpoint, a picture or the engine failed.
-    #[error("{0}")]
-    Failed(String),
+    /// The packaged graph does not load, fit the contract or run on tract.
+    #[error(transparent)]
+    Model(#[from] policies::onnx::ModelError),
+    /// The exported graph cannot be cut into its split form.
+    #[error("{}: {source}", path.display())]
+    Cut {
+        /// The exported graph.
+        path: PathBuf,
+        /// Why.
+        source: crate::graph_cut::CutError,
+    },
+    /// The written `policy.toml` does not read back.
+    #[error(transparent)]
+    Manifest(#[from] policies::error::FileError),
+    /// The split policy failed on a parity window.
+    #[error("the split policy: {0}")]
+    Policy(#[from] policies::PolicyError),
+    /// The training curve could not be drawn.
+    #[error("curve: {0}")]
+    Curve(#[from] bench_core::viz::VizError),
+    /// burn could not write the final weights.
+    #[error("{}: cannot write: {message}", path.display())]
+    Checkpoint {
+        /// The weights file.
+        path: PathBuf,
+        /// burn's reason.
+        message: String,
+    },
+    /// The dataset lacks an input the exported graph reads.
+    #[error("the encoder reads {0}, which the dataset lacks")]
+    MissingInput(&'static str),
 }
 
 fn write(path: &Path, bytes: &[u8]) -> Result<(), PackageError> {
@@ -93,8 +121,9 @@ pub fn package(out: &Path, p: &PackageInputs) -> Result<Packaged, PackageError> 
         .model
         .clone()
         .save_file(&checkpoint)
-        .map_err(|e| {
-            PackageError::Failed(format!("{}: cannot write: {e:?}", checkpoint.display()))
+        .map_err(|e| PackageError::Checkpoint {
+            path: checkpoint.clone(),
+            message: format!("{e:?}"),
         })?;
 
     let val = &p.run.prepared.split.val;
@@ -124,7 +153,10 @@ pub fn package(out: &Path, p: &PackageInputs) -> Result<Packaged, PackageError> 
     write(&onnx_path, &onnx)?;
     let (sample, sample_pred) = parity_sample(val, &pred, p.parity_windows);
     let parity_max_abs = parity(&onnx_path, &p.run.prepared.dataset, &sample, &sample_pred)?;
-    let graphs = crate::graph_cut::cut(&onnx).map_err(PackageError::Failed)?;
+    let graphs = crate::graph_cut::cut(&onnx).map_err(|source| PackageError::Cut {
+        path: onnx_path.clone(),
+        source,
+    })?;
     write(&out.join("encoder.onnx"), &graphs.encoder)?;
     write(&out.join("head.onnx"), &graphs.head)?;
     let manifest_path = out.join("policy.toml");
@@ -178,10 +210,9 @@ fn write_curve(
     history: &[crate::history::HistoryRow],
 ) -> Result<(), PackageError> {
     let title = crate::curve::title(name);
-    let failed = |e: bench_core::viz::VizError| PackageError::Failed(format!("curve: {e}"));
-    let svg = crate::curve::svg(&title, history).map_err(failed)?;
+    let svg = crate::curve::svg(&title, history)?;
     write(&out.join("curve.svg"), svg.as_bytes())?;
-    let png = crate::curve::png(&title, history).map_err(failed)?;
+    let png = crate::curve::png(&title, history)?;
     write(&out.join("curve.png"), &png)?;
     Ok(())
 }
@@ -224,7 +255,7 @@ fn parity(
     reference: &[[f32; 3]],
 ) -> Result<f64, PackageError> {
     let manifest = Manifest::for_model(model_path);
-    let mut engine = load_engine(&manifest, EngineKind::Tract).map_err(PackageError::Failed)?;
+    let mut engine = load_engine(&manifest, EngineKind::Tract)?;
     let names: Vec<String> = engine.inputs().iter().map(|d| d.name.clone()).collect();
     let mut max_diff = 0f64;
     for (w, want) in windows.iter().zip(reference) {
@@ -232,14 +263,15 @@ fn parity(
         let mut feed = Vec::with_capacity(names.len());
         for n in &names {
             let Some((_, shape, v)) = inputs.iter().find(|(name, _, _)| name == n) else {
-                return Err(PackageError::Failed(format!(
-                    "{}: model input {n:?} is no contract input",
-                    model_path.display()
-                )));
+                return Err(policies::onnx::ModelError::contract(
+                    model_path,
+                    format!("model input {n:?} is no contract input"),
+                )
+                .into());
             };
             feed.push((shape.clone(), v.clone()));
         }
-        let out = engine.run(feed).map_err(PackageError::Failed)?;
+        let out = engine.run(feed)?;
         for (a, b) in out[0].1.iter().zip(want) {
             max_diff = max_diff.max((*a as f64 - *b as f64).abs());
         }
@@ -254,26 +286,19 @@ fn split_parity(
     windows: &[WindowRef],
     reference: &[[f32; 3]],
 ) -> Result<f64, PackageError> {
-    let manifest =
-        Manifest::from_file(manifest_path).map_err(|e| PackageError::Failed(e.to_string()))?;
-    let mut split =
-        SplitPolicy::load(&manifest, EngineKind::Tract).map_err(PackageError::Failed)?;
+    let manifest = Manifest::from_file(manifest_path)?;
+    let mut split = SplitPolicy::load(&manifest, EngineKind::Tract)?;
     let mut max_diff = 0f64;
     for (w, want) in windows.iter().zip(reference) {
         let inputs = contract_inputs(ds, w);
         let mut values = Vec::with_capacity(split.feeds().len());
         for feed in split.feeds() {
             let Some((_, _, v)) = inputs.iter().find(|(name, _, _)| *name == feed.name()) else {
-                return Err(PackageError::Failed(format!(
-                    "the encoder reads {}, which the dataset lacks",
-                    feed.name()
-                )));
+                return Err(PackageError::MissingInput(feed.name()));
             };
             values.push(v.as_slice());
         }
-        let a = split
-            .act_on(&values)
-            .map_err(|e| PackageError::Failed(e.to_string()))?;
+        let a = split.act_on(&values)?;
         for (a, b) in [a.throttle, a.brake, a.steer].iter().zip(want) {
             max_diff = max_diff.max((*a as f64 - *b as f64).abs());
         }

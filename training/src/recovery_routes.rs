@@ -28,6 +28,7 @@ use rayon::prelude::*;
 
 use crate::capture::{CaptureConfig, RecoveryOffset, roll_out_recovery, route_length_m};
 use crate::dataset::{self, ManifestRow};
+use crate::error::DataError;
 
 /// How a recovery-route collection runs.
 #[derive(Debug, Clone, PartialEq)]
@@ -164,11 +165,10 @@ pub fn collect_recovery_town(
     cfg: &RecoveryCollectConfig,
     todo: &[RecoveryJob],
     on_done: &(dyn Fn(&RecoveryOutcome) + Sync),
-) -> Result<Vec<RecoveryOutcome>, String> {
+) -> Result<Vec<RecoveryOutcome>, DataError> {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(cfg.jobs.max(1))
-        .build()
-        .map_err(|e| e.to_string())?;
+        .build()?;
     pool.install(|| {
         todo.par_iter()
             .with_max_len(1)
@@ -187,7 +187,7 @@ fn take(
     out: &Path,
     cfg: &RecoveryCollectConfig,
     job: &RecoveryJob,
-) -> Result<RecoveryOutcome, String> {
+) -> Result<RecoveryOutcome, DataError> {
     let spawn = &job.base.spawn;
     let name = recording_name(town, spawn.index, job.offset);
     let done = RecoveryOutcome {

@@ -11,6 +11,7 @@ use burn::tensor::{Device, Tensor, TensorData};
 
 use crate::batch::{self, Dataset, Images, Sampler};
 use crate::config::{SplitKind, TrainConfig};
+use crate::error::DataError;
 use crate::history::HistoryRow;
 use crate::holdout::{
     Split, WindowRef, held_out_route_split, per_recording_split, subset_by_minutes,
@@ -27,8 +28,30 @@ pub struct Prepared {
     pub recordings: Vec<usize>,
 }
 
+/// Why a training run stopped without a model.
+#[derive(Debug, thiserror::Error)]
+pub enum TrainError {
+    /// The dataset or a checkpoint cannot be read or written.
+    #[error(transparent)]
+    Data(#[from] DataError),
+    /// A non-finite loss.
+    #[error("training diverged at step {step}: the loss is {loss}; lower train.learning_rate")]
+    Diverged {
+        /// The step whose loss it was.
+        step: usize,
+        /// The loss.
+        loss: f64,
+    },
+    /// `RunControl::stop_after` reached (the checkpoint of that step is written).
+    #[error("stopped after step {step} as asked (--stop-after-step); `--resume` continues")]
+    Stopped {
+        /// The last step done.
+        step: usize,
+    },
+}
+
 /// Load the dataset and split it as `c` says.
-pub fn prepare(c: &TrainConfig, dataset_dir: &Path) -> Result<Prepared, String> {
+pub fn prepare(c: &TrainConfig, dataset_dir: &Path) -> Result<Prepared, DataError> {
     let rows = batch::read_manifest(dataset_dir)?;
     let recordings = match c.data.minutes {
         Some(m) => subset_by_minutes(&rows, m),
@@ -44,19 +67,23 @@ pub fn prepare(c: &TrainConfig, dataset_dir: &Path) -> Result<Prepared, String> 
     };
     let manifest = dataset_dir.join(crate::dataset::MANIFEST_FILE);
     if split.train.is_empty() {
-        return Err(format!(
-            "{}: the {:?} split has no training windows ({} recordings chosen)",
+        return Err(DataError::format(
             manifest.display(),
-            c.data.split,
-            recordings.len()
+            format!(
+                "the {:?} split has no training windows ({} recordings chosen)",
+                c.data.split,
+                recordings.len()
+            ),
         ));
     }
     if split.val.is_empty() {
-        return Err(format!(
-            "{}: the {:?} split has no validation windows ({} recordings chosen); use more recordings or another split",
+        return Err(DataError::format(
             manifest.display(),
-            c.data.split,
-            recordings.len()
+            format!(
+                "the {:?} split has no validation windows ({} recordings chosen); use more recordings or another split",
+                c.data.split,
+                recordings.len()
+            ),
         ));
     }
     Ok(Prepared {
@@ -190,9 +217,8 @@ fn start(
     device: &Device,
     checkpoints: &Path,
     resume: bool,
-) -> Result<(Model, ModuleOptimizer, crate::checkpoint::LoopState), String> {
-    std::fs::create_dir_all(checkpoints)
-        .map_err(|e| format!("{}: cannot create: {e}", checkpoints.display()))?;
+) -> Result<(Model, ModuleOptimizer, crate::checkpoint::LoopState), DataError> {
+    std::fs::create_dir_all(checkpoints).map_err(DataError::io(checkpoints, "create"))?;
     let restored = if resume {
         crate::checkpoint::latest(checkpoints, c, device)?
     } else {
@@ -217,7 +243,7 @@ pub fn train(
     out: &Path,
     control: RunControl,
     on_step: &mut dyn FnMut(&Progress),
-) -> Result<Outcome, String> {
+) -> Result<Outcome, TrainError> {
     device.seed(c.train.seed);
     let checkpoints = out.join("checkpoints");
     let (mut model, mut optim, mut st) = start(c, device, &checkpoints, control.resume)?;
@@ -237,9 +263,10 @@ pub fn train(
         st.windows_done += ws.len();
         st.step = step;
         if !loss_value.is_finite() {
-            return Err(format!(
-                "training diverged at step {step}: the loss is {loss_value}; lower train.learning_rate"
-            ));
+            return Err(TrainError::Diverged {
+                step,
+                loss: loss_value,
+            });
         }
         st.loss_sum += loss_value;
         st.loss_n += 1;
@@ -269,9 +296,7 @@ pub fn train(
             evaluated: if evaluated { st.history.last() } else { None },
         });
         if stop {
-            return Err(format!(
-                "stopped after step {step} as asked (--stop-after-step); `--resume` continues"
-            ));
+            return Err(TrainError::Stopped { step });
         }
     }
     let (history, train_seconds, windows_done) = (st.history, st.train_seconds, st.windows_done);
@@ -344,7 +369,7 @@ checkpoint_every = 10
     fn a_missing_dataset_is_a_clear_error() {
         let c = TrainConfig::parse(GOOD, "good.toml").unwrap();
         let dir = std::env::temp_dir().join("roadtest-no-such-dataset");
-        let e = prepare(&c, &dir).err().unwrap();
+        let e = prepare(&c, &dir).err().unwrap().to_string();
         assert!(
             e.contains("manifest.csv") && e.contains("roadtest collect"),
             "{e}"

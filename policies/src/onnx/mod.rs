@@ -14,6 +14,8 @@ use std::sync::Arc;
 use bench_core::contract::{self, Input};
 use bench_core::episode::policy::{Action, Inputs, Observation, Policy, PolicyError};
 
+pub use crate::error::ModelError;
+
 pub use manifest::{Manifest, SplitFiles};
 pub use split::SplitPolicy;
 
@@ -90,7 +92,7 @@ pub trait Engine: Send {
     fn outputs(&self) -> &[TensorDecl];
     /// Run with one f32 tensor per model input, in `inputs()` order. Returns each
     /// output's shape and values, in `outputs()` order.
-    fn run(&mut self, inputs: Tensors) -> Result<Tensors, String>;
+    fn run(&mut self, inputs: Tensors) -> Result<Tensors, ModelError>;
 }
 
 fn show(dims: &Option<Vec<Option<i64>>>) -> String {
@@ -117,7 +119,8 @@ pub struct GraphShapes {
 }
 
 /// Checks a graph's declared inputs and outputs; gives the shapes to run it at.
-pub type GraphCheck<'a> = &'a dyn Fn(&[TensorDecl], &[TensorDecl]) -> Result<GraphShapes, String>;
+pub type GraphCheck<'a> =
+    &'a dyn Fn(&[TensorDecl], &[TensorDecl]) -> Result<GraphShapes, ModelError>;
 
 /// A batch-1 shape written with its batch axis as `B`: `[1, 3]` -> `[B, 3]`.
 fn batch_shape(shape: &[usize]) -> String {
@@ -127,11 +130,11 @@ fn batch_shape(shape: &[usize]) -> String {
 
 /// The output to read: the manifest's name, `preferred`, or the only one.
 fn pick_output(
-    path: &str,
+    path: &Path,
     outputs: &[TensorDecl],
     named: Option<&str>,
     preferred: &str,
-) -> Result<usize, String> {
+) -> Result<usize, ModelError> {
     let names = || {
         outputs
             .iter()
@@ -143,23 +146,33 @@ fn pick_output(
         Some(name) => outputs
             .iter()
             .position(|o| o.name == name)
-            .ok_or_else(|| format!("{path}: no output {name:?} (the model has {})", names())),
+            .ok_or_else(|| {
+                ModelError::contract(path, format!("no output {name:?} (the model has {})", names()))
+            }),
         None if outputs.len() == 1 => Ok(0),
         None => outputs.iter().position(|o| o.name == preferred).ok_or_else(|| {
-            format!("{path}: outputs {} and none is named {preferred:?}; name the action output in policy.toml [outputs]", names())
+            ModelError::contract(path, format!("outputs {} and none is named {preferred:?}; name the action output in policy.toml [outputs]", names()))
         }),
     }
 }
 
 /// Check a declared tensor against `[B, expected...]` (B symbolic or 1).
-fn check_decl(path: &str, what: &str, decl: &TensorDecl, expected: &[usize]) -> Result<(), String> {
+fn check_decl(
+    path: &Path,
+    what: &str,
+    decl: &TensorDecl,
+    expected: &[usize],
+) -> Result<(), ModelError> {
     let mut batch1 = vec![1];
     batch1.extend(expected);
     let want = batch_shape(&batch1);
     if !decl.is_f32 {
-        return Err(format!(
-            "{path}: {what} {:?} is not float32; the contract expects float32 {want}",
-            decl.name
+        return Err(ModelError::contract(
+            path,
+            format!(
+                "{what} {:?} is not float32; the contract expects float32 {want}",
+                decl.name
+            ),
         ));
     }
     let Some(dims) = &decl.dims else {
@@ -174,10 +187,13 @@ fn check_decl(path: &str, what: &str, decl: &TensorDecl, expected: &[usize]) -> 
     if ok {
         Ok(())
     } else {
-        Err(format!(
-            "{path}: {what} {:?} has shape {}; the contract expects {want}",
-            decl.name,
-            show(&decl.dims)
+        Err(ModelError::contract(
+            path,
+            format!(
+                "{what} {:?} has shape {}; the contract expects {want}",
+                decl.name,
+                show(&decl.dims)
+            ),
         ))
     }
 }
@@ -199,27 +215,30 @@ impl OnnxPolicy {
         manifest: &Manifest,
         inputs: &[TensorDecl],
         outputs: &[TensorDecl],
-    ) -> Result<(Vec<Input>, usize), String> {
-        let path = manifest.model.display().to_string();
+    ) -> Result<(Vec<Input>, usize), ModelError> {
+        let path = manifest.model.as_path();
         let mut feeds = Vec::new();
         for decl in inputs {
             let Some(contract) = manifest.contract_input_for(&decl.name) else {
-                return Err(format!(
-                    "{path}: model input {:?} maps to no contract input ({}); name it so, or map it in policy.toml [inputs]",
-                    decl.name,
-                    manifest::input_names()
+                return Err(ModelError::contract(
+                    path,
+                    format!(
+                        "model input {:?} maps to no contract input ({}); name it so, or map it in policy.toml [inputs]",
+                        decl.name,
+                        manifest::input_names()
+                    ),
                 ));
             };
-            check_decl(&path, "input", decl, &contract.dims(manifest.history_k))?;
+            check_decl(path, "input", decl, &contract.dims(manifest.history_k))?;
             feeds.push(contract);
         }
         if feeds.is_empty() {
-            return Err(format!("{path}: the model has no inputs"));
+            return Err(ModelError::contract(path, "the model has no inputs"));
         }
         let action_output =
-            pick_output(&path, outputs, manifest.action_output.as_deref(), "action")?;
+            pick_output(path, outputs, manifest.action_output.as_deref(), "action")?;
         check_decl(
-            &path,
+            path,
             "output",
             &outputs[action_output],
             &[contract::ACTION_WIDTH],
@@ -232,7 +251,7 @@ impl OnnxPolicy {
         manifest: &Manifest,
         inputs: &[TensorDecl],
         outputs: &[TensorDecl],
-    ) -> Result<GraphShapes, String> {
+    ) -> Result<GraphShapes, ModelError> {
         let (feeds, output) = Self::check_io(manifest, inputs, outputs)?;
         Ok(GraphShapes {
             inputs: feeds
@@ -245,7 +264,7 @@ impl OnnxPolicy {
     }
 
     /// Wrap an engine after checking it against the manifest.
-    pub fn new(manifest: &Manifest, engine: Box<dyn Engine>) -> Result<Self, String> {
+    pub fn new(manifest: &Manifest, engine: Box<dyn Engine>) -> Result<Self, ModelError> {
         let (feeds, action_output) = Self::check_io(manifest, engine.inputs(), engine.outputs())?;
         Ok(Self {
             name: manifest.name.clone(),
@@ -301,7 +320,10 @@ impl OnnxPolicy {
             }
             inputs.push((shape, data.to_vec()));
         }
-        let outputs = self.engine.run(inputs).map_err(PolicyError::Failed)?;
+        let outputs = self
+            .engine
+            .run(inputs)
+            .map_err(|e| PolicyError::Failed(e.to_string()))?;
         action_of(&outputs, self.action_output)
     }
 }
@@ -344,12 +366,14 @@ pub fn open(
     manifest: Arc<Manifest>,
     choice: EngineChoice,
     graphs: Graphs,
-) -> Result<(String, super::Factory), String> {
+) -> Result<(String, super::Factory), ModelError> {
     let kind = match choice {
         EngineChoice::Tract => EngineKind::Tract,
         EngineChoice::OnnxRuntime => {
             if onnxruntime_library().is_none() {
-                return Err("--engine onnxruntime: set ORT_DYLIB_PATH to libonnxruntime.so (see docs/policies.md)".into());
+                return Err(ModelError::Engine(
+                    "--engine onnxruntime: set ORT_DYLIB_PATH to libonnxruntime.so (see docs/policies.md)".into(),
+                ));
             }
             EngineKind::OnnxRuntime
         }
@@ -372,14 +396,13 @@ pub fn open(
     }
     let split = SplitPolicy::load(&manifest, kind)?;
     if split.inputs() != single.inputs() {
-        return Err(format!(
-            "{}: the split encoder reads {:?} but the single graph reads {:?}",
-            manifest
-                .source
-                .as_deref()
-                .map_or_else(String::new, path_str),
-            split.inputs(),
-            single.inputs()
+        return Err(ModelError::contract(
+            manifest.source.as_deref().unwrap_or(&manifest.model),
+            format!(
+                "the split encoder reads {:?} but the single graph reads {:?}",
+                split.inputs(),
+                single.inputs()
+            ),
         ));
     }
     let factory: super::Factory = Box::new(move || {
@@ -394,7 +417,7 @@ pub fn load_graph(
     path: &Path,
     kind: EngineKind,
     check: GraphCheck,
-) -> Result<Box<dyn Engine>, String> {
+) -> Result<Box<dyn Engine>, ModelError> {
     match kind {
         EngineKind::Tract => {
             tract_engine::TractEngine::load(path, check).map(|e| Box::new(e) as Box<dyn Engine>)
@@ -406,12 +429,8 @@ pub fn load_graph(
 }
 
 /// Load a manifest's (single) policy graph with a given engine (tests, benchmarks).
-pub fn load_engine(manifest: &Manifest, kind: EngineKind) -> Result<Box<dyn Engine>, String> {
+pub fn load_engine(manifest: &Manifest, kind: EngineKind) -> Result<Box<dyn Engine>, ModelError> {
     load_graph(&manifest.model, kind, &|i, o| {
         OnnxPolicy::shapes(manifest, i, o)
     })
-}
-
-pub(crate) fn path_str(p: &Path) -> String {
-    p.display().to_string()
 }

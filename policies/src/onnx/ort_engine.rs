@@ -10,11 +10,11 @@ use ort::value::{Tensor, TensorElementType, ValueType};
 
 use std::path::Path;
 
-use super::{Engine, TensorDecl, path_str};
+use super::{Engine, ModelError, TensorDecl};
 
 static ENV: OnceLock<Result<ort::environment::Environment, String>> = OnceLock::new();
 
-fn environment() -> Result<&'static ort::environment::Environment, String> {
+fn environment() -> Result<&'static ort::environment::Environment, ModelError> {
     ENV.get_or_init(|| {
         let lib = super::onnxruntime_library()
             .ok_or("ORT_DYLIB_PATH does not name an ONNX Runtime library")?;
@@ -25,7 +25,7 @@ fn environment() -> Result<&'static ort::environment::Environment, String> {
             .map_err(|e| format!("ONNX Runtime environment: {e}"))
     })
     .as_ref()
-    .map_err(Clone::clone)
+    .map_err(|e| ModelError::Engine(e.clone()))
 }
 
 pub struct OrtEngine {
@@ -51,15 +51,16 @@ fn decl(name: &str, ty: &ValueType) -> TensorDecl {
 
 impl OrtEngine {
     /// Load the graph at `model` (its tensors are checked by the policy that wraps it).
-    pub fn load(model: &Path) -> Result<Self, String> {
-        let path = path_str(model);
+    pub fn load(model: &Path) -> Result<Self, ModelError> {
         let env = environment()?;
         let session = Session::builder(env)
             .and_then(|b| Ok(b.with_intra_threads(1)?))
             .and_then(|b| Ok(b.with_inter_threads(1)?))
             .and_then(|b| Ok(b.with_intra_op_spinning(false)?))
             .and_then(|mut b| b.commit_from_file(model))
-            .map_err(|e| format!("{path}: ONNX Runtime cannot load the model: {e}"))?;
+            .map_err(|e| {
+                ModelError::load(model, format!("ONNX Runtime cannot load the model: {e}"))
+            })?;
         let inputs = session
             .inputs()
             .iter()
@@ -85,25 +86,25 @@ impl Engine for OrtEngine {
     fn outputs(&self) -> &[TensorDecl] {
         &self.outputs
     }
-    fn run(&mut self, inputs: super::Tensors) -> Result<super::Tensors, String> {
+    fn run(&mut self, inputs: super::Tensors) -> Result<super::Tensors, ModelError> {
         let mut feeds: Vec<(Cow<'static, str>, SessionInputValue<'static>)> = Vec::new();
         for (decl, (shape, data)) in self.inputs.iter().zip(inputs) {
             let dims: Vec<i64> = shape.iter().map(|&d| d as i64).collect();
             let t = Tensor::from_array((dims, data))
-                .map_err(|e| format!("onnxruntime input {:?}: {e}", decl.name))?;
+                .map_err(|e| ModelError::Run(format!("onnxruntime input {:?}: {e}", decl.name)))?;
             feeds.push((Cow::Owned(decl.name.clone()), t.into()));
         }
         let names: Vec<String> = self.outputs.iter().map(|o| o.name.clone()).collect();
         let out = self
             .session
             .run(feeds)
-            .map_err(|e| format!("onnxruntime: {e}"))?;
+            .map_err(|e| ModelError::Run(format!("onnxruntime: {e}")))?;
         names
             .iter()
             .map(|n| {
                 let (shape, data) = out[n.as_str()]
                     .try_extract_tensor::<f32>()
-                    .map_err(|e| format!("onnxruntime output {n:?}: {e}"))?;
+                    .map_err(|e| ModelError::Run(format!("onnxruntime output {n:?}: {e}")))?;
                 Ok((shape.iter().map(|&d| d as usize).collect(), data.to_vec()))
             })
             .collect()

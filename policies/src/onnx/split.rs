@@ -3,12 +3,14 @@
 //! frame; the observation's [`FrameIds`] say whether the kept encodings still belong to it
 //! (any doubt re-encodes every frame, which is always right, only slower).
 
+use std::path::Path;
+
 use bench_core::contract::{self, Input};
 use bench_core::episode::policy::{Action, FrameIds, Inputs, Observation, Policy, PolicyError};
 
 use super::{
-    Engine, EngineKind, GraphShapes, Manifest, TensorDecl, action_of, check_decl, load_graph,
-    path_str, pick_output,
+    Engine, EngineKind, GraphShapes, Manifest, ModelError, TensorDecl, action_of, check_decl,
+    load_graph, pick_output,
 };
 
 /// The encoder's output and the head's input, as `roadtest policy split` names them.
@@ -42,17 +44,17 @@ pub struct SplitPolicy {
 /// `encoding [B, 1, width]` output. Gives the feeds besides the shapes.
 fn encoder_shapes(
     m: &Manifest,
-    path: &str,
+    path: &Path,
     width: usize,
     inputs: &[TensorDecl],
     outputs: &[TensorDecl],
-) -> Result<(GraphShapes, Vec<Input>), String> {
+) -> Result<(GraphShapes, Vec<Input>), ModelError> {
     let mut feeds = Vec::new();
     for decl in inputs {
         let contract = m.contract_input_for(&decl.name).ok_or_else(|| {
-            format!(
-                "{path}: encoder input {:?} maps to no contract input",
-                decl.name
+            ModelError::contract(
+                path,
+                format!("encoder input {:?} maps to no contract input", decl.name),
             )
         })?;
         check_decl(path, "encoder input", decl, &contract.dims(1))?;
@@ -75,24 +77,30 @@ fn encoder_shapes(
 /// an action `[B, 3]` output. Gives d besides the shapes.
 fn head_shapes(
     m: &Manifest,
-    path: &str,
+    path: &Path,
     inputs: &[TensorDecl],
     outputs: &[TensorDecl],
-) -> Result<(GraphShapes, usize), String> {
+) -> Result<(GraphShapes, usize), ModelError> {
     let [decl] = inputs else {
-        return Err(format!(
-            "{path}: the head must have one input, {ENCODINGS:?} [B, K, d]; it has {}",
-            inputs.len()
+        return Err(ModelError::contract(
+            path,
+            format!(
+                "the head must have one input, {ENCODINGS:?} [B, K, d]; it has {}",
+                inputs.len()
+            ),
         ));
     };
     let width = match decl.dims.as_deref() {
         Some([_, _, Some(d)]) if *d > 0 => *d as usize,
         _ => {
-            return Err(format!(
-                "{path}: input {:?} must be declared [B, {}, d] with d a number (it is {})",
-                decl.name,
-                m.history_k,
-                super::show(&decl.dims)
+            return Err(ModelError::contract(
+                path,
+                format!(
+                    "input {:?} must be declared [B, {}, d] with d a number (it is {})",
+                    decl.name,
+                    m.history_k,
+                    super::show(&decl.dims)
+                ),
             ));
         }
     };
@@ -109,21 +117,20 @@ fn head_shapes(
 
 impl SplitPolicy {
     /// Load and check both graphs of `m`'s `[split]`.
-    pub fn load(m: &Manifest, kind: EngineKind) -> Result<Self, String> {
+    pub fn load(m: &Manifest, kind: EngineKind) -> Result<Self, ModelError> {
         let files = m
             .split
             .as_ref()
-            .ok_or_else(|| format!("{}: no [split] graphs", path_str(&m.model)))?;
-        let (enc_path, head_path) = (path_str(&files.encoder), path_str(&files.head));
+            .ok_or_else(|| ModelError::contract(&m.model, "no [split] graphs"))?;
+        let (enc_path, head_path) = (files.encoder.as_path(), files.head.as_path());
         let head = load_graph(&files.head, kind, &|i, o| {
-            head_shapes(m, &head_path, i, o).map(|(s, _)| s)
+            head_shapes(m, head_path, i, o).map(|(s, _)| s)
         })?;
-        let (h, width) = head_shapes(m, &head_path, head.inputs(), head.outputs())?;
+        let (h, width) = head_shapes(m, head_path, head.inputs(), head.outputs())?;
         let encoder = load_graph(&files.encoder, kind, &|i, o| {
-            encoder_shapes(m, &enc_path, width, i, o).map(|(s, _)| s)
+            encoder_shapes(m, enc_path, width, i, o).map(|(s, _)| s)
         })?;
-        let (enc, feeds) =
-            encoder_shapes(m, &enc_path, width, encoder.inputs(), encoder.outputs())?;
+        let (enc, feeds) = encoder_shapes(m, enc_path, width, encoder.inputs(), encoder.outputs())?;
         Ok(Self {
             name: m.name.clone(),
             k: m.history_k,
@@ -156,7 +163,10 @@ impl SplitPolicy {
                 all[f * n..(f + 1) * n].to_vec(),
             ));
         }
-        let mut out = self.encoder.run(inputs).map_err(PolicyError::Failed)?;
+        let mut out = self
+            .encoder
+            .run(inputs)
+            .map_err(|e| PolicyError::Failed(e.to_string()))?;
         let (shape, values) = out.swap_remove(self.encoding_output);
         if shape != [1, 1, self.width] {
             return Err(PolicyError::Failed(format!(
@@ -222,7 +232,7 @@ impl SplitPolicy {
         let out = self
             .head
             .run(vec![(vec![1, self.k, self.width], ring)])
-            .map_err(PolicyError::Failed)?;
+            .map_err(|e| PolicyError::Failed(e.to_string()))?;
         action_of(&out, self.action_output)
     }
 }

@@ -8,7 +8,7 @@ use tract_onnx::tract_hir::infer::Factoid;
 
 use std::path::Path;
 
-use super::{Engine, GraphCheck, TensorDecl, batch_shape, path_str};
+use super::{Engine, GraphCheck, ModelError, TensorDecl, batch_shape};
 
 pub struct TractEngine {
     inputs: Vec<TensorDecl>,
@@ -35,45 +35,44 @@ impl TractEngine {
     /// Load the graph at `path`, checked by `check`, with its inputs fixed at the batch-1
     /// shapes `check` gives; a model tract panics on while optimising (a constant index
     /// out of bounds, say) is an error naming the file, not a crash.
-    pub fn load(path: &Path, check: GraphCheck) -> Result<Self, String> {
+    pub fn load(path: &Path, check: GraphCheck) -> Result<Self, ModelError> {
         std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
             Self::load_unguarded(path, check)
         }))
         .unwrap_or_else(|panic| {
-            Err(format!(
-                "{}: tract failed on this model: {}",
-                path_str(path),
-                bench_core::panic_text(&*panic)
+            Err(ModelError::load(
+                path,
+                format!(
+                    "tract failed on this model: {}",
+                    bench_core::panic_text(&*panic)
+                ),
             ))
         })
     }
 
-    fn load_unguarded(model_path: &Path, check: GraphCheck) -> Result<Self, String> {
-        let path = path_str(model_path);
+    fn load_unguarded(path: &Path, check: GraphCheck) -> Result<Self, ModelError> {
+        let fail = |e: TractError| ModelError::load(path, e.to_string());
         let mut model = tract_onnx::onnx()
-            .model_for_path(model_path)
-            .map_err(|e| format!("{path}: not a loadable ONNX model: {e}"))?;
+            .model_for_path(path)
+            .map_err(|e| ModelError::load(path, format!("not a loadable ONNX model: {e}")))?;
         let mut inputs = Vec::new();
         for (i, outlet) in model
             .input_outlets()
-            .map_err(|e| e.to_string())?
+            .map_err(fail)?
             .to_vec()
             .iter()
             .enumerate()
         {
             let name = model.node(outlet.node).name.clone();
-            inputs.push(decl(name, model.input_fact(i).map_err(|e| e.to_string())?));
+            inputs.push(decl(name, model.input_fact(i).map_err(fail)?));
         }
         let mut outputs = Vec::new();
-        for outlet in model.output_outlets().map_err(|e| e.to_string())?.to_vec() {
+        for outlet in model.output_outlets().map_err(fail)?.to_vec() {
             let name = model
                 .outlet_label(outlet)
                 .map(str::to_string)
                 .unwrap_or_else(|| model.node(outlet.node).name.clone());
-            outputs.push(decl(
-                name,
-                model.outlet_fact(outlet).map_err(|e| e.to_string())?,
-            ));
+            outputs.push(decl(name, model.outlet_fact(outlet).map_err(fail)?));
         }
         // Check names and shapes before asking tract to type the graph, so a mismatch
         // reads as a contract error rather than an inference failure.
@@ -81,17 +80,17 @@ impl TractEngine {
         for (i, (d, shape)) in inputs.iter().zip(&shapes.inputs).enumerate() {
             model
                 .set_input_fact(i, f32::fact(shape.clone()).into())
-                .map_err(|e| format!("{path}: input {:?}: {e}", d.name))?;
+                .map_err(|e| ModelError::load(path, format!("input {:?}: {e}", d.name)))?;
         }
         let typed = model
             .into_optimized()
-            .map_err(|e| format!("{path}: tract cannot run this model: {e}"))?;
+            .map_err(|e| ModelError::load(path, format!("tract cannot run this model: {e}")))?;
         let read = &outputs[shapes.output].name;
-        check_typed_output(&path, &typed, shapes.output, read, &shapes.output_shape)?;
+        check_typed_output(path, &typed, shapes.output, read, &shapes.output_shape)?;
         let plan = typed
             .into_runnable()
-            .map_err(|e| format!("{path}: tract cannot run this model: {e}"))?;
-        let state = TypedSimpleState::new(&plan).map_err(|e| format!("{path}: {e}"))?;
+            .map_err(|e| ModelError::load(path, format!("tract cannot run this model: {e}")))?;
+        let state = TypedSimpleState::new(&plan).map_err(fail)?;
         let _: Arc<TypedSimplePlan> = plan;
         Ok(Self {
             inputs,
@@ -104,28 +103,34 @@ impl TractEngine {
 /// The output read as tract types it at batch 1 (float32 `[1, 3]` for an action), checked
 /// before the first episode (a declared `[B, 2]` would otherwise fail every episode).
 fn check_typed_output(
-    path: &str,
+    path: &Path,
     typed: &TypedModel,
     ix: usize,
     name: &str,
     want: &[usize],
-) -> Result<(), String> {
+) -> Result<(), ModelError> {
     let fact = typed
         .output_fact(ix)
-        .map_err(|e| format!("{path}: output {name:?}: {e}"))?;
+        .map_err(|e| ModelError::load(path, format!("output {name:?}: {e}")))?;
     if fact.datum_type != f32::datum_type() {
-        return Err(format!(
-            "{path}: output {name:?} is {:?}; expected float32 {}",
-            fact.datum_type,
-            batch_shape(want)
+        return Err(ModelError::contract(
+            path,
+            format!(
+                "output {name:?} is {:?}; expected float32 {}",
+                fact.datum_type,
+                batch_shape(want)
+            ),
         ));
     }
     if let Some(dims) = fact.shape.as_concrete()
         && dims != want
     {
-        return Err(format!(
-            "{path}: output {name:?} has shape {dims:?} at batch 1; expected {}",
-            batch_shape(want)
+        return Err(ModelError::contract(
+            path,
+            format!(
+                "output {name:?} has shape {dims:?} at batch 1; expected {}",
+                batch_shape(want)
+            ),
         ));
     }
     Ok(())
@@ -138,25 +143,30 @@ impl Engine for TractEngine {
     fn outputs(&self) -> &[TensorDecl] {
         &self.outputs
     }
-    fn run(&mut self, inputs: super::Tensors) -> Result<super::Tensors, String> {
+    fn run(&mut self, inputs: super::Tensors) -> Result<super::Tensors, ModelError> {
         let mut values: TVec<TValue> = tvec![];
         for (shape, data) in inputs {
             // Take ownership of the buffer: no second copy of the camera frames.
             let array = tract_ndarray::ArrayD::from_shape_vec(tract_ndarray::IxDyn(&shape), data)
-                .map_err(|e| e.to_string())?;
+                .map_err(|e| ModelError::Run(format!("tract input: {e}")))?;
             values.push(Tensor::from(array).into());
         }
         // A model can fail inside tract at run time (an index out of bounds, say); that
         // fails the episode, never the run.
         let state = &mut self.state;
         let out = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| state.run(values)))
-            .map_err(|panic| format!("tract panicked: {}", bench_core::panic_text(&*panic)))?
-            .map_err(|e| format!("tract: {e}"))?;
+            .map_err(|panic| {
+                ModelError::Run(format!(
+                    "tract panicked: {}",
+                    bench_core::panic_text(&*panic)
+                ))
+            })?
+            .map_err(|e| ModelError::Run(format!("tract: {e}")))?;
         out.iter()
             .map(|v| {
                 let view = v
                     .to_plain_array_view::<f32>()
-                    .map_err(|e| format!("tract output: {e}"))?;
+                    .map_err(|e| ModelError::Run(format!("tract output: {e}")))?;
                 Ok((view.shape().to_vec(), view.iter().copied().collect()))
             })
             .collect()

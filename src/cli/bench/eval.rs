@@ -52,9 +52,8 @@ pub fn bench_eval(
     map: &str,
     steps: usize,
 ) -> Result<ExitCode> {
-    let loaded = policies::load(policy, &VehicleSpec::default(), engine)
-        .map_err(|e| BadInput(e.to_string()))?;
-    let mut p = (loaded.factory)().map_err(BadInput)?;
+    let loaded = policies::load(policy, &VehicleSpec::default(), engine)?;
+    let mut p = (loaded.factory)()?;
     let mut env = env_on_route(ctx, map, 600.0, 8.0, p.inputs(), p.history_k())?;
     let scene = env.scene().clone();
     // Warm up (first calls allocate), then the loop, keeping every observation.
@@ -128,9 +127,8 @@ fn single_graph_s(
         &VehicleSpec::default(),
         engine,
         policies::onnx::Graphs::Single,
-    )
-    .map_err(|e| BadInput(e.to_string()))?;
-    let mut p = (single.factory)().map_err(BadInput)?;
+    )?;
+    let mut p = (single.factory)()?;
     for o in seen.iter().take(5) {
         p.act(&[o])?;
     }

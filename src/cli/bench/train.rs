@@ -27,7 +27,7 @@ fn real_data_row(
     shared: f64,
 ) -> Result<()> {
     let t = Instant::now();
-    let prepared = train::prepare(c, dir).map_err(BadInput)?;
+    let prepared = train::prepare(c, dir)?;
     let load_s = t.elapsed().as_secs_f64();
     let (real, build_share) = windows_per_s(
         c,

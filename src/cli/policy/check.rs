@@ -42,14 +42,14 @@ fn observations(
 }
 
 pub fn check(ctx: &Context, args: &CheckArgs) -> Result<ExitCode> {
-    let manifest = verdict::manifest_of(&args.model).map_err(BadInput)?;
-    let (mut engines, missing) = verdict::engines(&manifest).map_err(BadInput)?;
+    let manifest = verdict::manifest_of(&args.model)?;
+    let (mut engines, missing) = verdict::engines(&manifest)?;
     let feeds = engines[0].policy.feeds().to_vec();
     let k = manifest.history_k;
     print!("{}", verdict::contract_text(&manifest, &feeds));
     // Bind the reference cases before any driving: a wrong file is exit 2 at once.
     let cases = match args.expect.as_deref() {
-        Some(expect) => Some(bind_cases(&manifest, &feeds, &args.cases, expect).map_err(BadInput)?),
+        Some(expect) => Some(bind_cases(&manifest, &feeds, &args.cases, expect)?),
         None if !args.cases.is_empty() => {
             return Err(BadInput("--case needs --expect action=FILE.npy".into()).into());
         }

@@ -108,20 +108,19 @@ pub fn split(ctx: &Context, args: &SplitArgs) -> Result<ExitCode> {
         ))
         .into());
     }
-    let manifest = Manifest::from_file(path).map_err(|e| BadInput(e.to_string()))?;
+    let manifest = Manifest::from_file(path)?;
     let files = write_graphs(path, &manifest)?;
 
     let single_manifest = manifest.single_graph();
     let mut single = OnnxPolicy::new(
         &single_manifest,
-        onnx::load_engine(&single_manifest, EngineKind::Tract).map_err(BadInput)?,
-    )
-    .map_err(BadInput)?;
+        onnx::load_engine(&single_manifest, EngineKind::Tract)?,
+    )?;
     let split_manifest = Manifest {
         split: Some(files),
         ..single_manifest
     };
-    let mut split = SplitPolicy::load(&split_manifest, EngineKind::Tract).map_err(BadInput)?;
+    let mut split = SplitPolicy::load(&split_manifest, EngineKind::Tract)?;
     let obs = drive(ctx, &args.town, &single, args.steps.max(2))?;
     let (a, single_s) = actions(&mut single, &obs)?;
     let (b, split_s) = actions(&mut split, &obs)?;
