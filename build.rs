@@ -2,8 +2,51 @@
 //! every run (`run.toml`, leaderboards, model cards, study cells). Asked of git at build
 //! time, not when the binary runs: a binary kept while its checkout moves on (a study
 //! runs for hours from a copy) must name the code it was built from, not today's HEAD.
+//!
+//! Also lists the files the binary carries (`src/cli/builtin.rs`): every file under
+//! `scenarios/` and `training/configs/`, so a file added there is built in without an edit.
 
+use std::path::{Path, PathBuf};
 use std::process::Command;
+
+/// The folders whose files the binary carries.
+const BUILT_IN: &[&str] = &["scenarios", "training/configs"];
+
+/// `OUT_DIR/builtin_files.rs`: the built-in files as a `bench_core::fsutil::Embedded`
+/// expression, sorted by path (hidden files left out).
+fn write_builtin_files() {
+    let mut files: Vec<String> = Vec::new();
+    let mut stack: Vec<PathBuf> = BUILT_IN.iter().map(PathBuf::from).collect();
+    while let Some(dir) = stack.pop() {
+        let entries = std::fs::read_dir(&dir)
+            .unwrap_or_else(|e| panic!("{}: cannot list the built-in files: {e}", dir.display()));
+        for entry in entries {
+            let path = entry.expect("a directory entry").path();
+            let hidden = path
+                .file_name()
+                .is_some_and(|n| n.to_string_lossy().starts_with('.'));
+            if hidden {
+                continue;
+            }
+            if path.is_dir() {
+                stack.push(path);
+            } else {
+                files.push(path.display().to_string().replace('\\', "/"));
+            }
+        }
+    }
+    files.sort();
+    let mut out = String::from("&[\n");
+    for f in &files {
+        out.push_str(&format!(
+            "    ({f:?}, include_bytes!(concat!(env!(\"CARGO_MANIFEST_DIR\"), \"/{f}\"))),\n"
+        ));
+    }
+    out.push_str("]\n");
+    let dest =
+        Path::new(&std::env::var("OUT_DIR").expect("cargo sets OUT_DIR")).join("builtin_files.rs");
+    std::fs::write(&dest, out).expect("OUT_DIR is writable");
+}
 
 fn git(args: &[&str]) -> Option<String> {
     Command::new("git")
@@ -15,6 +58,7 @@ fn git(args: &[&str]) -> Option<String> {
 }
 
 fn main() {
+    write_builtin_files();
     println!("cargo:rerun-if-env-changed=ROADTEST_GIT_REVISION");
     // A build from a tarball or an image without .git can be told its revision.
     let revision = match std::env::var("ROADTEST_GIT_REVISION") {

@@ -13,117 +13,9 @@ use anyhow::{Context as _, Result};
 use bench_core::fsutil::Embedded;
 use clap::Subcommand;
 
-/// Every built-in file, by its path in the repository.
-pub const FILES: &Embedded = &[
-    (
-        "scenarios/protocols/README.md",
-        include_bytes!("../../scenarios/protocols/README.md"),
-    ),
-    (
-        "scenarios/protocols/free-drive.toml",
-        include_bytes!("../../scenarios/protocols/free-drive.toml"),
-    ),
-    (
-        "scenarios/protocols/in-distribution.toml",
-        include_bytes!("../../scenarios/protocols/in-distribution.toml"),
-    ),
-    (
-        "scenarios/protocols/nocrash-dense-unseen.toml",
-        include_bytes!("../../scenarios/protocols/nocrash-dense-unseen.toml"),
-    ),
-    (
-        "scenarios/protocols/nocrash-dense.toml",
-        include_bytes!("../../scenarios/protocols/nocrash-dense.toml"),
-    ),
-    (
-        "scenarios/protocols/nocrash-regular-unseen.toml",
-        include_bytes!("../../scenarios/protocols/nocrash-regular-unseen.toml"),
-    ),
-    (
-        "scenarios/protocols/nocrash-regular.toml",
-        include_bytes!("../../scenarios/protocols/nocrash-regular.toml"),
-    ),
-    (
-        "scenarios/protocols/recovery.toml",
-        include_bytes!("../../scenarios/protocols/recovery.toml"),
-    ),
-    (
-        "scenarios/protocols/unseen-town-maps.toml",
-        include_bytes!("../../scenarios/protocols/unseen-town-maps.toml"),
-    ),
-    (
-        "scenarios/protocols/unseen-town.toml",
-        include_bytes!("../../scenarios/protocols/unseen-town.toml"),
-    ),
-    (
-        "scenarios/studies/ablations.toml",
-        include_bytes!("../../scenarios/studies/ablations.toml"),
-    ),
-    (
-        "scenarios/studies/coverage-quick.toml",
-        include_bytes!("../../scenarios/studies/coverage-quick.toml"),
-    ),
-    (
-        "scenarios/studies/coverage.toml",
-        include_bytes!("../../scenarios/studies/coverage.toml"),
-    ),
-    (
-        "scenarios/studies/recovery-attribution.toml",
-        include_bytes!("../../scenarios/studies/recovery-attribution.toml"),
-    ),
-    (
-        "scenarios/towns/town-a.toml",
-        include_bytes!("../../scenarios/towns/town-a.toml"),
-    ),
-    (
-        "scenarios/towns/town-a.xodr",
-        include_bytes!("../../scenarios/towns/town-a.xodr"),
-    ),
-    (
-        "scenarios/towns/town-b.toml",
-        include_bytes!("../../scenarios/towns/town-b.toml"),
-    ),
-    (
-        "scenarios/towns/town-b.xodr",
-        include_bytes!("../../scenarios/towns/town-b.xodr"),
-    ),
-    (
-        "scenarios/towns/town-c.toml",
-        include_bytes!("../../scenarios/towns/town-c.toml"),
-    ),
-    (
-        "scenarios/towns/town-c.xodr",
-        include_bytes!("../../scenarios/towns/town-c.xodr"),
-    ),
-    (
-        "scenarios/towns/town-d.toml",
-        include_bytes!("../../scenarios/towns/town-d.toml"),
-    ),
-    (
-        "scenarios/towns/town-d.xodr",
-        include_bytes!("../../scenarios/towns/town-d.xodr"),
-    ),
-    (
-        "scenarios/vehicles/sedan.toml",
-        include_bytes!("../../scenarios/vehicles/sedan.toml"),
-    ),
-    (
-        "training/configs/compact-v1.toml",
-        include_bytes!("../../training/configs/compact-v1.toml"),
-    ),
-    (
-        "training/configs/compact.toml",
-        include_bytes!("../../training/configs/compact.toml"),
-    ),
-    (
-        "training/configs/paper-scale.toml",
-        include_bytes!("../../training/configs/paper-scale.toml"),
-    ),
-    (
-        "training/configs/paper.toml",
-        include_bytes!("../../training/configs/paper.toml"),
-    ),
-];
+/// Every built-in file, by its path in the repository: every file under `scenarios/` and
+/// `training/configs/`, as `build.rs` lists them.
+pub const FILES: &Embedded = include!(concat!(env!("OUT_DIR"), "/builtin_files.rs"));
 
 static ROOT: OnceLock<PathBuf> = OnceLock::new();
 
@@ -187,25 +79,26 @@ pub fn run(cmd: ScenariosCommand) -> Result<ExitCode> {
 mod tests {
     use super::*;
 
-    /// A file added to scenarios/ or training/configs/ must be added to [`FILES`] too, or
-    /// an installed binary would lack it.
+    /// What an installed binary needs is there, byte for byte as in the checkout.
     #[test]
-    fn every_source_file_is_built_in() {
+    fn the_built_in_files_are_the_checkouts() {
         let repo = Path::new(env!("CARGO_MANIFEST_DIR"));
-        let mut on_disk = Vec::new();
-        let mut stack = vec![repo.join("scenarios"), repo.join("training/configs")];
-        while let Some(dir) = stack.pop() {
-            for e in std::fs::read_dir(&dir).unwrap() {
-                let p = e.unwrap().path();
-                if p.is_dir() {
-                    stack.push(p);
-                } else {
-                    on_disk.push(p.strip_prefix(repo).unwrap().display().to_string());
-                }
-            }
+        for needed in [
+            "scenarios/protocols/recovery.toml",
+            "scenarios/towns/town-a.xodr",
+            "scenarios/vehicles/sedan.toml",
+            "scenarios/studies/ablations.toml",
+            "training/configs/paper.toml",
+        ] {
+            assert!(FILES.iter().any(|(n, _)| *n == needed), "{needed}");
         }
-        on_disk.sort();
-        let built_in: Vec<String> = FILES.iter().map(|(n, _)| n.to_string()).collect();
-        assert_eq!(on_disk, built_in);
+        for (name, bytes) in FILES {
+            assert_eq!(std::fs::read(repo.join(name)).unwrap(), *bytes, "{name}");
+        }
+        let names: Vec<&str> = FILES.iter().map(|(n, _)| *n).collect();
+        assert!(
+            names.is_sorted(),
+            "sorted, so the cache folder's hash is stable"
+        );
     }
 }

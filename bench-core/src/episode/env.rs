@@ -22,6 +22,8 @@ use crate::world::sensors::{CAMERA_MOUNT_M, Camera, LIDAR_MOUNT_M, Lidar, Lighti
 use crate::world::sim::{CarBody, CarPlacement, Control, VehicleSpec, VehicleState, World};
 use crate::world::traffic::{self, EgoView, Traffic, TrafficConfig};
 
+pub use super::start::StartPerturbation;
+
 /// A car standing still, or a reserved junction's stop line, closer than this ahead of the
 /// ego (from its front bumper) holds it up.
 pub const HELD_UP_GAP_M: f64 = 10.0;
@@ -88,54 +90,6 @@ pub struct EpisodeStart {
     pub speed_mps: f64,
     /// Seeds everything random in the episode (sensor noise, lighting).
     pub seed: u64,
-}
-
-/// The paper's randomised start (its route generator's, used by the route protocols
-/// too): heading, lateral (positive to the left, internal frame) and longitudinal offsets
-/// from a start pose.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct StartPerturbation {
-    /// Heading offset, degrees, counter-clockwise.
-    pub dpsi_deg: f64,
-    /// Lateral offset, metres, positive to the left.
-    pub lateral_m: f64,
-    /// Longitudinal offset, metres, positive forward.
-    pub longitudinal_m: f64,
-}
-
-impl StartPerturbation {
-    /// The paper's half-ranges: dpsi ~ U(-3, 3) deg, lateral ~ U(-0.25, 0.25) m,
-    /// longitudinal ~ U(-0.5, 0.5) m.
-    pub const HALF_RANGE: Self = Self {
-        dpsi_deg: 3.0,
-        lateral_m: 0.25,
-        longitudinal_m: 0.5,
-    };
-
-    /// No perturbation.
-    pub const NONE: Self = Self {
-        dpsi_deg: 0.0,
-        lateral_m: 0.0,
-        longitudinal_m: 0.0,
-    };
-
-    /// Draw the paper's perturbation (heading, then lateral, then longitudinal).
-    pub fn draw(rng: &mut impl rand::Rng) -> Self {
-        let h = Self::HALF_RANGE;
-        Self {
-            dpsi_deg: rng.random_range(-h.dpsi_deg..=h.dpsi_deg),
-            lateral_m: rng.random_range(-h.lateral_m..=h.lateral_m),
-            longitudinal_m: rng.random_range(-h.longitudinal_m..=h.longitudinal_m),
-        }
-    }
-
-    /// The perturbed start pose.
-    pub fn apply(&self, pose: &Pose2) -> Pose2 {
-        Pose2 {
-            position_m: pose.from_local(self.longitudinal_m, self.lateral_m),
-            heading_rad: pose.heading_rad + self.dpsi_deg.to_radians(),
-        }
-    }
 }
 
 /// One frame of every computed input.
@@ -435,9 +389,19 @@ impl Env {
     /// Sense the current state and push it into the observation's history.
     fn capture(&mut self) {
         let state = self.world.state();
+        self.locate(&state);
+        let mut frame = self.sense(&state);
+        let context = self.context_frame(&state);
+        (frame.waypoints, frame.route, frame.command) =
+            (context.waypoints, context.route, context.command);
+        self.push(frame, &state);
+    }
+
+    /// The world-frame waypoints (lane ahead) and route points, and the route command,
+    /// of `state`: what the context inputs and the debug dots encode.
+    fn locate(&mut self, state: &VehicleState) {
         let map = &self.scene.map;
         let inputs = self.config.inputs;
-        let mut frame = Frame::default();
         let need_waypoints = inputs.waypoints || (inputs.rgb && self.config.debug_waypoints);
         let need_route = inputs.route || inputs.command;
         self.waypoints_world.clear();
@@ -487,6 +451,13 @@ impl Env {
                 None => self.route_world.extend(here),
             }
         }
+    }
+
+    /// The sensor inputs of `state`: camera, LiDAR and telemetry (the context inputs are
+    /// [`Self::context_frame`]'s).
+    fn sense(&mut self, state: &VehicleState) -> Frame {
+        let inputs = self.config.inputs;
+        let mut frame = Frame::default();
         if inputs.rgb {
             let cam = state.frame.mounted(&Vector3::from(CAMERA_MOUNT_M));
             let dots = self
@@ -511,6 +482,13 @@ impl Env {
                 state.pose.heading_rad,
             );
         }
+        frame
+    }
+
+    /// The context inputs of `state` as the route context delivers them (noisy, maybe
+    /// late or dropped).
+    fn context_frame(&mut self, state: &VehicleState) -> ContextFrame {
+        let inputs = self.config.inputs;
         let mut context = ContextFrame::default();
         if inputs.waypoints {
             let points = self.route_context.noisy(&self.waypoints_world);
@@ -523,9 +501,12 @@ impl Env {
         if inputs.command {
             context.command = Some(self.command.one_hot());
         }
-        let context = self.route_context.deliver(context);
-        (frame.waypoints, frame.route, frame.command) =
-            (context.waypoints, context.route, context.command);
+        self.route_context.deliver(context)
+    }
+
+    /// Push `frame` into the observation's history; the privileged state is `state`'s.
+    fn push(&mut self, frame: Frame, state: &VehicleState) {
+        let inputs = self.config.inputs;
         let traffic_ahead = self.traffic_ahead();
         let o = &mut self.observation;
         o.frames = if std::mem::take(&mut self.fresh_history) {
@@ -551,7 +532,7 @@ impl Env {
         if let Some(command) = &frame.command {
             o.command.push(command);
         }
-        o.privileged = privileged(&state, self.monitor.path(), self.monitor.route_s_m());
+        o.privileged = privileged(state, self.monitor.path(), self.monitor.route_s_m());
         o.privileged.traffic = traffic_ahead;
     }
 }

@@ -10,3 +10,4 @@ pub mod monitor;
 pub mod pictures;
 pub mod policy;
 pub mod route_context;
+mod start;

@@ -182,19 +182,28 @@ where
         }
     }
     if c.series.iter().filter(|s| !s.name.is_empty()).count() > 1 {
-        let position = match c.legend {
-            Legend::UpperRight => SeriesLabelPosition::UpperRight,
-            Legend::LowerRight => SeriesLabelPosition::LowerRight,
-            Legend::LowerMiddle => SeriesLabelPosition::LowerMiddle,
-        };
-        chart
-            .configure_series_labels()
-            .position(position)
-            .label_font((FONT, 13))
-            .background_style(WHITE.mix(0.85))
-            .border_style(RGBColor(160, 160, 160))
-            .draw()?;
+        draw_legend(&mut chart, c.legend)?;
     }
+    Ok(())
+}
+
+/// The legend box of the named series, at `legend`.
+fn draw_legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    legend: Legend,
+) -> DrawResult<DB> {
+    let position = match legend {
+        Legend::UpperRight => SeriesLabelPosition::UpperRight,
+        Legend::LowerRight => SeriesLabelPosition::LowerRight,
+        Legend::LowerMiddle => SeriesLabelPosition::LowerMiddle,
+    };
+    chart
+        .configure_series_labels()
+        .position(position)
+        .label_font((FONT, 13))
+        .background_style(WHITE.mix(0.85))
+        .border_style(RGBColor(160, 160, 160))
+        .draw()?;
     Ok(())
 }
 

@@ -7,7 +7,7 @@
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 use anyhow::{Context as _, Result, bail};
 
@@ -68,7 +68,7 @@ fn step(ctx: &Context, args: Vec<String>) -> Result<()> {
 
 /// Make collection `name` unless it is made: a `dataset` holding a manifest is used as it
 /// is; otherwise `collect --resume` runs inside a lock file, so concurrent shards of one
-/// study make it once (the others wait for its marker).
+/// study make it once (the others wait on the lock, then find its marker).
 fn ensure_collection(
     ctx: &Context,
     study: &Study,
@@ -84,7 +84,7 @@ fn ensure_collection(
     }
     std::fs::create_dir_all(&dir).with_context(|| format!("{}: cannot create", dir.display()))?;
     let lock = dir.with_extension("lock");
-    let _guard = Lock::acquire(&lock, &done)?;
+    let _guard = hold(&lock)?;
     if done.exists() {
         return Ok(dir);
     }
@@ -138,72 +138,28 @@ fn ensure_collection(
     Ok(dir)
 }
 
-/// A lock file made with create-new; removed on drop.
-struct Lock(PathBuf);
-
-impl Lock {
-    /// Take `path`, waiting while another process holds it (until `done` appears, when
-    /// there is nothing left to do). A lock left by a killed process on this host is taken
-    /// over; one from another host must be removed by hand (the message says so).
-    fn acquire(path: &Path, done: &Path) -> Result<Self> {
-        let me = format!("{} {}\n", host(), std::process::id());
-        let mut said = false;
-        loop {
-            match std::fs::OpenOptions::new()
-                .write(true)
-                .create_new(true)
-                .open(path)
-            {
-                Ok(mut f) => {
-                    use std::io::Write as _;
-                    f.write_all(me.as_bytes())
-                        .with_context(|| format!("{}: cannot write", path.display()))?;
-                    return Ok(Self(path.to_path_buf()));
-                }
-                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
-                    let holder = std::fs::read_to_string(path).unwrap_or_default();
-                    let mut it = holder.split_whitespace();
-                    let (h, pid) = (it.next().unwrap_or(""), it.next().unwrap_or(""));
-                    // Where /proc is missing (not Linux) a holder's death cannot be told.
-                    let can_tell = Path::new("/proc/self").exists();
-                    let alive = !pid.is_empty() && Path::new("/proc").join(pid).exists();
-                    if h == host() && can_tell && !alive {
-                        let _ = std::fs::remove_file(path);
-                        continue;
-                    }
-                    if done.exists() {
-                        return Ok(Self(PathBuf::new()));
-                    }
-                    if !said {
-                        println!(
-                            "waiting for {} (held by {}); remove it if that process is gone",
-                            path.display(),
-                            holder.trim()
-                        );
-                        said = true;
-                    }
-                    std::thread::sleep(Duration::from_secs(5));
-                }
-                Err(e) => {
-                    return Err(e).with_context(|| format!("{}: cannot create", path.display()));
-                }
-            }
+/// Hold the lock file `path`, waiting while another process holds it. An OS lock: the
+/// system releases it when its holder exits, however it exits, so no lock is ever stale.
+/// On a file system without locks it is not held (one shard at a time, then).
+fn hold(path: &Path) -> Result<std::fs::File> {
+    let file = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(path)
+        .with_context(|| format!("{}: cannot create", path.display()))?;
+    match file.try_lock() {
+        Ok(()) | Err(std::fs::TryLockError::Error(_)) => Ok(file),
+        Err(std::fs::TryLockError::WouldBlock) => {
+            println!(
+                "waiting for {} (another roadtest process holds it)",
+                path.display()
+            );
+            file.lock()
+                .with_context(|| format!("{}: cannot lock", path.display()))?;
+            Ok(file)
         }
     }
-}
-
-impl Drop for Lock {
-    fn drop(&mut self) {
-        if !self.0.as_os_str().is_empty() {
-            let _ = std::fs::remove_file(&self.0);
-        }
-    }
-}
-
-fn host() -> String {
-    std::fs::read_to_string("/proc/sys/kernel/hostname")
-        .map(|h| h.trim().to_string())
-        .unwrap_or_else(|_| "localhost".into())
 }
 
 /// The base training config's file: as given, or among the built-ins.

@@ -299,73 +299,13 @@ impl LaneTracker {
     /// Move the tracked lane along with `pose` and return its lane errors.
     pub fn update(&mut self, map: &RoadMap, pose: &Pose2) -> LaneErrors {
         let p = &pose.position_m;
-        let cost_on = |ix: LaneIx| {
-            let proj = map.project(ix, p, None);
-            let at = LanePoint {
-                lane: ix,
-                s_m: proj.s_m,
-            };
-            let heading = map.pose_at(at).heading_rad;
-            (
-                heading_cost(
-                    proj.distance_m + proj.beyond_m.abs(),
-                    pose.heading_rad - heading,
-                ),
-                proj,
-            )
-        };
-        let pick = |cands: &[LaneIx]| -> Option<(LaneIx, LaneProjection, f64)> {
-            cands
-                .iter()
-                .map(|&ix| {
-                    let (c, proj) = cost_on(ix);
-                    (ix, proj, c)
-                })
-                .min_by(|a, b| a.2.total_cmp(&b.2))
-        };
-        let mut ix = self.at.lane;
-        let mut proj = map.project(ix, p, Some((self.at.s_m, SEARCH_WINDOW_M)));
-        // Off an end of the lane: follow the graph (several steps for very short lanes).
-        for _ in 0..8 {
-            let lane = map.lane(ix);
-            let next = if proj.beyond_m > 0.0 {
-                pick(&lane.successors)
-            } else if proj.beyond_m < 0.0 {
-                pick(&lane.predecessors)
-            } else {
-                None
-            };
-            match next {
-                Some((n, np, _)) => {
-                    ix = n;
-                    proj = np;
-                }
-                None => break,
-            }
-        }
-        // Inside a junction, re-choose among the siblings that share our entry, which
-        // all start at the same point and only diverge further in.
-        let lane = map.lane(ix);
-        if lane.in_junction() {
-            let mut siblings: Vec<LaneIx> = Vec::new();
-            for &pred in &lane.predecessors {
-                for &s in &map.lane(pred).successors {
-                    if !siblings.contains(&s) {
-                        siblings.push(s);
-                    }
-                }
-            }
-            let (mine, _) = cost_on(ix);
-            if let Some((n, np, c)) = pick(&siblings)
-                && c < mine - 0.2
-            {
-                ix = n;
-                proj = np;
-            }
-        }
+        let ix = self.at.lane;
+        let proj = map.project(ix, p, Some((self.at.s_m, SEARCH_WINDOW_M)));
+        let (ix, proj) = follow_ends(map, pose, ix, proj);
+        let (mut ix, mut proj) = rechoose_in_junction(map, pose, ix, proj);
         // Drifted across into a same-direction neighbour: a lane change.
         if proj.lateral_m.abs() > 0.5 * map.lane(ix).width_at(proj.s_m)
-            && let Some((n, np, _)) = pick(&map.lane(ix).neighbors)
+            && let Some((n, np, _)) = cheapest(map, pose, &map.lane(ix).neighbors)
             && np.distance_m < proj.distance_m
         {
             ix = n;
@@ -380,5 +320,92 @@ impl LaneTracker {
         let errors = map.errors_from(ix, pose, proj);
         self.at = errors.at;
         errors
+    }
+}
+
+/// How badly lane `ix` fits `pose`: its distance (beyond an end counting too) and heading
+/// error as [`heading_cost`] weighs them, with the projection.
+fn lane_cost(map: &RoadMap, pose: &Pose2, ix: LaneIx) -> (f64, LaneProjection) {
+    let proj = map.project(ix, &pose.position_m, None);
+    let at = LanePoint {
+        lane: ix,
+        s_m: proj.s_m,
+    };
+    let heading = map.pose_at(at).heading_rad;
+    (
+        heading_cost(
+            proj.distance_m + proj.beyond_m.abs(),
+            pose.heading_rad - heading,
+        ),
+        proj,
+    )
+}
+
+/// The candidate lane that fits `pose` best, with its projection and cost.
+fn cheapest(
+    map: &RoadMap,
+    pose: &Pose2,
+    cands: &[LaneIx],
+) -> Option<(LaneIx, LaneProjection, f64)> {
+    cands
+        .iter()
+        .map(|&ix| {
+            let (c, proj) = lane_cost(map, pose, ix);
+            (ix, proj, c)
+        })
+        .min_by(|a, b| a.2.total_cmp(&b.2))
+}
+
+/// Off an end of lane `ix`: follow the graph (several steps for very short lanes).
+fn follow_ends(
+    map: &RoadMap,
+    pose: &Pose2,
+    mut ix: LaneIx,
+    mut proj: LaneProjection,
+) -> (LaneIx, LaneProjection) {
+    for _ in 0..8 {
+        let lane = map.lane(ix);
+        let next = if proj.beyond_m > 0.0 {
+            cheapest(map, pose, &lane.successors)
+        } else if proj.beyond_m < 0.0 {
+            cheapest(map, pose, &lane.predecessors)
+        } else {
+            None
+        };
+        match next {
+            Some((n, np, _)) => {
+                ix = n;
+                proj = np;
+            }
+            None => break,
+        }
+    }
+    (ix, proj)
+}
+
+/// Inside a junction, re-choose among the siblings that share our entry, which all start
+/// at the same point and only diverge further in.
+fn rechoose_in_junction(
+    map: &RoadMap,
+    pose: &Pose2,
+    ix: LaneIx,
+    proj: LaneProjection,
+) -> (LaneIx, LaneProjection) {
+    let lane = map.lane(ix);
+    if !lane.in_junction() {
+        return (ix, proj);
+    }
+    let mut siblings: Vec<LaneIx> = Vec::new();
+    for &pred in &lane.predecessors {
+        for &s in &map.lane(pred).successors {
+            if !siblings.contains(&s) {
+                siblings.push(s);
+            }
+        }
+    }
+    let (mine, _) = lane_cost(map, pose, ix);
+    match cheapest(map, pose, &siblings) {
+        Some((n, np, c)) if c < mine - 0.2 => (n, np),
+        _ => (ix, proj),
     }
 }

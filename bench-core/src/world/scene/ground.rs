@@ -79,6 +79,62 @@ fn hash_noise(x: u32, y: u32) -> f32 {
     (h & 0xffff) as f32 / 65535.0 - 0.5
 }
 
+/// The painted ground as RGB with grain, made in place in the pixmap's own buffer (each
+/// texel's three bytes land at or before its four), so painting never needs a second
+/// full-size picture.
+fn grainy_rgb(pix: Pixmap, cols: usize) -> Vec<u8> {
+    let n_texels = (pix.width() * pix.height()) as usize;
+    let mut base = pix.take();
+    for i in 0..n_texels {
+        let [r, g, b, a] = [0, 1, 2, 3].map(|k| base[4 * i + k]);
+        let (r, g, b) = demultiply(r, g, b, a);
+        let (x, y) = ((i % cols) as u32, (i / cols) as u32);
+        // Grain on the texel scale plus blotches on a 2.5 m scale, like worn
+        // asphalt and patchy grass; road marks stay clean.
+        let is_mark = r > 200 && g > 160;
+        let n = if is_mark {
+            0.0
+        } else {
+            0.10 * hash_noise(x, y) + 0.08 * hash_noise(x / 32, y / 32)
+        };
+        let f = |v: u8| (v as f32 * (1.0 + n)).clamp(0.0, 255.0) as u8;
+        base[3 * i..3 * i + 3].copy_from_slice(&[f(r), f(g), f(b)]);
+    }
+    base.truncate(3 * n_texels);
+    base.shrink_to_fit();
+    base
+}
+
+impl Level {
+    /// The next mip level: half the texels each way, each the mean of its four.
+    fn halved(&self) -> Self {
+        let (c2, r2) = (self.cols.div_ceil(2), self.rows.div_ceil(2));
+        let mut rgb = Vec::with_capacity(3 * r2 * c2);
+        for r in 0..r2 {
+            for c in 0..c2 {
+                let mut acc = [0u32; 3];
+                for (dr, dc) in [(0, 0), (0, 1), (1, 0), (1, 1)] {
+                    let rr = (2 * r + dr).min(self.rows - 1);
+                    let cc = (2 * c + dc).min(self.cols - 1);
+                    let t = self.texel(rr * self.cols + cc);
+                    for k in 0..3 {
+                        acc[k] += t[k] as u32;
+                    }
+                }
+                rgb.extend(acc.map(|v| (v / 4) as u8));
+            }
+        }
+        let texel_m = self.texel_m * 2.0;
+        Self {
+            texel_m,
+            inv_texel_m: 1.0 / texel_m,
+            cols: c2,
+            rows: r2,
+            rgb,
+        }
+    }
+}
+
 impl GroundTexture {
     /// Paint the ground of `map`.
     pub fn build(map: &RoadMap) -> Self {
@@ -111,59 +167,16 @@ impl GroundTexture {
             }
         });
         let (cols, rows) = (cols as usize, rows as usize);
-        // RGBA to RGB in place, in the pixmap's own buffer (each texel's three bytes land
-        // at or before its four), so painting never needs a second full-size picture.
-        let mut base = pix.take();
-        for i in 0..cols * rows {
-            let [r, g, b, a] = [0, 1, 2, 3].map(|k| base[4 * i + k]);
-            let (r, g, b) = demultiply(r, g, b, a);
-            let (x, y) = ((i % cols) as u32, (i / cols) as u32);
-            // Grain on the texel scale plus blotches on a 2.5 m scale, like worn
-            // asphalt and patchy grass; road marks stay clean.
-            let is_mark = r > 200 && g > 160;
-            let n = if is_mark {
-                0.0
-            } else {
-                0.10 * hash_noise(x, y) + 0.08 * hash_noise(x / 32, y / 32)
-            };
-            let f = |v: u8| (v as f32 * (1.0 + n)).clamp(0.0, 255.0) as u8;
-            base[3 * i..3 * i + 3].copy_from_slice(&[f(r), f(g), f(b)]);
-        }
-        base.truncate(3 * cols * rows);
-        base.shrink_to_fit();
         let mut levels = vec![Level {
             texel_m: texel,
             inv_texel_m: 1.0 / texel,
             cols,
             rows,
-            rgb: base,
+            rgb: grainy_rgb(pix, cols),
         }];
         while levels.len() < LEVELS {
-            let prev = levels.last().unwrap();
-            let (c2, r2) = (prev.cols.div_ceil(2), prev.rows.div_ceil(2));
-            let mut rgb = Vec::with_capacity(3 * r2 * c2);
-            for r in 0..r2 {
-                for c in 0..c2 {
-                    let mut acc = [0u32; 3];
-                    for (dr, dc) in [(0, 0), (0, 1), (1, 0), (1, 1)] {
-                        let rr = (2 * r + dr).min(prev.rows - 1);
-                        let cc = (2 * c + dc).min(prev.cols - 1);
-                        let t = prev.texel(rr * prev.cols + cc);
-                        for k in 0..3 {
-                            acc[k] += t[k] as u32;
-                        }
-                    }
-                    rgb.extend(acc.map(|v| (v / 4) as u8));
-                }
-            }
-            let texel_m = prev.texel_m * 2.0;
-            levels.push(Level {
-                texel_m,
-                inv_texel_m: 1.0 / texel_m,
-                cols: c2,
-                rows: r2,
-                rgb,
-            });
+            let next = levels.last().unwrap().halved();
+            levels.push(next);
         }
         let inv_texel2 = 1.0 / (levels[0].texel_m * levels[0].texel_m);
         Self {

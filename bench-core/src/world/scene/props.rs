@@ -174,6 +174,68 @@ fn map_seed(map: &RoadMap) -> u64 {
     crate::seed::fnv1a(map.name.as_bytes())
 }
 
+/// Where a prop may stand: `out_m` beyond a point of a lane's centre line along the
+/// outward normal there, facing the lane's heading.
+struct Spot {
+    center_m: Point2,
+    normal: Vector2,
+    out_m: f64,
+    heading_rad: f64,
+}
+
+impl Placer<'_> {
+    /// Draw what stands at `spot` (a building, a tree, a pole, a wall or nothing) and
+    /// place it if it fits.
+    fn draw_prop(&mut self, rng: &mut ChaCha8Rng, spot: &Spot) {
+        let draw: f64 = rng.random();
+        let at = |offset: f64| spot.center_m + spot.normal * (spot.out_m + offset);
+        let upright = |c: Point2, hl: f64, hw: f64, h: f64, rgb: [f32; 3]| PropBox {
+            center_m: c,
+            heading_rad: spot.heading_rad,
+            half_length_m: hl,
+            half_width_m: hw,
+            bottom_m: 0.0,
+            top_m: h,
+            rgb,
+        };
+        if draw < 0.40 {
+            let (hl, hw) = (rng.random_range(4.0..10.0), rng.random_range(4.0..7.0));
+            let setback = rng.random_range(2.0..6.0);
+            let h = rng.random_range(6.0..24.0);
+            let rgb = BUILDING_COLORS[rng.random_range(0..BUILDING_COLORS.len())];
+            self.try_place(
+                PropKind::Building,
+                vec![upright(at(setback + hw), hl, hw, h, rgb)],
+            );
+        } else if draw < 0.55 {
+            let trunk = upright(at(1.8), 0.2, 0.2, 2.6, [0.36, 0.26, 0.17]);
+            let r = rng.random_range(1.2..2.2);
+            let crown = PropBox {
+                half_length_m: r,
+                half_width_m: r,
+                bottom_m: 2.2,
+                top_m: 2.2 + 2.0 * r,
+                rgb: [0.20, 0.38, 0.16],
+                ..trunk
+            };
+            // The crown is high above a car's roof; only the trunk needs clearance.
+            self.try_place(PropKind::Tree, vec![trunk, crown]);
+        } else if draw < 0.65 {
+            self.try_place(
+                PropKind::Pole,
+                vec![upright(at(0.8), 0.12, 0.12, 6.5, [0.30, 0.30, 0.32])],
+            );
+        } else if draw < 0.75 {
+            let hl = rng.random_range(3.0..8.0);
+            let h = rng.random_range(1.2..2.4);
+            self.try_place(
+                PropKind::Wall,
+                vec![upright(at(2.2), hl, 0.2, h, [0.52, 0.50, 0.47])],
+            );
+        }
+    }
+}
+
 /// Place props along every lane edge that borders open ground.
 pub fn place_props(map: &RoadMap) -> Vec<Prop> {
     let mut rng = ChaCha8Rng::seed_from_u64(map_seed(map));
@@ -213,59 +275,19 @@ pub fn place_props(map: &RoadMap) -> Vec<Prop> {
                 if map.surface_at(&(p + normal * (half + 0.3))) != Surface::OffRoad {
                     continue;
                 }
-                let draw: f64 = rng.random();
-                let heading = tan.y.atan2(tan.x);
                 // Beside a driving lane with no sidewalk, small props stand further out.
                 let base = if lane.kind == xodr::LaneType::Driving {
                     2.6
                 } else {
                     1.0
                 };
-                let at = |offset: f64| p + normal * (half + base + offset);
-                let upright = |c: Point2, hl: f64, hw: f64, h: f64, rgb: [f32; 3]| PropBox {
-                    center_m: c,
-                    heading_rad: heading,
-                    half_length_m: hl,
-                    half_width_m: hw,
-                    bottom_m: 0.0,
-                    top_m: h,
-                    rgb,
+                let spot = Spot {
+                    center_m: p,
+                    normal,
+                    out_m: half + base,
+                    heading_rad: tan.y.atan2(tan.x),
                 };
-                if draw < 0.40 {
-                    let (hl, hw) = (rng.random_range(4.0..10.0), rng.random_range(4.0..7.0));
-                    let setback = rng.random_range(2.0..6.0);
-                    let h = rng.random_range(6.0..24.0);
-                    let rgb = BUILDING_COLORS[rng.random_range(0..BUILDING_COLORS.len())];
-                    placer.try_place(
-                        PropKind::Building,
-                        vec![upright(at(setback + hw), hl, hw, h, rgb)],
-                    );
-                } else if draw < 0.55 {
-                    let trunk = upright(at(1.8), 0.2, 0.2, 2.6, [0.36, 0.26, 0.17]);
-                    let r = rng.random_range(1.2..2.2);
-                    let crown = PropBox {
-                        half_length_m: r,
-                        half_width_m: r,
-                        bottom_m: 2.2,
-                        top_m: 2.2 + 2.0 * r,
-                        rgb: [0.20, 0.38, 0.16],
-                        ..trunk
-                    };
-                    // The crown is high above a car's roof; only the trunk needs clearance.
-                    placer.try_place(PropKind::Tree, vec![trunk, crown]);
-                } else if draw < 0.65 {
-                    placer.try_place(
-                        PropKind::Pole,
-                        vec![upright(at(0.8), 0.12, 0.12, 6.5, [0.30, 0.30, 0.32])],
-                    );
-                } else if draw < 0.75 {
-                    let hl = rng.random_range(3.0..8.0);
-                    let h = rng.random_range(1.2..2.4);
-                    placer.try_place(
-                        PropKind::Wall,
-                        vec![upright(at(2.2), hl, 0.2, h, [0.52, 0.50, 0.47])],
-                    );
-                }
+                placer.draw_prop(&mut rng, &spot);
             }
             s += STEP_M;
         }

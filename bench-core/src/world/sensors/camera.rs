@@ -308,6 +308,22 @@ impl Camera {
         self.near = near;
     }
 
+    /// The haze table of `light` (rebuilt when its haze changed); gives its entries per
+    /// metre of distance.
+    fn update_haze(&mut self, light: &Lighting) -> f32 {
+        let far = GROUND_FAR_M * 1.8;
+        let lut_per_m = (HAZE_LUT - 1) as f64 / far;
+        if self.haze.0 != light.haze_m || self.haze.1.is_empty() {
+            self.haze = (
+                light.haze_m,
+                (0..HAZE_LUT)
+                    .map(|j| (1.0 - (-(j as f64 / lut_per_m) / light.haze_m).exp()) as f32)
+                    .collect(),
+            );
+        }
+        lut_per_m as f32
+    }
+
     fn draw_ground_and_sky(&mut self, scene: &Scene, cam: &Frame3, light: &Lighting) {
         let n = self.px;
         let half = 0.5 * n as f64;
@@ -321,18 +337,8 @@ impl Camera {
         let o = cam.origin_m;
         // Haze by table: one exp per entry instead of one per pixel (ground distances
         // stay below GROUND_FAR_M * sqrt(3)).
-        let far = GROUND_FAR_M * 1.8;
-        let lut_per_m = (HAZE_LUT - 1) as f64 / far;
-        if self.haze.0 != light.haze_m || self.haze.1.is_empty() {
-            self.haze = (
-                light.haze_m,
-                (0..HAZE_LUT)
-                    .map(|j| (1.0 - (-(j as f64 / lut_per_m) / light.haze_m).exp()) as f32)
-                    .collect(),
-            );
-        }
+        let lut_per_m = self.update_haze(light);
         let haze_lut = &self.haze.1;
-        let lut_per_m = lut_per_m as f32;
         let inv_f2 = (1.0 / (self.f_px * self.f_px)) as f32;
         let rays = &mut self.rays;
         rays.resize(self.needed_cols.len());
@@ -370,12 +376,7 @@ impl Camera {
                         tex[1] * ground_shade,
                         tex[2] * ground_shade,
                     ];
-                    let k = {
-                        let u = (dist * lut_per_m).min((HAZE_LUT - 1) as f32 - 1e-3);
-                        let i = u as usize;
-                        let f = u - i as f32;
-                        haze_lut[i] + (haze_lut[i + 1] - haze_lut[i]) * f
-                    };
+                    let k = haze_at(haze_lut, dist * lut_per_m);
                     let h = light.sky_horizon;
                     let rgb = [
                         lit[0] + (h[0] - lit[0]) * k,
@@ -385,13 +386,7 @@ impl Camera {
                     self.rgb[3 * i..3 * i + 3].copy_from_slice(&rgb.map(|v| v.clamp(0.0, 1.0)));
                     self.depth[i] = t;
                 } else if self.depth[i].is_infinite() {
-                    let k = (rays.elevation[j] * 2.2).min(1.0);
-                    let (z, h) = (light.sky_zenith, light.sky_horizon);
-                    self.rgb[3 * i..3 * i + 3].copy_from_slice(&[
-                        h[0] + (z[0] - h[0]) * k,
-                        h[1] + (z[1] - h[1]) * k,
-                        h[2] + (z[2] - h[2]) * k,
-                    ]);
+                    self.rgb[3 * i..3 * i + 3].copy_from_slice(&sky(light, rays.elevation[j]));
                 }
             }
         }
@@ -465,6 +460,27 @@ fn draw_box(target: &mut Target<'_>, b: &PropBox, cam: &Frame3, light: &Lighting
         let face = [lo[k], lo[(k + 1) % 4], hi[(k + 1) % 4], hi[k]];
         target.fill_polygon(&face, tint(light.shade(n)));
     }
+}
+
+/// The haze blend at table position `u` (distance times entries per metre), interpolated.
+#[inline]
+fn haze_at(lut: &[f32], u: f32) -> f32 {
+    let u = u.min((HAZE_LUT - 1) as f32 - 1e-3);
+    let i = u as usize;
+    let f = u - i as f32;
+    lut[i] + (lut[i + 1] - lut[i]) * f
+}
+
+/// The sky's colour at a ray's `elevation` (horizon to zenith).
+#[inline]
+fn sky(light: &Lighting, elevation: f32) -> [f32; 3] {
+    let k = (elevation * 2.2).min(1.0);
+    let (z, h) = (light.sky_zenith, light.sky_horizon);
+    [
+        h[0] + (z[0] - h[0]) * k,
+        h[1] + (z[1] - h[1]) * k,
+        h[2] + (z[2] - h[2]) * k,
+    ]
 }
 
 #[cfg(test)]

@@ -77,43 +77,14 @@ impl Target<'_> {
         if area.abs() < 1e-12 {
             return;
         }
-        let n = self.px as f64;
-        let min_x = v
-            .iter()
-            .map(|p| p[0])
-            .fold(f64::INFINITY, f64::min)
-            .max(0.0);
-        let max_x = v
-            .iter()
-            .map(|p| p[0])
-            .fold(f64::NEG_INFINITY, f64::max)
-            .min(n);
-        let min_y = v
-            .iter()
-            .map(|p| p[1])
-            .fold(f64::INFINITY, f64::min)
-            .max(0.0);
-        let max_y = v
-            .iter()
-            .map(|p| p[1])
-            .fold(f64::NEG_INFINITY, f64::max)
-            .min(n);
-        if min_x >= max_x || min_y >= max_y {
+        let Some(([c0, c1], [r0, r1])) = pixel_box(&v, self.px) else {
             return;
-        }
+        };
         let inv_z = [1.0 / v[0][2], 1.0 / v[1][2], 1.0 / v[2][2]];
         // No pixel of the triangle is nearer than its nearest vertex: a pixel already
         // that near is occluded without computing its depth (props are drawn nearest
         // first, so most occluded pixels stop here).
         let nearest = v[0][2].min(v[1][2]).min(v[2][2]) as f32;
-        let (c0, c1) = (
-            ceil(min_x - 0.5) as usize,
-            (floor(max_x - 0.5) as usize).min(self.px - 1),
-        );
-        let (r0, r1) = (
-            ceil(min_y - 0.5) as usize,
-            (floor(max_y - 0.5) as usize).min(self.px - 1),
-        );
         let sign = area.signum();
         // Top-left-style tie break: an edge owns the pixels exactly on it only on one side.
         let owns = |a: &[f64; 3], b: &[f64; 3]| {
@@ -121,31 +92,15 @@ impl Target<'_> {
             (dy * sign > 0.0) || (dy == 0.0 && dx * sign < 0.0)
         };
         let own = [owns(&v[1], &v[2]), owns(&v[2], &v[0]), owns(&v[0], &v[1])];
-        // Edge k's (sign-adjusted) function along a row is w = a_k + b_k * x: each row's
-        // candidate columns are where all three can be >= 0, widened by a pixel so the
-        // exact test below (unchanged) decides every pixel that could be inside.
         let edges = [(&v[1], &v[2]), (&v[2], &v[0]), (&v[0], &v[1])];
         for r in r0..=r1 {
             if !self.needed.rows[r] {
                 continue;
             }
             let y = r as f64 + 0.5;
-            let (mut lo, mut hi) = (c0 as f64, c1 as f64);
-            for (a, b) in edges {
-                let slope = -(b[1] - a[1]) * sign;
-                let at0 = ((b[0] - a[0]) * (y - a[1]) + (b[1] - a[1]) * a[0]) * sign;
-                if slope > 0.0 {
-                    lo = lo.max(floor(-at0 / slope - 0.5) - 1.0);
-                } else if slope < 0.0 {
-                    hi = hi.min(ceil(-at0 / slope - 0.5) + 1.0);
-                } else if at0 < 0.0 {
-                    hi = -1.0;
-                }
-            }
-            if hi < lo || hi < 0.0 {
+            let Some((span0, span1)) = row_span(&edges, sign, y, [c0, c1]) else {
                 continue;
-            }
-            let (span0, span1) = ((lo.max(0.0) as usize).max(c0), (hi as usize).min(c1));
+            };
             for c in span0..=span1 {
                 let i = r * self.px + c;
                 if nearest >= self.depth[i] || !self.needed.cols[c] {
@@ -169,6 +124,70 @@ impl Target<'_> {
             }
         }
     }
+}
+
+/// The first and last pixel column and row whose centres the triangle's bounding box may
+/// hold, clipped to the `px`-wide image; None when the box misses it.
+#[inline]
+fn pixel_box(v: &[[f64; 3]; 3], px: usize) -> Option<([usize; 2], [usize; 2])> {
+    let n = px as f64;
+    let low = |k: usize| {
+        v.iter()
+            .map(|p| p[k])
+            .fold(f64::INFINITY, f64::min)
+            .max(0.0)
+    };
+    let high = |k: usize| {
+        v.iter()
+            .map(|p| p[k])
+            .fold(f64::NEG_INFINITY, f64::max)
+            .min(n)
+    };
+    let (min_x, max_x, min_y, max_y) = (low(0), high(0), low(1), high(1));
+    if min_x >= max_x || min_y >= max_y {
+        return None;
+    }
+    let cols = [
+        ceil(min_x - 0.5) as usize,
+        (floor(max_x - 0.5) as usize).min(px - 1),
+    ];
+    let rows = [
+        ceil(min_y - 0.5) as usize,
+        (floor(max_y - 0.5) as usize).min(px - 1),
+    ];
+    Some((cols, rows))
+}
+
+/// The candidate columns of the row at height `y`, within `cols`. Edge k's (sign-adjusted)
+/// function along a row is w = a_k + b_k * x: the candidates are where all three can be
+/// at least 0, widened by a pixel so the exact per-pixel test decides every pixel that
+/// could be inside. None when no column can be.
+#[inline]
+fn row_span(
+    edges: &[(&[f64; 3], &[f64; 3]); 3],
+    sign: f64,
+    y: f64,
+    cols: [usize; 2],
+) -> Option<(usize, usize)> {
+    let (mut lo, mut hi) = (cols[0] as f64, cols[1] as f64);
+    for &(a, b) in edges {
+        let slope = -(b[1] - a[1]) * sign;
+        let at0 = ((b[0] - a[0]) * (y - a[1]) + (b[1] - a[1]) * a[0]) * sign;
+        if slope > 0.0 {
+            lo = lo.max(floor(-at0 / slope - 0.5) - 1.0);
+        } else if slope < 0.0 {
+            hi = hi.min(ceil(-at0 / slope - 0.5) + 1.0);
+        } else if at0 < 0.0 {
+            hi = -1.0;
+        }
+    }
+    if hi < lo || hi < 0.0 {
+        return None;
+    }
+    Some((
+        (lo.max(0.0) as usize).max(cols[0]),
+        (hi as usize).min(cols[1]),
+    ))
 }
 
 #[inline]
