@@ -2,14 +2,14 @@
 //! analysis is bench-core's (`eval::compare`); this reads the runs, refuses a pair that
 //! did not run the same protocol, prints the tables and sets the exit code.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
 
-use anyhow::{Context as _, Result, bail};
+use anyhow::{Result, bail};
 use bench_core::eval::outputs::compare_table;
 use bench_core::eval::outputs::leaderboard::Format;
+use bench_core::eval::run::rundir;
 use bench_core::eval::statistics::compare::{self, MetricComparison};
-use bench_core::eval::{RunIdentity, parse_episodes_csv, run::rundir};
 use clap::Args;
 
 use super::BadInput;
@@ -71,22 +71,9 @@ fn parse_regression(s: &str) -> Result<(String, f64), String> {
     Ok((k.to_string(), delta))
 }
 
-fn load(dir: &Path) -> Result<(RunIdentity, Vec<bench_core::eval::EpisodeRecord>)> {
-    let (id, _) = rundir::read_run_toml(dir)?;
-    let path = dir.join("episodes.csv");
-    let text = std::fs::read_to_string(&path).with_context(|| {
-        format!(
-            "{}: cannot read it (a run writes episodes.csv when it finishes: finish it with evaluate --resume, or merge its shards)",
-            path.display()
-        )
-    })?;
-    let records = parse_episodes_csv(&text, &path.display().to_string())?;
-    Ok((id, records))
-}
-
 pub fn run(args: CompareArgs) -> Result<ExitCode> {
-    let (ida, ra) = load(&args.run_a)?;
-    let (idb, rb) = load(&args.run_b)?;
+    let (ida, ra) = rundir::read_finished(&args.run_a)?;
+    let (idb, rb) = rundir::read_finished(&args.run_b)?;
     if ida.protocol_sha256 != idb.protocol_sha256 || ida.maps != idb.maps {
         bail!(BadInput(format!(
             "{} ran protocol {} ({}), {} ran {} ({}): only runs of the same protocol file and maps compare",
@@ -122,22 +109,9 @@ pub fn run(args: CompareArgs) -> Result<ExitCode> {
                 "--max-regression {metric}: these runs have no {metric} to compare"
             )));
         };
-        let regress = m.regresses(*delta);
-        failed |= regress;
-        let (bound, side) = if m.higher_is_better {
-            (m.diff_lo, format!(">= -{delta}"))
-        } else {
-            (m.diff_hi, format!("<= {delta}"))
-        };
-        eprintln!(
-            "max-regression {metric}: B - A = {:+.4}, interval bound {bound:+.4} must be {side}: {}",
-            m.diff,
-            if regress {
-                "REGRESSION (not shown non-inferior)"
-            } else {
-                "ok"
-            }
-        );
+        let verdict = m.max_regression(*delta);
+        eprintln!("{}", verdict.line);
+        failed |= !verdict.passed;
     }
     Ok(if failed {
         ExitCode::from(1)

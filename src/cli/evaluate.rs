@@ -140,8 +140,8 @@ fn plan(ctx: &Context, args: &EvaluateArgs) -> Result<Plan> {
         episodes_total: all_specs.len(),
         knows_route,
     };
-    let out =
-        (args.out.clone()).unwrap_or_else(|| default_out(&protocol.protocol.name, &policy.name));
+    let out = (args.out.clone())
+        .unwrap_or_else(|| rundir::default_dir(&protocol.protocol.name, &policy.name));
     // More workers than episodes only start idle threads.
     let jobs = super::jobs_or_all_cores(args.jobs).clamp(1, specs.len().max(1));
     if args.jobs.is_some_and(|j| j > jobs) {
@@ -187,52 +187,6 @@ fn read_maps(
     Ok((maps, map_texts))
 }
 
-/// `runs/PROTOCOL-POLICY-TIME/`, where a run goes without `--out`.
-fn default_out(protocol: &str, policy: &str) -> PathBuf {
-    let stamp: String = rundir::utc_now()
-        .chars()
-        .filter(|c| c.is_ascii_digit())
-        .collect();
-    let name = format!("{protocol}-{policy}-{}", &stamp[..14]);
-    PathBuf::from("runs").join(path_safe(&name))
-}
-
-/// Refuse to overwrite a run, and refuse to resume a run of another protocol, policy
-/// or shard.
-fn check_resume(plan: &Plan, resume: bool) -> Result<()> {
-    let out = &plan.out;
-    let has_run = rundir::holds_run(out);
-    if has_run && !resume {
-        bail!(BadInput(format!(
-            "{}: holds a run already; pass --resume to continue it, or choose another --out",
-            out.display()
-        )));
-    }
-    if !resume {
-        return Ok(());
-    }
-    if !has_run {
-        bail!(BadInput(format!(
-            "--resume: {} holds no run (no run.toml)",
-            out.display()
-        )));
-    }
-    let (old, old_shard) = rundir::read_run_toml(out)?;
-    let mut differs = old.differences(&plan.id);
-    let shard = format!("{}/{}", plan.shard.0, plan.shard.1);
-    if old_shard != shard {
-        differs.push(format!("shard ({old_shard} vs {shard})"));
-    }
-    if !differs.is_empty() {
-        bail!(BadInput(format!(
-            "--resume: {} holds another run than this command would make: {} differ",
-            out.display(),
-            differs.join(", ")
-        )));
-    }
-    Ok(())
-}
-
 pub fn run(ctx: &Context, args: EvaluateArgs) -> Result<ExitCode> {
     let plan = plan(ctx, &args)?;
     if let Some(note) = rundir::route_note(&plan.protocol, plan.id.knows_route) {
@@ -242,7 +196,7 @@ pub fn run(ctx: &Context, args: EvaluateArgs) -> Result<ExitCode> {
     // One writer per run directory: a second evaluation into the same --out is refused
     // while this one runs.
     let _lock = rundir::lock(&plan.out)?;
-    check_resume(&plan, args.resume)?;
+    rundir::check_resume(&plan.out, &plan.id, plan.shard, args.resume)?;
     let names: Vec<String> = plan.towns.iter().map(|(n, _)| n.clone()).collect();
     rundir::write_run_toml(
         &plan.out,
@@ -285,22 +239,6 @@ pub fn run(ctx: &Context, args: EvaluateArgs) -> Result<ExitCode> {
     );
     write_extras(&args, &plan, &report)?;
     check_gates(report.overall(), &args)
-}
-
-/// `name` as one safe path component: letters, digits, `.`, `_` and `-`; anything else
-/// (a separator, `..`) becomes `_`.
-fn path_safe(name: &str) -> String {
-    let s: String = name
-        .chars()
-        .map(|c| {
-            if c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.') {
-                c
-            } else {
-                '_'
-            }
-        })
-        .collect();
-    s.trim_start_matches('.').replace("..", "_")
 }
 
 /// What this invocation ran.
@@ -417,21 +355,5 @@ pub fn graphs(single_graph: bool) -> policies::onnx::Graphs {
         policies::onnx::Graphs::Single
     } else {
         policies::onnx::Graphs::Auto
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn run_names_are_one_safe_path_component() {
-        assert_eq!(
-            path_safe("recovery-compact-20261215"),
-            "recovery-compact-20261215"
-        );
-        assert_eq!(path_safe("../../x"), "___x");
-        assert!(!path_safe("/tmp/x").contains('/'));
-        assert!(!path_safe("..hidden").starts_with('.'));
     }
 }

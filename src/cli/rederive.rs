@@ -11,7 +11,7 @@ use std::process::ExitCode;
 
 use anyhow::{Context as _, Result};
 use bench_core::eval::outputs::leaderboard::{self, LeaderboardRow};
-use bench_core::eval::{Protocol, RunReport, carla_json, parse_episodes_csv, run::rundir};
+use bench_core::eval::{Protocol, RunReport, carla_json, run::rundir};
 use clap::Args;
 
 use super::{BadInput, Context};
@@ -51,7 +51,7 @@ pub fn run(ctx: &Context, args: RederiveArgs) -> Result<ExitCode> {
 
 /// Re-derive one run's outputs; its leaderboard row.
 fn rederive(ctx: &Context, dir: &Path) -> Result<LeaderboardRow> {
-    let (id, _) = rundir::read_run_toml(dir)?;
+    let (id, records) = rundir::read_finished(dir)?;
     // The protocol as the run names it: a built-in's file name under protocols/.
     let name = Path::new(&id.protocol_file).file_name().ok_or_else(|| {
         BadInput(format!(
@@ -64,10 +64,6 @@ fn rederive(ctx: &Context, dir: &Path) -> Result<LeaderboardRow> {
         .map_err(|e| BadInput(format!("{}: cannot read the protocol: {e}", file.display())))?;
     let protocol = Protocol::from_toml(&file.display().to_string(), &text)
         .map_err(|e| BadInput(e.to_string()))?;
-    let path = dir.join("episodes.csv");
-    let csv = std::fs::read_to_string(&path)
-        .with_context(|| format!("{}: cannot read", path.display()))?;
-    let records = parse_episodes_csv(&csv, &path.display().to_string())?;
     rundir::write_outputs(dir, &protocol, &records, &id.policy_name)?;
     if dir.join("carla.json").is_file() {
         bench_core::fsutil::write(&dir.join("carla.json"), carla_json(&records).as_bytes())?;

@@ -11,12 +11,15 @@
 //!    `report.md`, each a [`Sink`] (one measurement, many reports).
 //! 4. [`configs`] — the training config and perturbed protocols a cell runs with.
 //! 5. [`reuse`] — a finished cell's model given to a cell with the same training.
+//! 6. [`commands`] — the `roadtest` commands a cell runs (collect, train, evaluate) and
+//!    the `cell.toml` that marks it done.
 //!
 //! Must not touch: training, collection and evaluation themselves (a study's cells run as
 //! the `roadtest` binary's own subcommands, in child processes the CLI starts), command-line
 //! parsing and printing.
 
 pub mod across_models;
+pub mod commands;
 pub mod configs;
 pub mod contrasts;
 pub mod effects;

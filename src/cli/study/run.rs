@@ -14,7 +14,7 @@ use anyhow::{Context as _, Result, bail};
 use crate::cli::{BadInput, Context};
 use bench_core::study::configs::collection_dir;
 use bench_core::study::plan::{CELL_DONE, Cell, NO_PERTURB, Study, eval_label};
-use bench_core::study::{configs, reuse};
+use bench_core::study::{commands, configs, reuse};
 
 /// What a study run may be told beyond its file.
 pub struct RunOptions {
@@ -29,6 +29,15 @@ pub struct RunOptions {
     /// Copy a model another finished cell trained with the same config and dataset
     /// (`bench_core::study::reuse`) instead of training it again.
     pub reuse: bool,
+}
+
+impl RunOptions {
+    fn shared(&self) -> commands::Shared<'_> {
+        commands::Shared {
+            jobs: self.jobs,
+            engine: &self.engine,
+        }
+    }
 }
 
 /// The files of a collection that fingerprint it for [`reuse::key`].
@@ -88,50 +97,7 @@ fn ensure_collection(
     if done.exists() {
         return Ok(dir);
     }
-    let mut args = vec![
-        "collect".to_string(),
-        "--out".into(),
-        dir.display().to_string(),
-        "--resume".into(),
-    ];
-    let mut common = Vec::new();
-    if let Some(t) = &spec.towns {
-        common.extend(["--towns".to_string(), t.join(",")]);
-    }
-    if let Some(s) = spec.seed {
-        common.extend(["--seed".to_string(), s.to_string()]);
-    }
-    if let Some(m) = spec.max_spawns {
-        common.extend(["--max-spawns".to_string(), m.to_string()]);
-    }
-    if let Some(r) = spec.retries {
-        common.extend(["--retries".to_string(), r.to_string()]);
-    }
-    if let Some(j) = opts.jobs {
-        common.extend(["--jobs".to_string(), j.to_string()]);
-    }
-    args.extend(common.iter().cloned());
-    if let Some(p) = spec.passes {
-        args.extend(["--passes".to_string(), p.to_string()]);
-    }
-    if let Some(f) = spec.frames {
-        args.extend(["--frames".to_string(), f.to_string()]);
-    }
-    if spec.start_jitter == Some(false) {
-        args.push("--no-start-jitter".into());
-    }
-    step(ctx, args)?;
-    if let Some(n) = spec.recovery_offsets_per_base.filter(|&n| n > 0) {
-        let mut args = vec![
-            "collect".to_string(),
-            "--recovery".into(),
-            "--offsets-per-base".into(),
-            n.to_string(),
-            "--out".into(),
-            dir.display().to_string(),
-            "--resume".into(),
-        ];
-        args.extend(common);
+    for args in commands::collect(spec, &dir, &opts.shared()) {
         step(ctx, args)?;
     }
     bench_core::fsutil::write(&done, b"made by roadtest study run\n")?;
@@ -274,7 +240,7 @@ pub fn run_cells(
             reuse_or_record(&dir, config_text, &dataset, opts)?;
         }
         if !policy.exists() {
-            train_cell(ctx, &dir, &config, stop.take())?;
+            step(ctx, commands::train(&dir, &config, stop.take()))?;
         }
         // Said by a file, so that a cell resumed after its copy still knows.
         let model = match std::fs::read_to_string(dir.join(REUSED)) {
@@ -282,10 +248,21 @@ pub fn run_cells(
             Err(_) => "trained in this cell".to_string(),
         };
         for (label, protocol) in &evals {
-            evaluate_cell(ctx, &dir.join("eval").join(label), protocol, &policy, opts)?;
+            let run_dir = dir.join("eval").join(label);
+            step(
+                ctx,
+                commands::evaluate(&run_dir, protocol, &policy, &opts.shared()),
+            )?;
         }
         let seconds = t0.elapsed().as_secs_f64();
-        let marker = cell_marker(study, cell, &dataset, &model, seconds);
+        let marker = commands::cell_marker(
+            study,
+            cell,
+            &dataset,
+            &model,
+            seconds,
+            &crate::cli::git_revision(),
+        );
         bench_core::fsutil::write(&dir.join(CELL_DONE), marker.as_bytes())?;
         println!("cell {} done in {seconds:.0} s", cell.name);
         ran += 1;
@@ -311,78 +288,6 @@ fn reuse_or_record(dir: &Path, config_text: &str, dataset: &Path, opts: &RunOpti
     }
     reuse::record(dir, &key)?;
     Ok(())
-}
-
-/// `roadtest train` for the cell in `dir`, resumed from its last checkpoint and exported
-/// into its `policy/` folder.
-fn train_cell(ctx: &Context, dir: &Path, config: &Path, stop_after: Option<usize>) -> Result<()> {
-    let mut args: Vec<String> = [
-        "train",
-        "--config",
-        &config.display().to_string(),
-        "--out",
-        &dir.join("train").display().to_string(),
-        "--resume",
-        "--export",
-        &dir.join("policy").display().to_string(),
-    ]
-    .map(String::from)
-    .to_vec();
-    if let Some(s) = stop_after {
-        args.extend(["--stop-after-step".to_string(), s.to_string()]);
-    }
-    step(ctx, args)
-}
-
-/// `roadtest evaluate` of the cell's policy on one protocol into `run_dir`; a run a
-/// killed study left continues, only its missing episodes running.
-fn evaluate_cell(
-    ctx: &Context,
-    run_dir: &Path,
-    protocol: &str,
-    policy: &Path,
-    opts: &RunOptions,
-) -> Result<()> {
-    let mut args: Vec<String> = [
-        "evaluate",
-        "--protocol",
-        protocol,
-        "--policy",
-        &policy.display().to_string(),
-        "--engine",
-        &opts.engine,
-        "--out",
-        &run_dir.display().to_string(),
-    ]
-    .map(String::from)
-    .to_vec();
-    if run_dir.join("run.toml").exists() {
-        args.push("--resume".into());
-    }
-    if let Some(j) = opts.jobs {
-        args.extend(["--jobs".to_string(), j.to_string()]);
-    }
-    step(ctx, args)
-}
-
-/// The finished cell's `cell.toml`.
-fn cell_marker(study: &Study, cell: &Cell, dataset: &Path, model: &str, seconds: f64) -> String {
-    format!(
-        "# A finished cell of study {} (written by roadtest study run).\nname = {:?}\nindex = {}\nsetting = {:?}\ncollection = {:?}\ninputs = {:?}\nminutes = {}\ntraining_seed = {}\ndataset = {:?}\nmodel = {:?}\nseconds = {:.0}\ngit_revision = {:?}\n",
-        study.file.study.name,
-        cell.name,
-        cell.index,
-        cell.setting(),
-        cell.collection,
-        cell.inputs.clone().unwrap_or_default(),
-        cell.minutes
-            .map_or("\"all\"".to_string(), |m| m.to_string()),
-        cell.training_seed,
-        dataset.display().to_string(),
-        model,
-        seconds,
-        crate::cli::git_revision(),
-    )
 }
 
 #[cfg(test)]

@@ -443,6 +443,20 @@ pub fn lock(dir: &Path) -> Result<std::fs::File, RunError> {
     }
 }
 
+/// A finished run's identity and episodes (its `run.toml` and `episodes.csv`).
+pub fn read_finished(dir: &Path) -> Result<(RunIdentity, Vec<EpisodeRecord>), RunError> {
+    let (id, _) = read_run_toml(dir)?;
+    let path = dir.join("episodes.csv");
+    let text = std::fs::read_to_string(&path).map_err(|e| {
+        RunError::Invalid(format!(
+            "{}: cannot read it ({e}); a run writes episodes.csv when it finishes: finish it with evaluate --resume, or merge its shards",
+            path.display()
+        ))
+    })?;
+    let records = parse_episodes_csv(&text, &path.display().to_string())?;
+    Ok((id, records))
+}
+
 /// Whether `dir` holds a run already (its `run.toml`).
 pub fn holds_run(dir: &Path) -> bool {
     dir.join(RUN_FILE).exists()
@@ -454,56 +468,70 @@ pub fn create(dir: &Path) -> Result<(), RunError> {
     std::fs::create_dir_all(&eps).map_err(io(&eps, "create"))
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn id() -> RunIdentity {
-        RunIdentity {
-            suite_version: "0.1.0".into(),
-            contract: "roadtest.obs.v1".into(),
-            protocol_name: "p".into(),
-            protocol_file: "/a/p.toml".into(),
-            protocol_sha256: "aa".into(),
-            policy_name: "x".into(),
-            policy_sha256: "bb".into(),
-            engine: "tract".into(),
-            vehicle_sha256: "cc".into(),
-            maps: vec![
-                ("town-b".into(), "01".into()),
-                ("town-a".into(), "02".into()),
-            ],
-            episodes_total: 4,
-            knows_route: true,
-        }
+/// Whether a run of `id` (shard `index/count`) may go into `dir`: never over another run
+/// unless resuming, and a resumed run must be the same run, identity and shard (else the
+/// parts that differ, named).
+pub fn check_resume(
+    dir: &Path,
+    id: &RunIdentity,
+    shard: (usize, usize),
+    resume: bool,
+) -> Result<(), RunError> {
+    let has_run = holds_run(dir);
+    if has_run && !resume {
+        return Err(RunError::Invalid(format!(
+            "{}: holds a run already; pass --resume to continue it, or choose another --out",
+            dir.display()
+        )));
     }
-
-    #[test]
-    fn identities_differ_by_what_shapes_a_result_not_by_the_file_path() {
-        let a = id();
-        let mut b = id();
-        b.protocol_file = "/elsewhere/p.toml".into();
-        b.maps.reverse();
-        assert!(
-            a.differences(&b).is_empty(),
-            "path and map order do not count"
-        );
-        b.engine = "onnxruntime".into();
-        b.maps[0].1 = "ff".into();
-        let d = a.differences(&b).join("; ");
-        assert!(d.contains("engine (tract vs onnxruntime)"), "{d}");
-        assert!(d.contains("map town-a (02 vs ff)"), "{d}");
+    if !resume {
+        return Ok(());
     }
-
-    #[test]
-    fn a_run_directory_has_one_writer() {
-        let dir = std::env::temp_dir().join(format!("roadtest-lock-{}", std::process::id()));
-        create(&dir).unwrap();
-        let held = lock(&dir).unwrap();
-        let e = lock(&dir).unwrap_err().to_string();
-        assert!(e.contains("another roadtest process"), "{e}");
-        drop(held);
-        assert!(lock(&dir).is_ok(), "free again once the first is done");
-        let _ = std::fs::remove_dir_all(&dir);
+    if !has_run {
+        return Err(RunError::Invalid(format!(
+            "--resume: {} holds no run (no run.toml)",
+            dir.display()
+        )));
     }
+    let (old, old_shard) = read_run_toml(dir)?;
+    let mut differs = old.differences(id);
+    let shard = format!("{}/{}", shard.0, shard.1);
+    if old_shard != shard {
+        differs.push(format!("shard ({old_shard} vs {shard})"));
+    }
+    if !differs.is_empty() {
+        return Err(RunError::Invalid(format!(
+            "--resume: {} holds another run than this command would make: {} differ",
+            dir.display(),
+            differs.join(", ")
+        )));
+    }
+    Ok(())
 }
+
+/// `runs/PROTOCOL-POLICY-TIME/`, where a run goes when it is not told.
+pub fn default_dir(protocol: &str, policy: &str) -> PathBuf {
+    let stamp: String = utc_now().chars().filter(|c| c.is_ascii_digit()).collect();
+    let name = format!("{protocol}-{policy}-{}", &stamp[..14]);
+    PathBuf::from("runs").join(path_safe(&name))
+}
+
+/// `name` as one safe path component: letters, digits, `.`, `_` and `-`; anything else
+/// (a separator, `..`) becomes `_`.
+fn path_safe(name: &str) -> String {
+    let s: String = name
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.') {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    s.trim_start_matches('.').replace("..", "_")
+}
+
+#[cfg(test)]
+#[path = "rundir_tests.rs"]
+mod tests;

@@ -60,6 +60,30 @@ impl MetricComparison {
             self.diff_hi.is_nan() || self.diff_hi > delta
         }
     }
+
+    /// `--max-regression METRIC=delta` on this comparison: passed when B is shown
+    /// non-inferior ([`Self::regresses`] does not hold), with the line that says why.
+    pub fn max_regression(&self, delta: f64) -> super::gate::GateResult {
+        let regress = self.regresses(delta);
+        let (bound, side) = if self.higher_is_better {
+            (self.diff_lo, format!(">= -{delta}"))
+        } else {
+            (self.diff_hi, format!("<= {delta}"))
+        };
+        super::gate::GateResult {
+            passed: !regress,
+            line: format!(
+                "max-regression {}: B - A = {:+.4}, interval bound {bound:+.4} must be {side}: {}",
+                self.metric,
+                self.diff,
+                if regress {
+                    "REGRESSION (not shown non-inferior)"
+                } else {
+                    "ok"
+                }
+            ),
+        }
+    }
 }
 
 /// A comparison: the metrics over all episodes, and the headline metric per condition.

@@ -108,6 +108,19 @@ fn a_paired_difference_rests_on_the_routes_that_changed() {
         "A is 0.25 worse than B"
     );
     assert!(get(&back, "route_completion").regresses(0.1));
+    let gate = get(&back, "completed_rate").max_regression(0.1);
+    assert!(!gate.passed);
+    assert!(
+        gate.line
+            .starts_with("max-regression completed_rate: B - A = -0.2500")
+            && gate
+                .line
+                .ends_with("must be >= -0.1: REGRESSION (not shown non-inferior)"),
+        "{}",
+        gate.line
+    );
+    let ok = d.max_regression(0.0);
+    assert!(ok.passed && ok.line.ends_with(": ok"), "{}", ok.line);
 }
 
 #[test]
