@@ -126,8 +126,7 @@ pub fn run(ctx: &Context, args: CollectArgs) -> Result<ExitCode> {
     let mut rows: Vec<ManifestRow> = Vec::new();
     for (name, scene) in &scenes {
         bar.set_message(name.clone());
-        let outcomes = collect_town(scene, name, &args.out, &cfg, &|_| bar.inc(1))
-            .map_err(|e| anyhow::anyhow!(e))?;
+        let outcomes = collect_town(scene, name, &args.out, &cfg, &|_| bar.inc(1))?;
         rows.extend(outcomes.into_iter().filter_map(|o| o.row));
     }
     bar.finish_and_clear();

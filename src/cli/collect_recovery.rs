@@ -4,7 +4,7 @@ use std::path::Path;
 use std::process::ExitCode;
 use std::sync::Arc;
 
-use anyhow::{Result, anyhow};
+use anyhow::Result;
 use bench_core::eval::Design;
 use bench_core::world::scene::Scene;
 use training::collect::CollectConfig;
@@ -59,10 +59,14 @@ pub fn run(
     let mut outcomes: Vec<RecoveryOutcome> = Vec::new();
     for (name, scene, todo) in &scenes {
         bar.set_message(name.clone());
-        outcomes.extend(
-            recovery_routes::collect_recovery_town(scene, name, out, &cfg, todo, &|_| bar.inc(1))
-                .map_err(|e| anyhow!(e))?,
-        );
+        outcomes.extend(recovery_routes::collect_recovery_town(
+            scene,
+            name,
+            out,
+            &cfg,
+            todo,
+            &|_| bar.inc(1),
+        )?);
     }
     bar.finish_and_clear();
     let rows: Vec<_> = outcomes.iter().filter_map(|o| o.row.clone()).collect();

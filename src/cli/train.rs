@@ -142,7 +142,14 @@ fn train_with_progress(
             last_val = format!("val {:.4}", r.val_loss);
             let line = format!(
                 "step {:>6}  epoch {:>3}  train {:.5}  val {:.5}  MAE thr/brk/steer {:.4} {:.4} {:.4}  {:.0} windows/s",
-                r.step, r.epoch, r.train_loss, r.val_loss, r.val_mae[0], r.val_mae[1], r.val_mae[2], r.windows_per_s
+                r.step,
+                r.epoch,
+                r.train_loss,
+                r.val_loss,
+                r.val_mae[0],
+                r.val_mae[1],
+                r.val_mae[2],
+                r.windows_per_s
             );
             // A hidden bar (output not a terminal: CI logs) prints nothing itself.
             if bar.is_hidden() {
@@ -152,15 +159,17 @@ fn train_with_progress(
             }
         }
         if bar.position() == 0 && p.step > 1 {
-            bar.println(format!("resumed from the checkpoint of step {}", p.step - 1));
+            bar.println(format!(
+                "resumed from the checkpoint of step {}",
+                p.step - 1
+            ));
             if bar.is_hidden() {
                 println!("resumed from the checkpoint of step {}", p.step - 1);
             }
         }
         bar.set_message(format!("loss {:.4}  {last_val}", p.train_loss));
         bar.set_position(p.step as u64);
-    })
-    .map_err(|e| anyhow::anyhow!(e))?;
+    })?;
     bar.finish_and_clear();
     Ok(outcome)
 }
