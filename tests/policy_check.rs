@@ -127,6 +127,38 @@ fn a_case_of_the_wrong_shape_is_exit_2_naming_the_file() {
 }
 
 #[test]
+fn a_non_finite_expected_action_or_an_unbounded_argument_is_exit_2() {
+    let dir = scratch("policy-check-nan");
+    let file = dir.join("action.npy");
+    let nan = policies::npy::Array {
+        shape: vec![2, 3],
+        data: vec![f32::NAN; 6],
+    };
+    std::fs::write(&file, policies::npy::to_bytes(&nan)).unwrap();
+    let out = check(&examples().join("tiny.onnx"), &case_args(&file));
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("action.npy") && err.contains("must be finite"),
+        "{err}"
+    );
+    for (flag, value) in [
+        ("--calls", "18446744073709551615"),
+        ("--observations", "100000000"),
+        ("--atol", "nan"),
+    ] {
+        let model = examples().join("tiny.onnx").display().to_string();
+        let out = roadtest(&["policy", "check", &model, flag, value]);
+        let err = stderr(&out);
+        assert_eq!(out.status.code(), Some(2), "{flag} {value}: {err}");
+        assert!(
+            err.contains(flag) && !err.contains("more than once"),
+            "{err}"
+        );
+    }
+}
+
+#[test]
 fn policy_split_writes_the_split_form_declares_it_and_evaluate_runs_it() {
     let dir = scratch("policy-split");
     let bundled = Path::new(env!("CARGO_MANIFEST_DIR")).join("policies/bundled-v1");

@@ -192,12 +192,30 @@ pub fn bind_cases(
         ));
     }
     let e = npy::read(Path::new(file))?;
+    if b == 0 {
+        return Err(argument(
+            "--case",
+            &given.join(" "),
+            "the cases have no rows: nothing would be checked",
+        ));
+    }
     if e.shape != [b, contract::ACTION_WIDTH] {
         return Err(reference(
             file,
             format!(
                 "shape {:?}; expected [{b}, 3] (one action per case row)",
                 e.shape
+            ),
+        ));
+    }
+    if let Some(i) = e.data.iter().position(|v| !v.is_finite()) {
+        return Err(reference(
+            file,
+            format!(
+                "value {} (row {}) is {}: an expected action must be finite",
+                i,
+                i / contract::ACTION_WIDTH,
+                e.data[i]
             ),
         ));
     }

@@ -50,6 +50,21 @@ fn records_survive_their_csv_row() {
         e.contains("e.csv line 2") && e.contains("unknown outcome"),
         "{e}"
     );
+    // A doctored distance (the rates are recomputed from it) is refused, naming it.
+    for bad in ["-1", "inf", "NaN"] {
+        let doctored = episodes_csv(&[EpisodeRecord {
+            distance_km: 1.0,
+            ..rec.clone()
+        }])
+        .replacen(",1.000000,", &format!(",{bad},"), 1);
+        let e = parse_episodes_csv(&doctored, "e.csv")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("e.csv") && e.contains("`distance_km`") && e.contains("episode 1"),
+            "{bad}: {e}"
+        );
+    }
     let short = format!("{}1,2\n", csv.lines().next().unwrap().to_string() + "\n");
     let e = parse_episodes_csv(&short, "e.csv").unwrap_err().to_string();
     assert!(e.contains("line 2") && e.contains("fields"), "{e}");

@@ -63,6 +63,31 @@ fn protocol_errors_name_the_file_and_the_key() {
     assert!(e.contains("key `recovery`"), "{e}");
     let e = err(&RECOVERY.replace("episode_s = 6.0", "episode_s = 5.5"));
     assert!(e.contains("shorter than recovery.window_s"), "{e}");
+    // Offsets one condition name would hold twice are refused, however they are written.
+    for (key, line) in [
+        ("recovery.dy_m", "dy_m = [1.0, 1.0]"),
+        ("recovery.dy_m", "dy_m = [1.0, 1.04]"),
+        ("recovery.dy_m", "dy_m = [0.0, -0.0]"),
+        ("recovery.dpsi_deg", "dpsi_deg = [5.0, 5.2]"),
+    ] {
+        let what = line.split_once(" = ").unwrap().0;
+        let original = RECOVERY
+            .lines()
+            .find(|l| l.starts_with(&format!("{what} = ")))
+            .unwrap();
+        let e = err(&RECOVERY.replace(original, line));
+        assert!(
+            e.contains(key) && e.contains("give each offset once"),
+            "{line}: {e}"
+        );
+    }
+    let zero = Protocol::from_toml(
+        "p.toml",
+        &RECOVERY.replace("dy_m = [-2.0, 3.0]", "dy_m = [-0.0, 3.0]"),
+    )
+    .unwrap();
+    let dy = zero.recovery().unwrap().dy_m[0];
+    assert!(dy == 0.0 && dy.is_sign_positive(), "-0.0 is read as 0.0");
     let e = err(&ROUTES.replace("on_failure = \"intervene\"", "on_failure = \"pray\""));
     assert!(e.contains("pray"), "{e}");
     let e = err(&ROUTES.replace("initial_speed_mps = 0.0\n", ""));

@@ -60,7 +60,7 @@ pub fn check(ctx: &Context, args: &CheckArgs) -> Result<ExitCode> {
         &args.town,
         Inputs::of(&feeds),
         k,
-        args.observations.max(1),
+        usize::from(args.observations),
     )?;
     println!(
         "\nreal observations: {} from {} (the expert drives, one every 10 steps)",
@@ -71,7 +71,7 @@ pub fn check(ctx: &Context, args: &CheckArgs) -> Result<ExitCode> {
         save_inputs(dir, &manifest, &feeds, &obs)?;
     }
     let mut fails = Vec::new();
-    let actions = run_engines(&mut engines, &obs, args.calls.max(1), &mut fails);
+    let actions = run_engines(&mut engines, &obs, args.calls as usize, &mut fails);
     match &missing {
         Some(why) => println!("{why}: engine agreement not checked"),
         None if actions.len() == 2 && actions[0].len() == actions[1].len() => {

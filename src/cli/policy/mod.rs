@@ -39,21 +39,29 @@ pub struct CheckArgs {
     #[arg(long, value_name = "action=FILE.npy")]
     pub(super) expect: Option<String>,
     /// Largest |difference| allowed, between engines and against the expected action.
-    #[arg(long, default_value_t = 1e-4)]
+    #[arg(long, default_value_t = 1e-4, value_parser = atol)]
     pub(super) atol: f64,
     /// The built-in town (or OpenDRIVE file) the real observations come from.
     #[arg(long, default_value = "town-a")]
     pub(super) town: String,
-    /// Real observations to run (the expert drives; one is kept every 10 steps).
-    #[arg(long, default_value_t = 8)]
-    pub(super) observations: usize,
-    /// Timed calls per engine, at batch 1.
-    #[arg(long, default_value_t = 50)]
-    pub(super) calls: usize,
+    /// Real observations to run (the expert drives; one is kept every 10 steps), 1..=1000.
+    #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u16).range(1..=1000))]
+    pub(super) observations: u16,
+    /// Timed calls per engine, at batch 1, 1..=100000.
+    #[arg(long, default_value_t = 50, value_parser = clap::value_parser!(u32).range(1..=100_000))]
+    pub(super) calls: u32,
     /// Write the real observations as NAME.npy per model input (a batch of them), the
     /// inputs for making reference cases in the model's own framework.
     #[arg(long, value_name = "DIR")]
     pub(super) save_inputs: Option<PathBuf>,
+}
+
+/// `--atol`: a finite tolerance, at least 0.
+fn atol(s: &str) -> Result<f64, String> {
+    s.parse::<f64>()
+        .ok()
+        .filter(|v| v.is_finite() && *v >= 0.0)
+        .ok_or_else(|| format!("{s:?} is not a number >= 0"))
 }
 
 pub fn run(ctx: &Context, cmd: PolicyCommand) -> Result<ExitCode> {

@@ -365,8 +365,12 @@ fn design_of(
             }
             Design::FreeDrive
         }
-        (Kind::Recovery, Some(r)) => {
+        (Kind::Recovery, Some(mut r)) => {
             validate_recovery(&r, p.episode_s, bad)?;
+            // -0.0 is 0.0: one offset, one condition, in every output.
+            for v in r.dy_m.iter_mut().chain(r.dpsi_deg.iter_mut()) {
+                *v += 0.0;
+            }
             Design::Recovery(r)
         }
         (Kind::Routes, None) => Design::Routes,
@@ -517,6 +521,24 @@ fn validate_recovery(
             "recovery.dpsi_deg",
             "needs offsets within +-90 deg".into(),
         ));
+    }
+    // Conditions are named at 0.1 m and 1 deg (`dy=+1.0m dpsi=+5deg`): two offsets that
+    // read the same there would be one condition in one output and two in another.
+    for (key, values, per_unit, unit) in [
+        ("recovery.dy_m", &r.dy_m, 10.0, "0.1 m"),
+        ("recovery.dpsi_deg", &r.dpsi_deg, 1.0, "1 deg"),
+    ] {
+        for (i, v) in values.iter().enumerate() {
+            let named = |x: f64| (x * per_unit).round() as i64;
+            if let Some(w) = values[..i].iter().find(|&&w| named(w) == named(*v)) {
+                return Err(bad(
+                    key,
+                    format!(
+                        "{v} and {w} are one offset at the {unit} conditions are named at; give each offset once"
+                    ),
+                ));
+            }
+        }
     }
     for (key, v) in [
         ("recovery.window_s", r.window_s),

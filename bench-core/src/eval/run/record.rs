@@ -238,6 +238,39 @@ impl EpisodeRecord {
         self.collisions_vehicle_ego_into + self.collisions_vehicle_into_ego
     }
 
+    /// The measured (not derived) quantities a file gives: lengths and distance finite
+    /// and at least 0, offsets and times finite.
+    fn check_measured(&self) -> Result<(), String> {
+        let lengths = [
+            ("route_length_m", self.route_length_m),
+            ("progress_m", self.progress_m),
+            ("progress_unassisted_m", self.progress_unassisted_m),
+            ("distance_km", self.distance_km),
+        ];
+        let optional = [
+            ("dy_m", self.dy_m),
+            ("dpsi_deg", self.dpsi_deg),
+            ("time_to_recover_s", self.time_to_recover_s),
+        ];
+        for (column, v) in lengths {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(format!(
+                    "episode {}: column `{column}` is {v}; expected a finite number >= 0",
+                    self.index
+                ));
+            }
+        }
+        for (column, v) in optional {
+            if let Some(v) = v.filter(|v| !v.is_finite()) {
+                return Err(format!(
+                    "episode {}: column `{column}` is {v}; expected a finite number",
+                    self.index
+                ));
+            }
+        }
+        Ok(())
+    }
+
     /// Compute the derived columns from the raw ones.
     pub fn finish(&mut self) {
         self.duration_s = self.steps as f64 * crate::world::sim::STEP_S;
@@ -347,13 +380,17 @@ pub fn parse_episodes_csv(text: &str, source: &str) -> Result<Vec<EpisodeRecord>
     let mut reader = csv::ReaderBuilder::new().from_reader(text.as_bytes());
     let mut out = Vec::new();
     for row in reader.deserialize::<EpisodeRecord>() {
-        let mut r = row.map_err(|e| match e.position() {
-            Some(p) => RecordError {
-                source_name: format!("{source} line {}", p.line()),
-                message: csv_error_text(&e),
-            },
-            None => err(csv_error_text(&e)),
+        let at = |e: &csv::Error| match e.position() {
+            Some(p) => format!("{source} line {}", p.line()),
+            None => source.to_string(),
+        };
+        let mut r = row.map_err(|e| RecordError {
+            source_name: at(&e),
+            message: csv_error_text(&e),
         })?;
+        // The rates are recomputed from these: a negative or infinite distance would
+        // make any count of collisions a passing rate.
+        r.check_measured().map_err(err)?;
         r.finish();
         out.push(r);
     }

@@ -104,38 +104,17 @@ impl VehicleSpec {
         file.vehicle.validated(name)
     }
 
+    /// Every key, each finite and within physical bounds (wide enough for anything from a
+    /// small car to a truck), and the body long enough for its axles.
     fn validated(self, name: &str) -> Result<Self, ConfigError> {
-        let positive = [
-            ("mass_kg", self.mass_kg),
-            ("length_m", self.length_m),
-            ("width_m", self.width_m),
-            ("height_m", self.height_m),
-            ("cg_height_m", self.cg_height_m),
-            ("wheelbase_m", self.wheelbase_m),
-            ("track_m", self.track_m),
-            ("wheel_radius_m", self.wheel_radius_m),
-            ("max_steer_deg", self.max_steer_deg),
-            ("max_engine_force_n", self.max_engine_force_n),
-            ("max_brake_force_n", self.max_brake_force_n),
-            ("suspension_stiffness", self.suspension_stiffness),
-            ("suspension_rest_m", self.suspension_rest_m),
-            ("tyre_friction", self.tyre_friction),
-        ];
-        for (field, value) in positive {
-            if !(value.is_finite() && value > 0.0) {
+        for (field, value, bounds) in self.keys() {
+            if !bounds.holds(value) {
                 return Err(ConfigError::value(
                     name,
                     field,
-                    format!("must be {}, got {}", "a positive number", value),
+                    format!("must be a number in {bounds}, got {value}"),
                 ));
             }
-        }
-        if self.max_steer_deg >= 80.0 {
-            return Err(ConfigError::value(
-                name,
-                "max_steer_deg",
-                format!("must be {}, got {}", "below 80 degrees", self.max_steer_deg),
-            ));
         }
         if self.wheelbase_m >= self.length_m {
             return Err(ConfigError::value(
@@ -150,9 +129,72 @@ impl VehicleSpec {
         Ok(self)
     }
 
+    /// Each key with its value and the bounds it must be within.
+    fn keys(&self) -> [(&'static str, f64, Bounds); 21] {
+        use Bounds::{AtLeastZero as Z, Positive as P};
+        [
+            ("mass_kg", self.mass_kg, P(60_000.0)),
+            ("length_m", self.length_m, P(30.0)),
+            ("width_m", self.width_m, P(5.0)),
+            ("height_m", self.height_m, P(6.0)),
+            ("ground_clearance_m", self.ground_clearance_m, Z(2.0)),
+            ("cg_height_m", self.cg_height_m, P(5.0)),
+            ("wheelbase_m", self.wheelbase_m, P(25.0)),
+            ("track_m", self.track_m, P(5.0)),
+            ("wheel_radius_m", self.wheel_radius_m, P(2.0)),
+            ("max_steer_deg", self.max_steer_deg, P(79.0)),
+            ("max_engine_force_n", self.max_engine_force_n, P(1e6)),
+            ("max_brake_force_n", self.max_brake_force_n, P(1e6)),
+            ("rolling_resistance_n", self.rolling_resistance_n, Z(1e5)),
+            ("drag_n_per_mps2", self.drag_n_per_mps2, Z(100.0)),
+            ("suspension_stiffness", self.suspension_stiffness, P(1000.0)),
+            (
+                "suspension_compression",
+                self.suspension_compression,
+                Z(100.0),
+            ),
+            (
+                "suspension_relaxation",
+                self.suspension_relaxation,
+                Z(100.0),
+            ),
+            ("suspension_rest_m", self.suspension_rest_m, P(2.0)),
+            ("suspension_travel_m", self.suspension_travel_m, Z(2.0)),
+            ("tyre_friction", self.tyre_friction, P(5.0)),
+            ("tyre_side_stiffness", self.tyre_side_stiffness, P(100.0)),
+        ]
+    }
+
     /// Front-wheel steering angle at full lock, radians.
     pub fn max_steer_rad(&self) -> f64 {
         self.max_steer_deg.to_radians()
+    }
+}
+
+/// The range a vehicle key must be in (its upper end included).
+#[derive(Debug, Clone, Copy)]
+enum Bounds {
+    /// (0, max].
+    Positive(f64),
+    /// [0, max].
+    AtLeastZero(f64),
+}
+
+impl Bounds {
+    fn holds(self, v: f64) -> bool {
+        match self {
+            Self::Positive(max) => v.is_finite() && v > 0.0 && v <= max,
+            Self::AtLeastZero(max) => v.is_finite() && v >= 0.0 && v <= max,
+        }
+    }
+}
+
+impl std::fmt::Display for Bounds {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Positive(max) => write!(f, "(0, {max}]"),
+            Self::AtLeastZero(max) => write!(f, "[0, {max}]"),
+        }
     }
 }
 
@@ -188,5 +230,36 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(err.contains("y.toml") && err.contains("mass"), "{err}");
+    }
+
+    #[test]
+    fn every_key_is_checked_finite_and_within_bounds() {
+        let text = std::fs::read_to_string(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../scenarios/vehicles/sedan.toml"
+        ))
+        .unwrap();
+        let keys: Vec<&str> = VehicleSpec::default().keys().map(|k| k.0).to_vec();
+        let settings = || {
+            text.lines()
+                .filter(|l| !l.starts_with('#') && l.contains(" = "))
+        };
+        let in_file: Vec<&str> = settings()
+            .filter_map(|l| l.split_once(" = ").map(|(k, _)| k.trim()))
+            .collect();
+        assert_eq!(
+            keys, in_file,
+            "every key of the file is bounded, in its order"
+        );
+        for line in settings() {
+            let (key, _) = line.split_once(" = ").unwrap();
+            for bad in ["nan", "-1.0", "inf", "1e300"] {
+                let edited = text.replace(line, &format!("{key} = {bad}"));
+                let err = VehicleSpec::from_toml("v.toml", &edited)
+                    .expect_err(&format!("{key} = {bad} is refused"))
+                    .to_string();
+                assert!(err.contains("v.toml") && err.contains(key), "{err}");
+            }
+        }
     }
 }

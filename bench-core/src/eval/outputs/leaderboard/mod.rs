@@ -116,9 +116,13 @@ mod opt6 {
         if text.is_empty() {
             return Ok(None);
         }
-        text.parse()
+        // A non-finite figure is never written (it is left empty); one in a file was put
+        // there by hand, and NaN would rank above every real figure.
+        text.parse::<f64>()
+            .ok()
+            .filter(|v| v.is_finite())
             .map(Some)
-            .map_err(|_| serde::de::Error::custom(format!("{text:?} is not a number")))
+            .ok_or_else(|| serde::de::Error::custom(format!("{text:?} is not a finite number")))
     }
 }
 
@@ -285,6 +289,13 @@ mod tests {
         assert!(e.contains("lb.csv line 2"), "{e}");
         let e = parse(b"\xff\xfe", "lb.csv").unwrap_err().to_string();
         assert!(e.contains("not UTF-8"), "{e}");
+        // A NaN put in by hand would rank first: it is refused, naming the line.
+        let nan = good.replace(",0.5,0.4,0.6,", ",NaN,0.4,0.6,");
+        let e = parse(nan.as_bytes(), "lb.csv").unwrap_err().to_string();
+        assert!(
+            e.contains("lb.csv line 2") && e.contains("not a finite number"),
+            "{e}"
+        );
     }
 
     #[test]
