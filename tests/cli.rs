@@ -4,6 +4,7 @@
 mod common;
 
 use common::{roadtest, scratch};
+use std::path::Path;
 use std::process::{Command, Output};
 
 fn text(out: &Output) -> (String, String) {
@@ -59,10 +60,26 @@ fn towns_check_refuses_bad_maps_with_exit_code_2() {
 <road id="1" length="10" junction="-1"><planView><geometry s="0" x="0" y="0" hdg="0" length="10"><line/></geometry></planView>
 <lanes><laneSection s="0"><center><lane id="0" type="none"/></center><right><lane id="-1" type="sidewalk"><width sOffset="0" a="2" b="0" c="0" d="0"/></lane></right></laneSection></lanes></road></OpenDRIVE>"#).unwrap();
     let missing = dir.join("missing.xodr");
+    // A driving lane of zero width (town-a with its first 3.5 m lane made 0 m).
+    let zero_width = dir.join("zero-width.xodr");
+    let town_a = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/towns/town-a.xodr"),
+    )
+    .unwrap();
+    std::fs::write(
+        &zero_width,
+        town_a.replacen("a=\"3.500000\"", "a=\"0.000000\"", 1),
+    )
+    .unwrap();
+    // A folder where a map file is expected.
+    let folder = dir.join("folder.xodr");
+    std::fs::create_dir_all(&folder).unwrap();
     for (path, needle) in [
         (&truncated, "not a usable OpenDRIVE file"),
         (&no_driving, "no driving lanes"),
-        (&missing, "cannot read"),
+        (&missing, "no such file"),
+        (&zero_width, "no car fits there"),
+        (&folder, "a folder, not an OpenDRIVE file"),
     ] {
         let out = roadtest(&["towns", "check", path.to_str().unwrap()]);
         let (_, stderr) = text(&out);

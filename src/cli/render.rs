@@ -32,9 +32,9 @@ pub struct RenderArgs {
     /// Spawn point index (see `roadtest towns show`).
     #[arg(long, default_value_t = 0)]
     spawn: usize,
-    /// Expert steps (50 ms each) before the pictures are taken.
-    #[arg(long, default_value_t = 100)]
-    steps: usize,
+    /// Expert steps (50 ms each) before the pictures are taken, at most 72,000 (an hour).
+    #[arg(long, default_value_t = 100, value_parser = clap::value_parser!(u32).range(0..=72_000))]
+    steps: u32,
     /// Which maneuver rotation the route takes at forks (0: left first, 1: right, 2: straight).
     #[arg(long, default_value_t = 0)]
     route_phase: usize,
@@ -47,9 +47,9 @@ pub struct RenderArgs {
     /// Vehicle spec (TOML `[vehicle]` table; default: scenarios/vehicles/sedan.toml).
     #[arg(long)]
     vehicle: Option<PathBuf>,
-    /// Other cars on the roads (reactive traffic), placed from the lighting seed.
-    #[arg(long, default_value_t = 0)]
-    traffic: usize,
+    /// Other cars on the roads (reactive traffic), placed from the lighting seed; at most 500.
+    #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u16).range(0..=500))]
+    traffic: u16,
     #[arg(long)]
     out: PathBuf,
 }
@@ -96,7 +96,7 @@ pub fn run(ctx: &Context, args: RenderArgs) -> Result<ExitCode> {
         vary_lighting: args.lighting_seed.is_some(),
         vehicle: vehicle.clone(),
         traffic: (args.traffic > 0).then(|| TrafficConfig {
-            count: args.traffic,
+            count: usize::from(args.traffic),
             reactive: true,
             vehicle: TrafficVehicle::default(),
         }),

@@ -19,13 +19,14 @@ pub fn builtins(ctx: &Context) -> Result<Vec<BuiltinTown>> {
 pub fn map_file(ctx: &Context, name_or_path: &str) -> Result<PathBuf> {
     if towns::is_map_path(name_or_path) {
         let path = PathBuf::from(name_or_path);
-        if !path.is_file() {
-            return Err(BadInput(format!(
-                "{name_or_path}: cannot read the map file: no such file"
-            ))
-            .into());
-        }
-        return Ok(path);
+        let what = match std::fs::metadata(&path) {
+            Ok(m) if m.is_file() => return Ok(path),
+            Ok(m) if m.is_dir() => "a folder, not an OpenDRIVE file",
+            Ok(_) => "not a regular file (a pipe or a device?)",
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => "no such file",
+            Err(_) => "cannot be read",
+        };
+        return Err(BadInput(format!("{name_or_path}: cannot read the map file: {what}")).into());
     }
     let towns = builtins(ctx)?;
     match towns.iter().find(|t| t.name() == name_or_path) {

@@ -47,11 +47,11 @@ pub enum TownsCommand {
         /// Maneuvers at the route's first junctions, e.g. left,straight.
         #[arg(long, value_delimiter = ',')]
         turns: Vec<Maneuver>,
-        /// Route length.
-        #[arg(long, default_value_t = 400.0)]
+        /// Route length, metres, in (0, 100000].
+        #[arg(long, default_value_t = 400.0, value_parser = route_length)]
         route_length_m: f64,
-        /// Longer side of the picture in pixels.
-        #[arg(long, default_value_t = 2000)]
+        /// Longer side of the picture in pixels, 16..=16384.
+        #[arg(long, default_value_t = 2000, value_parser = clap::value_parser!(u32).range(16..=16_384))]
         max_px: u32,
     },
     /// Regenerate the built-in towns' OpenDRIVE from their specs.
@@ -60,6 +60,14 @@ pub enum TownsCommand {
         #[arg(long)]
         check: bool,
     },
+}
+
+/// `--route-length-m`: a route a map can be drawn with.
+fn route_length(s: &str) -> Result<f64, String> {
+    s.parse::<f64>()
+        .ok()
+        .filter(|m| m.is_finite() && *m > 0.0 && *m <= 100_000.0)
+        .ok_or_else(|| format!("{s:?} is not a length in (0, 100000] m"))
 }
 
 pub fn run(ctx: &Context, cmd: TownsCommand) -> Result<ExitCode> {

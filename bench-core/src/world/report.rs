@@ -44,7 +44,13 @@ pub struct MapReport {
     pub junction_lanes_unlinked: usize,
     /// Of [`CHECK_ROUTES`] random routes (seed [`CHECK_ROUTE_SEED`]), how many were found.
     pub routes_found: usize,
+    /// Driving lanes no car fits on anywhere (never [`MIN_LANE_WIDTH_M`] wide) or of a
+    /// negative width somewhere, as `road R lane L (MIN to MAX m)`.
+    pub narrow_lanes: Vec<String>,
 }
+
+/// The width a driving lane must reach somewhere along it, metres.
+pub const MIN_LANE_WIDTH_M: f64 = 1.0;
 
 /// How many random routes `towns check` plans, and from which seed.
 pub const CHECK_ROUTES: usize = 400;
@@ -83,6 +89,21 @@ impl MapReport {
             spawn_points_without_fork: without,
             junction_lanes_unlinked: unlinked,
             routes_found: random_routes(map, CHECK_ROUTES, CHECK_ROUTE_SEED).0,
+            narrow_lanes: map
+                .lanes()
+                .iter()
+                .filter_map(|l| {
+                    // A lane may taper to nothing where it merges; one that is never
+                    // wide enough, or negative anywhere, is a broken map.
+                    let (min, max) = l.width_range_m();
+                    (!(min >= 0.0 && max >= MIN_LANE_WIDTH_M)).then(|| {
+                        format!(
+                            "road {} lane {} ({min} to {max} m)",
+                            l.road_od_id, l.od_lane_id
+                        )
+                    })
+                })
+                .collect(),
         }
     }
 
@@ -94,6 +115,12 @@ impl MapReport {
                 "no spawn points: no off-junction driving lane is long enough to start on"
                     .to_owned(),
             );
+        }
+        if let Some(first) = self.narrow_lanes.first() {
+            out.push(format!(
+                "{} driving lanes are never {MIN_LANE_WIDTH_M} m wide or are negative somewhere (first: {first}): no car fits there",
+                self.narrow_lanes.len()
+            ));
         }
         if self.largest_scc_share < MIN_USABLE_SCC_SHARE {
             out.push(format!(

@@ -161,6 +161,15 @@ pub fn run(ctx: &Context, cmd: StudyCommand) -> Result<ExitCode> {
         }
         StudyCommand::Report(args) => {
             let (study, out) = load(ctx, &args.study)?;
+            if !out.join("cells").is_dir() {
+                return Err(BadInput(format!(
+                    "{}: holds no cells of study {} (run it with `roadtest study run {}`, or pass --out where it ran)",
+                    out.display(),
+                    study.file.study.name,
+                    args.study.study
+                ))
+                .into());
+            }
             let to = args.to.clone().unwrap_or_else(|| out.join("report"));
             print_report(&study, &out, &to)
         }

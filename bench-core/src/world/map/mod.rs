@@ -143,6 +143,18 @@ impl DrivingLane {
     pub fn points(&self) -> &[Point2] {
         &self.points
     }
+    /// The lane's smallest and largest width along it, metres (NaN if a width is not a
+    /// number).
+    pub fn width_range_m(&self) -> (f64, f64) {
+        if self.widths_m.iter().any(|w| w.is_nan()) {
+            return (f64::NAN, f64::NAN);
+        }
+        let w = self.widths_m.iter().copied();
+        (
+            w.clone().fold(f64::INFINITY, f64::min),
+            w.fold(f64::NEG_INFINITY, f64::max),
+        )
+    }
     /// Lane width at arc length `s_m`, metres.
     pub fn width_at(&self, s_m: f64) -> f64 {
         let (i, t) = self.locate(s_m);
