@@ -450,6 +450,41 @@ fn an_onnx_policy_runs_and_a_nan_policy_fails_its_episodes_not_the_run() {
         8,
         "{episodes}"
     );
+    // A real ONNX model under a step limit it cannot meet (1 us): every episode ends as
+    // a policy failure naming the limit, and the run finishes with exit 0.
+    let limited = root.join("limited.toml");
+    let text = std::fs::read_to_string(data("mini-routes.toml")).unwrap();
+    std::fs::write(&limited, format!("{text}\n[limits]\nstep_s = 0.000001\n")).unwrap();
+    let t0 = Instant::now();
+    let out = roadtest(&[
+        "evaluate",
+        "--protocol",
+        limited.to_str().unwrap(),
+        "--policy",
+        &example("tiny.onnx"),
+        "--engine",
+        "tract",
+        "--out",
+        root.join("limited").to_str().unwrap(),
+    ]);
+    let stdout = ok(&out);
+    assert!(
+        t0.elapsed() < Duration::from_secs(120),
+        "{:?}",
+        t0.elapsed()
+    );
+    assert!(
+        stdout.contains("8 episodes ended in a policy failure"),
+        "{stdout}"
+    );
+    let episodes = String::from_utf8(read(&root.join("limited"), "episodes.csv")).unwrap();
+    assert_eq!(
+        episodes
+            .matches("longer than the step limit of 0.000001 s (limits.step_s)")
+            .count(),
+        8,
+        "{episodes}"
+    );
     let bad = root.join("bad.onnx");
     std::fs::write(&bad, b"\x08\x07garbage").unwrap();
     let out = roadtest(&[

@@ -302,7 +302,18 @@ fn run_pending(plan: &Plan) -> Result<Ran> {
         },
     );
     bar.finish_and_clear();
-    result.map_err(|e| anyhow::anyhow!(e))?;
+    let policy_time = result.map_err(|e| anyhow::anyhow!(e))?;
+    // Slower than the simulated clock: said, with the limit that would stop it.
+    let ms = policy_time.ms_per_step();
+    if ms > 1e3 * bench_core::world::sim::STEP_S {
+        eprintln!(
+            "warning: {}: {ms:.0} ms per step on average, slower than the {:.0} ms a step simulates (limits: {} s a step, {} s an episode)",
+            plan.policy.name,
+            1e3 * bench_core::world::sim::STEP_S,
+            plan.protocol.limits.step_s,
+            plan.protocol.limits.episode_s
+        );
+    }
     Ok(Ran {
         episodes: pending.len(),
         steps: steps.load(Ordering::Relaxed),

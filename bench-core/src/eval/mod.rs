@@ -15,6 +15,8 @@ pub mod run;
 pub mod statistics;
 
 #[cfg(test)]
+mod limits_tests;
+#[cfg(test)]
 mod record_tests;
 #[cfg(test)]
 mod tests;
@@ -22,10 +24,11 @@ mod tests;
 pub use outputs::carla_json::carla_json;
 pub use outputs::report::RunReport;
 pub use run::judge::{Judge, Verdict};
+pub use run::limits;
 pub use run::outcome::{CollisionKind, FailureCause, Outcome};
 pub use run::protocol::{Design, EpisodeSpec, Kind, OnFailure, Protocol};
 pub use run::record::{EpisodeRecord, episodes_csv, parse_episodes_csv};
 pub use run::rundir::{RunError, RunIdentity};
-pub use run::runner::{PolicyFactory, Town, run_all, run_episode};
+pub use run::runner::{PolicyFactory, PolicyTime, Town, run_all, run_episode};
 pub use statistics::recovery::{RecoveryCell, RecoveryGrid};
 pub use statistics::summary::{Aggregate, IntervalMethod, METRICS, Metric};

@@ -4,7 +4,7 @@ use super::*;
 use crate::episode::policy::{Action, Inputs, Observation, Policy, PolicyError};
 use crate::world::sim::VehicleSpec;
 
-const ROUTES: &str = r#"
+pub(super) const ROUTES: &str = r#"
 [protocol]
 name = "t"
 kind = "routes"
@@ -144,7 +144,7 @@ fn episodes_nest_town_route_condition_seed() {
     assert_eq!(p.steps(), 120);
 }
 
-fn town(protocol: &Protocol) -> Town {
+pub(super) fn town(protocol: &Protocol) -> Town {
     Town::new("t", crate::testutil::grid_town().0, protocol).unwrap()
 }
 

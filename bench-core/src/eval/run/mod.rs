@@ -2,9 +2,11 @@
 //! parallel runner ([`runner`]) and its judge ([`judge`], the rules that end an episode
 //! or call the safety driver, typed in [`outcome`]), the episode record ([`record`]: the
 //! `episodes.csv` row), the run directory ([`rundir`]: atomic episode files,
-//! provenance, resume, merge) and a protocol's towns ([`towns`]).
+//! provenance, resume, merge), a protocol's towns ([`towns`]) and the time a policy may
+//! take ([`limits`]).
 
 pub mod judge;
+pub mod limits;
 pub mod outcome;
 pub mod protocol;
 pub mod record;

@@ -3,6 +3,7 @@
 //! Unknown keys and bad values are errors naming the file and the key. The episode list
 //! a protocol expands to is deterministic and numbered; shards are slices of it.
 
+use super::limits::Limits;
 use serde::Deserialize;
 
 use crate::world::traffic::{TrafficConfig, TrafficVehicle};
@@ -189,6 +190,8 @@ struct ProtocolFile {
     failure: FailureSection,
     recovery: Option<RecoverySection>,
     traffic: Option<TrafficSection>,
+    #[serde(default)]
+    limits: Limits,
 }
 
 /// The `[traffic]` table: other vehicles on the roads (none without it).
@@ -236,6 +239,8 @@ pub struct Protocol {
     pub design: Design,
     /// The `[traffic]` table, if the protocol has other vehicles.
     pub traffic: Option<TrafficSection>,
+    /// The `[limits]` table: how long a policy may take (defaults when absent).
+    pub limits: Limits,
 }
 
 /// The speed a free drive's path length is sized for, m/s (the vehicle's top speed is
@@ -408,6 +413,9 @@ impl Protocol {
                 return Err(bad(&key, why));
             }
         }
+        if let Some((key, why)) = file.limits.invalid() {
+            return Err(bad(key, why));
+        }
         Ok(Self {
             protocol: file.protocol,
             routes: file.routes,
@@ -415,6 +423,7 @@ impl Protocol {
             failure: file.failure,
             design,
             traffic: file.traffic,
+            limits: file.limits,
         })
     }
 

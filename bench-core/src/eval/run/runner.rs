@@ -3,8 +3,10 @@
 //! results are identical for any number of workers and any sharding. The rules that end
 //! an episode are the [`Judge`]'s.
 
+use super::limits::{Guarded, PolicyClock};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
+use std::time::Duration;
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -165,13 +167,27 @@ pub fn run_episode(
     policy: &mut dyn Policy,
     vehicle: &VehicleSpec,
 ) -> EpisodeRecord {
+    run_episode_timed(protocol, town, spec, policy, vehicle).0
+}
+
+/// [`run_episode`], with the policy's time in it; an episode whose policy time passes
+/// the protocol's episode limit ends as a policy failure naming the limit.
+pub fn run_episode_timed(
+    protocol: &Protocol,
+    town: &Town,
+    spec: &EpisodeSpec,
+    policy: &mut dyn Policy,
+    vehicle: &VehicleSpec,
+) -> (EpisodeRecord, Duration) {
+    let mut clock = PolicyClock::new(&protocol.limits);
     let mut env = episode_env(protocol, town, spec, policy, vehicle);
     policy.reset(0);
     let mut rec = EpisodeRecord::new(protocol, spec, env.monitor().path().length_m());
     let mut judge = Judge::new(protocol);
     let mut outcome = None;
     for t in 0..protocol.steps() {
-        let action = match next_action(policy, env.observation()) {
+        let (acted, over) = clock.time(|| next_action(policy, env.observation()));
+        let action = match acted.and_then(|a| over.map_or(Ok(a), Err)) {
             Ok(a) => a,
             Err(reason) => {
                 rec.failure_reason = reason;
@@ -218,7 +234,7 @@ pub fn run_episode(
     }
     rec.outcome = outcome.unwrap_or(judge.at_time_limit());
     record_measurements(&mut rec, &judge, env.monitor());
-    rec
+    (rec, clock.spent())
 }
 
 /// Progress so far: the odometer in free drive, else arc length along the route (the
@@ -259,14 +275,36 @@ fn record_measurements(rec: &mut EpisodeRecord, judge: &Judge, m: &Monitor) {
 /// Makes one policy per worker; an error message if it cannot.
 pub type PolicyFactory<'a> = dyn Fn() -> Result<Box<dyn Policy>, String> + Sync + 'a;
 
+/// The policy's time over a run: what tells a slow policy from the simulator.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct PolicyTime {
+    /// Seconds in the policy, all episodes together.
+    pub seconds: f64,
+    /// Steps it was asked for.
+    pub steps: u64,
+}
+
+impl PolicyTime {
+    /// Mean milliseconds per step (0 with no steps).
+    pub fn ms_per_step(&self) -> f64 {
+        if self.steps == 0 {
+            0.0
+        } else {
+            1e3 * self.seconds / self.steps as f64
+        }
+    }
+}
+
 /// Run `specs` on `jobs` worker threads; `on_done` receives every finished episode (in
 /// completion order, from any worker). Stops at the first error `on_done` returns.
 ///
 /// Each worker makes its policy once and keeps it for all its episodes (`reset` starts
 /// each one): loading means parsing and optimising the model, which cost as much as a
 /// short episode when it was done per episode. A policy that failed an episode (an
-/// error, a panic, a non-finite action) is dropped and made anew, so no state it was
-/// left in reaches another episode.
+/// error, a panic, a non-finite action, a step over the time limit) is dropped and made
+/// anew, so no state it was left in reaches another episode. Each policy runs on a
+/// thread of its own ([`Guarded`]), so that a step over the protocol's step limit ends
+/// its episode rather than the run.
 pub fn run_all(
     protocol: &Protocol,
     towns: &[Town],
@@ -275,7 +313,7 @@ pub fn run_all(
     make_policy: &PolicyFactory,
     vehicle: &VehicleSpec,
     on_done: &(dyn Fn(EpisodeRecord) -> Result<(), String> + Sync),
-) -> Result<(), String> {
+) -> Result<PolicyTime, String> {
     let jobs = jobs.max(1);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(jobs)
@@ -289,6 +327,7 @@ pub fn run_all(
         .iter()
         .map(|t| AtomicUsize::new(specs.iter().filter(|s| s.town == t.name).count()))
         .collect();
+    let time = Mutex::new(PolicyTime::default());
     pool.install(|| {
         specs.par_iter().with_max_len(1).try_for_each(|spec| {
             let t = towns
@@ -311,9 +350,17 @@ pub fn run_all(
                 .take();
             let mut policy = match taken {
                 Some(p) => p,
-                None => make_policy()?,
+                None => Box::new(
+                    Guarded::new(make_policy()?, protocol.limits.step())
+                        .map_err(|e| format!("cannot start a policy thread: {e}"))?,
+                ),
             };
-            let rec = run_episode(protocol, town, spec, policy.as_mut(), vehicle);
+            let (rec, spent) = run_episode_timed(protocol, town, spec, policy.as_mut(), vehicle);
+            {
+                let mut t = time.lock().unwrap_or_else(|p| p.into_inner());
+                t.seconds += spent.as_secs_f64();
+                t.steps += rec.steps;
+            }
             if rec.outcome != Outcome::PolicyFailure {
                 *slots[worker].lock().unwrap_or_else(|p| p.into_inner()) = Some(policy);
             }
@@ -322,5 +369,6 @@ pub fn run_all(
             }
             on_done(rec)
         })
-    })
+    })?;
+    Ok(time.into_inner().unwrap_or_else(|p| p.into_inner()))
 }
