@@ -139,7 +139,7 @@ pub fn resize_support(src_px: usize, dst_px: usize) -> Vec<bool> {
 /// each frame is written twice, at slot j and slot j + K of a 2K-frame buffer, so the last
 /// K frames always lie side by side (a step copies the new frame twice instead of all K).
 /// After a reset the first frame fills the history, as the paper's deployment loop does.
-#[derive(Debug, PartialEq, Default)]
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct FrameRing {
     k: usize,
     frame_len: usize,
@@ -147,28 +147,6 @@ pub struct FrameRing {
     /// The slot the next frame goes to (and the window's first slot).
     next: usize,
     empty: bool,
-}
-
-// By hand, for `clone_from`: a policy's thread gets each step's observation copied into
-// the buffers of the last one, not into fresh allocations.
-impl Clone for FrameRing {
-    fn clone(&self) -> Self {
-        Self {
-            k: self.k,
-            frame_len: self.frame_len,
-            buf: self.buf.clone(),
-            next: self.next,
-            empty: self.empty,
-        }
-    }
-
-    fn clone_from(&mut self, source: &Self) {
-        self.k = source.k;
-        self.frame_len = source.frame_len;
-        self.buf.clone_from(&source.buf);
-        self.next = source.next;
-        self.empty = source.empty;
-    }
 }
 
 impl FrameRing {

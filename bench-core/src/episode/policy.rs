@@ -127,7 +127,7 @@ pub struct TrafficAhead {
 /// One environment's observation: K frames of each input, oldest first, flattened
 /// channels-last exactly as the contract's tensors without the batch axis (read them with
 /// [`Observation::input`]). Inputs the environment was not asked for are empty.
-#[derive(Debug)]
+#[derive(Debug, Clone)]
 pub struct Observation {
     /// Frames of history.
     pub k: usize,
@@ -148,35 +148,6 @@ pub struct Observation {
     /// Which frames the history holds, so a policy can keep per-frame work (a frame
     /// encoder's output) from one step to the next instead of redoing it.
     pub frames: FrameIds,
-}
-
-// By hand, for `clone_from` into kept buffers (see `FrameRing`'s).
-impl Clone for Observation {
-    fn clone(&self) -> Self {
-        Self {
-            k: self.k,
-            rgb: self.rgb.clone(),
-            lidar: self.lidar.clone(),
-            telemetry: self.telemetry.clone(),
-            waypoints: self.waypoints.clone(),
-            route: self.route.clone(),
-            command: self.command.clone(),
-            privileged: self.privileged.clone(),
-            frames: self.frames,
-        }
-    }
-
-    fn clone_from(&mut self, source: &Self) {
-        self.k = source.k;
-        self.rgb.clone_from(&source.rgb);
-        self.lidar.clone_from(&source.lidar);
-        self.telemetry.clone_from(&source.telemetry);
-        self.waypoints.clone_from(&source.waypoints);
-        self.route.clone_from(&source.route);
-        self.command.clone_from(&source.command);
-        self.privileged.clone_from(&source.privileged);
-        self.frames = source.frames;
-    }
 }
 
 /// Names the frames of one observation's history: `history` is unique in the process for

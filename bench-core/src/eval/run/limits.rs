@@ -1,17 +1,11 @@
-//! Time limits for a policy: the protocol's `[limits]` table, and [`Guarded`], a policy
-//! run on a thread of its own so that a step that overruns its limit ends the episode (a
-//! `policy-failure` naming the limit) instead of hanging the run.
-//!
-//! An inference engine stuck in a model (an ONNX `Loop` of 10^15 iterations, say) cannot
-//! be interrupted from outside; its thread is abandoned instead. It holds up nothing
-//! after that, and ends when its step does or with the process.
+//! Time limits for a policy: the protocol's `[limits]` table, and the clock an episode
+//! keeps of its policy's time. A step that returns over its limit, or an episode whose
+//! policy time passes its own, ends as a `policy-failure` naming the limit; a step that
+//! does not return at all is the episode host's to end ([`super::host`]).
 
-use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender};
 use std::time::{Duration, Instant};
 
 use serde::Deserialize;
-
-use crate::episode::policy::{Action, Inputs, Observation, Policy, PolicyError};
 
 /// The `[limits]` table: wall-clock time a policy may take. The defaults are far beyond
 /// what any model that runs at all needs; they exist so that one that does not cannot
@@ -81,135 +75,12 @@ impl Limits {
     }
 }
 
-enum Request {
-    Act(Vec<Observation>),
-    Reset(usize),
-}
-
-/// The actions, and the observations' buffers back for the next step.
-type Reply = (Result<Vec<Action>, PolicyError>, Vec<Observation>);
-
-/// A policy on its own thread, each step waited for at most the step limit.
-pub struct Guarded {
-    name: String,
-    inputs: Inputs,
-    knows_route: bool,
-    history_k: usize,
-    /// None once a step overran: the thread is abandoned.
-    requests: Option<Sender<Request>>,
-    replies: Receiver<Reply>,
-    step_limit: Duration,
-    /// The last step's observation buffers, refilled in place.
-    spare: Vec<Observation>,
-}
-
-impl Guarded {
-    /// Move `policy` onto a thread of its own; each step may take `step_limit`.
-    pub fn new(policy: Box<dyn Policy>, step_limit: Duration) -> std::io::Result<Self> {
-        let (name, inputs, knows_route, history_k) = (
-            policy.name(),
-            policy.inputs(),
-            policy.knows_route(),
-            policy.history_k(),
-        );
-        let (requests, work) = mpsc::channel::<Request>();
-        let (answer, replies) = mpsc::channel::<Reply>();
-        std::thread::Builder::new()
-            .name("roadtest-policy".into())
-            .spawn(move || serve(policy, &work, &answer))?;
-        Ok(Self {
-            name,
-            inputs,
-            knows_route,
-            history_k,
-            requests: Some(requests),
-            replies,
-            step_limit,
-            spare: Vec::new(),
-        })
-    }
-}
-
-/// The policy's thread: one reply per `Act`, until the guard is dropped.
-fn serve(mut policy: Box<dyn Policy>, work: &Receiver<Request>, answer: &Sender<Reply>) {
-    for request in work {
-        match request {
-            Request::Reset(slot) => policy.reset(slot),
-            Request::Act(batch) => {
-                let refs: Vec<&Observation> = batch.iter().collect();
-                let acted =
-                    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| policy.act(&refs)));
-                let actions = acted.unwrap_or_else(|panic| {
-                    Err(PolicyError::Failed(format!(
-                        "the policy panicked: {}",
-                        crate::panic_text(&*panic)
-                    )))
-                });
-                if answer.send((actions, batch)).is_err() {
-                    return;
-                }
-            }
-        }
-    }
-}
-
-impl Policy for Guarded {
-    fn name(&self) -> String {
-        self.name.clone()
-    }
-
-    fn inputs(&self) -> Inputs {
-        self.inputs
-    }
-
-    fn knows_route(&self) -> bool {
-        self.knows_route
-    }
-
-    fn history_k(&self) -> usize {
-        self.history_k
-    }
-
-    fn reset(&mut self, slot: usize) {
-        if let Some(requests) = &self.requests {
-            let _ = requests.send(Request::Reset(slot));
-        }
-    }
-
-    fn act(&mut self, batch: &[&Observation]) -> Result<Vec<Action>, PolicyError> {
-        let gone = || PolicyError::Failed("the policy's thread has ended".into());
-        let requests = self.requests.as_ref().ok_or_else(gone)?;
-        let mut owned = std::mem::take(&mut self.spare);
-        owned.truncate(batch.len());
-        for (i, o) in batch.iter().enumerate() {
-            match owned.get_mut(i) {
-                Some(kept) => kept.clone_from(o),
-                None => owned.push((*o).clone()),
-            }
-        }
-        requests.send(Request::Act(owned)).map_err(|_| gone())?;
-        match self.replies.recv_timeout(self.step_limit) {
-            Ok((actions, buffers)) => {
-                self.spare = buffers;
-                actions
-            }
-            Err(RecvTimeoutError::Timeout) => {
-                self.requests = None;
-                Err(PolicyError::Failed(format!(
-                    "a step took longer than the step limit of {} s (limits.step_s); the policy was abandoned",
-                    self.step_limit.as_secs_f64()
-                )))
-            }
-            Err(RecvTimeoutError::Disconnected) => Err(gone()),
-        }
-    }
-}
-
-/// Policy time spent in an episode, against the episode limit.
+/// Policy time spent in an episode, against the step and episode limits.
 #[derive(Debug, Clone, Copy)]
 pub struct PolicyClock {
     spent: Duration,
-    limit: Duration,
+    step_limit: Duration,
+    episode_limit: Duration,
 }
 
 impl PolicyClock {
@@ -217,23 +88,34 @@ impl PolicyClock {
     pub fn new(limits: &Limits) -> Self {
         Self {
             spent: Duration::ZERO,
-            limit: limits.episode(),
+            step_limit: limits.step(),
+            episode_limit: limits.episode(),
         }
     }
 
     /// Time `step` (one policy call) and add it; the reason the episode must end, if
-    /// its policy time is now over the limit.
+    /// the call took longer than the step limit or the episode's policy time is now over
+    /// its limit.
     pub fn time<T>(&mut self, step: impl FnOnce() -> T) -> (T, Option<String>) {
         let t0 = Instant::now();
         let out = step();
-        self.spent += t0.elapsed();
-        let over = (self.spent > self.limit).then(|| {
-            format!(
-                "the policy took {:.1} s in this episode, over the episode limit of {} s (limits.episode_s)",
-                self.spent.as_secs_f64(),
-                self.limit.as_secs_f64()
-            )
-        });
+        let took = t0.elapsed();
+        self.spent += took;
+        let over = if took > self.step_limit {
+            Some(format!(
+                "a step took {:.6} s, longer than the step limit of {} s (limits.step_s)",
+                took.as_secs_f64(),
+                self.step_limit.as_secs_f64()
+            ))
+        } else {
+            (self.spent > self.episode_limit).then(|| {
+                format!(
+                    "the policy took {:.1} s in this episode, over the episode limit of {} s (limits.episode_s)",
+                    self.spent.as_secs_f64(),
+                    self.episode_limit.as_secs_f64()
+                )
+            })
+        };
         (out, over)
     }
 

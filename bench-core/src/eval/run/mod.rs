@@ -2,9 +2,10 @@
 //! parallel runner ([`runner`]) and its judge ([`judge`], the rules that end an episode
 //! or call the safety driver, typed in [`outcome`]), the episode record ([`record`]: the
 //! `episodes.csv` row), the run directory ([`rundir`]: atomic episode files,
-//! provenance, resume, merge), a protocol's towns ([`towns`]) and the time a policy may
-//! take ([`limits`]).
+//! provenance, resume, merge), a protocol's towns ([`towns`]), the time a policy may
+//! take ([`limits`]) and the thread a worker's episodes run on ([`host`]).
 
+pub mod host;
 pub mod judge;
 pub mod limits;
 pub mod outcome;

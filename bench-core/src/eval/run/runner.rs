@@ -3,7 +3,8 @@
 //! results are identical for any number of workers and any sharding. The rules that end
 //! an episode are the [`Judge`]'s.
 
-use super::limits::{Guarded, PolicyClock};
+use super::host::{Host, Job, Watch};
+use super::limits::PolicyClock;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
@@ -29,6 +30,7 @@ use crate::world::scene::Scene;
 use crate::world::sim::{Striker, VehicleSpec};
 
 /// A town prepared for a protocol: its scene and route set.
+#[derive(Clone)]
 pub struct Town {
     /// Its name.
     pub name: String,
@@ -167,17 +169,20 @@ pub fn run_episode(
     policy: &mut dyn Policy,
     vehicle: &VehicleSpec,
 ) -> EpisodeRecord {
-    run_episode_timed(protocol, town, spec, policy, vehicle).0
+    run_episode_watched(protocol, town, spec, policy, vehicle, None).0
 }
 
-/// [`run_episode`], with the policy's time in it; an episode whose policy time passes
-/// the protocol's episode limit ends as a policy failure naming the limit.
-pub fn run_episode_timed(
+/// [`run_episode`], with the policy's time in it. A step over the protocol's step limit,
+/// or an episode whose policy time passes its episode limit, ends as a policy failure
+/// naming the limit. With a `watch`, each policy call leaves the record the episode
+/// would have if the call never returned ([`Host`] reads it).
+pub fn run_episode_watched(
     protocol: &Protocol,
     town: &Town,
     spec: &EpisodeSpec,
     policy: &mut dyn Policy,
     vehicle: &VehicleSpec,
+    watch: Option<&Watch>,
 ) -> (EpisodeRecord, Duration) {
     let mut clock = PolicyClock::new(&protocol.limits);
     let mut env = episode_env(protocol, town, spec, policy, vehicle);
@@ -186,7 +191,16 @@ pub fn run_episode_timed(
     let mut judge = Judge::new(protocol);
     let mut outcome = None;
     for t in 0..protocol.steps() {
+        if let Some(w) = watch {
+            let mut failed_now = rec.clone();
+            failed_now.outcome = Outcome::PolicyFailure;
+            record_measurements(&mut failed_now, &judge, env.monitor());
+            w.arm(failed_now);
+        }
         let (acted, over) = clock.time(|| next_action(policy, env.observation()));
+        if let Some(w) = watch {
+            w.disarm();
+        }
         let action = match acted.and_then(|a| over.map_or(Ok(a), Err)) {
             Ok(a) => a,
             Err(reason) => {
@@ -302,9 +316,9 @@ impl PolicyTime {
 /// each one): loading means parsing and optimising the model, which cost as much as a
 /// short episode when it was done per episode. A policy that failed an episode (an
 /// error, a panic, a non-finite action, a step over the time limit) is dropped and made
-/// anew, so no state it was left in reaches another episode. Each policy runs on a
-/// thread of its own ([`Guarded`]), so that a step over the protocol's step limit ends
-/// its episode rather than the run.
+/// anew, so no state it was left in reaches another episode. Each worker's episodes run
+/// on a thread of its own ([`Host`]), so that a policy call that never returns ends its
+/// episode at the protocol's step limit rather than hanging the run.
 pub fn run_all(
     protocol: &Protocol,
     towns: &[Town],
@@ -319,8 +333,11 @@ pub fn run_all(
         .num_threads(jobs)
         .build()
         .map_err(|e| format!("cannot start {jobs} worker threads: {e}"))?;
-    // One policy per worker thread, kept between its episodes.
-    let slots: Vec<Mutex<Option<Box<dyn Policy>>>> = (0..jobs).map(|_| Mutex::new(None)).collect();
+    // One policy (on its host thread) per worker thread, kept between its episodes.
+    let slots: Vec<Mutex<Option<Host>>> = (0..jobs).map(|_| Mutex::new(None)).collect();
+    let shared_protocol = Arc::new(protocol.clone());
+    let shared_vehicle = Arc::new(vehicle.clone());
+    let shared_towns: Vec<Arc<Town>> = towns.iter().cloned().map(Arc::new).collect();
     // Episodes left per town: a town's ground texture is let go after its last one
     // (episodes come town by town, so a run holds about one texture per worker).
     let left: Vec<AtomicUsize> = towns
@@ -348,21 +365,25 @@ pub fn run_all(
                 .lock()
                 .unwrap_or_else(|p| p.into_inner())
                 .take();
-            let mut policy = match taken {
-                Some(p) => p,
-                None => Box::new(
-                    Guarded::new(make_policy()?, protocol.limits.step())
-                        .map_err(|e| format!("cannot start a policy thread: {e}"))?,
-                ),
+            let host = match taken {
+                Some(h) => h,
+                None => Host::new(make_policy()?)
+                    .map_err(|e| format!("cannot start an episode thread: {e}"))?,
             };
-            let (rec, spent) = run_episode_timed(protocol, town, spec, policy.as_mut(), vehicle);
+            let hosted = host.run(Job {
+                protocol: shared_protocol.clone(),
+                town: shared_towns[t].clone(),
+                spec: spec.clone(),
+                vehicle: shared_vehicle.clone(),
+            })?;
+            let rec = hosted.record;
             {
                 let mut t = time.lock().unwrap_or_else(|p| p.into_inner());
-                t.seconds += spent.as_secs_f64();
+                t.seconds += hosted.policy_time.as_secs_f64();
                 t.steps += rec.steps;
             }
-            if rec.outcome != Outcome::PolicyFailure {
-                *slots[worker].lock().unwrap_or_else(|p| p.into_inner()) = Some(policy);
+            if hosted.reusable {
+                *slots[worker].lock().unwrap_or_else(|p| p.into_inner()) = Some(host);
             }
             if left[t].fetch_sub(1, Ordering::AcqRel) == 1 {
                 town.scene.release_ground();

@@ -1,0 +1,143 @@
+//! An episode host: a thread of its own that owns one worker's policy and drives that
+//! worker's episodes with it, watched by the worker. The policy runs on the thread that
+//! steps the simulator (no hand-over per step); the worker only wakes every so often to
+//! see whether the current policy call has run past the protocol's step limit. If it has,
+//! the worker records the episode as a policy failure from the snapshot the host left
+//! before the call, and abandons the host: an inference engine stuck in a model cannot be
+//! interrupted, but its thread then holds up nothing, and ends when its call does or
+//! with the process.
+
+use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use super::outcome::Outcome;
+use super::protocol::{EpisodeSpec, Protocol};
+use super::record::EpisodeRecord;
+use super::runner::{Town, run_episode_watched};
+use crate::episode::policy::Policy;
+use crate::world::sim::VehicleSpec;
+
+/// One episode for a host, owned (the host's thread outlives any borrow).
+pub struct Job {
+    /// The protocol, shared by a run's jobs.
+    pub protocol: Arc<Protocol>,
+    /// The episode's town.
+    pub town: Arc<Town>,
+    /// The episode.
+    pub spec: EpisodeSpec,
+    /// The ego vehicle, shared by a run's jobs.
+    pub vehicle: Arc<VehicleSpec>,
+}
+
+/// What the watcher needs when a policy call does not return: when it started, and the
+/// record the episode has if it ends there as a policy failure.
+#[derive(Default)]
+pub struct Watch {
+    armed: Mutex<Option<(Instant, EpisodeRecord)>>,
+}
+
+impl Watch {
+    /// A policy call starts; `failed_now` is the episode as it would end if the call
+    /// never returned.
+    pub fn arm(&self, failed_now: EpisodeRecord) {
+        *self.armed.lock().unwrap_or_else(|p| p.into_inner()) = Some((Instant::now(), failed_now));
+    }
+
+    /// The call returned.
+    pub fn disarm(&self) {
+        *self.armed.lock().unwrap_or_else(|p| p.into_inner()) = None;
+    }
+
+    /// The failure record, if the current call has run longer than `limit`.
+    fn overrun(&self, limit: Duration) -> Option<EpisodeRecord> {
+        let armed = self.armed.lock().unwrap_or_else(|p| p.into_inner());
+        armed
+            .as_ref()
+            .filter(|(started, _)| started.elapsed() > limit)
+            .map(|(_, rec)| rec.clone())
+    }
+}
+
+/// A host thread and the ends of its channels.
+pub struct Host {
+    jobs: Sender<Job>,
+    done: Receiver<(EpisodeRecord, Duration)>,
+    watch: Arc<Watch>,
+}
+
+/// How a host's episode ended for its worker.
+pub struct Hosted {
+    /// The episode's record.
+    pub record: EpisodeRecord,
+    /// Its policy time.
+    pub policy_time: Duration,
+    /// Whether the host may take the worker's next episode (not after a policy failure:
+    /// no state the policy was left in reaches another episode).
+    pub reusable: bool,
+}
+
+impl Host {
+    /// Start a host thread owning `policy`.
+    pub fn new(mut policy: Box<dyn Policy>) -> std::io::Result<Self> {
+        let (jobs, inbox) = mpsc::channel::<Job>();
+        let (outbox, done) = mpsc::channel();
+        let watch = Arc::new(Watch::default());
+        let watched = watch.clone();
+        std::thread::Builder::new()
+            .name("roadtest-episode".into())
+            .spawn(move || {
+                for job in inbox {
+                    let (rec, spent) = run_episode_watched(
+                        &job.protocol,
+                        &job.town,
+                        &job.spec,
+                        policy.as_mut(),
+                        &job.vehicle,
+                        Some(&watched),
+                    );
+                    if outbox.send((rec, spent)).is_err() {
+                        return;
+                    }
+                }
+            })?;
+        Ok(Self { jobs, done, watch })
+    }
+
+    /// Run `job` on the host, waiting for it while no policy call overruns the step
+    /// limit.
+    pub fn run(&self, job: Job) -> Result<Hosted, String> {
+        let limit = job.protocol.limits.step();
+        let (index, town) = (job.spec.index, job.spec.town.clone());
+        let gone = || format!("episode {index} ({town}): its thread ended without a record");
+        self.jobs.send(job).map_err(|_| gone())?;
+        // Looked at a few times per limit, and at least every 100 ms.
+        let poll = (limit / 4).clamp(Duration::from_millis(1), Duration::from_millis(100));
+        loop {
+            match self.done.recv_timeout(poll) {
+                Ok((record, policy_time)) => {
+                    let reusable = record.outcome != Outcome::PolicyFailure;
+                    return Ok(Hosted {
+                        record,
+                        policy_time,
+                        reusable,
+                    });
+                }
+                Err(RecvTimeoutError::Timeout) => {
+                    if let Some(mut record) = self.watch.overrun(limit) {
+                        record.failure_reason = format!(
+                            "a step took longer than the step limit of {} s (limits.step_s); the policy was abandoned",
+                            limit.as_secs_f64()
+                        );
+                        return Ok(Hosted {
+                            record,
+                            policy_time: limit,
+                            reusable: false,
+                        });
+                    }
+                }
+                Err(RecvTimeoutError::Disconnected) => return Err(gone()),
+            }
+        }
+    }
+}
