@@ -12,23 +12,13 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use super::outcome::Outcome;
-use super::protocol::{EpisodeSpec, Protocol};
 use super::record::EpisodeRecord;
-use super::runner::{Town, run_episode_watched};
 use crate::episode::policy::Policy;
-use crate::world::sim::VehicleSpec;
 
-/// One episode for a host, owned (the host's thread outlives any borrow).
-pub struct Job {
-    /// The protocol, shared by a run's jobs.
-    pub protocol: Arc<Protocol>,
-    /// The episode's town.
-    pub town: Arc<Town>,
-    /// The episode.
-    pub spec: EpisodeSpec,
-    /// The ego vehicle, shared by a run's jobs.
-    pub vehicle: Arc<VehicleSpec>,
-}
+/// How a host drives one job (an episode, owned: the host's thread outlives any borrow)
+/// with its policy, leaving a snapshot in the watch before each policy call; gives the
+/// record and the policy's time.
+pub type Drive<J> = fn(&J, &mut dyn Policy, &Watch) -> (EpisodeRecord, Duration);
 
 /// What the watcher needs when a policy call does not return: when it started, and the
 /// record the episode has if it ends there as a policy failure.
@@ -60,8 +50,8 @@ impl Watch {
 }
 
 /// A host thread and the ends of its channels.
-pub struct Host {
-    jobs: Sender<Job>,
+pub struct Host<J> {
+    jobs: Sender<J>,
     done: Receiver<(EpisodeRecord, Duration)>,
     watch: Arc<Watch>,
 }
@@ -77,10 +67,10 @@ pub struct Hosted {
     pub reusable: bool,
 }
 
-impl Host {
-    /// Start a host thread owning `policy`.
-    pub fn new(mut policy: Box<dyn Policy>) -> std::io::Result<Self> {
-        let (jobs, inbox) = mpsc::channel::<Job>();
+impl<J: Send + 'static> Host<J> {
+    /// Start a host thread owning `policy`, driving each job it is given with `drive`.
+    pub fn new(mut policy: Box<dyn Policy>, drive: Drive<J>) -> std::io::Result<Self> {
+        let (jobs, inbox) = mpsc::channel::<J>();
         let (outbox, done) = mpsc::channel();
         let watch = Arc::new(Watch::default());
         let watched = watch.clone();
@@ -88,14 +78,7 @@ impl Host {
             .name("roadtest-episode".into())
             .spawn(move || {
                 for job in inbox {
-                    let (rec, spent) = run_episode_watched(
-                        &job.protocol,
-                        &job.town,
-                        &job.spec,
-                        policy.as_mut(),
-                        &job.vehicle,
-                        Some(&watched),
-                    );
+                    let (rec, spent) = drive(&job, policy.as_mut(), &watched);
                     if outbox.send((rec, spent)).is_err() {
                         return;
                     }
@@ -104,12 +87,10 @@ impl Host {
         Ok(Self { jobs, done, watch })
     }
 
-    /// Run `job` on the host, waiting for it while no policy call overruns the step
-    /// limit.
-    pub fn run(&self, job: Job) -> Result<Hosted, String> {
-        let limit = job.protocol.limits.step();
-        let (index, town) = (job.spec.index, job.spec.town.clone());
-        let gone = || format!("episode {index} ({town}): its thread ended without a record");
+    /// Run `job` (`what` names it in errors) on the host, waiting for it while no policy
+    /// call overruns the step `limit`.
+    pub fn run(&self, job: J, limit: Duration, what: &str) -> Result<Hosted, String> {
+        let gone = || format!("{what}: its thread ended without a record");
         self.jobs.send(job).map_err(|_| gone())?;
         // Looked at a few times per limit, and at least every 100 ms.
         let poll = (limit / 4).clamp(Duration::from_millis(1), Duration::from_millis(100));

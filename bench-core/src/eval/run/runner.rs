@@ -3,7 +3,7 @@
 //! results are identical for any number of workers and any sharding. The rules that end
 //! an episode are the [`Judge`]'s.
 
-use super::host::{Host, Job, Watch};
+use super::host::{Host, Watch};
 use super::limits::PolicyClock;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
@@ -286,6 +286,26 @@ fn record_measurements(rec: &mut EpisodeRecord, judge: &Judge, m: &Monitor) {
     rec.finish();
 }
 
+/// One episode for a worker's host thread, owned (the thread outlives any borrow).
+struct Job {
+    protocol: Arc<Protocol>,
+    town: Arc<Town>,
+    spec: EpisodeSpec,
+    vehicle: Arc<VehicleSpec>,
+}
+
+/// How a host drives a [`Job`].
+fn drive(job: &Job, policy: &mut dyn Policy, watch: &Watch) -> (EpisodeRecord, Duration) {
+    run_episode_watched(
+        &job.protocol,
+        &job.town,
+        &job.spec,
+        policy,
+        &job.vehicle,
+        Some(watch),
+    )
+}
+
 /// Makes one policy per worker; an error message if it cannot.
 pub type PolicyFactory<'a> = dyn Fn() -> Result<Box<dyn Policy>, String> + Sync + 'a;
 
@@ -334,7 +354,7 @@ pub fn run_all(
         .build()
         .map_err(|e| format!("cannot start {jobs} worker threads: {e}"))?;
     // One policy (on its host thread) per worker thread, kept between its episodes.
-    let slots: Vec<Mutex<Option<Host>>> = (0..jobs).map(|_| Mutex::new(None)).collect();
+    let slots: Vec<Mutex<Option<Host<Job>>>> = (0..jobs).map(|_| Mutex::new(None)).collect();
     let shared_protocol = Arc::new(protocol.clone());
     let shared_vehicle = Arc::new(vehicle.clone());
     let shared_towns: Vec<Arc<Town>> = towns.iter().cloned().map(Arc::new).collect();
@@ -367,15 +387,17 @@ pub fn run_all(
                 .take();
             let host = match taken {
                 Some(h) => h,
-                None => Host::new(make_policy()?)
+                None => Host::new(make_policy()?, drive)
                     .map_err(|e| format!("cannot start an episode thread: {e}"))?,
             };
-            let hosted = host.run(Job {
+            let job = Job {
                 protocol: shared_protocol.clone(),
                 town: shared_towns[t].clone(),
                 spec: spec.clone(),
                 vehicle: shared_vehicle.clone(),
-            })?;
+            };
+            let what = format!("episode {} ({})", spec.index, spec.town);
+            let hosted = host.run(job, protocol.limits.step(), &what)?;
             let rec = hosted.record;
             {
                 let mut t = time.lock().unwrap_or_else(|p| p.into_inner());
