@@ -208,3 +208,24 @@ fn names_that_need_quoting_survive_and_run_names_stay_inside_runs() {
     let summary = std::fs::read_to_string(runs[0].join("summary.csv")).unwrap();
     assert!(summary.contains("\"../../a,b\""), "{summary}");
 }
+
+/// A protocol file named with a combining accent (as macOS writes "café") and an emoji:
+/// its run.toml is TOML, so the run resumes and compares with itself.
+#[test]
+fn a_run_of_a_hostile_name_resumes_and_compares() {
+    let dir = scratch("robust-hostile");
+    let name = "cafe\u{301}-\u{1F697}";
+    let p = protocol(&dir, name, "\"town-a\"");
+    let out = dir.join("run");
+    let o = evaluate(&p, &out, &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = std::fs::read_to_string(out.join("run.toml")).unwrap();
+    assert!(text.parse::<toml::Table>().is_ok(), "{text}");
+    let o = evaluate(&p, &out, &["--resume"]);
+    assert!(o.status.success(), "resume: {}", stderr(&o));
+    let o = Command::new(env!("CARGO_BIN_EXE_roadtest"))
+        .args(["compare", out.to_str().unwrap(), out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "compare: {}", stderr(&o));
+}

@@ -1,5 +1,5 @@
-//! Files: atomic writes (a reader never sees a half-written output file) and the content
-//! hashes that provenance records.
+//! Files: atomic writes (a reader never sees a half-written output file), the content
+//! hashes that provenance records, and the strings of the TOML files roadtest writes.
 
 use std::io::Write;
 use std::path::Path;
@@ -22,6 +22,13 @@ pub struct WriteError {
     pub path: String,
     /// The system's reason.
     pub source: std::io::Error,
+}
+
+/// `s` as a TOML string, escaped by the TOML writer itself: every name and path a run
+/// records (a combining accent, an emoji, a control character) reads back as it was.
+/// Rust's `{:?}` is not this: its `\u{301}` and `\0` are not TOML.
+pub fn toml_string(s: &str) -> String {
+    toml::Value::String(s.to_string()).to_string()
 }
 
 /// [`write_atomic`], naming the file in the error.
@@ -119,6 +126,24 @@ pub fn materialize_in(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn hostile_names_are_toml_strings_that_read_back() {
+        assert_eq!(toml_string("town-a"), "\"town-a\"", "plain names as before");
+        for name in [
+            "cafe\u{301}",
+            "\u{1F697} policy",
+            "esc\u{1b}[0m",
+            "nul\0",
+            "quote \" and \\ back",
+            "new\nline",
+            "it's",
+        ] {
+            let text = format!("name = {}\n", toml_string(name));
+            let back: toml::Table = text.parse().unwrap_or_else(|e| panic!("{text}: {e}"));
+            assert_eq!(back["name"].as_str(), Some(name), "{text}");
+        }
+    }
 
     #[test]
     fn embedded_files_land_once_per_content() {

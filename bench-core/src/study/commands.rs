@@ -118,21 +118,22 @@ pub fn cell_marker(
     seconds: f64,
     git_revision: &str,
 ) -> String {
+    let q = crate::fsutil::toml_string;
     format!(
-        "# A finished cell of study {} (written by roadtest study run).\nname = {:?}\nindex = {}\nsetting = {:?}\ncollection = {:?}\ninputs = {:?}\nminutes = {}\ntraining_seed = {}\ndataset = {:?}\nmodel = {:?}\nseconds = {:.0}\ngit_revision = {:?}\n",
-        study.file.study.name,
-        cell.name,
+        "# A finished cell of study {} (written by roadtest study run).\nname = {}\nindex = {}\nsetting = {}\ncollection = {}\ninputs = {}\nminutes = {}\ntraining_seed = {}\ndataset = {}\nmodel = {}\nseconds = {:.0}\ngit_revision = {}\n",
+        study.file.study.name.replace('\n', " "),
+        q(&cell.name),
         cell.index,
-        cell.setting(),
-        cell.collection,
-        cell.inputs.clone().unwrap_or_default(),
+        q(&cell.setting()),
+        q(&cell.collection),
+        q(&cell.inputs.clone().unwrap_or_default()),
         cell.minutes
             .map_or("\"all\"".to_string(), |m| m.to_string()),
         cell.training_seed,
-        dataset.display().to_string(),
-        model,
+        q(&dataset.display().to_string()),
+        q(model),
         seconds,
-        git_revision,
+        q(git_revision),
     )
 }
 

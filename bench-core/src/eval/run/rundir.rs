@@ -156,8 +156,7 @@ pub struct Provenance<'a> {
 }
 
 fn q(s: &str) -> String {
-    // TOML basic strings share Rust's escapes for what we write (quotes, backslashes).
-    format!("{s:?}")
+    crate::fsutil::toml_string(s)
 }
 
 fn host() -> String {

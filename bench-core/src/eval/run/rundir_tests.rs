@@ -63,3 +63,34 @@ fn a_run_directory_has_one_writer() {
     assert!(lock(&dir).is_ok(), "free again once the first is done");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn run_toml_is_toml_whatever_the_names() {
+    let dir = std::env::temp_dir().join(format!("roadtest-names-{}", std::process::id()));
+    create(&dir).unwrap();
+    let mut id = id();
+    id.protocol_name = "cafe\u{301}".into();
+    id.policy_name = "\u{1F697} \"fast\" \\ one".into();
+    id.protocol_file = "/tmp/esc\u{1b}[0m/nul\0.toml".into();
+    id.maps[0].0 = "town b\u{7}".into();
+    let towns = vec!["town b\u{7}".to_string(), "town-a".into()];
+    write_run_toml(
+        &dir,
+        &Provenance {
+            id: &id,
+            shard: (1, 3),
+            episodes_in_shard: 2,
+            jobs: 1,
+            seeds: &[0, 1],
+            towns: &towns,
+            policy_spec: "p\nq.onnx",
+            git_revision: "abc",
+            note: Some("a \"note\""),
+        },
+    )
+    .unwrap();
+    let (back, shard) = read_run_toml(&dir).unwrap();
+    assert_eq!(back, id, "every field reads back as written");
+    assert_eq!(shard, "1/3");
+    let _ = std::fs::remove_dir_all(&dir);
+}
