@@ -91,6 +91,22 @@ fn results_are_byte_identical_across_jobs_and_shards() {
             s0.to_str().unwrap(),
             s1.to_str().unwrap(),
         ]));
+        // A shard given twice: the message names the episode and both directories.
+        let twice = roadtest(&[
+            "merge",
+            "--out",
+            root.join("twice").to_str().unwrap(),
+            s0.to_str().unwrap(),
+            s0.to_str().unwrap(),
+            s1.to_str().unwrap(),
+        ]);
+        let err = String::from_utf8_lossy(&twice.stderr);
+        assert_eq!(twice.status.code(), Some(2), "{err}");
+        assert!(
+            err.contains("more than one shard (first: episode 0 in ")
+                && err.matches(s0.to_str().unwrap()).count() >= 2,
+            "{err}"
+        );
         for f in files {
             let reference = read(&one, f);
             assert!(

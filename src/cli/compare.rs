@@ -74,7 +74,21 @@ fn parse_regression(s: &str) -> Result<(String, f64), String> {
 pub fn run(args: CompareArgs) -> Result<ExitCode> {
     let (ida, ra) = rundir::read_finished(&args.run_a)?;
     let (idb, rb) = rundir::read_finished(&args.run_b)?;
-    if ida.protocol_sha256 != idb.protocol_sha256 || ida.maps != idb.maps {
+    let other_maps: Vec<String> = ida
+        .differences(&idb)
+        .into_iter()
+        .filter(|d| d.starts_with("map ") || d.starts_with("towns"))
+        .collect();
+    if ida.protocol_sha256 == idb.protocol_sha256 && !other_maps.is_empty() {
+        bail!(BadInput(format!(
+            "{} and {} ran protocol {} on other maps ({}): only runs of the same protocol file and maps compare",
+            args.run_a.display(),
+            args.run_b.display(),
+            ida.protocol_name,
+            other_maps.join(", ")
+        )));
+    }
+    if ida.protocol_sha256 != idb.protocol_sha256 {
         bail!(BadInput(format!(
             "{} ran protocol {} ({}), {} ran {} ({}): only runs of the same protocol file and maps compare",
             args.run_a.display(),

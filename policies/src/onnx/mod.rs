@@ -371,9 +371,16 @@ pub fn open(
         EngineChoice::Tract => EngineKind::Tract,
         EngineChoice::OnnxRuntime => {
             if onnxruntime_library().is_none() {
-                return Err(ModelError::Engine(
-                    "--engine onnxruntime: set ORT_DYLIB_PATH to libonnxruntime.so (see docs/policies.md)".into(),
-                ));
+                let why = match std::env::var_os("ORT_DYLIB_PATH") {
+                    Some(p) => format!(
+                        "ORT_DYLIB_PATH is {}, which is not a file",
+                        PathBuf::from(p).display()
+                    ),
+                    None => "set ORT_DYLIB_PATH".into(),
+                };
+                return Err(ModelError::Engine(format!(
+                    "--engine onnxruntime: {why}; point it at libonnxruntime.so (see docs/policies.md)"
+                )));
             }
             EngineKind::OnnxRuntime
         }

@@ -388,6 +388,9 @@ pub fn join_shards(dirs: &[PathBuf]) -> Result<(RunIdentity, Vec<EpisodeRecord>)
     };
     let (first, _) = read_run_toml(first_dir)?;
     let mut records = Vec::new();
+    // Which directory each episode came from, to name both of a duplicate.
+    let mut from: std::collections::BTreeMap<usize, &Path> = std::collections::BTreeMap::new();
+    let mut repeated: Vec<String> = Vec::new();
     for dir in dirs {
         let (id, shard) = read_run_toml(dir)?;
         let differs = first.differences(&id);
@@ -399,17 +402,25 @@ pub fn join_shards(dirs: &[PathBuf]) -> Result<(RunIdentity, Vec<EpisodeRecord>)
                 differs.join(", ")
             )));
         }
-        records.extend(read_episodes(dir)?);
+        for r in read_episodes(dir)? {
+            if let Some(earlier) = from.insert(r.index, dir) {
+                repeated.push(format!(
+                    "episode {} in {} and {}",
+                    r.index,
+                    earlier.display(),
+                    dir.display()
+                ));
+            }
+            records.push(r);
+        }
     }
-    records.sort_by_key(|r: &EpisodeRecord| r.index);
-    let before = records.len();
-    records.dedup_by_key(|r| r.index);
-    if records.len() != before {
+    if let Some(first_repeat) = repeated.first() {
         return Err(RunError::Invalid(format!(
-            "{} episodes appear in more than one shard",
-            before - records.len()
+            "{} episodes appear in more than one shard (first: {first_repeat}): merge each shard once",
+            repeated.len()
         )));
     }
+    records.sort_by_key(|r: &EpisodeRecord| r.index);
     if records.len() != first.episodes_total {
         return Err(RunError::Invalid(format!(
             "the shards hold {} of the protocol's {} episodes",
