@@ -275,6 +275,25 @@ impl Study {
             &minutes,
             &file.study.training_seeds,
         );
+        // A cell's folder is its name: two settings that read the same (collection `a-b`
+        // with inputs `c`, collection `a` with inputs `b-c`; minutes equal to six
+        // decimals) would share one folder, and the second would take the first's model.
+        for (i, cell) in cells.iter().enumerate() {
+            if let Some(other) = cells[..i].iter().find(|c| c.name == cell.name) {
+                return Err(format!(
+                    "{source}: cells {} and {} are both named {:?} (collection {:?}, inputs {:?}, minutes {:?} against collection {:?}, inputs {:?}, minutes {:?}): rename a collection or an input set so that every cell's name is its own",
+                    other.index,
+                    cell.index,
+                    cell.name,
+                    other.collection,
+                    other.inputs,
+                    other.minutes,
+                    cell.collection,
+                    cell.inputs,
+                    cell.minutes
+                ));
+            }
+        }
         Ok(Self {
             path: path.to_path_buf(),
             file,
@@ -514,6 +533,32 @@ perturb = ["none", "noise"]
             seen.sort();
             assert_eq!(seen, [0, 1, 2, 3], "n {n}");
         }
+    }
+
+    #[test]
+    fn settings_that_would_share_a_cell_folder_are_refused_at_plan_time() {
+        let e = parse(&GOOD.replace("minutes = [7, 30]", "minutes = [7.0000001, 7.0000002]"))
+            .unwrap_err();
+        assert!(
+            e.starts_with("s.toml") && e.contains("both named \"demos-route-7min-seed1\""),
+            "{e}"
+        );
+        // Collection `demos` with inputs `route-x`, collection `demos-route` with `x`.
+        let hyphens = GOOD
+            .replace(
+                "[collections.demos]",
+                "[collections.demos-route]\npasses = 1\n\n[collections.demos]",
+            )
+            .replace(
+                "[inputs.route]",
+                "[inputs.x]\nroute = true\n\n[inputs.route-x]",
+            )
+            .replace(
+                "inputs = [\"route\"]",
+                "inputs = [\"route-x\", \"x\"]\ncollection = [\"demos\", \"demos-route\"]",
+            );
+        let e = parse(&hyphens).unwrap_err();
+        assert!(e.contains("both named \"demos-route-x-7min-seed1\""), "{e}");
     }
 
     #[test]
