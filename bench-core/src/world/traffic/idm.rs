@@ -90,21 +90,22 @@ impl TrafficVehicle {
 
     /// Why a value is out of range, naming the field (None: all valid).
     pub fn invalid(&self) -> Option<String> {
+        // Upper ends a road vehicle can have: a bus's length, a lane's width.
         let fields = [
-            ("desired_speed_mps", self.desired_speed_mps),
-            ("time_headway_s", self.time_headway_s),
-            ("min_gap_m", self.min_gap_m),
-            ("max_accel_mps2", self.max_accel_mps2),
-            ("comfortable_decel_mps2", self.comfortable_decel_mps2),
-            ("max_decel_mps2", self.max_decel_mps2),
-            ("length_m", self.length_m),
-            ("width_m", self.width_m),
-            ("height_m", self.height_m),
+            ("desired_speed_mps", self.desired_speed_mps, 40.0),
+            ("time_headway_s", self.time_headway_s, 10.0),
+            ("min_gap_m", self.min_gap_m, 50.0),
+            ("max_accel_mps2", self.max_accel_mps2, 10.0),
+            ("comfortable_decel_mps2", self.comfortable_decel_mps2, 10.0),
+            ("max_decel_mps2", self.max_decel_mps2, 15.0),
+            ("length_m", self.length_m, 20.0),
+            ("width_m", self.width_m, 3.5),
+            ("height_m", self.height_m, 5.0),
         ];
         fields
             .iter()
-            .find(|(_, v)| !(v.is_finite() && *v > 0.0 && *v < 1000.0))
-            .map(|(k, v)| format!("{k} = {v}: expected a positive finite number"))
+            .find(|(_, v, max)| !(v.is_finite() && *v > 0.0 && v <= max))
+            .map(|(k, v, max)| format!("{k} = {v}: expected a number in (0, {max}]"))
     }
 }
 
@@ -186,5 +187,13 @@ mod tests {
         };
         assert!(car.invalid().unwrap().contains("time_headway_s"));
         assert_eq!(TrafficVehicle::default().invalid(), None);
+        let wide = TrafficVehicle {
+            width_m: 999.0,
+            ..TrafficVehicle::default()
+        };
+        assert_eq!(
+            wide.invalid().as_deref(),
+            Some("width_m = 999: expected a number in (0, 3.5]")
+        );
     }
 }
