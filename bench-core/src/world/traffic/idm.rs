@@ -105,7 +105,7 @@ impl TrafficVehicle {
         fields
             .iter()
             .find(|(_, v, max)| !(v.is_finite() && *v > 0.0 && v <= max))
-            .map(|(k, v, max)| format!("{k} = {v}: expected a number in (0, {max}]"))
+            .map(|(k, v, max)| format!("{k} = {v}: expected a positive number, at most {max}"))
     }
 }
 
@@ -193,7 +193,7 @@ mod tests {
         };
         assert_eq!(
             wide.invalid().as_deref(),
-            Some("width_m = 999: expected a number in (0, 3.5]")
+            Some("width_m = 999: expected a positive number, at most 3.5")
         );
     }
 }
