@@ -83,3 +83,10 @@ impl ModelError {
         }
     }
 }
+
+/// A failed run of a graph fails the episode it was asked for.
+impl From<ModelError> for bench_core::episode::policy::PolicyError {
+    fn from(e: ModelError) -> Self {
+        Self::Failed(e.to_string())
+    }
+}

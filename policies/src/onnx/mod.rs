@@ -320,10 +320,7 @@ impl OnnxPolicy {
             }
             inputs.push((shape, data.to_vec()));
         }
-        let outputs = self
-            .engine
-            .run(inputs)
-            .map_err(|e| PolicyError::Failed(e.to_string()))?;
+        let outputs = self.engine.run(inputs)?;
         action_of(&outputs, self.action_output)
     }
 }

@@ -163,10 +163,7 @@ impl SplitPolicy {
                 all[f * n..(f + 1) * n].to_vec(),
             ));
         }
-        let mut out = self
-            .encoder
-            .run(inputs)
-            .map_err(|e| PolicyError::Failed(e.to_string()))?;
+        let mut out = self.encoder.run(inputs)?;
         let (shape, values) = out.swap_remove(self.encoding_output);
         if shape != [1, 1, self.width] {
             return Err(PolicyError::Failed(format!(
@@ -229,10 +226,7 @@ impl SplitPolicy {
     }
 
     fn head_action(&mut self, ring: Vec<f32>) -> Result<Action, PolicyError> {
-        let out = self
-            .head
-            .run(vec![(vec![1, self.k, self.width], ring)])
-            .map_err(|e| PolicyError::Failed(e.to_string()))?;
+        let out = self.head.run(vec![(vec![1, self.k, self.width], ring)])?;
         action_of(&out, self.action_output)
     }
 }

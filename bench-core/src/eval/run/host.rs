@@ -11,7 +11,6 @@ use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use super::outcome::Outcome;
 use super::record::EpisodeRecord;
 use crate::episode::policy::Policy;
 
@@ -62,9 +61,6 @@ pub struct Hosted {
     pub record: EpisodeRecord,
     /// Its policy time.
     pub policy_time: Duration,
-    /// Whether the host may take the worker's next episode (not after a policy failure:
-    /// no state the policy was left in reaches another episode).
-    pub reusable: bool,
 }
 
 impl<J: Send + 'static> Host<J> {
@@ -97,11 +93,9 @@ impl<J: Send + 'static> Host<J> {
         loop {
             match self.done.recv_timeout(poll) {
                 Ok((record, policy_time)) => {
-                    let reusable = record.outcome != Outcome::PolicyFailure;
                     return Ok(Hosted {
                         record,
                         policy_time,
-                        reusable,
                     });
                 }
                 Err(RecvTimeoutError::Timeout) => {
@@ -113,7 +107,6 @@ impl<J: Send + 'static> Host<J> {
                         return Ok(Hosted {
                             record,
                             policy_time: limit,
-                            reusable: false,
                         });
                     }
                 }

@@ -404,7 +404,9 @@ pub fn run_all(
                 t.seconds += hosted.policy_time.as_secs_f64();
                 t.steps += rec.steps;
             }
-            if hosted.reusable {
+            // Not after a policy failure (an abandoned host's included): no state the
+            // policy was left in reaches another episode.
+            if rec.outcome != Outcome::PolicyFailure {
                 *slots[worker].lock().unwrap_or_else(|p| p.into_inner()) = Some(host);
             }
             if left[t].fetch_sub(1, Ordering::AcqRel) == 1 {
