@@ -52,9 +52,62 @@ fn every_reference_run_rederives_its_outputs_byte_for_byte() {
         }
         if run.join("carla.json").is_file() {
             assert!(
-                carla_json(&records) == read("carla.json"),
+                carla_json(&protocol_of(&run), &records) == read("carla.json"),
                 "{name}: carla.json"
             );
         }
     }
+}
+
+/// CARLA's own `merge_statistics.py` re-derives the global record and values of every
+/// committed `carla.json`. Needs a clone of carla-simulator/leaderboard in
+/// `$CARLA_LEADERBOARD`, one of carla-simulator/scenario_runner in `$SCENARIO_RUNNER`,
+/// python3 and `dictor`: `cargo test --test results -- --ignored`.
+#[test]
+#[ignore]
+fn carla_merge_statistics_rederives_every_committed_carla_json() {
+    let (Some(leaderboard), Some(runner)) = (
+        std::env::var_os("CARLA_LEADERBOARD"),
+        std::env::var_os("SCENARIO_RUNNER"),
+    ) else {
+        panic!("set CARLA_LEADERBOARD and SCENARIO_RUNNER to the two clones");
+    };
+    let leaderboard = PathBuf::from(leaderboard);
+    let path = std::env::join_paths([leaderboard.clone(), PathBuf::from(runner)]).unwrap();
+    let out = std::env::temp_dir().join(format!("roadtest-carla-{}", std::process::id()));
+    std::fs::create_dir_all(&out).unwrap();
+    let mut checked = 0;
+    for entry in std::fs::read_dir(root().join("results")).unwrap() {
+        let file = entry.unwrap().path().join("carla.json");
+        if !file.is_file() {
+            continue;
+        }
+        let merged = out.join("merged.json");
+        let status = std::process::Command::new("python3")
+            .arg(leaderboard.join("scripts/merge_statistics.py"))
+            .arg("-f")
+            .arg(&file)
+            .arg("-e")
+            .arg(&merged)
+            .env("PYTHONPATH", &path)
+            .status()
+            .unwrap();
+        assert!(status.success(), "{}", file.display());
+        // Compared as Python wrote it: the global record and the values, read by python.
+        let same = std::process::Command::new("python3")
+            .arg("-c")
+            .arg("import json,sys; a, b = (json.load(open(f)) for f in sys.argv[1:]); g = lambda d: (d['_checkpoint']['global_record'], d['values'], d['labels'], d['entry_status']); sys.exit(g(a) != g(b))")
+            .arg(&file)
+            .arg(&merged)
+            .status()
+            .unwrap();
+        assert!(
+            same.success(),
+            "{}: CARLA's global record differs",
+            file.display()
+        );
+        checked += 1;
+    }
+    let _ = std::fs::remove_dir_all(&out);
+    assert!(checked >= 8, "{checked} files");
 }

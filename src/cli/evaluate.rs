@@ -323,8 +323,14 @@ fn run_pending(plan: &Plan) -> Result<Ran> {
 /// The CARLA JSON and the leaderboard row, where asked for.
 fn write_extras(args: &EvaluateArgs, plan: &Plan, report: &eval::RunReport) -> Result<()> {
     if let Some(path) = &args.carla_json {
-        rundir::write_file(path, eval::carla_json(&report.records).as_bytes())?;
-        println!("CARLA-style results JSON written to {}", path.display());
+        rundir::write_file(
+            path,
+            eval::carla_json(&plan.protocol, &report.records).as_bytes(),
+        )?;
+        println!(
+            "CARLA Leaderboard results JSON written to {}",
+            path.display()
+        );
     }
     if let Some(board) = &args.leaderboard {
         let row = LeaderboardRow::new(

@@ -66,7 +66,10 @@ fn rederive(ctx: &Context, dir: &Path) -> Result<LeaderboardRow> {
         .map_err(|e| BadInput(e.to_string()))?;
     rundir::write_outputs(dir, &protocol, &records, &id.policy_name)?;
     if dir.join("carla.json").is_file() {
-        bench_core::fsutil::write(&dir.join("carla.json"), carla_json(&records).as_bytes())?;
+        bench_core::fsutil::write(
+            &dir.join("carla.json"),
+            carla_json(&protocol, &records).as_bytes(),
+        )?;
     }
     let run: toml::Table = std::fs::read_to_string(dir.join("run.toml"))?
         .parse()

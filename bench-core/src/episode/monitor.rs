@@ -59,6 +59,8 @@ pub struct Monitor {
     pub off_road_events: u32,
     /// Steps off the driving lanes.
     pub off_road_steps: u64,
+    /// Distance travelled in the steps that ended off the driving lanes, metres.
+    pub off_road_m: f64,
     /// Contact starts (step, kind).
     pub collisions: Vec<(u64, PropKind)>,
     /// Contact starts with other vehicles (step, who struck).
@@ -84,6 +86,7 @@ impl Monitor {
             progress_m: s,
             off_road_events: 0,
             off_road_steps: 0,
+            off_road_m: 0.0,
             collisions: Vec::new(),
             vehicle_collisions: Vec::new(),
             on_driving_lane: map.surface_at(&start.position_m) == Surface::Driving,
@@ -132,7 +135,8 @@ impl Monitor {
     ) -> MonitorStep {
         let p = state.pose.position_m;
         self.steps += 1;
-        self.distance_m += (p - self.last_position).norm();
+        let step_m = (p - self.last_position).norm();
+        self.distance_m += step_m;
         self.last_position = p;
         let proj = self.path.project(&p, Some(self.s_m));
         self.s_m = proj.s_m;
@@ -146,6 +150,7 @@ impl Monitor {
         }
         if !on {
             self.off_road_steps += 1;
+            self.off_road_m += step_m;
         }
         self.on_driving_lane = on;
         for &(_, kind) in &events.collisions {
@@ -261,6 +266,12 @@ mod tests {
             "two departures from the driving lanes"
         );
         assert_eq!(m.off_road_steps, 3);
+        let diagonal = (4.75f64 * 4.75 + 25.0).sqrt();
+        assert!(
+            (m.off_road_m - (5.0 + 2.0 * diagonal)).abs() < 1e-6,
+            "two diagonals out and the straight beside the road: {}",
+            m.off_road_m
+        );
         assert!(steps[1].left_road && !steps[2].left_road && steps[4].left_road);
         assert_eq!(m.collisions, vec![(4, PropKind::Pole)]);
         assert!(

@@ -77,7 +77,7 @@ fn the_episode_columns_are_the_record_fields() {
     let header = record::episode_header();
     assert_eq!(
         header,
-        "episode,protocol,town,condition,route,seed,dy_m,dpsi_deg,steps,duration_s,route_length_m,progress_m,progress_unassisted_m,route_completion,route_completion_assisted,distance_km,collisions,collisions_building,collisions_wall,collisions_pole,collisions_tree,collisions_unassisted,collisions_vehicle,collisions_vehicle_ego_into,collisions_vehicle_into_ego,collisions_vehicle_unassisted,off_road_events,interventions,interventions_collision,interventions_off_road,interventions_stuck,interventions_deviation,first_intervention,collisions_per_km,collisions_vehicle_per_km,off_road_events_per_km,interventions_per_km,autonomy,driving_score,driving_score_assisted,clamped_steps,recovered,time_to_recover_s,outcome,failure_reason"
+        "episode,protocol,town,condition,route,seed,dy_m,dpsi_deg,steps,duration_s,route_length_m,progress_m,progress_unassisted_m,route_completion,route_completion_assisted,distance_km,collisions,collisions_building,collisions_wall,collisions_pole,collisions_tree,collisions_unassisted,collisions_vehicle,collisions_vehicle_ego_into,collisions_vehicle_into_ego,collisions_vehicle_unassisted,off_road_events,off_road_m,interventions,interventions_collision,interventions_off_road,interventions_stuck,interventions_deviation,first_intervention,collisions_per_km,collisions_vehicle_per_km,off_road_events_per_km,interventions_per_km,autonomy,driving_score,driving_score_assisted,clamped_steps,recovered,time_to_recover_s,outcome,failure_reason"
     );
     // With no rows, the files are their header alone.
     assert_eq!(episodes_csv(&[]), format!("{header}\n"));
@@ -87,7 +87,8 @@ fn the_episode_columns_are_the_record_fields() {
     );
 }
 
-/// A run written before traffic (no `collisions_vehicle*` columns) still reads, as zeros;
+/// A run written before traffic (no `collisions_vehicle*` columns, no `off_road_m`) still
+/// reads, as zeros and empty;
 /// vehicle collisions enter the driving score at CARLA's 0.60.
 #[test]
 fn episodes_from_before_traffic_read_and_vehicle_collisions_are_penalised() {
@@ -119,27 +120,133 @@ fn episodes_from_before_traffic_read_and_vehicle_collisions_are_penalised() {
     };
     alone.finish();
     let text = episodes_csv(&[alone]);
-    // Drop the vehicle columns, as an older roadtest wrote the file.
-    let keep: Vec<bool> = text
-        .lines()
-        .next()
-        .unwrap()
-        .split(',')
-        .map(|c| !c.starts_with("collisions_vehicle"))
-        .collect();
-    let old: String = text
-        .lines()
-        .map(|l| {
-            l.split(',')
-                .zip(&keep)
-                .filter(|(_, k)| **k)
-                .map(|(c, _)| c)
-                .collect::<Vec<_>>()
-                .join(",")
-                + "\n"
-        })
-        .collect();
-    let back = record::parse_episodes_csv(&old, "old.csv").unwrap();
-    assert_eq!(back[0].collisions_vehicle, 0);
-    assert_eq!(episodes_csv(&back), text, "it reads back to today's file");
+    // Drop columns, as an older roadtest wrote the file.
+    let without = |drop: &dyn Fn(&str) -> bool| -> String {
+        let keep: Vec<bool> = text
+            .lines()
+            .next()
+            .unwrap()
+            .split(',')
+            .map(|c| !drop(c))
+            .collect();
+        text.lines()
+            .map(|l| {
+                l.split(',')
+                    .zip(&keep)
+                    .filter(|(_, k)| **k)
+                    .map(|(c, _)| c)
+                    .collect::<Vec<_>>()
+                    .join(",")
+                    + "\n"
+            })
+            .collect()
+    };
+    let before_traffic = without(&|c| c.starts_with("collisions_vehicle") || c == "off_road_m");
+    let before_off_road_m = without(&|c| c == "off_road_m");
+    for old in [before_traffic, before_off_road_m] {
+        let back = record::parse_episodes_csv(&old, "old.csv").unwrap();
+        assert_eq!((back[0].collisions_vehicle, back[0].off_road_m), (0, None));
+        assert_eq!(episodes_csv(&back), text, "it reads back to today's file");
+    }
+}
+
+/// `collisions` is every contact: props and vehicles (CARLA's sense); the driving score
+/// still weighs them apart.
+#[test]
+fn collisions_count_props_and_vehicles() {
+    let mut r = EpisodeRecord {
+        route_length_m: 100.0,
+        progress_m: 100.0,
+        progress_unassisted_m: 100.0,
+        distance_km: 0.5,
+        collisions_wall: 1,
+        collisions_unassisted: 1,
+        collisions_vehicle_ego_into: 2,
+        collisions_vehicle_unassisted: 2,
+        ..EpisodeRecord::default()
+    };
+    r.finish();
+    assert_eq!((r.collisions, r.collisions_vehicle), (3, 2));
+    assert!((r.collisions_per_km - 6.0).abs() < 1e-12, "3 over 0.5 km");
+    assert!((r.collisions_vehicle_per_km - 4.0).abs() < 1e-12);
+    assert!((r.driving_score - 0.65 * 0.6 * 0.6).abs() < 1e-12);
+    assert!((r.driving_score_assisted - 0.65 * 0.6 * 0.6).abs() < 1e-12);
+}
+
+/// Counts that contradict each other are refused, naming the episode and the column.
+#[test]
+fn inconsistent_counts_are_refused() {
+    let good = EpisodeRecord {
+        index: 4,
+        route_length_m: 100.0,
+        progress_m: 60.0,
+        progress_unassisted_m: 60.0,
+        distance_km: 0.06,
+        collisions_pole: 1,
+        collisions_unassisted: 1,
+        off_road_m: Some(10.0),
+        ..EpisodeRecord::default()
+    };
+    let text = episodes_csv(std::slice::from_ref(&good));
+    assert!(record::parse_episodes_csv(&text, "e.csv").is_ok());
+    for (bad, column) in [
+        (
+            EpisodeRecord {
+                collisions_unassisted: 2,
+                ..good.clone()
+            },
+            "collisions_unassisted",
+        ),
+        (
+            EpisodeRecord {
+                collisions_vehicle_unassisted: 1,
+                ..good.clone()
+            },
+            "collisions_vehicle_unassisted",
+        ),
+        (
+            EpisodeRecord {
+                progress_unassisted_m: 61.0,
+                ..good.clone()
+            },
+            "progress_unassisted_m",
+        ),
+        (
+            EpisodeRecord {
+                off_road_m: Some(61.0),
+                ..good.clone()
+            },
+            "off_road_m",
+        ),
+        (
+            EpisodeRecord {
+                off_road_m: Some(-1.0),
+                ..good.clone()
+            },
+            "off_road_m",
+        ),
+        (
+            EpisodeRecord {
+                interventions_stuck: 1,
+                ..good.clone()
+            },
+            "first_intervention",
+        ),
+        (
+            EpisodeRecord {
+                first_intervention: Some(FailureCause::Stuck),
+                ..good.clone()
+            },
+            "first_intervention",
+        ),
+    ] {
+        let text = episodes_csv(&[bad]);
+        let e = record::parse_episodes_csv(&text, "e.csv")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("e.csv") && e.contains("episode 4") && e.contains(&format!("`{column}`")),
+            "{column}: {e}"
+        );
+    }
 }

@@ -105,8 +105,8 @@ pub struct EpisodeRecord {
     /// Distance the vehicle centre travelled.
     #[serde(serialize_with = "ser_f6")]
     pub distance_km: f64,
-    /// Derived: contact starts with any prop (static objects; vehicles are counted in
-    /// `collisions_vehicle`).
+    /// Derived: every contact start, with props and with vehicles (CARLA's sense of
+    /// "collisions"); the by-kind counts follow.
     #[serde(skip_deserializing)]
     pub collisions: u64,
     /// Contact starts with buildings.
@@ -117,8 +117,8 @@ pub struct EpisodeRecord {
     pub collisions_pole: u64,
     /// Contact starts with trees.
     pub collisions_tree: u64,
-    /// Contact starts before the first intervention (all of them when there was none),
-    /// the collision that called the safety driver included.
+    /// Contact starts with props before the first intervention (all of them when there
+    /// was none), the collision that called the safety driver included.
     pub collisions_unassisted: u64,
     /// Derived: contact starts with other vehicles.
     #[serde(skip_deserializing)]
@@ -135,6 +135,10 @@ pub struct EpisodeRecord {
     pub collisions_vehicle_unassisted: u64,
     /// Transitions of the vehicle centre out of the driving lanes.
     pub off_road_events: u64,
+    /// Distance the vehicle centre travelled outside the driving lanes, m (empty in runs
+    /// recorded before roadtest measured it).
+    #[serde(default, serialize_with = "ser_opt_f6")]
+    pub off_road_m: Option<f64>,
     /// Derived: safety-driver interventions of any cause.
     #[serde(skip_deserializing)]
     pub interventions: u64,
@@ -148,7 +152,7 @@ pub struct EpisodeRecord {
     pub interventions_deviation: u64,
     /// What called the safety driver first (empty: nobody did).
     pub first_intervention: Option<FailureCause>,
-    /// Derived: collisions per km driven.
+    /// Derived: collisions (props and vehicles) per km driven.
     #[serde(serialize_with = "ser_f6", skip_deserializing)]
     pub collisions_per_km: f64,
     /// Derived: vehicle collisions per km driven.
@@ -163,12 +167,12 @@ pub struct EpisodeRecord {
     /// Derived: PilotNet's autonomy, 1 - interventions x 6 s / elapsed.
     #[serde(serialize_with = "ser_f6", skip_deserializing)]
     pub autonomy: f64,
-    /// Derived: CARLA's driving score, route completion x 0.65^collisions x
+    /// Derived: CARLA's driving score, route completion x 0.65^prop collisions x
     /// 0.60^vehicle collisions before the first intervention.
     #[serde(serialize_with = "ser_f6", skip_deserializing)]
     pub driving_score: f64,
     /// Derived: driving score with the safety driver, assisted route completion x
-    /// 0.65^all collisions x 0.60^all vehicle collisions.
+    /// 0.65^all prop collisions x 0.60^all vehicle collisions.
     #[serde(serialize_with = "ser_f6", skip_deserializing)]
     pub driving_score_assisted: f64,
     /// Steps whose action lay outside the contract's ranges and was clipped before it
@@ -225,8 +229,8 @@ impl EpisodeRecord {
         }
     }
 
-    /// Contact starts with any prop counted so far (`collisions` once finished).
-    pub fn collisions_so_far(&self) -> u64 {
+    /// Contact starts with props (static objects) counted so far.
+    pub fn static_collisions_so_far(&self) -> u64 {
         self.collisions_building
             + self.collisions_wall
             + self.collisions_pole
@@ -268,6 +272,66 @@ impl EpisodeRecord {
                 ));
             }
         }
+        if let Some(v) = self.off_road_m.filter(|v| !(v.is_finite() && *v >= 0.0)) {
+            return Err(format!(
+                "episode {}: column `off_road_m` is {v}; expected a finite number >= 0",
+                self.index
+            ));
+        }
+        self.check_consistent()
+    }
+
+    /// The raw counts agree with each other: a part never exceeds its whole, and an
+    /// intervention was recorded exactly when one was counted.
+    fn check_consistent(&self) -> Result<(), String> {
+        let static_collisions = self.static_collisions_so_far();
+        let vehicle_collisions = self.vehicle_collisions_so_far();
+        let interventions = self.interventions_collision
+            + self.interventions_off_road
+            + self.interventions_stuck
+            + self.interventions_deviation;
+        let parts = [
+            (
+                "collisions_unassisted",
+                self.collisions_unassisted as f64,
+                "the prop collisions (building + wall + pole + tree)",
+                static_collisions as f64,
+            ),
+            (
+                "collisions_vehicle_unassisted",
+                self.collisions_vehicle_unassisted as f64,
+                "the vehicle collisions (ego_into + into_ego)",
+                vehicle_collisions as f64,
+            ),
+            (
+                "progress_unassisted_m",
+                self.progress_unassisted_m,
+                "progress_m",
+                self.progress_m + 1e-6,
+            ),
+            (
+                "off_road_m",
+                self.off_road_m.unwrap_or(0.0),
+                "the distance driven (distance_km x 1000)",
+                self.distance_km * 1000.0 + 1e-3,
+            ),
+        ];
+        for (column, part, whole_name, whole) in parts {
+            if part > whole {
+                return Err(format!(
+                    "episode {}: column `{column}` is {part}, more than {whole_name}",
+                    self.index
+                ));
+            }
+        }
+        if self.first_intervention.is_some() != (interventions > 0) {
+            return Err(format!(
+                "episode {}: column `first_intervention` is {}, but the interventions_* columns count {interventions}",
+                self.index,
+                self.first_intervention
+                    .map_or("empty".to_string(), |c| format!("{c:?}"))
+            ));
+        }
         Ok(())
     }
 
@@ -283,8 +347,9 @@ impl EpisodeRecord {
         };
         self.route_completion = completion(self.progress_unassisted_m);
         self.route_completion_assisted = completion(self.progress_m);
-        self.collisions = self.collisions_so_far();
+        let static_collisions = self.static_collisions_so_far();
         self.collisions_vehicle = self.vehicle_collisions_so_far();
+        self.collisions = static_collisions + self.collisions_vehicle;
         self.interventions = self.interventions_collision
             + self.interventions_off_road
             + self.interventions_stuck
@@ -302,7 +367,7 @@ impl EpisodeRecord {
         );
         self.driving_score_assisted = metrics::driving_score(
             self.route_completion_assisted,
-            self.collisions,
+            static_collisions,
             self.collisions_vehicle,
         );
     }
@@ -371,8 +436,7 @@ pub fn parse_episodes_csv(text: &str, source: &str) -> Result<Vec<EpisodeRecord>
         message,
     };
     let header = text.lines().next().unwrap_or_default();
-    // Files written before traffic lack the vehicle-collision columns: they read as 0.
-    if header != episode_header() && header != episode_header_before_traffic() {
+    if !earlier_headers().iter().any(|h| h == header) {
         return Err(err(
             "not an episodes file of this roadtest version (header differs)".into(),
         ));
@@ -397,14 +461,22 @@ pub fn parse_episodes_csv(text: &str, source: &str) -> Result<Vec<EpisodeRecord>
     Ok(out)
 }
 
-/// The episodes header of roadtest before other vehicles: without the
-/// `collisions_vehicle*` columns.
-fn episode_header_before_traffic() -> String {
-    episode_header()
-        .split(',')
-        .filter(|c| !c.starts_with("collisions_vehicle"))
-        .collect::<Vec<_>>()
-        .join(",")
+/// The episodes headers roadtest has written, newest first: files from before
+/// `off_road_m` read it as empty, files from before traffic also read the
+/// `collisions_vehicle*` columns as 0.
+fn earlier_headers() -> [String; 3] {
+    let without = |drop: &dyn Fn(&str) -> bool| {
+        episode_header()
+            .split(',')
+            .filter(|c| !drop(c))
+            .collect::<Vec<_>>()
+            .join(",")
+    };
+    [
+        episode_header(),
+        without(&|c| c == "off_road_m"),
+        without(&|c| c == "off_road_m" || c.starts_with("collisions_vehicle")),
+    ]
 }
 
 /// The csv crate's message without its own position prefix (we name the line).

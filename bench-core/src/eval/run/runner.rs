@@ -233,7 +233,7 @@ pub fn run_episode_watched(
                     // Where a CARLA route would have ended: before the car is put back.
                     rec.first_intervention = Some(cause);
                     rec.progress_unassisted_m = progress_m(&rec, &judge, env.monitor());
-                    rec.collisions_unassisted = rec.collisions_so_far();
+                    rec.collisions_unassisted = rec.static_collisions_so_far();
                     rec.collisions_vehicle_unassisted = rec.vehicle_collisions_so_far();
                 }
                 *rec.interventions_after(cause) += 1;
@@ -274,11 +274,12 @@ fn record_measurements(rec: &mut EpisodeRecord, judge: &Judge, m: &Monitor) {
     rec.progress_m = progress_m(rec, judge, m);
     if rec.first_intervention.is_none() {
         rec.progress_unassisted_m = rec.progress_m;
-        rec.collisions_unassisted = rec.collisions_so_far();
+        rec.collisions_unassisted = rec.static_collisions_so_far();
         rec.collisions_vehicle_unassisted = rec.vehicle_collisions_so_far();
     }
     rec.distance_km = m.distance_m / 1000.0;
     rec.off_road_events = m.off_road_events as u64;
+    rec.off_road_m = Some(m.off_road_m);
     rec.recovered = judge
         .is_recovery()
         .then_some(rec.outcome == Outcome::Recovered);
