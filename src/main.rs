@@ -77,15 +77,16 @@ fn main() -> ExitCode {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
     quiet_panics();
+    bench_core::fsutil::set_notice_sink(|text| eprintln!("{text}"));
     let args = cli::Cli::parse();
     match cli::run(args) {
         Ok(code) => code,
         Err(err) => {
-            eprintln!("error: {err:#}");
-            if cli::is_bad_input(&err) {
-                ExitCode::from(2)
-            } else {
+            eprintln!("error: {}", cli::error_line(&err));
+            if cli::is_failed_check(&err) {
                 ExitCode::from(1)
+            } else {
+                ExitCode::from(2)
             }
         }
     }

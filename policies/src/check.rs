@@ -20,6 +20,11 @@ pub enum CheckError {
     /// The model argument names no file and no built-in policy.
     #[error("{0}: no such model or policy.toml")]
     NotFound(String),
+    /// The model argument names a folder, a device or a FIFO.
+    #[error(
+        "{0}: not a regular file (a folder, device or FIFO); policy check reads a model or a policy.toml"
+    )]
+    NotRegular(String),
     /// A built-in policy that cannot be unpacked.
     #[error(transparent)]
     Builtin(#[from] LoadError),
@@ -90,6 +95,9 @@ pub fn manifest_of(spec: &str) -> Result<Manifest, CheckError> {
         "bundled" | "bundled-v1" => crate::bundled_manifest(spec)?,
         _ => PathBuf::from(spec),
     };
+    if path.exists() && !path.is_file() {
+        return Err(CheckError::NotRegular(spec.to_string()));
+    }
     if !path.is_file() {
         return Err(CheckError::NotFound(spec.to_string()));
     }

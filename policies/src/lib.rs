@@ -158,7 +158,7 @@ pub fn load_with(
     } else {
         onnx::Manifest::for_model(path)
     };
-    let model_bytes = std::fs::read(&manifest.model).map_err(|e| {
+    let model_bytes = bench_core::fsutil::read(&manifest.model).map_err(|e| {
         invalid(format!(
             "cannot read the model {}: {e}",
             manifest.model.display()
@@ -166,7 +166,7 @@ pub fn load_with(
     })?;
     let mut hashed = model_bytes;
     if let Some(src) = &manifest.source {
-        hashed.extend(std::fs::read(src).unwrap_or_default());
+        hashed.extend(bench_core::fsutil::read(src).unwrap_or_default());
     }
     if let Some(split) = manifest
         .split
@@ -174,7 +174,7 @@ pub fn load_with(
         .filter(|_| graphs == onnx::Graphs::Auto)
     {
         for f in [&split.encoder, &split.head] {
-            hashed.extend(std::fs::read(f).map_err(|e| {
+            hashed.extend(bench_core::fsutil::read(f).map_err(|e| {
                 invalid(format!("cannot read the split graph {}: {e}", f.display()))
             })?);
         }

@@ -22,7 +22,7 @@ const MAGIC: &[u8] = b"\x93NUMPY";
 
 /// Read `path`.
 pub fn read(path: &Path) -> Result<Array, FileError> {
-    let bytes = std::fs::read(path).map_err(|source| FileError::Read {
+    let bytes = bench_core::fsutil::read(path).map_err(|source| FileError::Read {
         path: path.to_path_buf(),
         source,
     })?;

@@ -93,7 +93,11 @@ mod tests {
             assert!(FILES.iter().any(|(n, _)| *n == needed), "{needed}");
         }
         for (name, bytes) in FILES {
-            assert_eq!(std::fs::read(repo.join(name)).unwrap(), *bytes, "{name}");
+            assert_eq!(
+                bench_core::fsutil::read(repo.join(name)).unwrap(),
+                *bytes,
+                "{name}"
+            );
         }
         let names: Vec<&str> = FILES.iter().map(|(n, _)| *n).collect();
         assert!(

@@ -2,7 +2,7 @@
 //! the run itself, its files and its report are bench-core's (`eval`).
 
 use std::collections::BTreeSet;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
@@ -176,7 +176,7 @@ fn read_maps(
     let mut map_texts = Vec::new();
     for (name, source) in towns {
         let file = super::resolve::map_file(ctx, source)?;
-        let text = std::fs::read_to_string(&file)
+        let text = bench_core::fsutil::read_to_string(&file)
             .map_err(|e| BadInput(format!("{}: cannot read the map file: {e}", file.display())))?;
         maps.push((
             name.clone(),
@@ -192,6 +192,7 @@ pub fn run(ctx: &Context, args: EvaluateArgs) -> Result<ExitCode> {
     if let Some(note) = rundir::route_note(&plan.protocol, plan.id.knows_route) {
         eprintln!("warning: {}: {note}", plan.policy.name);
     }
+    guard_outputs(&args, &plan)?;
     rundir::create(&plan.out)?;
     // One writer per run directory: a second evaluation into the same --out is refused
     // while this one runs.
@@ -318,6 +319,34 @@ fn run_pending(plan: &Plan) -> Result<Ran> {
         episodes: pending.len(),
         steps: steps.load(Ordering::Relaxed),
     })
+}
+
+/// `--carla-json` and `--leaderboard` name neither an input (protocol, policy, vehicle,
+/// maps) nor a file of the run, nor each other.
+fn guard_outputs(args: &EvaluateArgs, plan: &Plan) -> Result<()> {
+    let mut inputs: Vec<(String, PathBuf)> = Vec::new();
+    let protocol = super::builtin::resolve(&plan.id.protocol_file)?;
+    inputs.push(("the protocol file".into(), protocol));
+    for f in super::clobber::policy_files(&args.policy) {
+        inputs.push(("a file of the policy".into(), f));
+    }
+    if let Some(v) = &args.vehicle {
+        inputs.push(("the vehicle file".into(), v.clone()));
+    }
+    for (map, _) in &plan.map_texts {
+        inputs.push(("a map file".into(), map.clone()));
+    }
+    for f in rundir::own_files(&plan.out) {
+        inputs.push((format!("a file of the run in {}", plan.out.display()), f));
+    }
+    let mut outputs: Vec<(&str, &Path)> = Vec::new();
+    if let Some(p) = &args.carla_json {
+        outputs.push(("--carla-json", p));
+    }
+    if let Some(p) = &args.leaderboard {
+        outputs.push(("--leaderboard", p));
+    }
+    super::clobber::refuse(&outputs, &inputs)
 }
 
 /// The CARLA JSON and the leaderboard row, where asked for.

@@ -34,6 +34,14 @@ pub fn merge(ctx: &Context, args: MergeArgs) -> Result<ExitCode> {
             args.out.display()
         )));
     }
+    // Even with --force: the merge would replace the shard it reads.
+    if let Some(shard) = (args.dirs.iter()).find(|d| bench_core::fsutil::same_file(d, &args.out)) {
+        bail!(BadInput(format!(
+            "--out {}: that is the shard {}; the merged run goes to a folder of its own",
+            args.out.display(),
+            shard.display()
+        )));
+    }
     let (first, records) = rundir::join_shards(&args.dirs)?;
     let file = super::builtin::resolve(&first.protocol_file)?;
     let (protocol, _, sha) = load_protocol(ctx, &file.display().to_string())?;

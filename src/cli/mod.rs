@@ -2,6 +2,7 @@
 
 mod bench;
 mod builtin;
+mod clobber;
 mod collect;
 mod collect_recovery;
 mod compare;
@@ -72,26 +73,35 @@ enum Command {
     Study(study::StudyCommand),
 }
 
-/// A failure caused by what the user gave us (exit code 2).
+/// A failure caused by what the user gave us (exit code 2, as every error but a failed
+/// check is: [`is_failed_check`]).
 #[derive(Debug, thiserror::Error)]
 #[error("{0}")]
 pub struct BadInput(pub String);
 
-pub fn is_bad_input(err: &anyhow::Error) -> bool {
-    use bench_core::eval::RunError;
+/// Whether `err` is a check that ran and failed (exit code 1): a training that diverged
+/// or stopped where it was asked to. Every other error, bad input or a file that cannot
+/// be read or written, is exit code 2; a failed gate returns its code without an error.
+pub fn is_failed_check(err: &anyhow::Error) -> bool {
+    use training::train::TrainError;
     err.chain().any(|e| {
-        e.is::<BadInput>()
-            || e.is::<policies::onnx::ModelError>()
-            || e.is::<policies::check::CheckError>()
-            || e.is::<policies::LoadError>()
-            || e.is::<policies::error::FileError>()
-            || e.is::<training::error::DataError>()
-            || e.is::<training::config::ConfigError>()
-            || e.is::<bench_core::world::map::MapError>()
-            || e.is::<bench_core::config::ConfigError>()
-            || e.downcast_ref::<RunError>()
-                .is_some_and(|r| matches!(r, RunError::Invalid(_) | RunError::Record(_)))
+        e.downcast_ref::<TrainError>()
+            .is_some_and(|t| matches!(t, TrainError::Diverged { .. } | TrainError::Stopped { .. }))
     })
+}
+
+/// `err` and its causes in one line, each cause once: an error whose message already
+/// quotes its source (`FILE: cannot read: REASON`) does not repeat it.
+pub fn error_line(err: &anyhow::Error) -> String {
+    let mut text = err.to_string();
+    for cause in err.chain().skip(1) {
+        let c = cause.to_string();
+        if !text.contains(&c) {
+            text.push_str(": ");
+            text.push_str(&c);
+        }
+    }
+    text
 }
 
 /// The source revision this binary was built from, `-dirty` if the working tree had

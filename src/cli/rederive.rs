@@ -60,7 +60,7 @@ fn rederive(ctx: &Context, dir: &Path) -> Result<LeaderboardRow> {
         ))
     })?;
     let file = ctx.scenarios()?.join("protocols").join(name);
-    let text = std::fs::read_to_string(&file)
+    let text = bench_core::fsutil::read_to_string(&file)
         .map_err(|e| BadInput(format!("{}: cannot read the protocol: {e}", file.display())))?;
     let protocol = Protocol::from_toml(&file.display().to_string(), &text)
         .map_err(|e| BadInput(e.to_string()))?;
@@ -71,7 +71,7 @@ fn rederive(ctx: &Context, dir: &Path) -> Result<LeaderboardRow> {
             carla_json(&protocol, &records).as_bytes(),
         )?;
     }
-    let run: toml::Table = std::fs::read_to_string(dir.join("run.toml"))?
+    let run: toml::Table = bench_core::fsutil::read_to_string(dir.join("run.toml"))?
         .parse()
         .map_err(|e| BadInput(format!("{}: run.toml: {e}", dir.display())))?;
     // A run.toml without [run] (or one of these keys) gives an empty field, not a panic.
@@ -98,7 +98,8 @@ fn rederive(ctx: &Context, dir: &Path) -> Result<LeaderboardRow> {
 fn redraw_curve(dir: &Path) -> Result<()> {
     let read = |f: &str| {
         let path = dir.join(f);
-        std::fs::read_to_string(&path).with_context(|| format!("{}: cannot read", path.display()))
+        bench_core::fsutil::read_to_string(&path)
+            .with_context(|| format!("{}: cannot read", path.display()))
     };
     let manifest: toml::Table = read("policy.toml")?
         .parse()

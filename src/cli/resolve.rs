@@ -93,7 +93,7 @@ fn protocol_path(ctx: &Context, name: &str) -> Result<PathBuf> {
 /// Load and validate a protocol; a missing file names the protocols that exist.
 pub fn load_protocol(ctx: &Context, name: &str) -> Result<(Protocol, PathBuf, String)> {
     let path = protocol_path(ctx, name)?;
-    let bytes = std::fs::read(&path).map_err(|e| {
+    let bytes = bench_core::fsutil::read(&path).map_err(|e| {
         let mut known: Vec<String> = ctx
             .scenarios()
             .ok()

@@ -203,7 +203,7 @@ fn generate(ctx: &Context, check_only: bool) -> Result<ExitCode> {
             ))
             .into());
         }
-        let current = std::fs::read_to_string(&town.xodr_path).unwrap_or_default();
+        let current = bench_core::fsutil::read_to_string(&town.xodr_path).unwrap_or_default();
         let same = current == generated.xodr;
         if check_only {
             println!(

@@ -93,7 +93,7 @@ pub fn run(mut args: TrainArgs) -> Result<ExitCode> {
         stop_after: args.stop_after_step,
     };
     let outcome = train_with_progress(&cfg, &prepared, &out, control)?;
-    let config_text = std::fs::read_to_string(&args.config)
+    let config_text = bench_core::fsutil::read_to_string(&args.config)
         .with_context(|| format!("{}: cannot read", args.config.display()))?;
     let packaged = training::package::package(
         &out,

@@ -73,7 +73,7 @@ pub fn read_manifest(dir: &Path) -> Result<Vec<ManifestRow>, DataError> {
     if path.exists() {
         crate::dataset::check_format(dir, false)?;
     }
-    let text = std::fs::read_to_string(&path).map_err(|e| {
+    let text = bench_core::fsutil::read_to_string(&path).map_err(|e| {
         DataError::format(
             path.display(),
             format!(
@@ -125,7 +125,7 @@ pub fn load_recording(dir: &Path, row: &ManifestRow) -> Result<Recording, DataEr
     let path = dir
         .join(RECORDINGS_DIR)
         .join(format!("{}.safetensors", row.recording));
-    let bytes = std::fs::read(&path).map_err(DataError::io(&path, "read"))?;
+    let bytes = bench_core::fsutil::read(&path).map_err(DataError::io(&path, "read"))?;
     let st = SafeTensors::deserialize(&bytes)
         .map_err(|e| DataError::format(path.display(), format!("not a safetensors file: {e}")))?;
     let n = row.frames;

@@ -133,7 +133,7 @@ pub fn latest(dir: &Path, c: &TrainConfig, device: &Device) -> Result<Option<Res
     let Some(step) = step else { return Ok(None) };
     let s = stem(dir, step);
     let state_path = with_ext(&s, "state.toml");
-    let read = |p: &Path| std::fs::read_to_string(p).map_err(DataError::io(p, "read"));
+    let read = |p: &Path| bench_core::fsutil::read_to_string(p).map_err(DataError::io(p, "read"));
     let file: StateFile = toml::from_str(&read(&state_path)?)
         .map_err(|e| DataError::format(state_path.display(), e.to_string().trim_end()))?;
     if file.config_key != config_key(c) {

@@ -44,7 +44,7 @@ pub fn check_format(dir: &Path, creating: bool) -> Result<(), DataError> {
         "re-collect it with `roadtest collect --out {}`",
         dir.display()
     );
-    match std::fs::read_to_string(&path) {
+    match bench_core::fsutil::read_to_string(&path) {
         Ok(text) => {
             let format = text
                 .lines()
@@ -375,7 +375,7 @@ pub fn recording_name(town: &str, spawn_index: usize, pass: usize) -> String {
 /// The row of recording `recording`, if it was committed.
 pub fn read_row(out: &Path, recording: &str) -> Result<Option<ManifestRow>, DataError> {
     let path = recording_path(out, recording, "csv");
-    let Ok(text) = std::fs::read_to_string(&path) else {
+    let Ok(text) = bench_core::fsutil::read_to_string(&path) else {
         return Ok(None);
     };
     let shown = path.display().to_string();
@@ -396,7 +396,8 @@ pub fn write_manifest(
 ) -> Result<(), DataError> {
     let path = out.join(MANIFEST_FILE);
     if path.exists() {
-        let text = std::fs::read_to_string(&path).map_err(DataError::io(&path, "read"))?;
+        let text =
+            bench_core::fsutil::read_to_string(&path).map_err(DataError::io(&path, "read"))?;
         let before = parse_manifest(&text, &path.display().to_string())?;
         rows.extend(before.into_iter().filter(|r| !of_this_kind(r)));
     }
@@ -506,7 +507,7 @@ mod tests {
         // A fresh folder is stamped, then accepted.
         check_format(&dir, true).unwrap();
         check_format(&dir, false).unwrap();
-        let stamp = std::fs::read_to_string(dir.join(FORMAT_FILE)).unwrap();
+        let stamp = bench_core::fsutil::read_to_string(dir.join(FORMAT_FILE)).unwrap();
         assert!(stamp.contains(FORMAT), "{stamp}");
         // A collection from before the format file (v1: no route, no command).
         std::fs::remove_file(dir.join(FORMAT_FILE)).unwrap();

@@ -237,7 +237,7 @@ pub fn export(out: &Path, dir: &Path) -> Result<(), PackageError> {
     })?;
     for f in POLICY_FILES {
         let from = out.join(f);
-        let bytes = std::fs::read(&from).map_err(|source| PackageError::Io {
+        let bytes = bench_core::fsutil::read(&from).map_err(|source| PackageError::Io {
             path: from.display().to_string(),
             action: "read",
             source,

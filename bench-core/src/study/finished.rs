@@ -39,7 +39,7 @@ pub fn load<'a>(study: &'a Study, out: &Path) -> Result<Vec<Finished<'a>>, Study
         let mut runs = BTreeMap::new();
         for label in &labels {
             let path = dir.join("eval").join(label).join("episodes.csv");
-            let text = std::fs::read_to_string(&path).map_err(StudyError::read(&path))?;
+            let text = crate::fsutil::read_to_string(&path).map_err(StudyError::read(&path))?;
             let records = parse_episodes_csv(&text, &path.display().to_string())?;
             runs.insert(label.clone(), records);
         }

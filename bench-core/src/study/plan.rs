@@ -304,7 +304,7 @@ impl Study {
 
     /// Read and check a study file.
     pub fn from_file(path: &Path) -> Result<Self, String> {
-        let text = std::fs::read_to_string(path)
+        let text = crate::fsutil::read_to_string(path)
             .map_err(|e| format!("{}: cannot read the study: {e}", path.display()))?;
         Self::parse(&text, path)
     }
@@ -452,7 +452,7 @@ pub fn progress(study: &Study, dir: &Path) -> String {
     if dir.join("policy").join("policy.toml").exists() {
         return format!("trained; {evaluated} of {} evaluations", labels.len());
     }
-    let steps = std::fs::read_to_string(dir.join("train.toml"))
+    let steps = crate::fsutil::read_to_string(dir.join("train.toml"))
         .ok()
         .and_then(|t| t.parse::<toml::Table>().ok())
         .and_then(|t| t.get("train")?.get("steps")?.as_integer());

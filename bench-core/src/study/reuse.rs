@@ -37,7 +37,7 @@ pub fn key(config_text: &str, dataset: &Path, fingerprint: &[&str]) -> Result<St
         .into_bytes();
     for name in fingerprint {
         let path = dataset.join(name);
-        let content = std::fs::read(&path).map_err(StudyError::read(&path))?;
+        let content = crate::fsutil::read(&path).map_err(StudyError::read(&path))?;
         bytes.extend_from_slice(format!("\n{name} {}", sha256_hex(&content)).as_bytes());
     }
     Ok(sha256_hex(&bytes))
@@ -52,7 +52,7 @@ pub fn record(dir: &Path, key: &str) -> Result<(), StudyError> {
 }
 
 fn recorded(dir: &Path) -> Option<String> {
-    let text = std::fs::read_to_string(dir.join(KEY_FILE)).ok()?;
+    let text = crate::fsutil::read_to_string(dir.join(KEY_FILE)).ok()?;
     text.lines()
         .find(|l| !l.starts_with('#') && !l.trim().is_empty())
         .map(|l| l.trim().to_string())

@@ -101,7 +101,7 @@ impl Manifest {
 
     /// Read and check a `policy.toml`; the model path is relative to it.
     pub fn from_file(path: &Path) -> Result<Self, FileError> {
-        let text = std::fs::read_to_string(path).map_err(|source| FileError::Read {
+        let text = bench_core::fsutil::read_to_string(path).map_err(|source| FileError::Read {
             path: path.to_path_buf(),
             source,
         })?;

@@ -67,7 +67,7 @@ const SECTION: &str = "\n# Written by `roadtest policy split`: the same policy a
 /// Cut the manifest's single graph and write `encoder.onnx` and `head.onnx` beside
 /// `path`.
 fn write_graphs(path: &Path, manifest: &Manifest) -> Result<SplitFiles> {
-    let single_bytes = std::fs::read(&manifest.model)
+    let single_bytes = bench_core::fsutil::read(&manifest.model)
         .map_err(|e| BadInput(format!("{}: cannot read: {e}", manifest.model.display())))?;
     let graphs = training::graph_cut::cut(&single_bytes)
         .map_err(|e| BadInput(format!("{}: {e}", manifest.model.display())))?;
@@ -147,7 +147,7 @@ pub fn split(ctx: &Context, args: &SplitArgs) -> Result<ExitCode> {
         println!("the split form is not declared (exit 1)");
         return Ok(ExitCode::from(1));
     }
-    let text = std::fs::read_to_string(path)?;
+    let text = bench_core::fsutil::read_to_string(path)?;
     if text.contains("[split]") {
         println!("{}: [split] already declared", path.display());
     } else {

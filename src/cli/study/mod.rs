@@ -136,7 +136,10 @@ pub fn run(ctx: &Context, cmd: StudyCommand) -> Result<ExitCode> {
             };
             std::fs::create_dir_all(&out)
                 .map_err(|e| BadInput(format!("{}: cannot create: {e}", out.display())))?;
-            bench_core::fsutil::write(&out.join("study.toml"), &std::fs::read(&study.path)?)?;
+            bench_core::fsutil::write(
+                &out.join("study.toml"),
+                &bench_core::fsutil::read(&study.path)?,
+            )?;
             let ran = run::run_cells(ctx, &study, &cells, &opts)?;
             println!(
                 "{} of {} cells ran now; {} in {}",
@@ -187,7 +190,7 @@ fn print_report(study: &Study, out: &Path, dir: &Path) -> Result<ExitCode> {
     for f in &w.files {
         println!("  {f}");
     }
-    if let Ok(md) = std::fs::read_to_string(dir.join("report.md")) {
+    if let Ok(md) = bench_core::fsutil::read_to_string(dir.join("report.md")) {
         println!("\n{md}");
     }
     Ok(ExitCode::SUCCESS)

@@ -153,7 +153,7 @@ pub fn base_config(study: &Study) -> Result<PathBuf> {
 /// base), checked by the trainer before anything runs.
 pub fn cell_config(study: &Study, cell: &Cell, dataset: &Path) -> Result<String> {
     let path = base_config(study)?;
-    let text = std::fs::read_to_string(&path)
+    let text = bench_core::fsutil::read_to_string(&path)
         .with_context(|| format!("{}: cannot read", path.display()))?;
     let out = configs::cell_config(study, cell, &path, &text, dataset)
         .map_err(|e| BadInput(e.to_string()))?;
@@ -173,7 +173,7 @@ pub fn perturbed_protocol(
     perturb: &str,
 ) -> Result<String> {
     let (_, path, _) = crate::cli::resolve::load_protocol(ctx, protocol)?;
-    let text = std::fs::read_to_string(&path)
+    let text = bench_core::fsutil::read_to_string(&path)
         .with_context(|| format!("{}: cannot read", path.display()))?;
     Ok(
         configs::perturbed_protocol(study, protocol, &path, &text, perturb)
@@ -243,7 +243,7 @@ pub fn run_cells(
             step(ctx, commands::train(&dir, &config, stop.take()))?;
         }
         // Said by a file, so that a cell resumed after its copy still knows.
-        let model = match std::fs::read_to_string(dir.join(REUSED)) {
+        let model = match bench_core::fsutil::read_to_string(dir.join(REUSED)) {
             Ok(t) => format!("copied from {}", t.trim()),
             Err(_) => "trained in this cell".to_string(),
         };

@@ -48,6 +48,27 @@ pub(crate) fn io(path: &Path, action: &'static str) -> impl FnOnce(std::io::Erro
     }
 }
 
+/// The files a run directory holds (outputs written elsewhere must not be one of them).
+pub fn own_files(dir: &Path) -> Vec<PathBuf> {
+    let mut files: Vec<PathBuf> = [
+        RUN_FILE,
+        "episodes.csv",
+        "summary.csv",
+        "recovery.csv",
+        ".lock",
+    ]
+    .iter()
+    .map(|f| dir.join(f))
+    .collect();
+    for stem in ["recovery", "recovery_curve", "time_to_recover"] {
+        for ext in ["svg", "png"] {
+            files.push(dir.join(format!("{stem}.{ext}")));
+        }
+    }
+    files.push(dir.join(EPISODES_DIR));
+    files
+}
+
 /// Write `bytes` to `path` atomically, naming the file on failure.
 pub fn write_file(path: &Path, bytes: &[u8]) -> Result<(), RunError> {
     Ok(crate::fsutil::write(path, bytes)?)
@@ -160,7 +181,7 @@ fn q(s: &str) -> String {
 }
 
 fn host() -> String {
-    std::fs::read_to_string("/etc/hostname")
+    crate::fsutil::read_to_string("/etc/hostname")
         .map(|s| s.trim().to_string())
         .ok()
         .filter(|s| !s.is_empty())
@@ -236,7 +257,7 @@ pub fn write_run_toml(dir: &Path, p: &Provenance) -> Result<(), RunError> {
 pub fn read_run_toml(dir: &Path) -> Result<(RunIdentity, String), RunError> {
     let path = dir.join(RUN_FILE);
     let shown = path.display().to_string();
-    let text = std::fs::read_to_string(&path).map_err(io(&path, "read"))?;
+    let text = crate::fsutil::read_to_string(&path).map_err(io(&path, "read"))?;
     let t: toml::Table = text
         .parse()
         .map_err(|e| RunError::Invalid(format!("{shown}: not a run file: {e}")))?;
@@ -331,7 +352,7 @@ pub fn read_episodes(dir: &Path) -> Result<Vec<EpisodeRecord>, RunError> {
         .collect();
     paths.sort();
     for p in paths {
-        let text = std::fs::read_to_string(&p).map_err(io(&p, "read"))?;
+        let text = crate::fsutil::read_to_string(&p).map_err(io(&p, "read"))?;
         out.extend(parse_episodes_csv(&text, &p.display().to_string())?);
     }
     Ok(out)
@@ -457,7 +478,7 @@ pub fn lock(dir: &Path) -> Result<std::fs::File, RunError> {
 pub fn read_finished(dir: &Path) -> Result<(RunIdentity, Vec<EpisodeRecord>), RunError> {
     let (id, _) = read_run_toml(dir)?;
     let path = dir.join("episodes.csv");
-    let text = std::fs::read_to_string(&path).map_err(|e| {
+    let text = crate::fsutil::read_to_string(&path).map_err(|e| {
         RunError::Invalid(format!(
             "{}: cannot read it ({e}); a run writes episodes.csv when it finishes: finish it with evaluate --resume, or merge its shards",
             path.display()

@@ -11,6 +11,7 @@ pub mod repair;
 mod graph;
 mod index;
 mod lanes;
+mod links;
 mod route_path;
 mod route_walk;
 mod spawn;
@@ -272,7 +273,7 @@ impl RoadMap {
     pub fn from_file_with(path: impl AsRef<Path>, repair: bool) -> Result<Self, MapError> {
         let path = path.as_ref();
         let shown = path.display().to_string();
-        let xml = std::fs::read_to_string(path).map_err(|source| MapError::Read {
+        let xml = crate::fsutil::read_to_string(path).map_err(|source| MapError::Read {
             path: shown.clone(),
             source,
         })?;
@@ -309,7 +310,7 @@ impl RoadMap {
             path: source.to_owned(),
             message: e.to_string(),
         })?;
-        let warnings = provenance
+        let mut warnings: Vec<MapWarning> = provenance
             .warnings
             .iter()
             .filter(|w| !w.is_ignored())
@@ -318,6 +319,7 @@ impl RoadMap {
                 message: w.to_string(),
             })
             .collect();
+        warnings.extend(links::check(xml));
         let lanes_total = net.lanes().len();
         let mut map = Self {
             name: name.to_owned(),

@@ -380,3 +380,31 @@ fn bad_files_give_clear_errors() {
             && err.to_string().contains("/nonexistent/dir/map.xodr")
     );
 }
+
+/// A road whose link names a junction the file lacks loads with a warning naming both,
+/// as `towns check` shows it.
+#[test]
+fn a_link_to_a_missing_junction_is_a_warning_at_load() {
+    let xml = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/towns/town-a.xodr"),
+    )
+    .unwrap();
+    let broken = xml.replacen(
+        "<successor elementType=\"junction\" elementId=\"1001\"",
+        "<successor elementType=\"junction\" elementId=\"9999\"",
+        1,
+    );
+    assert_ne!(broken, xml);
+    let map = RoadMap::from_xml("broken", "broken.xodr", &broken).unwrap();
+    assert_eq!(
+        map.warnings_by_kind().get("MissingLinkTarget"),
+        Some(&1),
+        "{:?}",
+        map.warnings
+    );
+    assert!(
+        map.warnings[0].message.contains("junction 9999"),
+        "{:?}",
+        map.warnings
+    );
+}

@@ -216,7 +216,7 @@ mod tests {
 
     #[test]
     fn bad_values_name_the_field() {
-        let text = std::fs::read_to_string(concat!(
+        let text = crate::fsutil::read_to_string(concat!(
             env!("CARGO_MANIFEST_DIR"),
             "/../scenarios/vehicles/sedan.toml"
         ))
@@ -234,7 +234,7 @@ mod tests {
 
     #[test]
     fn every_key_is_checked_finite_and_within_bounds() {
-        let text = std::fs::read_to_string(concat!(
+        let text = crate::fsutil::read_to_string(concat!(
             env!("CARGO_MANIFEST_DIR"),
             "/../scenarios/vehicles/sedan.toml"
         ))

@@ -194,7 +194,7 @@ fn header() -> String {
 /// Every row of leaderboard `path`; an error names the line that does not parse.
 pub fn read(path: &Path) -> Result<Vec<LeaderboardRow>, RunError> {
     let shown = path.display().to_string();
-    let bytes = std::fs::read(path).map_err(io(path, "read"))?;
+    let bytes = crate::fsutil::read(path).map_err(io(path, "read"))?;
     parse(&bytes, &shown)
 }
 
@@ -207,18 +207,112 @@ fn parse(bytes: &[u8], shown: &str) -> Result<Vec<LeaderboardRow>, RunError> {
         )));
     }
     let mut reader = csv::Reader::from_reader(text.as_bytes());
-    reader
-        .deserialize::<LeaderboardRow>()
-        .map(|row| {
-            row.map_err(|e| {
-                let line = e.position().map_or(0, |p| p.line());
-                RunError::Invalid(format!(
-                    "{shown} line {line}: {}",
-                    crate::eval::run::record::csv_error_text(&e)
-                ))
-            })
-        })
-        .collect()
+    let mut rows = Vec::new();
+    for row in reader.deserialize::<LeaderboardRow>() {
+        let at = |e: &csv::Error| e.position().map_or(0, |p| p.line());
+        let row = row.map_err(|e| {
+            RunError::Invalid(format!(
+                "{shown} line {}: {}",
+                at(&e),
+                crate::eval::run::record::csv_error_text(&e)
+            ))
+        })?;
+        // Lines count from the header's 1; rows hold no line breaks (names are quoted).
+        row.check()
+            .map_err(|m| RunError::Invalid(format!("{shown} line {}: {m}", rows.len() + 2)))?;
+        rows.push(row);
+    }
+    Ok(rows)
+}
+
+impl LeaderboardRow {
+    /// What a row written by roadtest always satisfies: each interval holds its point,
+    /// fractions in [0, 1], rates and km not negative, at most as many clusters and
+    /// policy failures as episodes. A row edited by hand that breaks one is refused.
+    fn check(&self) -> Result<(), String> {
+        let triples = [
+            (
+                "route_completion",
+                self.route_completion,
+                self.route_completion_lo,
+                self.route_completion_hi,
+                true,
+            ),
+            (
+                "driving_score",
+                self.driving_score,
+                self.driving_score_lo,
+                self.driving_score_hi,
+                true,
+            ),
+            (
+                "collisions_per_km",
+                self.collisions_per_km,
+                self.collisions_per_km_lo,
+                self.collisions_per_km_hi,
+                false,
+            ),
+            (
+                "off_road_events_per_km",
+                self.off_road_events_per_km,
+                self.off_road_events_per_km_lo,
+                self.off_road_events_per_km_hi,
+                false,
+            ),
+            (
+                "interventions_per_km",
+                self.interventions_per_km,
+                self.interventions_per_km_lo,
+                self.interventions_per_km_hi,
+                false,
+            ),
+            (
+                "recovery_rate",
+                self.recovery_rate,
+                self.recovery_rate_lo,
+                self.recovery_rate_hi,
+                true,
+            ),
+        ];
+        // Six printed decimals: a point may sit half a unit of the last one outside.
+        const SLACK: f64 = 1e-6;
+        for (name, point, lo, hi, fraction) in triples {
+            for (column, v) in [
+                (name.to_string(), point),
+                (format!("{name}_lo"), lo),
+                (format!("{name}_hi"), hi),
+            ] {
+                if let Some(v) = v
+                    && (v < 0.0 || (fraction && v > 1.0 + SLACK))
+                {
+                    let range = if fraction { "in [0, 1]" } else { "at least 0" };
+                    return Err(format!("`{column}` is {v}; expected a number {range}"));
+                }
+            }
+            if let (Some(p), Some(lo), Some(hi)) = (point, lo, hi)
+                && !(lo <= p + SLACK && p <= hi + SLACK)
+            {
+                return Err(format!(
+                    "`{name}` is {p} outside its interval [{lo}, {hi}] (`{name}_lo` <= `{name}` <= `{name}_hi` expected)"
+                ));
+            }
+        }
+        if let Some(km) = self.km.filter(|k| *k < 0.0) {
+            return Err(format!("`km` is {km}; expected a number at least 0"));
+        }
+        for (column, n) in [
+            ("clusters", self.clusters),
+            ("policy_failures", self.policy_failures),
+        ] {
+            if n > self.episodes {
+                return Err(format!(
+                    "`{column}` is {n}, more than `episodes` ({})",
+                    self.episodes
+                ));
+            }
+        }
+        Ok(())
+    }
 }
 
 /// Append `row` to leaderboard `path` (created with its header if missing). A file that
@@ -248,7 +342,7 @@ pub fn append(path: &Path, row: &LeaderboardRow) -> Result<(), RunError> {
 }
 
 fn append_locked(path: &Path, row: &LeaderboardRow) -> Result<(), RunError> {
-    let mut bytes = match std::fs::read(path) {
+    let mut bytes = match crate::fsutil::read(path) {
         Ok(b) => b,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => Vec::new(),
         Err(e) => return Err(io(path, "read")(e)),
@@ -325,14 +419,85 @@ mod tests {
             "commas are quoted"
         );
         // A file whose last line lacks its newline gets the new row on a line of its own.
-        let text = std::fs::read_to_string(&path).unwrap();
+        let text = crate::fsutil::read_to_string(&path).unwrap();
         std::fs::write(&path, text.trim_end()).unwrap();
         append(&path, &row(99)).unwrap();
         assert_eq!(read(&path).unwrap().len(), 13);
         // A file that does not parse is refused and left as it was.
         std::fs::write(&path, b"garbage\n").unwrap();
         assert!(append(&path, &row(1)).is_err());
-        assert_eq!(std::fs::read(&path).unwrap(), b"garbage\n");
+        assert_eq!(crate::fsutil::read(&path).unwrap(), b"garbage\n");
         let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn rows_that_contradict_themselves_are_refused_with_the_line() {
+        let good = LeaderboardRow {
+            episodes: 4,
+            clusters: 2,
+            km: Some(1.0),
+            route_completion: Some(0.5),
+            route_completion_lo: Some(0.4),
+            route_completion_hi: Some(0.6),
+            collisions_per_km: Some(1.0),
+            ..LeaderboardRow::default()
+        };
+        let text = |r: &LeaderboardRow| {
+            crate::eval::run::record::csv_text([good.clone(), r.clone()], LeaderboardRow::default())
+        };
+        assert_eq!(parse(text(&good).as_bytes(), "b.csv").unwrap().len(), 2);
+        for (bad, says) in [
+            (
+                LeaderboardRow {
+                    route_completion_lo: Some(0.55),
+                    ..good.clone()
+                },
+                "outside its interval",
+            ),
+            (
+                LeaderboardRow {
+                    route_completion: Some(1.5),
+                    route_completion_hi: Some(1.6),
+                    ..good.clone()
+                },
+                "in [0, 1]",
+            ),
+            (
+                LeaderboardRow {
+                    collisions_per_km: Some(-1.0),
+                    ..good.clone()
+                },
+                "`collisions_per_km` is -1",
+            ),
+            (
+                LeaderboardRow {
+                    km: Some(-2.0),
+                    ..good.clone()
+                },
+                "`km`",
+            ),
+            (
+                LeaderboardRow {
+                    clusters: 5,
+                    ..good.clone()
+                },
+                "`clusters` is 5",
+            ),
+            (
+                LeaderboardRow {
+                    policy_failures: 9,
+                    ..good.clone()
+                },
+                "`policy_failures`",
+            ),
+        ] {
+            let e = parse(text(&bad).as_bytes(), "b.csv")
+                .unwrap_err()
+                .to_string();
+            assert!(
+                e.contains("b.csv line 3") && e.contains(says),
+                "{says}: {e}"
+            );
+        }
     }
 }
