@@ -1,5 +1,6 @@
-//! Bounded mutation fuzzing of the three parsers that read user files: protocol TOML,
-//! OpenDRIVE and the policy manifest. Each case takes a valid file, applies a few seeded
+//! Bounded mutation fuzzing of the parsers that read user files: protocol TOML,
+//! OpenDRIVE, the policy manifest, the vehicle spec, a run's `run.toml` and
+//! `episodes.csv`, and `.npy` reference arrays. Each case takes a valid file, applies a few seeded
 //! random edits (byte flips, deletions, duplications, inserted tokens) and parses it: the
 //! parser must return — a value or an error that names the file — and never panic. The
 //! seeds are fixed, so a failure reproduces; the case counts keep the suite fast.
@@ -43,7 +44,12 @@ const TOKENS: &[&str] = &[
 
 /// `text` with one to four random edits.
 fn mutate(rng: &mut ChaCha8Rng, text: &str) -> String {
-    let mut b = text.as_bytes().to_vec();
+    String::from_utf8_lossy(&mutate_bytes(rng, text.as_bytes())).into_owned()
+}
+
+/// `bytes` with one to four random edits.
+fn mutate_bytes(rng: &mut ChaCha8Rng, bytes: &[u8]) -> Vec<u8> {
+    let mut b = bytes.to_vec();
     for _ in 0..rng.random_range(1..=4) {
         if b.is_empty() {
             b.extend_from_slice(b"x");
@@ -67,7 +73,7 @@ fn mutate(rng: &mut ChaCha8Rng, text: &str) -> String {
             _ => b.truncate(at),
         }
     }
-    String::from_utf8_lossy(&b).into_owned()
+    b
 }
 
 /// Run `parse` on `cases` mutants of `seed`; returns how many parsed and how many erred.
@@ -142,4 +148,85 @@ fn policy_manifests_never_panic() {
             })
     });
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn vehicle_specs_never_panic() {
+    let seed = std::fs::read_to_string(root().join("scenarios/vehicles/sedan.toml")).unwrap();
+    let (_, err) = fuzz("vehicle", &seed, 2000, &|text| {
+        match bench_core::world::sim::VehicleSpec::from_toml("fuzz.toml", text) {
+            Ok(spec) => {
+                // What parses is what the physics can take: every number finite.
+                let shown = format!("{spec:?}");
+                assert!(!shown.contains("NaN") && !shown.contains("inf"), "{shown}");
+                Ok(())
+            }
+            Err(e) => {
+                let e = e.to_string();
+                assert!(e.starts_with("fuzz.toml"), "the file is named: {e}");
+                Err(e)
+            }
+        }
+    });
+    assert!(err > 0, "most mutants are refused");
+}
+
+#[test]
+fn run_files_never_panic() {
+    let dir = std::env::temp_dir().join(format!("roadtest-fuzz-run-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let run = root().join("results/recovery-bundled");
+    let seed = std::fs::read_to_string(run.join("run.toml")).unwrap();
+    fuzz("run.toml", &seed, 1500, &|text| {
+        std::fs::write(dir.join("run.toml"), text).unwrap();
+        bench_core::eval::run::rundir::read_run_toml(&dir)
+            .map(|_| ())
+            .map_err(|e| {
+                let e = e.to_string();
+                assert!(e.contains("run.toml"), "the file is named: {e}");
+                e
+            })
+    });
+    let episodes = std::fs::read_to_string(run.join("episodes.csv")).unwrap();
+    let seed: String = episodes
+        .lines()
+        .take(12)
+        .map(|l| format!("{l}\n"))
+        .collect();
+    fuzz("episodes.csv", &seed, 1500, &|text| {
+        bench_core::eval::parse_episodes_csv(text, "fuzz.csv")
+            .map(|_| ())
+            .map_err(|e| {
+                let e = e.to_string();
+                assert!(e.starts_with("fuzz.csv"), "the file is named: {e}");
+                e
+            })
+    });
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn npy_headers_never_panic() {
+    let array = policies::npy::Array {
+        shape: vec![2, 3],
+        data: vec![0.5; 6],
+    };
+    let seed = policies::npy::to_bytes(&array);
+    let mut rng = ChaCha8Rng::seed_from_u64(0x5eed ^ 3);
+    let (mut ok, mut err) = (0, 0);
+    for case in 0..3000 {
+        // Most edits land in the header (the first 128 bytes), where the parser reads
+        // the shape whose product sizes the allocation.
+        let bytes = mutate_bytes(&mut rng, &seed);
+        match catch_unwind(AssertUnwindSafe(|| policies::npy::parse(&bytes))) {
+            Ok(Ok(a)) => {
+                assert_eq!(a.shape.iter().product::<usize>(), a.data.len());
+                ok += 1;
+            }
+            Ok(Err(_)) => err += 1,
+            Err(_) => panic!("npy: case {case} panicked on {bytes:?}"),
+        }
+    }
+    eprintln!("npy: 3000 mutants, {ok} parsed, {err} refused, no panic");
+    assert!(err > 0);
 }

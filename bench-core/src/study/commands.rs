@@ -108,11 +108,42 @@ pub fn evaluate(run_dir: &Path, protocol: &str, policy: &Path, shared: &Shared) 
     args
 }
 
-/// A finished cell's `cell.toml`: what it was, where its data came from, how its model was
-/// made (`model`), how long it took and the code that ran it.
+/// The key of a cell's full settings: SHA-256 over its collection, input set, exact
+/// minutes, training seed and the training config it runs (which holds the dataset's
+/// path). Two cells share it only if they would train the same model; `cell.toml`
+/// records it, and a folder holding another key is never taken as this cell done.
+pub fn settings_sha256(cell: &Cell, config_text: &str) -> String {
+    let minutes = cell
+        .minutes
+        .map_or("all".to_string(), |m| format!("{:016x}", m.to_bits()));
+    let parts = [
+        cell.collection.as_str(),
+        cell.inputs.as_deref().unwrap_or(""),
+        &minutes,
+        &cell.training_seed.to_string(),
+        config_text,
+    ];
+    let mut bytes = Vec::new();
+    for p in parts {
+        bytes.extend((p.len() as u64).to_le_bytes());
+        bytes.extend(p.as_bytes());
+    }
+    crate::fsutil::sha256_hex(&bytes)
+}
+
+/// The `settings_sha256` a `cell.toml` records (None: a cell from before the key).
+pub fn recorded_settings(marker_text: &str) -> Option<String> {
+    let table: toml::Table = marker_text.parse().ok()?;
+    Some(table.get("settings_sha256")?.as_str()?.to_string())
+}
+
+/// A finished cell's `cell.toml`: what it was, its settings key ([`settings_sha256`]),
+/// where its data came from, how its model was made (`model`), how long it took and the
+/// code that ran it.
 pub fn cell_marker(
     study: &Study,
     cell: &Cell,
+    settings_sha256: &str,
     dataset: &Path,
     model: &str,
     seconds: f64,
@@ -120,11 +151,12 @@ pub fn cell_marker(
 ) -> String {
     let q = crate::fsutil::toml_string;
     format!(
-        "# A finished cell of study {} (written by roadtest study run).\nname = {}\nindex = {}\nsetting = {}\ncollection = {}\ninputs = {}\nminutes = {}\ntraining_seed = {}\ndataset = {}\nmodel = {}\nseconds = {:.0}\ngit_revision = {}\n",
+        "# A finished cell of study {} (written by roadtest study run).\nname = {}\nindex = {}\nsetting = {}\nsettings_sha256 = {}\ncollection = {}\ninputs = {}\nminutes = {}\ntraining_seed = {}\ndataset = {}\nmodel = {}\nseconds = {:.0}\ngit_revision = {}\n",
         study.file.study.name.replace('\n', " "),
         q(&cell.name),
         cell.index,
         q(&cell.setting()),
+        q(settings_sha256),
         q(&cell.collection),
         q(&cell.inputs.clone().unwrap_or_default()),
         cell.minutes
@@ -196,5 +228,60 @@ mod tests {
         let again = evaluate(&dir, "recovery", policy, &shared);
         assert_eq!(again.last().map(String::as_str), Some("--resume"));
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn settings_keys_tell_apart_what_names_do_not() {
+        let cell = Cell {
+            index: 0,
+            name: "demo-all-s0".into(),
+            collection: "demo".into(),
+            inputs: None,
+            minutes: Some(30.0),
+            training_seed: 0,
+        };
+        let key = settings_sha256(&cell, "cfg");
+        assert_eq!(
+            key,
+            settings_sha256(&cell, "cfg"),
+            "a key is a function of the settings"
+        );
+        for other in [
+            Cell {
+                minutes: Some(30.0000001),
+                ..cell.clone()
+            },
+            Cell {
+                minutes: None,
+                ..cell.clone()
+            },
+            Cell {
+                inputs: Some("rgb".into()),
+                ..cell.clone()
+            },
+            Cell {
+                collection: "demo-rgb".into(),
+                inputs: None,
+                ..cell.clone()
+            },
+            Cell {
+                training_seed: 1,
+                ..cell.clone()
+            },
+        ] {
+            assert_ne!(settings_sha256(&other, "cfg"), key, "{other:?}");
+        }
+        assert_ne!(
+            settings_sha256(&cell, "cfg2"),
+            key,
+            "another training config"
+        );
+        let marker = format!("name = \"x\"\nsettings_sha256 = \"{key}\"\n");
+        assert_eq!(recorded_settings(&marker), Some(key));
+        assert_eq!(
+            recorded_settings("name = \"x\"\n"),
+            None,
+            "a cell from before the key"
+        );
     }
 }

@@ -226,7 +226,21 @@ pub fn run_cells(
     for (cell, config_text) in cells.iter().zip(&configs) {
         let dir = opts.out.join("cells").join(&cell.name);
         let of = format!("({}/{})", cell.index + 1, study.cells.len());
+        let settings = commands::settings_sha256(cell, config_text);
         if dir.join(CELL_DONE).exists() {
+            let marker = dir.join(CELL_DONE);
+            let text = bench_core::fsutil::read_to_string(&marker)
+                .with_context(|| format!("{}: cannot read", marker.display()))?;
+            // A cell.toml from before the key is taken as it was.
+            if let Some(recorded) = commands::recorded_settings(&text)
+                && recorded != settings
+            {
+                bail!(BadInput(format!(
+                    "{}: records settings {recorded}, but cell {} of this study has settings {settings} (its study file or collection changed); remove the folder to rerun it, or use another --out",
+                    marker.display(),
+                    cell.name
+                )));
+            }
             println!("cell {} {of}: done already", cell.name);
             continue;
         }
@@ -258,6 +272,7 @@ pub fn run_cells(
         let marker = commands::cell_marker(
             study,
             cell,
+            &settings,
             &dataset,
             &model,
             seconds,
