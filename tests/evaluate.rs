@@ -519,3 +519,40 @@ fn an_onnx_policy_runs_and_a_nan_policy_fails_its_episodes_not_the_run() {
         "{stderr}"
     );
 }
+
+/// A model that never returns (an ONNX Loop of 10^15 iterations) on ONNX Runtime: each
+/// call is stopped at the step limit, every episode is a policy failure naming it, and
+/// the run ends. Skips where ONNX Runtime is not installed (`.ci/run` installs it).
+#[test]
+fn a_model_that_never_returns_is_stopped_at_the_step_limit() {
+    if std::env::var_os("ORT_DYLIB_PATH").is_none() {
+        eprintln!("skipped: ORT_DYLIB_PATH is not set (tract does not run ONNX Loop)");
+        return;
+    }
+    let root = scratch("eval-hang");
+    let limited = root.join("limited.toml");
+    let text = std::fs::read_to_string(data("mini-routes.toml")).unwrap();
+    std::fs::write(&limited, format!("{text}\n[limits]\nstep_s = 0.5\n")).unwrap();
+    let t0 = Instant::now();
+    let out = roadtest(&[
+        "evaluate",
+        "--protocol",
+        limited.to_str().unwrap(),
+        "--policy",
+        &example("hang.onnx"),
+        "--engine",
+        "onnxruntime",
+        "--jobs",
+        "2",
+        "--out",
+        root.join("run").to_str().unwrap(),
+    ]);
+    let stdout = ok(&out);
+    let episodes = String::from_utf8(read(&root.join("run"), "episodes.csv")).unwrap();
+    let stopped = episodes
+        .matches("longer than the step limit of 0.5 s (limits.step_s); the policy was stopped")
+        .count();
+    assert_eq!(stopped, 8, "{stdout}\n{episodes}");
+    // 8 calls of 0.5 s on 2 workers: about 2 s, far from forever.
+    assert!(t0.elapsed() < Duration::from_secs(60), "{:?}", t0.elapsed());
+}

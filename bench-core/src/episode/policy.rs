@@ -248,6 +248,9 @@ pub enum PolicyError {
     Failed(String),
 }
 
+/// Stops a policy call in flight, from another thread (an engine's terminate flag).
+pub type Interrupt = std::sync::Arc<dyn Fn() + Send + Sync>;
+
 /// A driving policy, batched over environments. Slot `i` of a batch is always the same
 /// environment within an episode; `reset(slot)` says a new episode starts there.
 pub trait Policy: Send {
@@ -268,4 +271,9 @@ pub trait Policy: Send {
     fn reset(&mut self, slot: usize);
     /// One action per observation, in order.
     fn act(&mut self, batch: &[&Observation]) -> Result<Vec<Action>, PolicyError>;
+    /// How to stop a call of this policy that has run past its limit, where the engine
+    /// can (ONNX Runtime's terminate flag); None: the call runs on, abandoned.
+    fn interrupter(&self) -> Option<Interrupt> {
+        None
+    }
 }

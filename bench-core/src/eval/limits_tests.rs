@@ -115,3 +115,80 @@ fn a_step_over_the_limit_or_an_episode_over_its_time_fails_the_episode_not_the_r
         assert!(e.contains("t.toml") && e.contains("limits."), "{bad}: {e}");
     }
 }
+
+/// Spins in its first call until interrupted; counts the calls that ended.
+struct Spinner {
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    ended: std::sync::Arc<std::sync::atomic::AtomicUsize>,
+}
+
+impl Policy for Spinner {
+    fn name(&self) -> String {
+        "spinner".into()
+    }
+    fn inputs(&self) -> Inputs {
+        Inputs::default()
+    }
+    fn reset(&mut self, _slot: usize) {}
+    fn act(&mut self, _batch: &[&Observation]) -> Result<Vec<Action>, PolicyError> {
+        use std::sync::atomic::Ordering;
+        while !self.stop.load(Ordering::SeqCst) {
+            std::hint::spin_loop();
+        }
+        self.ended.fetch_add(1, Ordering::SeqCst);
+        Err(PolicyError::Failed("terminated".into()))
+    }
+    fn interrupter(&self) -> Option<crate::episode::policy::Interrupt> {
+        let stop = self.stop.clone();
+        Some(std::sync::Arc::new(move || {
+            stop.store(true, std::sync::atomic::Ordering::SeqCst)
+        }))
+    }
+}
+
+/// A policy whose engine can be interrupted is stopped at the limit, not left spinning.
+#[test]
+fn an_interruptible_policy_is_stopped_at_the_step_limit() {
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+    let limited = format!("{ROUTES}\n[limits]\nstep_s = 0.2\n");
+    let p = Protocol::from_toml("t.toml", &limited).unwrap();
+    let specs = p.episodes(&["t".into()]);
+    let ended = Arc::new(AtomicUsize::new(0));
+    let done = Mutex::new(Vec::new());
+    let make = || {
+        Ok(Box::new(Spinner {
+            stop: Arc::new(AtomicBool::new(false)),
+            ended: ended.clone(),
+        }) as Box<dyn Policy>)
+    };
+    run_all(
+        &p,
+        &[town(&p)],
+        &specs[..2],
+        1,
+        &make,
+        &VehicleSpec::default(),
+        &|r| {
+            done.lock().unwrap().push(r);
+            Ok(())
+        },
+    )
+    .unwrap();
+    let records = done.into_inner().unwrap();
+    assert_eq!(records.len(), 2);
+    assert!(
+        records
+            .iter()
+            .all(|r| r.failure_reason.contains("limits.step_s"))
+    );
+    let t0 = Instant::now();
+    while ended.load(Ordering::SeqCst) < 2 && t0.elapsed() < Duration::from_secs(10) {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    assert_eq!(
+        ended.load(Ordering::SeqCst),
+        2,
+        "both stuck calls were stopped"
+    );
+}

@@ -93,6 +93,10 @@ pub trait Engine: Send {
     /// Run with one f32 tensor per model input, in `inputs()` order. Returns each
     /// output's shape and values, in `outputs()` order.
     fn run(&mut self, inputs: Tensors) -> Result<Tensors, ModelError>;
+    /// Stops a run in flight from another thread, where the engine can.
+    fn interrupter(&self) -> Option<bench_core::episode::policy::Interrupt> {
+        None
+    }
 }
 
 fn show(dims: &Option<Vec<Option<i64>>>) -> String {
@@ -290,6 +294,10 @@ impl Policy for OnnxPolicy {
     }
 
     fn reset(&mut self, _slot: usize) {}
+
+    fn interrupter(&self) -> Option<bench_core::episode::policy::Interrupt> {
+        self.engine.interrupter()
+    }
 
     fn act(&mut self, batch: &[&Observation]) -> Result<Vec<Action>, PolicyError> {
         batch

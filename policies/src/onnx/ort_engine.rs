@@ -3,9 +3,9 @@
 //! the simulator owns the other cores (docs/evaluation.md).
 
 use std::borrow::Cow;
-use std::sync::OnceLock;
+use std::sync::{Arc, OnceLock};
 
-use ort::session::{Session, SessionInputValue};
+use ort::session::{RunOptions, Session, SessionInputValue};
 use ort::value::{Tensor, TensorElementType, ValueType};
 
 use std::path::Path;
@@ -22,6 +22,9 @@ fn environment() -> Result<&'static ort::environment::Environment, ModelError> {
             .map_err(|e| format!("{}: cannot load ONNX Runtime: {e}", lib.display()))?
             .with_name("roadtest")
             .build()
+            // A failed run's error comes back as a value and lands in the episode's
+            // failure_reason; ONNX Runtime's own log would print it again, in colour.
+            .inspect(|env| env.set_log_level(ort::logging::LogLevel::Fatal))
             .map_err(|e| format!("ONNX Runtime environment: {e}"))
     })
     .as_ref()
@@ -32,6 +35,8 @@ pub struct OrtEngine {
     inputs: Vec<TensorDecl>,
     outputs: Vec<TensorDecl>,
     session: Session,
+    /// Every run goes with these, so another thread can set their terminate flag.
+    options: Arc<RunOptions>,
 }
 
 fn decl(name: &str, ty: &ValueType) -> TensorDecl {
@@ -71,10 +76,13 @@ impl OrtEngine {
             .iter()
             .map(|o| decl(o.name(), o.dtype()))
             .collect();
+        let options = RunOptions::new()
+            .map_err(|e| ModelError::Engine(format!("ONNX Runtime run options: {e}")))?;
         Ok(Self {
             inputs,
             outputs,
             session,
+            options: Arc::new(options),
         })
     }
 }
@@ -86,6 +94,13 @@ impl Engine for OrtEngine {
     fn outputs(&self) -> &[TensorDecl] {
         &self.outputs
     }
+    fn interrupter(&self) -> Option<bench_core::episode::policy::Interrupt> {
+        let options = self.options.clone();
+        Some(Arc::new(move || {
+            let _ = options.terminate();
+        }))
+    }
+
     fn run(&mut self, inputs: super::Tensors) -> Result<super::Tensors, ModelError> {
         let mut feeds: Vec<(Cow<'static, str>, SessionInputValue<'static>)> = Vec::new();
         for (decl, (shape, data)) in self.inputs.iter().zip(inputs) {
@@ -95,9 +110,10 @@ impl Engine for OrtEngine {
             feeds.push((Cow::Owned(decl.name.clone()), t.into()));
         }
         let names: Vec<String> = self.outputs.iter().map(|o| o.name.clone()).collect();
+        let options = self.options.clone();
         let out = self
             .session
-            .run(feeds)
+            .run_with_options(feeds, &options)
             .map_err(|e| ModelError::Run(format!("onnxruntime: {e}")))?;
         names
             .iter()

@@ -236,6 +236,14 @@ impl Policy for SplitPolicy {
         self.name.clone()
     }
 
+    fn interrupter(&self) -> Option<bench_core::episode::policy::Interrupt> {
+        let (a, b) = (self.encoder.interrupter()?, self.head.interrupter()?);
+        Some(std::sync::Arc::new(move || {
+            a();
+            b();
+        }))
+    }
+
     fn inputs(&self) -> Inputs {
         Inputs::of(&self.feeds)
     }

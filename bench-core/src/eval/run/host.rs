@@ -3,16 +3,16 @@
 //! steps the simulator (no hand-over per step); the worker only wakes every so often to
 //! see whether the current policy call has run past the protocol's step limit. If it has,
 //! the worker records the episode as a policy failure from the snapshot the host left
-//! before the call, and abandons the host: an inference engine stuck in a model cannot be
-//! interrupted, but its thread then holds up nothing, and ends when its call does or
-//! with the process.
+//! before the call, and abandons the host: it stops the call where the engine can be
+//! told to (ONNX Runtime), and otherwise (tract) the stuck thread holds up nothing and
+//! ends when its call does or with the process.
 
 use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use super::record::EpisodeRecord;
-use crate::episode::policy::Policy;
+use crate::episode::policy::{Interrupt, Policy};
 
 /// How a host drives one job (an episode, owned: the host's thread outlives any borrow)
 /// with its policy, leaving a snapshot in the watch before each policy call; gives the
@@ -53,6 +53,7 @@ pub struct Host<J> {
     jobs: Sender<J>,
     done: Receiver<(EpisodeRecord, Duration)>,
     watch: Arc<Watch>,
+    interrupt: Option<Interrupt>,
 }
 
 /// How a host's episode ended for its worker.
@@ -70,6 +71,7 @@ impl<J: Send + 'static> Host<J> {
         let (outbox, done) = mpsc::channel();
         let watch = Arc::new(Watch::default());
         let watched = watch.clone();
+        let interrupt = policy.interrupter();
         std::thread::Builder::new()
             .name("roadtest-episode".into())
             .spawn(move || {
@@ -80,7 +82,12 @@ impl<J: Send + 'static> Host<J> {
                     }
                 }
             })?;
-        Ok(Self { jobs, done, watch })
+        Ok(Self {
+            jobs,
+            done,
+            watch,
+            interrupt,
+        })
     }
 
     /// Run `job` (`what` names it in errors) on the host, waiting for it while no policy
@@ -100,9 +107,18 @@ impl<J: Send + 'static> Host<J> {
                 }
                 Err(RecvTimeoutError::Timeout) => {
                     if let Some(mut record) = self.watch.overrun(limit) {
+                        // Its thread is abandoned either way; stopped, it stops spending a core.
+                        if let Some(stop) = &self.interrupt {
+                            stop();
+                        }
                         record.failure_reason = format!(
-                            "a step took longer than the step limit of {} s (limits.step_s); the policy was abandoned",
-                            limit.as_secs_f64()
+                            "a step took longer than the step limit of {} s (limits.step_s); the policy was {}",
+                            limit.as_secs_f64(),
+                            if self.interrupt.is_some() {
+                                "stopped"
+                            } else {
+                                "abandoned"
+                            }
                         );
                         return Ok(Hosted {
                             record,
