@@ -74,6 +74,20 @@ pub struct EvaluateArgs {
     /// Vehicle spec (TOML `[vehicle]` table; default: scenarios/vehicles/sedan.toml).
     #[arg(long)]
     vehicle: Option<PathBuf>,
+    /// tract's kernels: native (the fastest this CPU has) or exact (the baseline kernels
+    /// every CPU of the architecture runs alike, so a network's bits do not depend on the
+    /// machine; docs/evaluation.md). Recorded in run.toml; shards and resumes must agree.
+    #[arg(long, value_enum, default_value = "native")]
+    kernels: KernelsArg,
+}
+
+/// `--kernels`.
+#[derive(Clone, Copy, PartialEq, clap::ValueEnum)]
+pub enum KernelsArg {
+    /// The CPU's own instruction sets.
+    Native,
+    /// The architecture's baseline only.
+    Exact,
 }
 
 /// `--gate-on`.
@@ -86,25 +100,28 @@ enum GateOnArg {
 }
 
 /// What a run is about to do: its protocol, policy, episodes and directory.
-struct Plan {
-    protocol: Protocol,
-    policy: policies::LoadedPolicy,
-    vehicle: bench_core::world::sim::VehicleSpec,
-    towns: Vec<(String, String)>,
+pub(super) struct Plan {
+    pub(super) protocol: Protocol,
+    pub(super) policy: policies::LoadedPolicy,
+    pub(super) vehicle: bench_core::world::sim::VehicleSpec,
+    pub(super) towns: Vec<(String, String)>,
     /// Each town's map file and its text, read once: the bytes hashed into the run's
     /// identity are the bytes the run loads.
-    map_texts: Vec<(PathBuf, String)>,
-    all_specs: Vec<EpisodeSpec>,
-    specs: Vec<EpisodeSpec>,
-    shard: (usize, usize),
-    id: RunIdentity,
-    out: PathBuf,
-    jobs: usize,
+    pub(super) map_texts: Vec<(PathBuf, String)>,
+    pub(super) all_specs: Vec<EpisodeSpec>,
+    pub(super) specs: Vec<EpisodeSpec>,
+    pub(super) shard: (usize, usize),
+    pub(super) id: RunIdentity,
+    pub(super) out: PathBuf,
+    pub(super) jobs: usize,
 }
 
-fn plan(ctx: &Context, args: &EvaluateArgs) -> Result<Plan> {
+pub(super) fn plan(ctx: &Context, args: &EvaluateArgs) -> Result<Plan> {
     let (protocol, protocol_file, protocol_sha) = load_protocol(ctx, &args.protocol)?;
     let vehicle = super::load_vehicle(args.vehicle.as_deref())?;
+    // Before any model loads: tract fixes its kernels at its first.
+    let tract_kernels = policies::onnx::select_kernels(args.kernels == KernelsArg::Exact)
+        .map_err(|e| anyhow::anyhow!("--kernels: {e}"))?;
     let policy = policies::load_with(
         &args.policy,
         &vehicle,
@@ -114,6 +131,12 @@ fn plan(ctx: &Context, args: &EvaluateArgs) -> Result<Plan> {
     // Build one instance now: a policy that cannot load fails before any episode.
     let probe = (policy.factory)().map_err(|e| BadInput(format!("{}: {e}", args.policy)))?;
     let knows_route = probe.knows_route();
+    if args.kernels == KernelsArg::Exact && policy.engine.starts_with("onnxruntime") {
+        return Err(BadInput(
+            "--kernels exact: ONNX Runtime has no exact mode (its kernels follow the CPU); use --engine tract".into(),
+        )
+        .into());
+    }
     let towns = protocol
         .towns_of(&protocol_file, args.maps_dir.as_deref())
         .map_err(|e| BadInput(e.to_string()))?;
@@ -137,6 +160,13 @@ fn plan(ctx: &Context, args: &EvaluateArgs) -> Result<Plan> {
         policy_name: policy.name.clone(),
         policy_sha256: policy.sha256.clone(),
         engine: policy.engine.clone(),
+        kernels: if policy.engine.starts_with("tract") {
+            tract_kernels
+        } else if policy.engine.starts_with("onnxruntime") {
+            "onnxruntime".to_string()
+        } else {
+            "none".to_string()
+        },
         episodes_total: all_specs.len(),
         knows_route,
     };
@@ -243,13 +273,13 @@ pub fn run(ctx: &Context, args: EvaluateArgs) -> Result<ExitCode> {
 }
 
 /// What this invocation ran.
-struct Ran {
+pub(super) struct Ran {
     episodes: usize,
     steps: u64,
 }
 
 /// Run the episodes of the plan that have no file yet, with a progress bar.
-fn run_pending(plan: &Plan) -> Result<Ran> {
+pub(super) fn run_pending(plan: &Plan) -> Result<Ran> {
     let done: BTreeSet<usize> = rundir::read_episodes(&plan.out)?
         .iter()
         .map(|r| r.index)

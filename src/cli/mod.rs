@@ -15,6 +15,7 @@ mod resolve;
 mod study;
 mod towns;
 mod train;
+mod verify;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -67,6 +68,8 @@ enum Command {
     Policy(policy::PolicyCommand),
     /// Write finished runs' outputs again from their own episodes.csv.
     Rederive(rederive::RederiveArgs),
+    /// Make a finished run again from its run.toml: byte-identical, or the first difference.
+    Verify(verify::VerifyArgs),
     /// Scaling studies and ablations: collect, train and evaluate a grid of cells, then
     /// join them with intervals across training seeds.
     #[command(subcommand)]
@@ -176,6 +179,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         }
         Command::Policy(cmd) => policy::run(&ctx, cmd),
         Command::Rederive(args) => rederive::run(&ctx, args),
+        Command::Verify(args) => verify::run(&ctx, args),
         Command::Study(cmd) => study::run(&ctx, cmd),
     }
 }

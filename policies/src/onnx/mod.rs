@@ -3,6 +3,7 @@
 //! Runtime (loaded at run time from `ORT_DYLIB_PATH`). The model's declared inputs and
 //! outputs are checked against the contract before any episode runs.
 
+mod kernels;
 mod manifest;
 mod ort_engine;
 mod split;
@@ -16,6 +17,7 @@ use bench_core::episode::policy::{Action, Inputs, Observation, Policy, PolicyErr
 
 pub use crate::error::ModelError;
 
+pub use kernels::{EXACT, select as select_kernels};
 pub use manifest::{Manifest, SplitFiles};
 pub use split::SplitPolicy;
 

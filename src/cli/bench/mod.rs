@@ -61,7 +61,7 @@ pub enum BenchCommand {
     /// The main job as users run it (evaluate in a child process) per --jobs: wall time,
     /// steps/s and peak memory, against the first --jobs value.
     #[command(
-        after_help = "Examples:\n  roadtest bench protocol\n  roadtest bench protocol --jobs 1,2 --shard 0/4\n  roadtest bench protocol --jobs 2 --with-single-graph\n  roadtest bench protocol --protocol in-distribution --policy bundled --engine onnxruntime"
+        after_help = "Examples:\n  roadtest bench protocol\n  roadtest bench protocol --jobs 1,2 --shard 0/4\n  roadtest bench protocol --jobs 2 --with-single-graph\n  roadtest bench protocol --jobs 2 --with-exact --shard 0/4\n  roadtest bench protocol --protocol in-distribution --policy bundled --engine onnxruntime"
     )]
     Protocol {
         #[arg(long, default_value = "recovery")]
@@ -81,6 +81,10 @@ pub enum BenchCommand {
         /// for its split form.
         #[arg(long)]
         with_single_graph: bool,
+        /// Also measure the policy on tract's exact kernels (evaluate --kernels exact),
+        /// against the native ones.
+        #[arg(long)]
+        with_exact: bool,
     },
     /// Training windows/s of the committed configurations (synthetic data, no dataset needed).
     #[command(
@@ -120,13 +124,17 @@ pub fn run(ctx: &Context, cmd: BenchCommand) -> Result<ExitCode> {
             jobs,
             shard,
             with_single_graph,
+            with_exact,
         } => protocol::bench_protocol(
             &protocol,
             &policy,
             &engine,
             &jobs,
             shard.as_deref(),
-            with_single_graph,
+            protocol::Forms {
+                single_graph: with_single_graph,
+                exact: with_exact,
+            },
         ),
         BenchCommand::Sim { map, steps, rounds } => sim::bench_sim(ctx, &map, steps, rounds),
         BenchCommand::Train {

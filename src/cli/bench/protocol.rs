@@ -94,13 +94,21 @@ fn run_once(args: &[String], jobs: usize, out: &Path) -> Result<Measured> {
     })
 }
 
+/// Which forms of the policy to measure besides the one evaluate runs by default.
+pub struct Forms {
+    /// The single graph, first (the baseline for the split form).
+    pub single_graph: bool,
+    /// tract's exact kernels, after the native ones.
+    pub exact: bool,
+}
+
 pub fn bench_protocol(
     protocol: &str,
     policy: &str,
     engine: &str,
     jobs: &[usize],
     shard: Option<&str>,
-    with_single_graph: bool,
+    forms: Forms,
 ) -> Result<ExitCode> {
     if jobs.is_empty() || jobs.contains(&0) {
         return Err(BadInput("--jobs: a comma-separated list of positive counts".into()).into());
@@ -119,18 +127,20 @@ pub fn bench_protocol(
         args.extend(["--shard".to_string(), s.to_string()]);
     }
     let dir = std::env::temp_dir().join(format!("roadtest-bench-protocol-{}", std::process::id()));
-    // The single graph first (the baseline), then the policy as evaluate runs it.
-    let forms: &[&str] = if with_single_graph {
-        &["single", "as run"]
-    } else {
-        &["as run"]
-    };
+    // The single graph first (the baseline), then the policy as evaluate runs it, then
+    // on exact kernels.
+    let mut measured: Vec<(&str, &[&str])> = Vec::new();
+    if forms.single_graph {
+        measured.push(("single", &["--single-graph"]));
+    }
+    measured.push(("as run", &[]));
+    if forms.exact {
+        measured.push(("exact", &["--kernels", "exact"]));
+    }
     let mut rows = Vec::new();
-    for &form in forms {
+    for (form, extra) in measured {
         let mut these = args.clone();
-        if form == "single" {
-            these.push("--single-graph".into());
-        }
+        these.extend(extra.iter().map(|s| s.to_string()));
         for &j in jobs {
             eprintln!("bench protocol: evaluate --jobs {j} ({form}) ...");
             rows.push((form, run_once(&these, j, &dir.join(format!("jobs-{j}")))?));
@@ -144,7 +154,7 @@ pub fn bench_protocol(
     );
     println!(
         "{:>8} {:>5} {:>10} {:>10} {:>12} {:>10} {:>14} {:>12}",
-        "graphs", "jobs", "episodes", "wall s", "steps/s", "x first", "peak RSS MB", "RSS x first"
+        "form", "jobs", "episodes", "wall s", "steps/s", "x first", "peak RSS MB", "RSS x first"
     );
     let base = &rows[0].1;
     for (form, r) in &rows {

@@ -94,6 +94,11 @@ pub struct RunIdentity {
     pub policy_sha256: String,
     /// The engine that ran it (`tract`, `onnxruntime`, `builtin`).
     pub engine: String,
+    /// The kernels it ran with, what decides a network's last bits: `exact` (tract's
+    /// baseline kernels, alike on every CPU of the architecture), `native ISA,...` (the
+    /// instruction sets tract used), `onnxruntime` or `none` (no network). Empty in runs
+    /// recorded before it.
+    pub kernels: String,
     /// SHA-256 of the vehicle spec.
     pub vehicle_sha256: String,
     /// Each town and the SHA-256 of its map file's bytes, in protocol order.
@@ -127,6 +132,14 @@ impl RunIdentity {
         check("protocol", &self.protocol_sha256, &other.protocol_sha256);
         check("policy", &self.policy_sha256, &other.policy_sha256);
         check("engine", &self.engine, &other.engine);
+        let shown = |k: &str| {
+            if k.is_empty() {
+                "unrecorded".to_string()
+            } else {
+                k.to_string()
+            }
+        };
+        check("kernels", &shown(&self.kernels), &shown(&other.kernels));
         check("vehicle", &self.vehicle_sha256, &other.vehicle_sha256);
         // Compared by town name: run.toml keeps its maps table in name order.
         let sorted = |m: &[(String, String)]| {
@@ -224,7 +237,7 @@ pub fn write_run_toml(dir: &Path, p: &Provenance) -> Result<(), RunError> {
         .map(|(t, sha)| format!("{} = {}", q(t), q(sha)))
         .collect();
     let text = format!(
-        "# Provenance of this run (written by roadtest evaluate).\n[run]\nsuite_version = {}\ngit_revision = {}\ncreated_utc = {}\nhost = {}\njobs = {}\nshard = {}\nepisodes_in_shard = {}\n\n[protocol]\nname = {}\nfile = {}\nsha256 = {}\nepisodes_total = {}\nseeds = [{}]\ntowns = [{}]\nobservation_contract = {}\nmaps = {{ {} }}\n\n[policy]\nname = {}\nspec = {}\nsha256 = {}\nengine = {}\nknows_route = {}\n{}\n[vehicle]\nsha256 = {}\n",
+        "# Provenance of this run (written by roadtest evaluate).\n[run]\nsuite_version = {}\ngit_revision = {}\ncreated_utc = {}\nhost = {}\njobs = {}\nshard = {}\nepisodes_in_shard = {}\n\n[protocol]\nname = {}\nfile = {}\nsha256 = {}\nepisodes_total = {}\nseeds = [{}]\ntowns = [{}]\nobservation_contract = {}\nmaps = {{ {} }}\n\n[policy]\nname = {}\nspec = {}\nsha256 = {}\nengine = {}\nkernels = {}\nknows_route = {}\n{}\n[vehicle]\nsha256 = {}\n",
         q(&id.suite_version),
         q(p.git_revision),
         q(&utc_now()),
@@ -244,6 +257,7 @@ pub fn write_run_toml(dir: &Path, p: &Provenance) -> Result<(), RunError> {
         q(p.policy_spec),
         q(&id.policy_sha256),
         q(&id.engine),
+        q(&id.kernels),
         id.knows_route,
         p.note
             .map(|n| format!("note = {}\n", q(n)))
@@ -307,6 +321,12 @@ pub fn read_run_toml(dir: &Path) -> Result<(RunIdentity, String), RunError> {
             policy_name: get("policy", "name")?,
             policy_sha256: get("policy", "sha256")?,
             engine: get("policy", "engine")?,
+            kernels: t
+                .get("policy")
+                .and_then(|p| p.get("kernels"))
+                .and_then(|v| v.as_str())
+                .unwrap_or_default()
+                .to_string(),
             episodes_total: total,
             knows_route: t
                 .get("policy")

@@ -25,6 +25,7 @@ fn id() -> RunIdentity {
         policy_name: "x".into(),
         policy_sha256: "bb".into(),
         engine: "tract".into(),
+        kernels: "exact".into(),
         vehicle_sha256: "cc".into(),
         maps: vec![
             ("town-b".into(), "01".into()),

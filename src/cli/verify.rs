@@ -1,0 +1,248 @@
+//! `roadtest verify RUN`: make a finished run again from what its `run.toml` records
+//! (protocol, policy, engine, kernels, shard) and say whether every episode comes out
+//! byte for byte as the run's `episodes.csv` has it, or name the first episode and
+//! column that does not. `--sample N` re-runs N of its episodes, chosen by `--seed`.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{Context as _, Result, bail};
+use bench_core::eval::run::record::{EpisodeRecord, csv_text};
+use bench_core::eval::run::rundir;
+use clap::{Args, Parser};
+
+use super::evaluate::{self, EvaluateArgs};
+use super::{BadInput, Context};
+
+#[derive(Args)]
+#[command(
+    after_help = "Examples:\n  roadtest verify results/recovery-bundled --sample 24\n  roadtest verify results/unseen-town-carla-expert --maps-dir carla-maps\n\nExit codes: 0 every episode re-ran byte-identical, 1 one differs (named), 2 the run cannot be re-made here."
+)]
+pub struct VerifyArgs {
+    /// A finished run directory (or a merged one).
+    run: PathBuf,
+    /// Re-run only this many of its episodes (chosen by --seed), for a quick check.
+    #[arg(long)]
+    sample: Option<usize>,
+    /// Which episodes --sample takes.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Worker threads (default: all cores; the bytes do not depend on it).
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// The folder of OpenDRIVE maps the run's protocol read (towns_from_maps_dir).
+    #[arg(long)]
+    maps_dir: Option<PathBuf>,
+    /// The vehicle spec the run used, when not the built-in sedan.
+    #[arg(long)]
+    vehicle: Option<PathBuf>,
+}
+
+/// `evaluate`'s arguments as the user types them (parsed by clap, as evaluate's are).
+#[derive(Parser)]
+struct AsEvaluate {
+    #[command(flatten)]
+    args: EvaluateArgs,
+}
+
+/// The episodes `--sample N --seed S` takes: the N whose SHA-256 of (seed, index) is
+/// least, so another N takes a superset and another seed other episodes.
+fn sample(records: &[EpisodeRecord], n: usize, seed: u64) -> Vec<usize> {
+    let mut keyed: Vec<(String, usize)> = records
+        .iter()
+        .map(|r| {
+            let key = format!("{seed}:{}", r.index);
+            (bench_core::fsutil::sha256_hex(key.as_bytes()), r.index)
+        })
+        .collect();
+    keyed.sort();
+    let mut chosen: Vec<usize> = keyed.into_iter().take(n).map(|(_, i)| i).collect();
+    chosen.sort_unstable();
+    chosen
+}
+
+/// The first column in which two episode rows differ: (column, recorded, re-run).
+fn first_difference(
+    recorded: &EpisodeRecord,
+    rerun: &EpisodeRecord,
+) -> Option<(String, String, String)> {
+    let mut rerun = rerun.clone();
+    // A run from before `off_road_m` has none to compare.
+    if recorded.off_road_m.is_none() {
+        rerun.off_road_m = None;
+    }
+    let text = csv_text([recorded.clone(), rerun], EpisodeRecord::default());
+    let mut reader = csv::Reader::from_reader(text.as_bytes());
+    let header = reader.headers().ok()?.clone();
+    let rows: Vec<csv::StringRecord> = reader.records().filter_map(|r| r.ok()).collect();
+    let (a, b) = (rows.first()?, rows.get(1)?);
+    (header.iter().zip(a.iter().zip(b.iter())))
+        .find(|(_, (x, y))| x != y)
+        .map(|(c, (x, y))| (c.to_string(), x.to_string(), y.to_string()))
+}
+
+pub fn run(ctx: &Context, args: VerifyArgs) -> Result<ExitCode> {
+    let (recorded, records) = rundir::read_finished(&args.run)?;
+    let run_toml = args.run.join(rundir::RUN_FILE);
+    let table: toml::Table = bench_core::fsutil::read_to_string(&run_toml)
+        .with_context(|| format!("{}: cannot read", run_toml.display()))?
+        .parse()
+        .map_err(|e| BadInput(format!("{}: {e}", run_toml.display())))?;
+    let field = |t: &str, k: &str| {
+        (table.get(t).and_then(|s| s.get(k)).and_then(|v| v.as_str()))
+            .unwrap_or_default()
+            .to_string()
+    };
+    let spec = field("policy", "spec");
+    if spec.starts_with("merged from") {
+        bail!(BadInput(format!(
+            "{}: a merged run records no policy argument; verify one of its shards",
+            args.run.display()
+        )));
+    }
+    let protocol = super::builtin::resolve(&recorded.protocol_file)?;
+    let tmp = std::env::temp_dir().join(format!("roadtest-verify-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&tmp);
+    let mut argv: Vec<String> = ["evaluate", "--protocol"].map(String::from).to_vec();
+    argv.push(protocol.display().to_string());
+    argv.extend(["--policy".into(), spec.clone()]);
+    let engine = recorded.engine.split('/').next().unwrap_or("auto");
+    argv.extend([
+        "--engine".into(),
+        if engine == "builtin" { "auto" } else { engine }.into(),
+    ]);
+    if matches!(recorded.engine.as_str(), "tract" | "onnxruntime") {
+        argv.push("--single-graph".into());
+    }
+    if recorded.kernels == policies::onnx::EXACT {
+        argv.extend(["--kernels".into(), "exact".into()]);
+    }
+    argv.extend(["--shard".into(), field("run", "shard")]);
+    argv.extend(["--out".into(), tmp.display().to_string()]);
+    if let Some(j) = args.jobs {
+        argv.extend(["--jobs".into(), j.to_string()]);
+    }
+    if let Some(m) = &args.maps_dir {
+        argv.extend(["--maps-dir".into(), m.display().to_string()]);
+    }
+    if let Some(v) = &args.vehicle {
+        argv.extend(["--vehicle".into(), v.display().to_string()]);
+    }
+    let eval_args = AsEvaluate::try_parse_from(&argv)
+        .map_err(|e| {
+            BadInput(format!(
+                "{}: cannot re-make its evaluate command: {e}",
+                run_toml.display()
+            ))
+        })?
+        .args;
+    let mut plan = evaluate::plan(ctx, &eval_args)?;
+    let mut differs = recorded.differences(&plan.id);
+    // Native kernels of another CPU (or unrecorded) are the one difference verify runs
+    // across: whether the bits survive it is what it finds out.
+    let kernels_only = |d: &String| d.starts_with("kernels (");
+    if let Some(k) = differs.iter().find(|d| kernels_only(d)) {
+        eprintln!(
+            "warning: {k}: the run was not made on exact kernels here; a network's last bits follow the CPU (docs/evaluation.md)"
+        );
+    }
+    differs.retain(|d| !kernels_only(d));
+    if !differs.is_empty() {
+        bail!(BadInput(format!(
+            "{}: this machine would make another run: {} differ",
+            args.run.display(),
+            differs.join(", ")
+        )));
+    }
+    let chosen: Vec<usize> = match args.sample {
+        Some(n) => sample(&records, n, args.seed),
+        None => records.iter().map(|r| r.index).collect(),
+    };
+    plan.specs
+        .retain(|s| chosen.binary_search(&s.index).is_ok());
+    plan.out = tmp.clone();
+    rundir::create(&plan.out)?;
+    let started = std::time::Instant::now();
+    evaluate::run_pending(&plan)?;
+    let rerun = rundir::read_episodes(&plan.out)?;
+    let _ = std::fs::remove_dir_all(&tmp);
+    let mut first = None;
+    let mut differing = 0;
+    for new in &rerun {
+        let Some(old) = records.iter().find(|r| r.index == new.index) else {
+            continue;
+        };
+        if let Some(d) = first_difference(old, new) {
+            differing += 1;
+            first.get_or_insert((old.clone(), d));
+        }
+    }
+    let secs = started.elapsed().as_secs_f64();
+    match first {
+        None if rerun.len() == chosen.len() => {
+            println!(
+                "verify {}: {} of {} episodes re-run in {secs:.1} s, every one byte-identical",
+                args.run.display(),
+                rerun.len(),
+                records.len()
+            );
+            Ok(ExitCode::SUCCESS)
+        }
+        None => bail!(
+            "{}: {} of {} chosen episodes re-ran",
+            args.run.display(),
+            rerun.len(),
+            chosen.len()
+        ),
+        Some((r, (column, was, now))) => {
+            println!(
+                "verify {}: {differing} of {} episodes re-run differ; the first, episode {} ({}, route {}, seed {}, {}): column `{column}` is {was} in episodes.csv and {now} re-run",
+                args.run.display(),
+                rerun.len(),
+                r.index,
+                r.town,
+                r.route,
+                r.seed,
+                r.condition
+            );
+            Ok(ExitCode::from(1))
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_sample_is_fixed_by_its_seed_and_grows_by_supersets() {
+        let records: Vec<EpisodeRecord> = (0..50)
+            .map(|index| EpisodeRecord {
+                index,
+                ..EpisodeRecord::default()
+            })
+            .collect();
+        let five = sample(&records, 5, 0);
+        assert_eq!(five.len(), 5);
+        assert_eq!(five, sample(&records, 5, 0));
+        assert!(five.iter().all(|i| sample(&records, 10, 0).contains(i)));
+        assert_ne!(five, sample(&records, 5, 1));
+    }
+
+    #[test]
+    fn the_first_differing_column_is_named() {
+        let a = EpisodeRecord {
+            progress_m: 31.196243,
+            ..EpisodeRecord::default()
+        };
+        let b = EpisodeRecord {
+            progress_m: 31.196213,
+            ..a.clone()
+        };
+        assert_eq!(first_difference(&a, &a), None);
+        assert_eq!(
+            first_difference(&a, &b),
+            Some(("progress_m".into(), "31.196243".into(), "31.196213".into()))
+        );
+    }
+}
