@@ -4,18 +4,10 @@
 
 mod common;
 
-use common::{roadtest, scratch};
+use common::{data, example, roadtest, scratch};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
-
-fn data(name: &str) -> String {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/data")
-        .join(name)
-        .display()
-        .to_string()
-}
 
 fn ok(out: &Output) -> String {
     let stderr = String::from_utf8_lossy(&out.stderr);
@@ -422,12 +414,12 @@ fn gates_set_the_exit_code_and_the_leaderboard_and_compare_read_runs() {
     }
 }
 
-fn example(name: &str) -> String {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("policies/examples")
-        .join(name)
-        .display()
-        .to_string()
+/// `mini-routes.toml` with `[limits] step_s = STEP_S`, written to `dir/limited.toml`.
+fn with_step_limit(dir: &Path, step_s: &str) -> PathBuf {
+    let limited = dir.join("limited.toml");
+    let text = std::fs::read_to_string(data("mini-routes.toml")).unwrap();
+    std::fs::write(&limited, format!("{text}\n[limits]\nstep_s = {step_s}\n")).unwrap();
+    limited
 }
 
 #[test]
@@ -468,9 +460,7 @@ fn an_onnx_policy_runs_and_a_nan_policy_fails_its_episodes_not_the_run() {
     );
     // A real ONNX model under a step limit it cannot meet (1 us): every episode ends as
     // a policy failure naming the limit, and the run finishes with exit 0.
-    let limited = root.join("limited.toml");
-    let text = std::fs::read_to_string(data("mini-routes.toml")).unwrap();
-    std::fs::write(&limited, format!("{text}\n[limits]\nstep_s = 0.000001\n")).unwrap();
+    let limited = with_step_limit(&root, "0.000001");
     let t0 = Instant::now();
     let out = roadtest(&[
         "evaluate",
@@ -530,9 +520,7 @@ fn a_model_that_never_returns_is_stopped_at_the_step_limit() {
         return;
     }
     let root = scratch("eval-hang");
-    let limited = root.join("limited.toml");
-    let text = std::fs::read_to_string(data("mini-routes.toml")).unwrap();
-    std::fs::write(&limited, format!("{text}\n[limits]\nstep_s = 0.5\n")).unwrap();
+    let limited = with_step_limit(&root, "0.5");
     let t0 = Instant::now();
     let out = roadtest(&[
         "evaluate",

@@ -4,23 +4,12 @@
 
 mod common;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-use common::{roadtest, scratch, stderr, stdout};
-
-fn data(name: &str) -> String {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/data")
-        .join(name)
-        .display()
-        .to_string()
-}
+use common::{data, example, roadtest, scratch, stderr, stdout};
 
 fn tiny() -> String {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("policies/examples/tiny.onnx")
-        .display()
-        .to_string()
+    example("tiny.onnx")
 }
 
 fn evaluate(policy: &str, out: &Path, extra: &[&str]) {

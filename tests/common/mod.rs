@@ -12,6 +12,24 @@ pub fn roadtest(args: &[&str]) -> Output {
         .expect("runs")
 }
 
+/// `tests/data/NAME`, as an argument.
+pub fn data(name: &str) -> String {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data")
+        .join(name)
+        .display()
+        .to_string()
+}
+
+/// `policies/examples/NAME`, as an argument.
+pub fn example(name: &str) -> String {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("policies/examples")
+        .join(name)
+        .display()
+        .to_string()
+}
+
 /// An empty folder of this name under the test target directory.
 pub fn scratch(name: &str) -> PathBuf {
     let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);

@@ -40,15 +40,19 @@ impl Policy for Sleeper {
 }
 
 fn run(protocol: &Protocol, policy: impl Fn() -> Sleeper + Sync) -> Vec<EpisodeRecord> {
+    run_two(protocol, 2, &|| Ok(Box::new(policy()) as Box<dyn Policy>))
+}
+
+/// The protocol's first two episodes on `jobs` workers, each a policy from `make`.
+fn run_two(protocol: &Protocol, jobs: usize, make: &PolicyFactory<'_>) -> Vec<EpisodeRecord> {
     let specs = protocol.episodes(&["t".into()]);
     let done = Mutex::new(Vec::new());
-    let make = || Ok(Box::new(policy()) as Box<dyn Policy>);
     run_all(
         protocol,
         &[town(protocol)],
         &specs[..2],
-        2,
-        &make,
+        jobs,
+        make,
         &VehicleSpec::default(),
         &|r| {
             done.lock().unwrap().push(r);
@@ -153,29 +157,14 @@ fn an_interruptible_policy_is_stopped_at_the_step_limit() {
     use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
     let limited = format!("{ROUTES}\n[limits]\nstep_s = 0.2\n");
     let p = Protocol::from_toml("t.toml", &limited).unwrap();
-    let specs = p.episodes(&["t".into()]);
     let ended = Arc::new(AtomicUsize::new(0));
-    let done = Mutex::new(Vec::new());
     let make = || {
         Ok(Box::new(Spinner {
             stop: Arc::new(AtomicBool::new(false)),
             ended: ended.clone(),
         }) as Box<dyn Policy>)
     };
-    run_all(
-        &p,
-        &[town(&p)],
-        &specs[..2],
-        1,
-        &make,
-        &VehicleSpec::default(),
-        &|r| {
-            done.lock().unwrap().push(r);
-            Ok(())
-        },
-    )
-    .unwrap();
-    let records = done.into_inner().unwrap();
+    let records = run_two(&p, 1, &make);
     assert_eq!(records.len(), 2);
     assert!(
         records
