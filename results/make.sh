@@ -4,7 +4,8 @@
 # below (default: all). CARLA runs need the town maps in $CARLA_MAPS (default
 # ../shared/carla-maps: a CARLA install's CarlaUE4/Content/Carla/Maps/OpenDrive/ or the
 # carla-simulator/carla repository's maps). Each run replaces its directory and appends
-# its row to results/leaderboard.csv.
+# its row to results/leaderboard.csv. Networks run on tract's exact kernels, so the bytes
+# do not depend on the CPU that makes them (docs/evaluation.md, "Across machines").
 set -eu
 bin=${ROADTEST:-target/release/roadtest}
 maps=${CARLA_MAPS:-../shared/carla-maps}
@@ -32,7 +33,7 @@ for run in ${*:-$all}; do
   esac
   rm -rf "results/$run"
   # shellcheck disable=SC2086
-  "$bin" evaluate --protocol "$protocol" --policy "$policy" --jobs "$jobs" $extra \
+  "$bin" evaluate --protocol "$protocol" --policy "$policy" --jobs "$jobs" --kernels exact $extra \
     --out "results/$run" --leaderboard results/leaderboard.csv \
     --carla-json "results/$run/carla.json"
 done

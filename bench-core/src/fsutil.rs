@@ -175,6 +175,33 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     })
 }
 
+fn open_lock(path: &Path) -> std::io::Result<std::fs::File> {
+    std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(path)
+}
+
+/// Hold lock file `path` (an OS lock, created if missing) unless another process holds
+/// it (None). The lock ends with the file or the process, so a killed holder leaves none
+/// stale. On a file system without locks (some cluster mounts) it counts as held.
+pub fn try_lock_file(path: &Path) -> std::io::Result<Option<std::fs::File>> {
+    let file = open_lock(path)?;
+    match file.try_lock() {
+        Ok(()) | Err(std::fs::TryLockError::Error(_)) => Ok(Some(file)),
+        Err(std::fs::TryLockError::WouldBlock) => Ok(None),
+    }
+}
+
+/// [`try_lock_file`], waiting for another holder to let go.
+pub fn lock_file(path: &Path) -> std::io::Result<std::fs::File> {
+    let file = open_lock(path)?;
+    // Without locks on this file system, go on unlocked (as `try_lock_file` does).
+    let _ = file.lock();
+    Ok(file)
+}
+
 /// Files compiled into the binary: (path relative to their root, bytes).
 pub type Embedded = [(&'static str, &'static [u8])];
 

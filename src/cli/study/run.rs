@@ -108,24 +108,15 @@ fn ensure_collection(
 /// system releases it when its holder exits, however it exits, so no lock is ever stale.
 /// On a file system without locks it is not held (one shard at a time, then).
 fn hold(path: &Path) -> Result<std::fs::File> {
-    let file = std::fs::OpenOptions::new()
-        .create(true)
-        .truncate(false)
-        .write(true)
-        .open(path)
-        .with_context(|| format!("{}: cannot create", path.display()))?;
-    match file.try_lock() {
-        Ok(()) | Err(std::fs::TryLockError::Error(_)) => Ok(file),
-        Err(std::fs::TryLockError::WouldBlock) => {
-            println!(
-                "waiting for {} (another roadtest process holds it)",
-                path.display()
-            );
-            file.lock()
-                .with_context(|| format!("{}: cannot lock", path.display()))?;
-            Ok(file)
-        }
+    let cannot = || format!("{}: cannot create", path.display());
+    if let Some(file) = bench_core::fsutil::try_lock_file(path).with_context(cannot)? {
+        return Ok(file);
     }
+    println!(
+        "waiting for {} (another roadtest process holds it)",
+        path.display()
+    );
+    bench_core::fsutil::lock_file(path).with_context(cannot)
 }
 
 /// The base training config's file: as given, or among the built-ins.

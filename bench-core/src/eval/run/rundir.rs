@@ -478,20 +478,14 @@ pub fn join_shards(dirs: &[PathBuf]) -> Result<(RunIdentity, Vec<EpisodeRecord>)
 /// there would be worse.
 pub fn lock(dir: &Path) -> Result<std::fs::File, RunError> {
     let path = dir.join(".lock");
-    let file = std::fs::OpenOptions::new()
-        .create(true)
-        .truncate(false)
-        .write(true)
-        .open(&path)
-        .map_err(io(&path, "create"))?;
-    match file.try_lock() {
-        Ok(()) => Ok(file),
-        Err(std::fs::TryLockError::WouldBlock) => Err(RunError::Invalid(format!(
-            "{}: another roadtest process is writing this run directory",
-            dir.display()
-        ))),
-        Err(std::fs::TryLockError::Error(_)) => Ok(file),
-    }
+    crate::fsutil::try_lock_file(&path)
+        .map_err(io(&path, "create"))?
+        .ok_or_else(|| {
+            RunError::Invalid(format!(
+                "{}: another roadtest process is writing this run directory",
+                dir.display()
+            ))
+        })
 }
 
 /// A finished run's identity and episodes (its `run.toml` and `episodes.csv`).

@@ -328,14 +328,7 @@ pub fn append(path: &Path, row: &LeaderboardRow) -> Result<(), RunError> {
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(io(dir, "create"))?;
     }
-    let lock = std::fs::OpenOptions::new()
-        .create(true)
-        .truncate(false)
-        .write(true)
-        .open(&lock_path)
-        .map_err(io(&lock_path, "create"))?;
-    // Without locks on this file system (some cluster mounts), append unlocked.
-    let _ = lock.lock();
+    let lock = crate::fsutil::lock_file(&lock_path).map_err(io(&lock_path, "create"))?;
     let result = append_locked(path, row);
     let _ = lock.unlock();
     result
