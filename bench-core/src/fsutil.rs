@@ -294,10 +294,11 @@ fn repair(root: &Path, files: &Embedded) -> std::io::Result<()> {
     let mut rewritten = Vec::new();
     for (name, bytes) in files {
         let path = root.join(name);
-        let same = std::fs::symlink_metadata(&path).is_ok_and(|m| m.is_file())
+        let meta = std::fs::symlink_metadata(&path).ok();
+        let same = meta.as_ref().is_some_and(|m| m.is_file())
             && std::fs::read(&path).is_ok_and(|b| b == *bytes);
         if !same {
-            if std::fs::symlink_metadata(&path).is_ok_and(|m| m.is_dir()) {
+            if meta.is_some_and(|m| m.is_dir()) {
                 std::fs::remove_dir_all(&path)?;
             } else {
                 let _ = std::fs::remove_file(&path);

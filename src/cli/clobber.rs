@@ -1,8 +1,8 @@
-//! Outputs never replace inputs: before a command writes, each file it was asked to
-//! write (`--carla-json`, `--leaderboard`, `--out`) is compared, as a file (through
-//! links and other spellings), with what the command reads and with the run's own
-//! files. Whether the path is a regular file is `bench_core::fsutil`'s check at write
-//! time.
+//! Outputs never replace inputs: before a command runs, each file it was asked to write
+//! (`--carla-json`, `--leaderboard`) is compared, as a file (through links and other
+//! spellings), with what the command reads, with the run's own files and with the other
+//! outputs, and must be a place `bench_core::fsutil` may write (a regular file or
+//! nothing yet: a device or folder is refused now, not after the run).
 
 use std::path::{Path, PathBuf};
 

@@ -30,15 +30,12 @@ pub fn select(exact: bool) -> Result<String, String> {
         knobs::set_str("TRACT_CPU_ISA", OPTIONAL);
     }
     let set = isa::native();
-    let features: Vec<&str> = set
-        .iter()
-        .map(|i| i.name())
-        .filter(|n| !matches!(*n, "x86_64" | "aarch64" | "arm" | "riscv64" | "wasm32"))
-        .collect();
     if !exact {
         return Ok(format!("native {set:?}"));
     }
-    if features.is_empty() {
+    let optional = (set.iter().map(|i| i.name()))
+        .any(|n| !matches!(n, "x86_64" | "aarch64" | "arm" | "riscv64" | "wasm32"));
+    if !optional {
         Ok(EXACT.to_string())
     } else {
         Err(format!(

@@ -218,8 +218,8 @@ pub fn run_cells(
         let dir = opts.out.join("cells").join(&cell.name);
         let of = format!("({}/{})", cell.index + 1, study.cells.len());
         let settings = commands::settings_sha256(cell, config_text);
-        if dir.join(CELL_DONE).exists() {
-            let marker = dir.join(CELL_DONE);
+        let marker = dir.join(CELL_DONE);
+        if marker.exists() {
             let text = bench_core::fsutil::read_to_string(&marker)
                 .with_context(|| format!("{}: cannot read", marker.display()))?;
             // A cell.toml from before the key is taken as it was.
@@ -260,7 +260,7 @@ pub fn run_cells(
             )?;
         }
         let seconds = t0.elapsed().as_secs_f64();
-        let marker = commands::cell_marker(
+        let cell_toml = commands::cell_marker(
             study,
             cell,
             &settings,
@@ -269,7 +269,7 @@ pub fn run_cells(
             seconds,
             &crate::cli::git_revision(),
         );
-        bench_core::fsutil::write(&dir.join(CELL_DONE), marker.as_bytes())?;
+        bench_core::fsutil::write(&marker, cell_toml.as_bytes())?;
         println!("cell {} done in {seconds:.0} s", cell.name);
         ran += 1;
     }

@@ -241,8 +241,8 @@ fn events(r: &EpisodeRecord, key: &str) -> Vec<String> {
     }
 }
 
-/// One episode's route record (its `index` is set once the records are in order).
-fn route_record(r: &EpisodeRecord, seeds: usize) -> RouteRecord {
+/// One episode's route record, the `index`-th in CARLA's order.
+fn route_record(r: &EpisodeRecord, index: usize, seeds: usize) -> RouteRecord {
     let infractions: Vec<(&'static str, Vec<String>)> =
         INFRACTIONS.iter().map(|&k| (k, events(r, k))).collect();
     let num_infractions = infractions.iter().map(|(_, v)| v.len()).sum();
@@ -266,7 +266,7 @@ fn route_record(r: &EpisodeRecord, seeds: usize) -> RouteRecord {
         }
     };
     RouteRecord {
-        index: 0,
+        index,
         route_id: format!("RouteScenario_{}_rep{}", r.index / seeds, r.index % seeds),
         status,
         num_infractions,
@@ -374,17 +374,12 @@ fn global_record(records: &[RouteRecord]) -> GlobalRecord {
 /// The results JSON of `records`, episodes of `protocol`.
 pub fn carla_json(protocol: &Protocol, records: &[EpisodeRecord]) -> String {
     let seeds = protocol.protocol.seeds.len().max(1);
-    let mut rs: Vec<RouteRecord> = records.iter().map(|r| route_record(r, seeds)).collect();
-    let key = |id: &str| {
-        let (route, rep) = id["RouteScenario_".len()..]
-            .split_once("_rep")
-            .expect("written above");
-        (route.parse::<usize>().ok(), rep.parse::<usize>().ok())
-    };
-    rs.sort_by_key(|r| key(&r.route_id));
-    for (i, r) in rs.iter_mut().enumerate() {
-        r.index = i;
-    }
+    // Episode order is CARLA's (route, repetition) order: seeds are innermost.
+    let mut episodes: Vec<&EpisodeRecord> = records.iter().collect();
+    episodes.sort_by_key(|r| r.index);
+    let rs: Vec<RouteRecord> = (episodes.iter().enumerate())
+        .map(|(i, r)| route_record(r, i, seeds))
+        .collect();
     let global = global_record(&rs);
     let value = |key: &str| match key {
         "score_composed" => global.scores_mean.score_composed,

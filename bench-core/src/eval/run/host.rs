@@ -108,17 +108,16 @@ impl<J: Send + 'static> Host<J> {
                 Err(RecvTimeoutError::Timeout) => {
                     if let Some(mut record) = self.watch.overrun(limit) {
                         // Its thread is abandoned either way; stopped, it stops spending a core.
-                        if let Some(stop) = &self.interrupt {
-                            stop();
-                        }
-                        record.failure_reason = format!(
-                            "a step took longer than the step limit of {} s (limits.step_s); the policy was {}",
-                            limit.as_secs_f64(),
-                            if self.interrupt.is_some() {
+                        let fate = match &self.interrupt {
+                            Some(stop) => {
+                                stop();
                                 "stopped"
-                            } else {
-                                "abandoned"
                             }
+                            None => "abandoned",
+                        };
+                        record.failure_reason = format!(
+                            "a step took longer than the step limit of {} s (limits.step_s); the policy was {fate}",
+                            limit.as_secs_f64(),
                         );
                         return Ok(Hosted {
                             record,

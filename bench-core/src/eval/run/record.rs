@@ -237,6 +237,15 @@ impl EpisodeRecord {
             + self.collisions_tree
     }
 
+    /// Safety-driver interventions of any cause counted so far (`interventions` once
+    /// finished).
+    pub fn interventions_so_far(&self) -> u64 {
+        self.interventions_collision
+            + self.interventions_off_road
+            + self.interventions_stuck
+            + self.interventions_deviation
+    }
+
     /// Contact starts with vehicles counted so far (`collisions_vehicle` once finished).
     pub fn vehicle_collisions_so_far(&self) -> u64 {
         self.collisions_vehicle_ego_into + self.collisions_vehicle_into_ego
@@ -286,10 +295,7 @@ impl EpisodeRecord {
     fn check_consistent(&self) -> Result<(), String> {
         let static_collisions = self.static_collisions_so_far();
         let vehicle_collisions = self.vehicle_collisions_so_far();
-        let interventions = self.interventions_collision
-            + self.interventions_off_road
-            + self.interventions_stuck
-            + self.interventions_deviation;
+        let interventions = self.interventions_so_far();
         let parts = [
             (
                 "collisions_unassisted",
@@ -350,10 +356,7 @@ impl EpisodeRecord {
         let static_collisions = self.static_collisions_so_far();
         self.collisions_vehicle = self.vehicle_collisions_so_far();
         self.collisions = static_collisions + self.collisions_vehicle;
-        self.interventions = self.interventions_collision
-            + self.interventions_off_road
-            + self.interventions_stuck
-            + self.interventions_deviation;
+        self.interventions = self.interventions_so_far();
         let km = self.distance_km;
         self.collisions_per_km = metrics::per_km(self.collisions, km);
         self.collisions_vehicle_per_km = metrics::per_km(self.collisions_vehicle, km);
