@@ -27,13 +27,15 @@ fn protocol_of(run: &Path) -> Protocol {
 
 #[test]
 fn every_reference_run_rederives_its_outputs_byte_for_byte() {
-    let mut runs: Vec<PathBuf> = std::fs::read_dir(root().join("results"))
-        .unwrap()
+    // The reference runs, and the degraded ones the CI lane was cut from.
+    let mut runs: Vec<PathBuf> = ["results", "results/lane-pool"]
+        .iter()
+        .flat_map(|dir| std::fs::read_dir(root().join(dir)).unwrap())
         .map(|e| e.unwrap().path())
         .filter(|p| p.join("episodes.csv").is_file())
         .collect();
     runs.sort();
-    assert!(runs.len() >= 8, "the reference runs are committed");
+    assert!(runs.len() >= 8 + 4, "the reference runs are committed");
     for run in runs {
         let read = |f: &str| std::fs::read_to_string(run.join(f)).unwrap();
         let records = parse_episodes_csv(&read("episodes.csv"), "episodes.csv").unwrap();

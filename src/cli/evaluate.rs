@@ -8,6 +8,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
 use anyhow::{Result, bail};
+use bench_core::episode::degrade::{Degrade, Degraded};
 use bench_core::eval::outputs::leaderboard::{self, LeaderboardRow};
 use bench_core::eval::run::rundir::{self, Provenance, RunIdentity};
 use bench_core::eval::statistics::gate::{Gate, GateOn};
@@ -79,6 +80,12 @@ pub struct EvaluateArgs {
     /// machine; docs/evaluation.md). Recorded in run.toml; shards and resumes must agree.
     #[arg(long, value_enum, default_value = "native")]
     kernels: KernelsArg,
+    /// Make the policy worse on purpose, to see whether a test notices:
+    /// steer_noise_std=S (Gaussian noise on each steering command), lag_steps=N (each
+    /// command acts N steps late), seed=K (another draw of the noise), comma-separated,
+    /// e.g. steer_noise_std=0.2,seed=3. Recorded in run.toml with the policy.
+    #[arg(long, value_parser = Degrade::parse)]
+    degrade: Option<Degrade>,
 }
 
 /// `--kernels`.
@@ -157,7 +164,10 @@ pub(super) fn plan(ctx: &Context, args: &EvaluateArgs) -> Result<Plan> {
         protocol_name: protocol.protocol.name.clone(),
         protocol_file: super::builtin::label(&protocol_file),
         protocol_sha256: protocol_sha,
-        policy_name: policy.name.clone(),
+        policy_name: match args.degrade {
+            Some(d) => format!("{} ({})", policy.name, d.label()),
+            None => policy.name.clone(),
+        },
         policy_sha256: policy.sha256.clone(),
         engine: policy.engine.clone(),
         kernels: if policy.engine.starts_with("tract") {
@@ -167,6 +177,7 @@ pub(super) fn plan(ctx: &Context, args: &EvaluateArgs) -> Result<Plan> {
         } else {
             "none".to_string()
         },
+        degrade: args.degrade.map(|d| d.label()).unwrap_or_default(),
         episodes_total: all_specs.len(),
         knows_route,
     };
@@ -298,7 +309,7 @@ pub(super) fn run_pending(plan: &Plan) -> Result<Ran> {
         plan.specs.len(),
         pending.len(),
         names.join(", "),
-        plan.policy.name,
+        plan.id.policy_name,
         plan.policy.engine,
         plan.jobs,
         plan.out.display()
@@ -315,7 +326,19 @@ pub(super) fn run_pending(plan: &Plan) -> Result<Ran> {
         super::progress_bar(plan.specs.len() as u64, "episodes").with_position(done.len() as u64);
     let steps = AtomicU64::new(0);
     let started = Instant::now();
-    let factory = || (plan.policy.factory)().map_err(|e| e.to_string());
+    let degrade = (!plan.id.degrade.is_empty())
+        .then(|| Degrade::parse(&plan.id.degrade))
+        .transpose()
+        .map_err(|e| anyhow::anyhow!("degrade: {e}"))?;
+    let factory = || {
+        let p = (plan.policy.factory)().map_err(|e| e.to_string())?;
+        Ok(match degrade {
+            Some(d) => {
+                Box::new(Degraded::new(p, d)) as Box<dyn bench_core::episode::policy::Policy>
+            }
+            None => p,
+        })
+    };
     let result = eval::run_all(
         &plan.protocol,
         &towns,
@@ -339,7 +362,7 @@ pub(super) fn run_pending(plan: &Plan) -> Result<Ran> {
     if ms > 1e3 * bench_core::world::sim::STEP_S {
         eprintln!(
             "warning: {}: {ms:.0} ms per step on average, slower than the {:.0} ms a step simulates (limits: {} s a step, {} s an episode)",
-            plan.policy.name,
+            plan.id.policy_name,
             1e3 * bench_core::world::sim::STEP_S,
             plan.protocol.limits.step_s,
             plan.protocol.limits.episode_s

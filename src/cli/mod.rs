@@ -7,6 +7,7 @@ mod collect;
 mod collect_recovery;
 mod compare;
 mod evaluate;
+mod lane;
 mod leaderboard;
 mod policy;
 mod rederive;
@@ -66,6 +67,9 @@ enum Command {
     /// Check an ONNX policy before evaluating it: contract, real inputs, engines, cases.
     #[command(subcommand)]
     Policy(policy::PolicyCommand),
+    /// Cut a lane from a suite protocol: the episodes where a pool of policies disagree
+    /// most with a baseline (the CI lane, scenarios/protocols/ci.toml).
+    Lane(lane::LaneArgs),
     /// Write finished runs' outputs again from their own episodes.csv.
     Rederive(rederive::RederiveArgs),
     /// Make a finished run again from its run.toml: byte-identical, or the first difference.
@@ -178,6 +182,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             train::run(args)
         }
         Command::Policy(cmd) => policy::run(&ctx, cmd),
+        Command::Lane(args) => lane::run(&ctx, args),
         Command::Rederive(args) => rederive::run(&ctx, args),
         Command::Verify(args) => verify::run(&ctx, args),
         Command::Study(cmd) => study::run(&ctx, cmd),

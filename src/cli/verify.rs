@@ -117,6 +117,9 @@ pub fn run(ctx: &Context, args: VerifyArgs) -> Result<ExitCode> {
     if recorded.kernels == policies::onnx::EXACT {
         argv.extend(["--kernels".into(), "exact".into()]);
     }
+    if !recorded.degrade.is_empty() {
+        argv.extend(["--degrade".into(), recorded.degrade.clone()]);
+    }
     argv.extend(["--shard".into(), field("run", "shard")]);
     argv.extend(["--out".into(), tmp.display().to_string()]);
     if let Some(j) = args.jobs {

@@ -267,6 +267,10 @@ pub trait Policy: Send {
     fn history_k(&self) -> usize {
         crate::contract::HISTORY_K
     }
+    /// An episode with this seed starts (a hash of what identifies it, never of where it
+    /// runs): what a policy that draws random numbers seeds them from, so its episodes
+    /// come out the same whatever the jobs and shards. Called before its `reset`.
+    fn start_episode(&mut self, _episode_seed: u64) {}
     /// Forget any state kept for `slot` (a new episode starts there).
     fn reset(&mut self, slot: usize);
     /// One action per observation, in order.

@@ -133,7 +133,7 @@ impl RouteContext {
 
 /// Two independent standard normal draws (Box-Muller: the same numbers on every
 /// platform, unlike a library whose algorithm may change between versions).
-fn gaussian_pair(rng: &mut ChaCha8Rng) -> (f64, f64) {
+pub(crate) fn gaussian_pair(rng: &mut ChaCha8Rng) -> (f64, f64) {
     // 1 - u in (0, 1]: the logarithm stays finite.
     let u1: f64 = 1.0 - rng.random::<f64>();
     let u2: f64 = rng.random::<f64>();

@@ -144,6 +144,41 @@ fn episodes_nest_town_route_condition_seed() {
     assert_eq!(p.steps(), 120);
 }
 
+#[test]
+fn a_select_table_keeps_the_named_episodes_numbered_anew() {
+    // The recovery design: 1 town x 1 base point x 4 offsets x 1 seed.
+    let p = Protocol::from_toml(
+        "r.toml",
+        &format!("{RECOVERY}[select]\nepisodes = [1, 3]\n"),
+    )
+    .unwrap();
+    let full = Protocol::from_toml("r.toml", RECOVERY)
+        .unwrap()
+        .episodes(&["t".into()]);
+    let kept = p.episodes(&["t".into()]);
+    assert_eq!(kept.len(), 2);
+    assert_eq!((kept[0].index, kept[0].offset), (0, full[1].offset));
+    assert_eq!((kept[1].index, kept[1].offset), (1, full[3].offset));
+    for (list, says) in [
+        ("[]", "names no episode"),
+        ("[2, 1]", "ascending"),
+        ("[1, 1]", "ascending"),
+        ("[0, 4]", "index 4 is past the design's 4 episodes"),
+    ] {
+        let e = err(&format!("{RECOVERY}[select]\nepisodes = {list}\n"));
+        assert!(
+            e.contains("select.episodes") && e.contains(says),
+            "{list}: {e}"
+        );
+    }
+    let open = RECOVERY.replace("towns = [\"t\"]", "towns_from_maps_dir = true");
+    let e = err(&format!("{open}[select]\nepisodes = [0]\n"));
+    assert!(
+        e.contains("select") && e.contains("towns_from_maps_dir"),
+        "{e}"
+    );
+}
+
 pub(super) fn town(protocol: &Protocol) -> Town {
     Town::new("t", crate::testutil::grid_town().0, protocol).unwrap()
 }

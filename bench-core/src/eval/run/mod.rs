@@ -1,4 +1,5 @@
-//! Running a protocol: the protocol file and its episode list ([`protocol`]), the
+//! Running a protocol: the protocol file and its episode list ([`protocol`], with the
+//! subset a `[select]` table keeps, [`select`]), the
 //! parallel runner ([`runner`]) and its judge ([`judge`], the rules that end an episode
 //! or call the safety driver, typed in [`outcome`]), the episode record ([`record`]: the
 //! `episodes.csv` row), the run directory ([`rundir`]: atomic episode files,
@@ -13,4 +14,5 @@ pub mod protocol;
 pub mod record;
 pub mod rundir;
 pub mod runner;
+pub mod select;
 pub mod towns;

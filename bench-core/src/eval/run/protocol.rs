@@ -4,6 +4,7 @@
 //! a protocol expands to is deterministic and numbered; shards are slices of it.
 
 use super::limits::Limits;
+use super::select::SelectSection;
 use serde::Deserialize;
 
 use crate::world::traffic::{TrafficConfig, TrafficVehicle};
@@ -192,6 +193,7 @@ struct ProtocolFile {
     traffic: Option<TrafficSection>,
     #[serde(default)]
     limits: Limits,
+    select: Option<SelectSection>,
 }
 
 /// The `[traffic]` table: other vehicles on the roads (none without it).
@@ -241,6 +243,8 @@ pub struct Protocol {
     pub traffic: Option<TrafficSection>,
     /// The `[limits]` table: how long a policy may take (defaults when absent).
     pub limits: Limits,
+    /// The `[select]` table: only these episodes of the design (all without it).
+    pub select: Option<SelectSection>,
 }
 
 /// The speed a free drive's path length is sized for, m/s (the vehicle's top speed is
@@ -416,6 +420,25 @@ impl Protocol {
         if let Some((key, why)) = file.limits.invalid() {
             return Err(bad(key, why));
         }
+        if let Some(select) = &file.select {
+            if file.protocol.towns_from_maps_dir {
+                return Err(bad(
+                    "select",
+                    "needs the protocol's own towns list (with towns_from_maps_dir the design's size is the folder's)".into(),
+                ));
+            }
+            let per_route = match &design {
+                Design::Recovery(r) => r.dy_m.len() * r.dpsi_deg.len(),
+                Design::Routes | Design::FreeDrive => 1,
+            };
+            let full = file.protocol.towns.len()
+                * file.routes.per_town
+                * per_route
+                * file.protocol.seeds.len();
+            if let Some(why) = select.invalid(full) {
+                return Err(bad("select.episodes", why));
+            }
+        }
         Ok(Self {
             protocol: file.protocol,
             routes: file.routes,
@@ -424,6 +447,7 @@ impl Protocol {
             design,
             traffic: file.traffic,
             limits: file.limits,
+            select: file.select,
         })
     }
 
@@ -441,7 +465,8 @@ impl Protocol {
     }
 
     /// Every episode over `towns` (the resolved town names, in order): town, route,
-    /// recovery condition, seed — nested in that order.
+    /// recovery condition, seed — nested in that order; with `[select]`, the ones it
+    /// names, numbered from 0.
     pub fn episodes(&self, towns: &[String]) -> Vec<EpisodeSpec> {
         let offsets: Vec<Option<(f64, f64)>> = match self.recovery() {
             Some(r) => r
@@ -467,7 +492,10 @@ impl Protocol {
                 }
             }
         }
-        out
+        match &self.select {
+            Some(select) => select.apply(out),
+            None => out,
+        }
     }
 
     /// Simulation steps in an episode.

@@ -99,6 +99,9 @@ pub struct RunIdentity {
     /// instruction sets tract used), `onnxruntime` or `none` (no network). Empty in runs
     /// recorded before it.
     pub kernels: String,
+    /// How the policy was degraded on purpose (`evaluate --degrade`, [`crate::episode::degrade`]);
+    /// empty: as it is.
+    pub degrade: String,
     /// SHA-256 of the vehicle spec.
     pub vehicle_sha256: String,
     /// Each town and the SHA-256 of its map file's bytes, in protocol order.
@@ -140,6 +143,8 @@ impl RunIdentity {
             }
         };
         check("kernels", &shown(&self.kernels), &shown(&other.kernels));
+        let as_is = |d: &str| if d.is_empty() { "none" } else { d }.to_string();
+        check("degrade", &as_is(&self.degrade), &as_is(&other.degrade));
         check("vehicle", &self.vehicle_sha256, &other.vehicle_sha256);
         // Compared by town name: run.toml keeps its maps table in name order.
         let sorted = |m: &[(String, String)]| {
@@ -237,7 +242,7 @@ pub fn write_run_toml(dir: &Path, p: &Provenance) -> Result<(), RunError> {
         .map(|(t, sha)| format!("{} = {}", q(t), q(sha)))
         .collect();
     let text = format!(
-        "# Provenance of this run (written by roadtest evaluate).\n[run]\nsuite_version = {}\ngit_revision = {}\ncreated_utc = {}\nhost = {}\njobs = {}\nshard = {}\nepisodes_in_shard = {}\n\n[protocol]\nname = {}\nfile = {}\nsha256 = {}\nepisodes_total = {}\nseeds = [{}]\ntowns = [{}]\nobservation_contract = {}\nmaps = {{ {} }}\n\n[policy]\nname = {}\nspec = {}\nsha256 = {}\nengine = {}\nkernels = {}\nknows_route = {}\n{}\n[vehicle]\nsha256 = {}\n",
+        "# Provenance of this run (written by roadtest evaluate).\n[run]\nsuite_version = {}\ngit_revision = {}\ncreated_utc = {}\nhost = {}\njobs = {}\nshard = {}\nepisodes_in_shard = {}\n\n[protocol]\nname = {}\nfile = {}\nsha256 = {}\nepisodes_total = {}\nseeds = [{}]\ntowns = [{}]\nobservation_contract = {}\nmaps = {{ {} }}\n\n[policy]\nname = {}\nspec = {}\nsha256 = {}\nengine = {}\nkernels = {}\nknows_route = {}\n{}{}\n[vehicle]\nsha256 = {}\n",
         q(&id.suite_version),
         q(p.git_revision),
         q(&utc_now()),
@@ -259,6 +264,12 @@ pub fn write_run_toml(dir: &Path, p: &Provenance) -> Result<(), RunError> {
         q(&id.engine),
         q(&id.kernels),
         id.knows_route,
+        // Only where there is one: the runs made before it read the same.
+        if id.degrade.is_empty() {
+            String::new()
+        } else {
+            format!("degrade = {}\n", q(&id.degrade))
+        },
         p.note
             .map(|n| format!("note = {}\n", q(n)))
             .unwrap_or_default(),
@@ -324,6 +335,12 @@ pub fn read_run_toml(dir: &Path) -> Result<(RunIdentity, String), RunError> {
             kernels: t
                 .get("policy")
                 .and_then(|p| p.get("kernels"))
+                .and_then(|v| v.as_str())
+                .unwrap_or_default()
+                .to_string(),
+            degrade: t
+                .get("policy")
+                .and_then(|p| p.get("degrade"))
                 .and_then(|v| v.as_str())
                 .unwrap_or_default()
                 .to_string(),

@@ -26,6 +26,7 @@ fn id() -> RunIdentity {
         policy_sha256: "bb".into(),
         engine: "tract".into(),
         kernels: "exact".into(),
+        degrade: String::new(),
         vehicle_sha256: "cc".into(),
         maps: vec![
             ("town-b".into(), "01".into()),

@@ -186,6 +186,7 @@ pub fn run_episode_watched(
 ) -> (EpisodeRecord, Duration) {
     let mut clock = PolicyClock::new(&protocol.limits);
     let mut env = episode_env(protocol, town, spec, policy, vehicle);
+    policy.start_episode(episode_seed(spec));
     policy.reset(0);
     let mut rec = EpisodeRecord::new(protocol, spec, env.monitor().path().length_m());
     let mut judge = Judge::new(protocol);
