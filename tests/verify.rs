@@ -106,3 +106,58 @@ fn shards_on_other_kernels_do_not_merge() {
         stderr(&o)
     );
 }
+
+#[test]
+fn a_leaderboard_row_verifies_and_a_doctored_one_is_named() {
+    let dir = scratch("verify-row");
+    let run = dir.join("tiny");
+    let board = dir.join("board.csv");
+    evaluate(
+        &tiny(),
+        &run,
+        &[
+            "--kernels",
+            "exact",
+            "--shard",
+            "1/2",
+            "--leaderboard",
+            board.to_str().unwrap(),
+        ],
+    );
+    let o = roadtest(&["verify", board.to_str().unwrap(), "--row", "1"]);
+    assert_eq!(o.status.code(), Some(0), "{}{}", stdout(&o), stderr(&o));
+    assert!(
+        stdout(&o).contains("row 1 (mini-routes, ")
+            && stdout(&o).contains("every one byte-identical"),
+        "{}",
+        stdout(&o)
+    );
+    // One number of the row doctored: the row fails, naming the column.
+    let text = std::fs::read_to_string(&board).unwrap();
+    let mut reader = csv::Reader::from_reader(text.as_bytes());
+    let header = reader.headers().unwrap().clone();
+    let mut row = reader.records().next().unwrap().unwrap();
+    let at = header.iter().position(|h| h == "km").unwrap();
+    let km = row[at].to_string();
+    let doctored = format!("{:.6}", km.parse::<f64>().unwrap() + 0.5);
+    let fields: Vec<String> = (row.iter().enumerate())
+        .map(|(i, f)| if i == at { doctored.clone() } else { f.into() })
+        .collect();
+    row = csv::StringRecord::from(fields);
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.write_record(&header).unwrap();
+    w.write_record(&row).unwrap();
+    std::fs::write(&board, w.into_inner().unwrap()).unwrap();
+    let o = roadtest(&["verify", board.to_str().unwrap(), "--row", "1"]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(
+        stdout(&o).contains(&format!(
+            "column `km` is {doctored} in the leaderboard and {km} from"
+        )),
+        "{}",
+        stdout(&o)
+    );
+    let o = roadtest(&["verify", board.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--row N"), "{}", stderr(&o));
+}

@@ -16,11 +16,15 @@ use super::{BadInput, Context};
 
 #[derive(Args)]
 #[command(
-    after_help = "Examples:\n  roadtest verify results/recovery-bundled --sample 24\n  roadtest verify results/unseen-town-carla-expert --maps-dir carla-maps\n\nExit codes: 0 every episode re-ran byte-identical, 1 one differs (named), 2 the run cannot be re-made here."
+    after_help = "Examples:\n  roadtest verify results/recovery-bundled --sample 24\n  roadtest verify results/unseen-town-carla-expert --maps-dir carla-maps\n  roadtest verify results/leaderboard.csv --row 3 --sample 24   (the row, then its run)\n\nExit codes: 0 every episode re-ran byte-identical, 1 one differs (named), 2 the run cannot be re-made here."
 )]
 pub struct VerifyArgs {
-    /// A finished run directory (or a merged one).
+    /// A finished run directory (or a merged one), or a leaderboard CSV with --row.
     run: PathBuf,
+    /// The row of a leaderboard CSV to verify (1 = the first after the header): its
+    /// numbers must be what its run's episodes give, then the run is re-made.
+    #[arg(long)]
+    row: Option<usize>,
     /// Re-run only this many of its episodes (chosen by --seed), for a quick check.
     #[arg(long)]
     sample: Option<usize>,
@@ -81,7 +85,100 @@ fn first_difference(
         .map(|(c, (x, y))| (c.to_string(), x.to_string(), y.to_string()))
 }
 
-pub fn run(ctx: &Context, args: VerifyArgs) -> Result<ExitCode> {
+pub fn run(ctx: &Context, mut args: VerifyArgs) -> Result<ExitCode> {
+    if args.run.is_file() || args.row.is_some() {
+        let Some(n) = args.row else {
+            bail!(BadInput(format!(
+                "{} is a file: name the leaderboard row to verify with --row N",
+                args.run.display()
+            )));
+        };
+        match check_row(ctx, &args.run, n)? {
+            Ok(dir) => args.run = dir,
+            Err(why) => {
+                println!("{why}");
+                return Ok(ExitCode::from(1));
+            }
+        }
+    }
+    verify_run(ctx, &args)
+}
+
+/// Row `n` of leaderboard `board` against its run's episodes: Ok(the run's folder) when
+/// every field is what the episodes give, else Err(the first field that is not).
+fn check_row(
+    ctx: &Context,
+    board: &std::path::Path,
+    n: usize,
+) -> Result<std::result::Result<PathBuf, String>> {
+    use bench_core::eval::outputs::leaderboard::{self, LeaderboardRow};
+    let rows = leaderboard::read(board)?;
+    let row = n.checked_sub(1).and_then(|i| rows.get(i)).ok_or_else(|| {
+        BadInput(format!(
+            "--row {n}: {} has rows 1..={}",
+            board.display(),
+            rows.len()
+        ))
+    })?;
+    let dir = PathBuf::from(&row.run_dir);
+    let (id, records) = rundir::read_finished(&dir).map_err(|e| {
+        BadInput(format!(
+            "{} row {n}: its run {} cannot be read ({e}); run verify from the folder the row's run_dir is relative to",
+            board.display(),
+            dir.display()
+        ))
+    })?;
+    let file = super::builtin::resolve(&id.protocol_file)?;
+    let (protocol, _, sha) = super::resolve::load_protocol(ctx, &file.display().to_string())?;
+    if sha != id.protocol_sha256 {
+        bail!(BadInput(format!(
+            "{}: the protocol file {} is not the one the run recorded (sha256 differs)",
+            dir.display(),
+            file.display()
+        )));
+    }
+    let report = bench_core::eval::RunReport::new(&protocol, &records);
+    let derived = LeaderboardRow::new(
+        &id,
+        protocol.protocol.kind.as_str(),
+        report.overall(),
+        &row.git_revision,
+        &row.created_utc,
+        &dir,
+    );
+    let fields = |r: &LeaderboardRow| -> Result<Vec<(String, String)>> {
+        let text = bench_core::eval::run::record::csv_text([r.clone()], LeaderboardRow::default());
+        let mut reader = csv::Reader::from_reader(text.as_bytes());
+        let header = reader.headers()?.clone();
+        let values = reader.records().next().transpose()?.unwrap_or_default();
+        Ok(header
+            .iter()
+            .map(String::from)
+            .zip(values.iter().map(String::from))
+            .collect())
+    };
+    let (recorded, remade) = (fields(row)?, fields(&derived)?);
+    if let Some(((column, was), (_, now))) = recorded.iter().zip(&remade).find(|(a, b)| a != b) {
+        return Ok(Err(format!(
+            "verify {} row {n} ({}, {}): column `{column}` is {was} in the leaderboard and {now} from {}'s episodes",
+            board.display(),
+            row.protocol,
+            row.policy,
+            dir.display()
+        )));
+    }
+    println!(
+        "{} row {n} ({}, {}): every field is what {}'s {} episodes give",
+        board.display(),
+        row.protocol,
+        row.policy,
+        dir.display(),
+        records.len()
+    );
+    Ok(Ok(dir))
+}
+
+fn verify_run(ctx: &Context, args: &VerifyArgs) -> Result<ExitCode> {
     let (recorded, records) = rundir::read_finished(&args.run)?;
     let run_toml = args.run.join(rundir::RUN_FILE);
     let table: toml::Table = bench_core::fsutil::read_to_string(&run_toml)
