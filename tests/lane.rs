@@ -172,6 +172,28 @@ fn lane_cuts_the_episodes_the_pool_disagrees_on() {
         "{}",
         stderr(&o)
     );
+    // Nor is a lane written over what it reads.
+    let copy = dir.join("suite.toml");
+    std::fs::copy(&protocol, &copy).unwrap();
+    let o = roadtest(&[
+        "lane",
+        "--protocol",
+        copy.to_str().unwrap(),
+        "--baseline",
+        base.to_str().unwrap(),
+        "--pool",
+        worse.to_str().unwrap(),
+        "--episodes",
+        "3",
+        "--out",
+        copy.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("that is the suite protocol"),
+        "{}",
+        stderr(&o)
+    );
 }
 
 /// The lane's rows of shard `i/n` in `results/ci-bundled/episodes.csv`, with the header.

@@ -76,6 +76,14 @@ pub fn run(ctx: &Context, args: LaneArgs) -> Result<ExitCode> {
             file.display()
         )));
     }
+    // The lane is written over nothing it reads: the suite file, a run's files.
+    let mut inputs = vec![("the suite protocol".to_string(), file.clone())];
+    for dir in std::iter::once(&args.baseline).chain(&args.pool) {
+        for f in rundir::own_files(dir) {
+            inputs.push((format!("a file of run {}", dir.display()), f));
+        }
+    }
+    super::clobber::refuse(&[("--out", &args.out)], &inputs)?;
     let (base_id, baseline) = read_run(&args.baseline, &sha)?;
     if baseline.len() != base_id.episodes_total {
         bail!(BadInput(format!(
