@@ -8,21 +8,29 @@ mod common;
 
 use std::path::Path;
 
-use common::{data, roadtest, scratch, stderr, stdout};
+use common::{data, evaluate_expert, roadtest, scratch, stderr, stdout};
 
 fn expert(out: &Path, extra: &[&str]) -> std::process::Output {
-    let protocol = data("mini-routes.toml");
-    let mut args = vec![
-        "evaluate",
+    evaluate_expert(&data("mini-routes.toml"), out, extra)
+}
+
+/// `roadtest lane` cutting `protocol` with one pool run, 3 episodes, to `out`.
+fn lane(protocol: &Path, base: &Path, pool: &Path, out: &Path) -> std::process::Output {
+    roadtest(&[
+        "lane",
         "--protocol",
-        &protocol,
-        "--policy",
-        "expert",
+        protocol.to_str().unwrap(),
+        "--baseline",
+        base.to_str().unwrap(),
+        "--pool",
+        pool.to_str().unwrap(),
+        "--episodes",
+        "3",
+        "--name",
+        "mini-lane",
         "--out",
         out.to_str().unwrap(),
-    ];
-    args.extend_from_slice(extra);
-    roadtest(&args)
+    ])
 }
 
 fn column(run: &Path, name: &str) -> Vec<String> {
@@ -92,25 +100,11 @@ fn lane_cuts_the_episodes_the_pool_disagrees_on() {
     // Half a second late on every command: the expert leaves its lane.
     let o = expert(&worse, &["--degrade", "lag_steps=10"]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let lane = dir.join("lane.toml");
-    let protocol = data("mini-routes.toml");
-    let o = roadtest(&[
-        "lane",
-        "--protocol",
-        &protocol,
-        "--baseline",
-        base.to_str().unwrap(),
-        "--pool",
-        worse.to_str().unwrap(),
-        "--episodes",
-        "3",
-        "--name",
-        "mini-lane",
-        "--out",
-        lane.to_str().unwrap(),
-    ]);
+    let cut = dir.join("lane.toml");
+    let protocol = std::path::PathBuf::from(data("mini-routes.toml"));
+    let o = lane(&protocol, &base, &worse, &cut);
     assert!(o.status.success(), "{}", stderr(&o));
-    let text = std::fs::read_to_string(&lane).unwrap();
+    let text = std::fs::read_to_string(&cut).unwrap();
     assert!(
         text.contains("name = \"mini-lane\"") && text.contains("[select]"),
         "{text}"
@@ -134,7 +128,7 @@ fn lane_cuts_the_episodes_the_pool_disagrees_on() {
     let o = roadtest(&[
         "evaluate",
         "--protocol",
-        lane.to_str().unwrap(),
+        cut.to_str().unwrap(),
         "--policy",
         "expert",
         "--out",
@@ -153,19 +147,7 @@ fn lane_cuts_the_episodes_the_pool_disagrees_on() {
     let want: Vec<_> = differ[..kept].iter().map(|&i| all[i].clone()).collect();
     assert_eq!(routes_seeds(&run), want);
     // A pool that agrees with the baseline everywhere gives no lane.
-    let o = roadtest(&[
-        "lane",
-        "--protocol",
-        &protocol,
-        "--baseline",
-        base.to_str().unwrap(),
-        "--pool",
-        base.to_str().unwrap(),
-        "--episodes",
-        "3",
-        "--out",
-        dir.join("none.toml").to_str().unwrap(),
-    ]);
+    let o = lane(&protocol, &base, &base, &dir.join("none.toml"));
     assert_eq!(o.status.code(), Some(2));
     assert!(
         stderr(&o).contains("tells the pool apart"),
@@ -175,19 +157,7 @@ fn lane_cuts_the_episodes_the_pool_disagrees_on() {
     // Nor is a lane written over what it reads.
     let copy = dir.join("suite.toml");
     std::fs::copy(&protocol, &copy).unwrap();
-    let o = roadtest(&[
-        "lane",
-        "--protocol",
-        copy.to_str().unwrap(),
-        "--baseline",
-        base.to_str().unwrap(),
-        "--pool",
-        worse.to_str().unwrap(),
-        "--episodes",
-        "3",
-        "--out",
-        copy.to_str().unwrap(),
-    ]);
+    let o = lane(&copy, &base, &worse, &copy);
     assert_eq!(o.status.code(), Some(2));
     assert!(
         stderr(&o).contains("that is the suite protocol"),
