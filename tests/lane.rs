@@ -184,27 +184,35 @@ fn committed_shard(i: usize, n: usize) -> String {
     out
 }
 
+/// The bundled policy on the CI lane as `.ci/lane` drives it (tract, exact kernels: an
+/// `ORT_DYLIB_PATH` in the environment changes nothing), `--shard` and `--jobs` as given;
+/// its `episodes.csv`.
+fn ci_lane(out: &Path, jobs: &str, shard: &str) -> String {
+    let o = roadtest(&[
+        "evaluate",
+        "--protocol",
+        "ci",
+        "--engine",
+        "tract",
+        "--kernels",
+        "exact",
+        "--jobs",
+        jobs,
+        "--shard",
+        shard,
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    std::fs::read_to_string(out.join("episodes.csv")).unwrap()
+}
+
 #[test]
 fn the_ci_lane_reproduces_its_committed_baseline_whatever_the_jobs() {
     let dir = scratch("lane-ci");
     for jobs in ["1", "2"] {
-        let out = dir.join(format!("jobs-{jobs}"));
-        let o = roadtest(&[
-            "evaluate",
-            "--protocol",
-            "ci",
-            "--kernels",
-            "exact",
-            "--jobs",
-            jobs,
-            "--shard",
-            "1/4",
-            "--out",
-            out.to_str().unwrap(),
-        ]);
-        assert!(o.status.success(), "{}", stderr(&o));
         assert_eq!(
-            std::fs::read_to_string(out.join("episodes.csv")).unwrap(),
+            ci_lane(&dir.join(format!("jobs-{jobs}")), jobs, "1/4"),
             committed_shard(1, 4),
             "--jobs {jobs}: the lane's episodes differ from results/ci-bundled"
         );
@@ -222,23 +230,7 @@ fn the_ci_lane_is_identical_over_twenty_reruns() {
     for k in 0..20 {
         let out = dir.join(format!("run-{k}"));
         let jobs = if k % 2 == 0 { "2" } else { "1" };
-        let o = roadtest(&[
-            "evaluate",
-            "--protocol",
-            "ci",
-            "--kernels",
-            "exact",
-            "--jobs",
-            jobs,
-            "--out",
-            out.to_str().unwrap(),
-        ]);
-        assert!(o.status.success(), "{}", stderr(&o));
-        assert_eq!(
-            std::fs::read_to_string(out.join("episodes.csv")).unwrap(),
-            committed,
-            "rerun {k}"
-        );
+        assert_eq!(ci_lane(&out, jobs, "0/1"), committed, "rerun {k}");
         let o = roadtest(&[
             "compare",
             "results/ci-bundled",
