@@ -22,7 +22,7 @@ while [ "$k" -le "$last" ]; do
   if [ "$spec" = none ]; then degrade=""; else degrade="--degrade $spec,seed=$k"; fi
   start=$(date +%s)
   # shellcheck disable=SC2086
-  "$bin" evaluate --protocol ci --policy bundled --kernels exact --jobs "$jobs" $degrade \
+  "$bin" evaluate --protocol ci --policy bundled --engine tract --kernels exact --jobs "$jobs" $degrade \
     --out "$tmp/run" > "$tmp/eval.log" 2>&1
   wall=$(( $(date +%s) - start ))
   row="$spec,$k"
