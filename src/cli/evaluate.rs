@@ -86,6 +86,33 @@ pub struct EvaluateArgs {
     /// e.g. steer_noise_std=0.2,seed=3. Recorded in run.toml with the policy.
     #[arg(long, value_parser = Degrade::parse)]
     degrade: Option<Degrade>,
+    /// Which episodes keep a replay record (RUN/replays/NNNNNN.replay: poses, actions,
+    /// other cars, events per step; `roadtest replay` reads them): failed (ended without
+    /// success, or touched anything), all or none.
+    #[arg(long, value_enum, default_value = "failed")]
+    record: RecordArg,
+}
+
+/// `--record`.
+#[derive(Clone, Copy, PartialEq, clap::ValueEnum)]
+pub enum RecordArg {
+    /// Episodes that did not succeed or touched something.
+    Failed,
+    /// Every episode.
+    All,
+    /// None.
+    None,
+}
+
+impl RecordArg {
+    /// Whether `rec`'s replay is kept.
+    fn keeps(self, rec: &EpisodeRecord) -> bool {
+        match self {
+            Self::All => true,
+            Self::None => false,
+            Self::Failed => !bench_core::eval::statistics::lane::success(rec) || rec.collisions > 0,
+        }
+    }
 }
 
 /// `--kernels`.
@@ -121,6 +148,8 @@ pub(super) struct Plan {
     pub(super) id: RunIdentity,
     pub(super) out: PathBuf,
     pub(super) jobs: usize,
+    /// Which episodes keep a replay record.
+    pub(super) record: RecordArg,
 }
 
 pub(super) fn plan(ctx: &Context, args: &EvaluateArgs) -> Result<Plan> {
@@ -203,6 +232,7 @@ pub(super) fn plan(ctx: &Context, args: &EvaluateArgs) -> Result<Plan> {
         id,
         out,
         jobs,
+        record: args.record,
     })
 }
 
@@ -349,6 +379,9 @@ pub(super) fn run_pending(plan: &Plan) -> Result<Ran> {
         &|rec: EpisodeRecord| {
             let total = steps.fetch_add(rec.steps, Ordering::Relaxed) + rec.steps;
             rundir::write_episode(&plan.out, &rec).map_err(|e| e.to_string())?;
+            if plan.record.keeps(&rec) {
+                bench_core::eval::run::replay::write(&plan.out, &rec).map_err(|e| e.to_string())?;
+            }
             bar.inc(1);
             let rate = total as f64 / started.elapsed().as_secs_f64().max(1e-9);
             bar.set_message(format!("{rate:.0} steps/s"));

@@ -12,6 +12,7 @@ mod leaderboard;
 mod policy;
 mod rederive;
 mod render;
+mod replay;
 mod resolve;
 mod study;
 mod towns;
@@ -72,6 +73,8 @@ enum Command {
     Lane(lane::LaneArgs),
     /// Write finished runs' outputs again from their own episodes.csv.
     Rederive(rederive::RederiveArgs),
+    /// What an episode's replay record says; --check makes it again and compares, step by step.
+    Replay(replay::ReplayArgs),
     /// Make a finished run again from its run.toml: byte-identical, or the first difference.
     Verify(verify::VerifyArgs),
     /// Scaling studies and ablations: collect, train and evaluate a grid of cells, then
@@ -184,6 +187,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Policy(cmd) => policy::run(&ctx, cmd),
         Command::Lane(args) => lane::run(&ctx, args),
         Command::Rederive(args) => rederive::run(&ctx, args),
+        Command::Replay(args) => replay::run(&ctx, args),
         Command::Verify(args) => verify::run(&ctx, args),
         Command::Study(cmd) => study::run(&ctx, cmd),
     }

@@ -31,15 +31,8 @@ pub struct VerifyArgs {
     /// Which episodes --sample takes.
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Worker threads (default: all cores; the bytes do not depend on it).
-    #[arg(long)]
-    jobs: Option<usize>,
-    /// The folder of OpenDRIVE maps the run's protocol read (towns_from_maps_dir).
-    #[arg(long)]
-    maps_dir: Option<PathBuf>,
-    /// The vehicle spec the run used, when not the built-in sedan.
-    #[arg(long)]
-    vehicle: Option<PathBuf>,
+    #[command(flatten)]
+    remake: Remake,
 }
 
 /// `evaluate`'s arguments as the user types them (parsed by clap, as evaluate's are).
@@ -178,9 +171,18 @@ fn check_row(
     Ok(Ok(dir))
 }
 
-fn verify_run(ctx: &Context, args: &VerifyArgs) -> Result<ExitCode> {
-    let (recorded, records) = rundir::read_finished(&args.run)?;
-    let run_toml = args.run.join(rundir::RUN_FILE);
+/// The plan that makes the run in `run` again here from its `run.toml`, writing into a
+/// fresh temporary folder (`plan.out`) and keeping replays as `record` says; the run's
+/// recorded episodes beside it. Refused when this machine would make another run (any
+/// identity field but native kernels differs).
+pub(super) fn remake(
+    ctx: &Context,
+    run: &std::path::Path,
+    opts: &Remake,
+    record: &str,
+) -> Result<(Vec<EpisodeRecord>, evaluate::Plan)> {
+    let (recorded, records) = rundir::read_finished(run)?;
+    let run_toml = run.join(rundir::RUN_FILE);
     let table: toml::Table = bench_core::fsutil::read_to_string(&run_toml)
         .with_context(|| format!("{}: cannot read", run_toml.display()))?
         .parse()
@@ -193,12 +195,17 @@ fn verify_run(ctx: &Context, args: &VerifyArgs) -> Result<ExitCode> {
     let spec = field("policy", "spec");
     if spec.starts_with("merged from") {
         bail!(BadInput(format!(
-            "{}: a merged run records no policy argument; verify one of its shards",
-            args.run.display()
+            "{}: a merged run records no policy argument; use one of its shards",
+            run.display()
         )));
     }
     let protocol = super::builtin::resolve(&recorded.protocol_file)?;
-    let tmp = std::env::temp_dir().join(format!("roadtest-verify-{}", std::process::id()));
+    static NEXT: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let tmp = std::env::temp_dir().join(format!(
+        "roadtest-remake-{}-{}",
+        std::process::id(),
+        NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
+    ));
     let _ = std::fs::remove_dir_all(&tmp);
     let mut argv: Vec<String> = ["evaluate", "--protocol"].map(String::from).to_vec();
     argv.push(protocol.display().to_string());
@@ -219,13 +226,14 @@ fn verify_run(ctx: &Context, args: &VerifyArgs) -> Result<ExitCode> {
     }
     argv.extend(["--shard".into(), field("run", "shard")]);
     argv.extend(["--out".into(), tmp.display().to_string()]);
-    if let Some(j) = args.jobs {
+    argv.extend(["--record".into(), record.into()]);
+    if let Some(j) = opts.jobs {
         argv.extend(["--jobs".into(), j.to_string()]);
     }
-    if let Some(m) = &args.maps_dir {
+    if let Some(m) = &opts.maps_dir {
         argv.extend(["--maps-dir".into(), m.display().to_string()]);
     }
-    if let Some(v) = &args.vehicle {
+    if let Some(v) = &opts.vehicle {
         argv.extend(["--vehicle".into(), v.display().to_string()]);
     }
     let eval_args = AsEvaluate::try_parse_from(&argv)
@@ -238,7 +246,7 @@ fn verify_run(ctx: &Context, args: &VerifyArgs) -> Result<ExitCode> {
         .args;
     let mut plan = evaluate::plan(ctx, &eval_args)?;
     let mut differs = recorded.differences(&plan.id);
-    // Native kernels of another CPU (or unrecorded) are the one difference verify runs
+    // Native kernels of another CPU (or unrecorded) are the one difference a remake runs
     // across: whether the bits survive it is what it finds out.
     let kernels_only = |d: &String| d.starts_with("kernels (");
     if let Some(k) = differs.iter().find(|d| kernels_only(d)) {
@@ -250,17 +258,37 @@ fn verify_run(ctx: &Context, args: &VerifyArgs) -> Result<ExitCode> {
     if !differs.is_empty() {
         bail!(BadInput(format!(
             "{}: this machine would make another run: {} differ",
-            args.run.display(),
+            run.display(),
             differs.join(", ")
         )));
     }
+    plan.out = tmp;
+    Ok((records, plan))
+}
+
+/// Where a run is made again: what `run.toml` cannot say about this machine.
+#[derive(Args, Clone, Default)]
+pub struct Remake {
+    /// Worker threads (default: all cores; the bytes do not depend on it).
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// The folder of OpenDRIVE maps the run's protocol read (towns_from_maps_dir).
+    #[arg(long)]
+    maps_dir: Option<PathBuf>,
+    /// The vehicle spec the run used, when not the built-in sedan.
+    #[arg(long)]
+    vehicle: Option<PathBuf>,
+}
+
+fn verify_run(ctx: &Context, args: &VerifyArgs) -> Result<ExitCode> {
+    let (records, mut plan) = remake(ctx, &args.run, &args.remake, "none")?;
+    let tmp = plan.out.clone();
     let chosen: Vec<usize> = match args.sample {
         Some(n) => sample(&records, n, args.seed),
         None => records.iter().map(|r| r.index).collect(),
     };
     plan.specs
         .retain(|s| chosen.binary_search(&s.index).is_ok());
-    plan.out = tmp.clone();
     rundir::create(&plan.out)?;
     let started = std::time::Instant::now();
     evaluate::run_pending(&plan)?;

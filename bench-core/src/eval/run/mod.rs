@@ -4,7 +4,8 @@
 //! or call the safety driver, typed in [`outcome`]), the episode record ([`record`]: the
 //! `episodes.csv` row), the run directory ([`rundir`]: atomic episode files,
 //! provenance, resume, merge), a protocol's towns ([`towns`]), the time a policy may
-//! take ([`limits`]) and the thread a worker's episodes run on ([`host`]).
+//! take ([`limits`]) and the thread a worker's episodes run on ([`host`]) and what
+//! an episode did step by step ([`replay`]).
 
 pub mod host;
 pub mod judge;
@@ -12,6 +13,7 @@ pub mod limits;
 pub mod outcome;
 pub mod protocol;
 pub mod record;
+pub mod replay;
 pub mod rundir;
 pub mod runner;
 pub mod select;

@@ -188,6 +188,9 @@ pub struct EpisodeRecord {
     pub outcome: Outcome,
     /// Why a policy failed (empty otherwise).
     pub failure_reason: String,
+    /// What the episode did, step by step (a run just made; none read back from CSV).
+    #[serde(skip)]
+    pub replay: super::replay::Attached,
 }
 
 impl EpisodeRecord {

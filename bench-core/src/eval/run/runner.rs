@@ -17,6 +17,7 @@ use super::judge::{Judge, Verdict};
 use super::outcome::{CollisionKind, Outcome};
 use super::protocol::{EpisodeSpec, Protocol};
 use super::record::EpisodeRecord;
+use super::replay::{Attached, Replay, ReplayStep, event};
 use crate::contract;
 use crate::episode::env::{Env, EnvConfig, EpisodeStart, StartPerturbation};
 use crate::episode::monitor::Monitor;
@@ -191,6 +192,7 @@ pub fn run_episode_watched(
     let mut rec = EpisodeRecord::new(protocol, spec, env.monitor().path().length_m());
     let mut judge = Judge::new(protocol);
     let mut outcome = None;
+    let mut replay = Replay::default();
     for t in 0..protocol.steps() {
         if let Some(w) = watch {
             let mut failed_now = rec.clone();
@@ -223,7 +225,11 @@ pub fn run_episode_watched(
                 Striker::Car => rec.collisions_vehicle_into_ego += 1,
             }
         }
-        match judge.judge(t, &step, env.monitor().route_done()) {
+        let verdict = judge.judge(t, &step, env.monitor().route_done());
+        replay
+            .steps
+            .push(replay_step(&env, &step, &action, &verdict));
+        match verdict {
             Verdict::Continue => {}
             Verdict::End(o) => {
                 outcome = Some(o);
@@ -249,7 +255,38 @@ pub fn run_episode_watched(
     }
     rec.outcome = outcome.unwrap_or(judge.at_time_limit());
     record_measurements(&mut rec, &judge, env.monitor());
+    rec.replay = Attached(Some(Arc::new(replay)));
     (rec, clock.spent())
+}
+
+/// The replay step of a step just simulated: where the ego and the cars are, the action
+/// that acted and what the step and the judge's verdict on it say.
+fn replay_step(
+    env: &Env,
+    step: &crate::episode::monitor::MonitorStep,
+    action: &Action,
+    verdict: &Verdict,
+) -> ReplayStep {
+    let state = env.state();
+    let mut events = 0;
+    for (hit, bit) in [
+        (!step.collisions.is_empty(), event::PROP_CONTACT),
+        (!step.vehicle_collisions.is_empty(), event::VEHICLE_CONTACT),
+        (step.left_road, event::LEFT_ROAD),
+        (
+            matches!(verdict, Verdict::Intervene(_)),
+            event::INTERVENTION,
+        ),
+    ] {
+        if hit {
+            events |= bit;
+        }
+    }
+    let cars = env
+        .traffic()
+        .map(|t| t.cars().iter().map(|c| c.pose).collect())
+        .unwrap_or_default();
+    ReplayStep::new(state.pose, state.speed_mps, action.clipped(), events, cars)
 }
 
 /// Progress so far: the odometer in free drive, else arc length along the route (the
