@@ -247,7 +247,7 @@ fn bad_protocols_towns_and_policies_are_clear_errors() {
             "no-such-protocol".to_string(),
             vec![
                 "no-such-protocol.toml",
-                "built-in protocols: free-drive, in-distribution",
+                "built-in protocols: ci, free-drive, in-distribution",
             ],
         ),
     ];
