@@ -11,7 +11,7 @@ use std::process::ExitCode;
 
 use anyhow::{Context as _, Result};
 use bench_core::eval::outputs::leaderboard::{self, LeaderboardRow};
-use bench_core::eval::{Protocol, RunIdentity, RunReport, carla_json, run::rundir};
+use bench_core::eval::{Protocol, RunReport, carla_json, run::rundir};
 use clap::Args;
 
 use super::{BadInput, Context};
@@ -49,8 +49,10 @@ pub fn run(ctx: &Context, args: RederiveArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// The protocol a run of `dir` names: a built-in's file name under protocols/.
-fn protocol_of(ctx: &Context, dir: &Path, id: &RunIdentity) -> Result<Protocol> {
+/// Re-derive one run's outputs; its leaderboard row.
+fn rederive(ctx: &Context, dir: &Path) -> Result<LeaderboardRow> {
+    let (id, records) = rundir::read_finished(dir)?;
+    // The protocol as the run names it: a built-in's file name under protocols/.
     let name = Path::new(&id.protocol_file).file_name().ok_or_else(|| {
         BadInput(format!(
             "{}: run.toml names no protocol file",
@@ -60,26 +62,8 @@ fn protocol_of(ctx: &Context, dir: &Path, id: &RunIdentity) -> Result<Protocol> 
     let file = ctx.scenarios()?.join("protocols").join(name);
     let text = bench_core::fsutil::read_to_string(&file)
         .map_err(|e| BadInput(format!("{}: cannot read the protocol: {e}", file.display())))?;
-    Ok(Protocol::from_toml(&file.display().to_string(), &text)
-        .map_err(|e| BadInput(e.to_string()))?)
-}
-
-/// The fields of `run.toml`'s `[run]` table that a leaderboard row copies (empty where
-/// absent).
-fn run_field(dir: &Path, key: &str) -> Result<String> {
-    let run: toml::Table = bench_core::fsutil::read_to_string(dir.join("run.toml"))?
-        .parse()
-        .map_err(|e| BadInput(format!("{}: run.toml: {e}", dir.display())))?;
-    Ok((run.get("run").and_then(|r| r.get(key)))
-        .and_then(|v| v.as_str())
-        .unwrap_or_default()
-        .to_string())
-}
-
-/// Re-derive one run's outputs; its leaderboard row.
-fn rederive(ctx: &Context, dir: &Path) -> Result<LeaderboardRow> {
-    let (id, records) = rundir::read_finished(dir)?;
-    let protocol = protocol_of(ctx, dir, &id)?;
+    let protocol = Protocol::from_toml(&file.display().to_string(), &text)
+        .map_err(|e| BadInput(e.to_string()))?;
     rundir::write_outputs(dir, &protocol, &records, &id.policy_name)?;
     if dir.join("carla.json").is_file() {
         bench_core::fsutil::write(
@@ -87,14 +71,24 @@ fn rederive(ctx: &Context, dir: &Path) -> Result<LeaderboardRow> {
             carla_json(&protocol, &records).as_bytes(),
         )?;
     }
+    let run: toml::Table = bench_core::fsutil::read_to_string(dir.join("run.toml"))?
+        .parse()
+        .map_err(|e| BadInput(format!("{}: run.toml: {e}", dir.display())))?;
+    // A run.toml without [run] (or one of these keys) gives an empty field, not a panic.
+    let field = |key: &str| {
+        (run.get("run").and_then(|r| r.get(key)))
+            .and_then(|v| v.as_str())
+            .unwrap_or_default()
+            .to_string()
+    };
     let report = RunReport::new(&protocol, &records);
     println!("{}: {} episodes re-derived", dir.display(), records.len());
     Ok(LeaderboardRow::new(
         &id,
         protocol.protocol.kind.as_str(),
         report.overall(),
-        &run_field(dir, "git_revision")?,
-        &run_field(dir, "created_utc")?,
+        &field("git_revision"),
+        &field("created_utc"),
         dir,
     ))
 }
