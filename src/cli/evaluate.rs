@@ -150,6 +150,8 @@ pub(super) struct Plan {
     pub(super) jobs: usize,
     /// Which episodes keep a replay record.
     pub(super) record: RecordArg,
+    /// How the policy is degraded on purpose (`id.degrade` is its label).
+    pub(super) degrade: Option<Degrade>,
 }
 
 pub(super) fn plan(ctx: &Context, args: &EvaluateArgs) -> Result<Plan> {
@@ -233,6 +235,7 @@ pub(super) fn plan(ctx: &Context, args: &EvaluateArgs) -> Result<Plan> {
         out,
         jobs,
         record: args.record,
+        degrade: args.degrade,
     })
 }
 
@@ -356,13 +359,9 @@ pub(super) fn run_pending(plan: &Plan) -> Result<Ran> {
         super::progress_bar(plan.specs.len() as u64, "episodes").with_position(done.len() as u64);
     let steps = AtomicU64::new(0);
     let started = Instant::now();
-    let degrade = (!plan.id.degrade.is_empty())
-        .then(|| Degrade::parse(&plan.id.degrade))
-        .transpose()
-        .map_err(|e| anyhow::anyhow!("degrade: {e}"))?;
     let factory = || {
         let p = (plan.policy.factory)().map_err(|e| e.to_string())?;
-        Ok(match degrade {
+        Ok(match plan.degrade {
             Some(d) => {
                 Box::new(Degraded::new(p, d)) as Box<dyn bench_core::episode::policy::Policy>
             }

@@ -420,26 +420,8 @@ impl Protocol {
         if let Some((key, why)) = file.limits.invalid() {
             return Err(bad(key, why));
         }
-        if let Some(select) = &file.select {
-            if file.protocol.towns_from_maps_dir {
-                return Err(bad(
-                    "select",
-                    "needs the protocol's own towns list (with towns_from_maps_dir the design's size is the folder's)".into(),
-                ));
-            }
-            let per_route = match &design {
-                Design::Recovery(r) => r.dy_m.len() * r.dpsi_deg.len(),
-                Design::Routes | Design::FreeDrive => 1,
-            };
-            let full = file.protocol.towns.len()
-                * file.routes.per_town
-                * per_route
-                * file.protocol.seeds.len();
-            if let Some(why) = select.invalid(full) {
-                return Err(bad("select.episodes", why));
-            }
-        }
-        Ok(Self {
+        let select = file.select;
+        let mut protocol = Self {
             protocol: file.protocol,
             routes: file.routes,
             perturb: file.perturb,
@@ -447,8 +429,23 @@ impl Protocol {
             design,
             traffic: file.traffic,
             limits: file.limits,
-            select: file.select,
-        })
+            select: None,
+        };
+        if let Some(select) = select {
+            if protocol.protocol.towns_from_maps_dir {
+                return Err(bad(
+                    "select",
+                    "needs the protocol's own towns list (with towns_from_maps_dir the design's size is the folder's)".into(),
+                ));
+            }
+            // The design's size as `episodes` counts it: one definition of the nesting.
+            let full = protocol.episodes(&protocol.protocol.towns).len();
+            if let Some(why) = select.invalid(full) {
+                return Err(bad("select.episodes", why));
+            }
+            protocol.select = Some(select);
+        }
+        Ok(protocol)
     }
 
     /// The recovery grid and its success rule, for a recovery protocol.
