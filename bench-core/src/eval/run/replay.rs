@@ -36,33 +36,45 @@ pub struct ReplayStep {
     pub action: Action,
     /// [`event`] bits.
     pub events: u8,
-    /// The other cars' poses.
+    /// The other cars' poses, on every [`CAR_EVERY`]-th step (empty on the others).
     pub cars: Vec<Pose2>,
     /// 32-bit digest of the exact values above.
     pub digest: u32,
 }
 
 impl ReplayStep {
-    /// A step with its digest computed.
-    pub fn new(pose: Pose2, speed_mps: f64, action: Action, events: u8, cars: Vec<Pose2>) -> Self {
-        let mut bytes = Vec::with_capacity(48 + 24 * cars.len());
-        for p in std::iter::once(&pose).chain(&cars) {
+    /// A step with its digest computed over the exact values, `cars` included; the cars'
+    /// poses are kept only where `keep_cars` (every [`CAR_EVERY`]-th step: the ones the
+    /// file stores).
+    pub fn new(
+        pose: Pose2,
+        speed_mps: f64,
+        action: Action,
+        events: u8,
+        cars: impl Iterator<Item = Pose2> + Clone,
+        keep_cars: bool,
+    ) -> Self {
+        let mut h = crate::seed::Fnv1a::default();
+        for p in std::iter::once(pose).chain(cars.clone()) {
             for v in [p.position_m.x, p.position_m.y, p.heading_rad] {
-                bytes.extend_from_slice(&v.to_bits().to_le_bytes());
+                h = h.bytes(&v.to_bits().to_le_bytes());
             }
         }
-        bytes.extend_from_slice(&speed_mps.to_bits().to_le_bytes());
+        h = h.bytes(&speed_mps.to_bits().to_le_bytes());
         for v in [action.throttle, action.brake, action.steer] {
-            bytes.extend_from_slice(&v.to_bits().to_le_bytes());
+            h = h.bytes(&v.to_bits().to_le_bytes());
         }
-        bytes.push(events);
-        let h = crate::seed::fnv1a(&bytes);
+        let h = h.bytes(&[events]).finish();
         Self {
             pose,
             speed_mps,
             action,
             events,
-            cars,
+            cars: if keep_cars {
+                cars.collect()
+            } else {
+                Vec::new()
+            },
             digest: (h ^ (h >> 32)) as u32,
         }
     }
@@ -114,9 +126,8 @@ pub fn write(
     )?)
 }
 
-/// The other cars are stored every this many steps (5 Hz; they drive smoothly along
-/// lanes), their exact poses every step in the digests; read back, a step holds the cars
-/// as last stored.
+/// The other cars are kept every this many steps (5 Hz; they drive smoothly along
+/// lanes), their exact poses every step in the digests.
 pub const CAR_EVERY: usize = 4;
 
 const MAGIC: &[u8; 8] = b"RTREPLAY";
@@ -252,7 +263,6 @@ impl Replay {
             position_m: crate::geom::Point2::new(q[0] as f64 / 100.0, q[1] as f64 / 100.0),
             heading_rad: q[2] as f64 / 1e4,
         };
-        let mut poses: Vec<Pose2> = Vec::new();
         for step in 0..n {
             let t = || bad("truncated");
             let three = |r: &mut Reader| -> Result<[i64; 3], ReplayError> {
@@ -272,13 +282,14 @@ impl Replay {
             };
             let events = raw[3];
             let digest = u32::from_le_bytes([raw[4], raw[5], raw[6], raw[7]]);
+            let mut poses = Vec::new();
             if step % CAR_EVERY == 0 {
                 let m = r.varint().ok_or_else(t)? as usize;
                 if m > 10_000 {
                     return Err(bad("more than 10000 cars in a step"));
                 }
                 cars.resize(m, Track::default());
-                poses = Vec::with_capacity(m);
+                poses.reserve(m);
                 for track in cars.iter_mut() {
                     poses.push(pose(track.value(three(&mut r)?)));
                 }
@@ -288,7 +299,7 @@ impl Replay {
                 speed_mps: speed as f64 / 100.0,
                 action,
                 events,
-                cars: poses.clone(),
+                cars: poses,
                 digest,
             });
         }
@@ -375,7 +386,8 @@ mod tests {
                     8.0,
                     action,
                     events,
-                    cars,
+                    cars.into_iter(),
+                    t % CAR_EVERY == 0,
                 )
             })
             .collect();
@@ -417,7 +429,8 @@ mod tests {
             s.speed_mps,
             s.action,
             s.events,
-            s.cars.clone(),
+            s.cars.iter().copied(),
+            true,
         );
         assert_eq!(a.first_difference(&b), Some(40));
         let mut short = a.clone();

@@ -17,7 +17,7 @@ use super::judge::{Judge, Verdict};
 use super::outcome::{CollisionKind, Outcome};
 use super::protocol::{EpisodeSpec, Protocol};
 use super::record::EpisodeRecord;
-use super::replay::{Attached, Replay, ReplayStep, event};
+use super::replay::{Attached, CAR_EVERY, Replay, ReplayStep, event};
 use crate::contract;
 use crate::episode::env::{Env, EnvConfig, EpisodeStart, StartPerturbation};
 use crate::episode::monitor::Monitor;
@@ -228,7 +228,7 @@ pub fn run_episode_watched(
         let verdict = judge.judge(t, &step, env.monitor().route_done());
         replay
             .steps
-            .push(replay_step(&env, &step, &action, &verdict));
+            .push(replay_step(t, &env, &step, &action, &verdict));
         match verdict {
             Verdict::Continue => {}
             Verdict::End(o) => {
@@ -262,6 +262,7 @@ pub fn run_episode_watched(
 /// The replay step of a step just simulated: where the ego and the cars are, the action
 /// that acted and what the step and the judge's verdict on it say.
 fn replay_step(
+    t: usize,
     env: &Env,
     step: &crate::episode::monitor::MonitorStep,
     action: &Action,
@@ -282,11 +283,15 @@ fn replay_step(
             events |= bit;
         }
     }
-    let cars = env
-        .traffic()
-        .map(|t| t.cars().iter().map(|c| c.pose).collect())
-        .unwrap_or_default();
-    ReplayStep::new(state.pose, state.speed_mps, action.clipped(), events, cars)
+    let cars = env.traffic().map_or(&[][..], |t| t.cars());
+    ReplayStep::new(
+        state.pose,
+        state.speed_mps,
+        action.clipped(),
+        events,
+        cars.iter().map(|c| c.pose),
+        t % CAR_EVERY == 0,
+    )
 }
 
 /// Progress so far: the odometer in free drive, else arc length along the route (the
