@@ -213,7 +213,7 @@ impl Replay {
             body.push(((a.steer.clamp(-1.0, 1.0) * 127.0).round() as i8) as u8);
             body.push(s.events);
             body.extend_from_slice(&s.digest.to_le_bytes());
-            if t % CAR_EVERY != 0 {
+            if !t.is_multiple_of(CAR_EVERY) {
                 continue;
             }
             put_varint(&mut body, s.cars.len() as u64);
@@ -283,7 +283,7 @@ impl Replay {
             let events = raw[3];
             let digest = u32::from_le_bytes([raw[4], raw[5], raw[6], raw[7]]);
             let mut poses = Vec::new();
-            if step % CAR_EVERY == 0 {
+            if step.is_multiple_of(CAR_EVERY) {
                 let m = r.varint().ok_or_else(t)? as usize;
                 if m > 10_000 {
                     return Err(bad("more than 10000 cars in a step"));
@@ -387,7 +387,7 @@ mod tests {
                     action,
                     events,
                     cars.into_iter(),
-                    t % CAR_EVERY == 0,
+                    t.is_multiple_of(CAR_EVERY),
                 )
             })
             .collect();

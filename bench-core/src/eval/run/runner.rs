@@ -290,7 +290,7 @@ fn replay_step(
         action.clipped(),
         events,
         cars.iter().map(|c| c.pose),
-        t % CAR_EVERY == 0,
+        t.is_multiple_of(CAR_EVERY),
     )
 }
 
