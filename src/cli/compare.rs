@@ -9,7 +9,8 @@ use anyhow::{Result, bail};
 use bench_core::eval::outputs::compare_table;
 use bench_core::eval::outputs::leaderboard::Format;
 use bench_core::eval::run::rundir;
-use bench_core::eval::statistics::compare::{self, MetricComparison};
+use bench_core::eval::RunIdentity;
+use bench_core::eval::statistics::compare::{self, Comparison, MetricComparison};
 use clap::Args;
 
 use super::BadInput;
@@ -71,9 +72,13 @@ fn parse_regression(s: &str) -> Result<(String, f64), String> {
     Ok((k.to_string(), delta))
 }
 
-pub fn run(args: CompareArgs) -> Result<ExitCode> {
-    let (ida, ra) = rundir::read_finished(&args.run_a)?;
-    let (idb, rb) = rundir::read_finished(&args.run_b)?;
+/// Two runs of one protocol file on the same maps, read and compared; refused otherwise.
+fn paired(
+    run_a: &std::path::Path,
+    run_b: &std::path::Path,
+) -> Result<(RunIdentity, RunIdentity, Comparison)> {
+    let (ida, ra) = rundir::read_finished(run_a)?;
+    let (idb, rb) = rundir::read_finished(run_b)?;
     let other_maps: Vec<String> = ida
         .differences(&idb)
         .into_iter()
@@ -82,8 +87,8 @@ pub fn run(args: CompareArgs) -> Result<ExitCode> {
     if ida.protocol_sha256 == idb.protocol_sha256 && !other_maps.is_empty() {
         bail!(BadInput(format!(
             "{} and {} ran protocol {} on other maps ({}): only runs of the same protocol file and maps compare",
-            args.run_a.display(),
-            args.run_b.display(),
+            run_a.display(),
+            run_b.display(),
             ida.protocol_name,
             other_maps.join(", ")
         )));
@@ -91,31 +96,46 @@ pub fn run(args: CompareArgs) -> Result<ExitCode> {
     if ida.protocol_sha256 != idb.protocol_sha256 {
         bail!(BadInput(format!(
             "{} ran protocol {} ({}), {} ran {} ({}): only runs of the same protocol file and maps compare",
-            args.run_a.display(),
+            run_a.display(),
             ida.protocol_name,
             compare_table::short(&ida.protocol_sha256),
-            args.run_b.display(),
+            run_b.display(),
             idb.protocol_name,
             compare_table::short(&idb.protocol_sha256)
         )));
     }
     let c = compare::compare(&ra, &rb).map_err(|e| BadInput(e.to_string()))?;
-    let md = matches!(args.format, FormatArg::Md);
-    print!(
-        "{}",
-        compare_table::header([(&ida, &args.run_a), (&idb, &args.run_b)], &c, md)
-    );
-    print!("{}", compare_table::table(&c.overall, "metric", md));
+    Ok((ida, idb, c))
+}
+
+/// What `compare` prints: the header, the overall table and the per-condition one.
+fn render(
+    runs: [(&RunIdentity, &std::path::Path); 2],
+    c: &Comparison,
+    md: bool,
+) -> String {
+    let mut s = compare_table::header(runs, c, md);
+    s.push_str(&compare_table::table(&c.overall, "metric", md));
     if !c.by_condition.is_empty() {
         let head = c.by_condition[0].1.metric;
-        println!();
+        s.push('\n');
         let rows: Vec<MetricComparison> = c.by_condition.iter().map(|(_, m)| m.clone()).collect();
         let names: Vec<&str> = c.by_condition.iter().map(|(n, _)| n.as_str()).collect();
-        print!(
-            "{}",
-            compare_table::condition_table(head, &names, &rows, md)
-        );
+        s.push_str(&compare_table::condition_table(head, &names, &rows, md));
     }
+    s
+}
+
+/// `compare A B --format md`'s tables, for the report of two runs.
+pub(super) fn tables(run_a: &std::path::Path, run_b: &std::path::Path) -> Result<String> {
+    let (ida, idb, c) = paired(run_a, run_b)?;
+    Ok(render([(&ida, run_a), (&idb, run_b)], &c, true))
+}
+
+pub fn run(args: CompareArgs) -> Result<ExitCode> {
+    let (ida, idb, c) = paired(&args.run_a, &args.run_b)?;
+    let md = matches!(args.format, FormatArg::Md);
+    print!("{}", render([(&ida, &args.run_a), (&idb, &args.run_b)], &c, md));
     let mut failed = false;
     for (metric, delta) in &args.max_regression {
         let Some(m) = c.overall.iter().find(|m| m.metric == metric) else {

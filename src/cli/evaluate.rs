@@ -154,6 +154,28 @@ pub(super) struct Plan {
     pub(super) degrade: Option<Degrade>,
 }
 
+impl Plan {
+    /// One instance of the run's policy, degraded as the run says.
+    pub(super) fn make_policy(
+        &self,
+    ) -> std::result::Result<Box<dyn bench_core::episode::policy::Policy>, String> {
+        let p = (self.policy.factory)().map_err(|e| e.to_string())?;
+        Ok(match self.degrade {
+            Some(d) => Box::new(Degraded::new(p, d)),
+            None => p,
+        })
+    }
+
+    /// The town `name` of the run, built from the map text the run hashed.
+    pub(super) fn town(&self, name: &str) -> Result<Town> {
+        let (_, (file, text)) = (self.towns.iter().zip(&self.map_texts))
+            .find(|((n, _), _)| n == name)
+            .ok_or_else(|| BadInput(format!("the run has no town {name}")))?;
+        let map = RoadMap::from_xml(name, &file.display().to_string(), text)?;
+        Ok(Town::new(name, map, &self.protocol).map_err(BadInput)?)
+    }
+}
+
 pub(super) fn plan(ctx: &Context, args: &EvaluateArgs) -> Result<Plan> {
     let (protocol, protocol_file, protocol_sha) = load_protocol(ctx, &args.protocol)?;
     let vehicle = super::load_vehicle(args.vehicle.as_deref())?;
@@ -349,25 +371,16 @@ pub(super) fn run_pending(plan: &Plan) -> Result<Ran> {
     );
     let needed: BTreeSet<&str> = pending.iter().map(|s| s.town.as_str()).collect();
     let mut towns = Vec::new();
-    for ((name, _), (file, text)) in plan.towns.iter().zip(&plan.map_texts) {
+    for (name, _) in &plan.towns {
         if needed.contains(name.as_str()) {
-            let map = RoadMap::from_xml(name, &file.display().to_string(), text)?;
-            towns.push(Town::new(name, map, &plan.protocol).map_err(BadInput)?);
+            towns.push(plan.town(name)?);
         }
     }
     let bar =
         super::progress_bar(plan.specs.len() as u64, "episodes").with_position(done.len() as u64);
     let steps = AtomicU64::new(0);
     let started = Instant::now();
-    let factory = || {
-        let p = (plan.policy.factory)().map_err(|e| e.to_string())?;
-        Ok(match plan.degrade {
-            Some(d) => {
-                Box::new(Degraded::new(p, d)) as Box<dyn bench_core::episode::policy::Policy>
-            }
-            None => p,
-        })
-    };
+    let factory = || plan.make_policy();
     let result = eval::run_all(
         &plan.protocol,
         &towns,

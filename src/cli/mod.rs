@@ -7,10 +7,12 @@ mod collect;
 mod collect_recovery;
 mod compare;
 mod evaluate;
+mod film;
 mod lane;
 mod leaderboard;
 mod policy;
 mod rederive;
+mod report;
 mod render;
 mod replay;
 mod resolve;
@@ -73,8 +75,11 @@ enum Command {
     Lane(lane::LaneArgs),
     /// Write finished runs' outputs again from their own episodes.csv.
     Rederive(rederive::RederiveArgs),
-    /// What an episode's replay record says; --check makes it again and compares, step by step.
+    /// What an episode's replay record says; --check makes it again and compares, step by
+    /// step; --video films it (MP4, WebP, GIF).
     Replay(replay::ReplayArgs),
+    /// One self-contained HTML page of a run, or of two runs compared, with videos.
+    Report(report::ReportArgs),
     /// Make a finished run again from its run.toml: byte-identical, or the first difference.
     Verify(verify::VerifyArgs),
     /// Scaling studies and ablations: collect, train and evaluate a grid of cells, then
@@ -188,6 +193,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Lane(args) => lane::run(&ctx, args),
         Command::Rederive(args) => rederive::run(&ctx, args),
         Command::Replay(args) => replay::run(&ctx, args),
+        Command::Report(args) => report::run(&ctx, args),
         Command::Verify(args) => verify::run(&ctx, args),
         Command::Study(cmd) => study::run(&ctx, cmd),
     }

@@ -1,7 +1,7 @@
 //! `roadtest replay RUN --episode N`: what a kept replay record says (steps, distance,
 //! the events and when), and with `--check` whether making the episode again here drives
-//! it exactly as recorded, step by step (the records' exact digests). Videos of a record
-//! are not made yet.
+//! it exactly as recorded, step by step (the records' exact digests), and with `--video`
+//! a video of the episode made again (MP4, WebP or GIF: [`super::film`]).
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -9,6 +9,7 @@ use std::process::ExitCode;
 use anyhow::{Result, bail};
 use bench_core::eval::run::replay::{self, Replay, event};
 use bench_core::eval::run::rundir;
+use bench_core::viz::video::VideoKind;
 use clap::Args;
 
 use super::verify::{Remake, remake};
@@ -16,7 +17,7 @@ use super::{BadInput, Context};
 
 #[derive(Args)]
 #[command(
-    after_help = "Examples:\n  roadtest replay results/recovery-bundled-v1 --episode 87\n  roadtest replay runs/my-run --episode 3 --check\n\nReplays are kept for failed episodes (evaluate --record failed, the default; --record all keeps every one).\nExit codes of --check: 0 the episode re-ran exactly, 1 it differs (the first step named), 2 it cannot be re-made here."
+    after_help = "Examples:\n  roadtest replay results/recovery-bundled-v1 --episode 87\n  roadtest replay runs/my-run --episode 3 --check\n  roadtest replay runs/my-run --episode 3 --video ep3.mp4   (or .webp, .gif)\n\nReplays are kept for failed episodes (evaluate --record failed, the default; --record all keeps every one).\nExit codes of --check: 0 the episode re-ran exactly, 1 it differs (the first step named), 2 it cannot be re-made here."
 )]
 pub struct ReplayArgs {
     /// A finished run directory.
@@ -28,6 +29,11 @@ pub struct ReplayArgs {
     /// Make the episode again here and compare it with the record, step by step.
     #[arg(long)]
     check: bool,
+    /// Film the episode, made again here, into this file: .mp4 (H.264) or .webp through
+    /// the system's ffmpeg, .gif without it. The camera (224 px), the LiDAR BEV, a map
+    /// around the car and a strip with the speed, the action and the events.
+    #[arg(long, value_name = "FILE")]
+    video: Option<PathBuf>,
     #[command(flatten)]
     remake: Remake,
 }
@@ -112,6 +118,12 @@ pub fn run(ctx: &Context, args: ReplayArgs) -> Result<ExitCode> {
             args.run.display()
         )));
     }
+    if let Some(video) = &args.video {
+        let Some(n) = args.episode else {
+            bail!(BadInput("--video: name the episode to film with --episode N".into()));
+        };
+        return film(ctx, &args, n, video);
+    }
     if !args.check {
         let path = replay::path(&args.run, episodes[0]);
         summary(&path, &read(&path)?);
@@ -177,4 +189,39 @@ pub fn run(ctx: &Context, args: ReplayArgs) -> Result<ExitCode> {
         args.run.display()
     );
     Ok(ExitCode::SUCCESS)
+}
+
+/// `--video`: film episode `n` into `video`.
+fn film(ctx: &Context, args: &ReplayArgs, n: usize, video: &std::path::Path) -> Result<ExitCode> {
+    let Some(kind) = VideoKind::of(video) else {
+        bail!(BadInput(format!(
+            "--video {}: the file name must end in .mp4, .webp or .gif",
+            video.display()
+        )));
+    };
+    let kept = replay::path(&args.run, n);
+    let recorded = kept.exists().then(|| read(&kept)).transpose()?;
+    let (records, plan) = remake(ctx, &args.run, &args.remake, "none")?;
+    let Some(rec) = records.iter().find(|r| r.index == n) else {
+        bail!(BadInput(format!("{}: holds no episode {n}", args.run.display())));
+    };
+    let title = super::film::title(&args.run, rec, &plan);
+    let filmed = super::film::film(&plan, n, kind, title, recorded.as_ref())?;
+    bench_core::fsutil::write(video, &filmed.bytes)?;
+    println!(
+        "wrote {}: episode {n}, {} frames ({:.1} s at {} fps, {}x{}), {:.0} KB, made in {:.1} s; {}",
+        video.display(),
+        filmed.frames,
+        filmed.frames as f64 / f64::from(super::film::FPS),
+        super::film::FPS,
+        bench_core::viz::film::WIDTH_PX,
+        bench_core::viz::film::HEIGHT_PX,
+        filmed.bytes.len() as f64 / 1024.0,
+        filmed.secs,
+        filmed.record_words()
+    );
+    Ok(match filmed.against_record {
+        Some(Some(_)) => ExitCode::from(1),
+        _ => ExitCode::SUCCESS,
+    })
 }

@@ -269,6 +269,31 @@ impl Env {
         }
     }
 
+    /// What a video of the episode shows from the car now: the whole 224 px camera image
+    /// from the policy's camera mount (the policy's 96 px frame is a resize of these very
+    /// pixels) and the LiDAR's bird's-eye view: the policy's own where it reads the LiDAR,
+    /// else a noiseless scan. Drawn with the caller's `camera` and `lidar`, so the
+    /// episode's own sensors (their pixel masks, their noise streams) are not touched and
+    /// the episode drives on exactly as it would unfilmed.
+    pub fn film(&self, camera: &mut Camera, lidar: &mut Lidar) -> (Vec<f32>, Vec<f32>) {
+        let state = self.world.state();
+        let cam = state.frame.mounted(&Vector3::from(CAMERA_MOUNT_M));
+        let dots = (self.config.debug_waypoints && self.config.inputs.rgb)
+            .then_some(&self.waypoints_world[..]);
+        let rgb = camera
+            .render_with(&self.scene, &self.car_boxes, &cam, &self.lighting, dots)
+            .to_vec();
+        let bev = if self.config.inputs.lidar {
+            self.observation
+                .newest(crate::contract::Input::Lidar)
+                .to_vec()
+        } else {
+            let sensor = state.frame.mounted(&Vector3::from(LIDAR_MOUNT_M));
+            obs::lidar_bev(lidar.scan_with(&self.scene, &self.car_boxes, &sensor))
+        };
+        (rgb, bev)
+    }
+
     /// World positions of the current frame's 25 lane waypoints.
     pub fn waypoints_world(&self) -> &[Point2] {
         &self.waypoints_world

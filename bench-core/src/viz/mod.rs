@@ -4,6 +4,8 @@
 //! chart written as PNG and SVG from one drawing.
 
 pub mod chart;
+pub mod film;
+pub mod video;
 mod heatmap;
 mod image;
 mod lines;

@@ -5,6 +5,7 @@
 
 pub mod carla_json;
 pub mod compare_table;
+pub mod html;
 pub mod leaderboard;
 mod recovery_charts;
 pub mod report;

@@ -185,6 +185,32 @@ pub fn run_episode_watched(
     vehicle: &VehicleSpec,
     watch: Option<&Watch>,
 ) -> (EpisodeRecord, Duration) {
+    drive_episode(protocol, town, spec, policy, vehicle, watch, &mut |_, _| {})
+}
+
+/// [`run_episode`], with `tap` shown the environment after every step, beside the step's
+/// replay record (what `roadtest replay --video` films). The episode is the one
+/// [`run_episode`] drives: the tap sees, it does not touch.
+pub fn run_episode_filmed(
+    protocol: &Protocol,
+    town: &Town,
+    spec: &EpisodeSpec,
+    policy: &mut dyn Policy,
+    vehicle: &VehicleSpec,
+    tap: &mut dyn FnMut(&Env, &ReplayStep),
+) -> EpisodeRecord {
+    drive_episode(protocol, town, spec, policy, vehicle, None, tap).0
+}
+
+fn drive_episode(
+    protocol: &Protocol,
+    town: &Town,
+    spec: &EpisodeSpec,
+    policy: &mut dyn Policy,
+    vehicle: &VehicleSpec,
+    watch: Option<&Watch>,
+    tap: &mut dyn FnMut(&Env, &ReplayStep),
+) -> (EpisodeRecord, Duration) {
     let mut clock = PolicyClock::new(&protocol.limits);
     let mut env = episode_env(protocol, town, spec, policy, vehicle);
     policy.start_episode(episode_seed(spec));
@@ -226,9 +252,9 @@ pub fn run_episode_watched(
             }
         }
         let verdict = judge.judge(t, &step, env.monitor().route_done());
-        replay
-            .steps
-            .push(replay_step(t, &env, &step, &action, &verdict));
+        let kept = replay_step(t, &env, &step, &action, &verdict);
+        tap(&env, &kept);
+        replay.steps.push(kept);
         match verdict {
             Verdict::Continue => {}
             Verdict::End(o) => {

@@ -1,0 +1,135 @@
+//! Filming an episode of a run: the episode is made again here from the run's identity
+//! (as `replay --check` makes it) with the video's own camera beside the policy's, and
+//! each step's replay record is compared with the kept one, so a video says whether it
+//! shows exactly the recorded drive. Used by `replay --video` and `report`.
+
+use std::time::Instant;
+
+use anyhow::{Result, bail};
+use bench_core::eval::EpisodeRecord;
+use bench_core::eval::run::replay::{Replay, ReplayStep};
+use bench_core::viz::film::{self, Filmer, Scenery, Shot};
+use bench_core::viz::video::{VideoKind, VideoWriter};
+use bench_core::world::sensors::{Camera, Lidar};
+
+use super::BadInput;
+use super::evaluate::Plan;
+
+/// Frames a second: every other 50 ms step, so a video plays in real time.
+pub(super) const FPS: u32 = 10;
+
+/// A filmed episode.
+pub(super) struct Filmed {
+    /// The video file's bytes.
+    pub(super) bytes: Vec<u8>,
+    pub(super) frames: usize,
+    pub(super) steps: usize,
+    /// Seconds to drive, draw and encode it.
+    pub(super) secs: f64,
+    /// Against the kept record: `None` without one, else the first differing step or
+    /// `Some(None)` when every step is exact.
+    pub(super) against_record: Option<Option<usize>>,
+}
+
+impl Filmed {
+    /// One line about how the film compares with the kept record.
+    pub(super) fn record_words(&self) -> String {
+        match self.against_record {
+            None => "no replay was kept to compare with".into(),
+            Some(None) => format!("all {} steps exactly as the kept replay", self.steps),
+            Some(Some(t)) => format!("differs from the kept replay from step {t}"),
+        }
+    }
+}
+
+/// The words heading each frame of episode `rec` of `run`.
+pub(super) fn title(run: &std::path::Path, rec: &EpisodeRecord, plan: &Plan) -> String {
+    let name = run.file_name().map_or_else(|| run.display().to_string(), |n| n.to_string_lossy().into_owned());
+    format!(
+        "{name} · episode {} · {} · {} · {}",
+        rec.index, rec.town, plan.id.policy_name, rec.outcome
+    )
+}
+
+/// Film episode `index` of the run `plan` re-makes, as `kind`; `title` heads each frame.
+pub(super) fn film(
+    plan: &Plan,
+    index: usize,
+    kind: VideoKind,
+    title: String,
+    recorded: Option<&Replay>,
+) -> Result<Filmed> {
+    let started = Instant::now();
+    let Some(spec) = plan.all_specs.iter().find(|s| s.index == index) else {
+        bail!(BadInput(format!(
+            "the run has no episode {index} (it has {})",
+            plan.all_specs.len()
+        )));
+    };
+    let town = plan.town(&spec.town)?;
+    let mut policy = plan.make_policy().map_err(BadInput)?;
+    let props: Vec<_> = town.scene.props.iter().map(|p| p.boxes[0].corners()).collect();
+    let steps_hint = recorded.map_or(plan.protocol.steps(), |r| r.steps.len());
+    let mut filmer = Filmer::new(&Scenery {
+        map: &town.scene.map,
+        route: &town.paths[spec.route].points,
+        props,
+        title,
+        total_steps: steps_hint,
+        ego_half_m: (0.5 * plan.vehicle.length_m, 0.5 * plan.vehicle.width_m),
+    })?;
+    let mut writer = VideoWriter::new(kind, film::WIDTH_PX as usize, film::HEIGHT_PX as usize, FPS)?;
+    let (mut camera, mut lidar) = (Camera::new(bench_core::contract::CAMERA_RENDER_PX), Lidar::new(0.0, 0));
+    let every = (1.0 / (FPS as f64 * bench_core::world::sim::STEP_S)).round().max(1.0) as usize;
+    let mut made: Vec<ReplayStep> = Vec::new();
+    let mut frames = 0;
+    let mut failed = None;
+    let mut tap = |env: &bench_core::episode::env::Env, step: &ReplayStep| {
+        let t = made.len();
+        made.push(step.clone());
+        filmer.remember(t, &step.pose, step.events);
+        if failed.is_some() || (t + 1) % every != 0 {
+            return;
+        }
+        let (rgb, bev) = env.film(&mut camera, &mut lidar);
+        let cars: Vec<_> = env
+            .traffic()
+            .map(|t| t.boxes().iter().map(|b| b.corners()).collect())
+            .unwrap_or_default();
+        let frame = filmer.frame(&Shot {
+            step: t,
+            time_s: (t + 1) as f64 * bench_core::world::sim::STEP_S,
+            rgb_224: &rgb,
+            bev: &bev,
+            pose: step.pose,
+            speed_mps: step.speed_mps,
+            action: step.action,
+            cars: &cars,
+        });
+        match writer.push(&frame) {
+            Ok(()) => frames += 1,
+            Err(e) => failed = Some(e),
+        }
+    };
+    bench_core::eval::run::runner::run_episode_filmed(
+        &plan.protocol,
+        &town,
+        spec,
+        policy.as_mut(),
+        &plan.vehicle,
+        &mut tap,
+    );
+    if let Some(e) = failed {
+        return Err(e.into());
+    }
+    let bytes = writer.finish()?;
+    let again = Replay { steps: made };
+    let steps = again.steps.len();
+    Ok(Filmed {
+        bytes,
+        frames,
+        steps,
+        secs: started.elapsed().as_secs_f64(),
+        against_record: recorded.map(|r| r.first_difference(&again)),
+    })
+}
