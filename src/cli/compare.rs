@@ -6,10 +6,10 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::{Result, bail};
+use bench_core::eval::RunIdentity;
 use bench_core::eval::outputs::compare_table;
 use bench_core::eval::outputs::leaderboard::Format;
 use bench_core::eval::run::rundir;
-use bench_core::eval::RunIdentity;
 use bench_core::eval::statistics::compare::{self, Comparison, MetricComparison};
 use clap::Args;
 
@@ -35,7 +35,7 @@ impl From<FormatArg> for Format {
 
 #[derive(Args)]
 #[command(
-    after_help = "B - A for every metric, with a paired cluster-bootstrap 95 % interval (the same routes or base points drawn for both runs), the exact McNemar test for completed/recovered, P(B > A) and the smallest difference this run size detects (80 % power).\n\nExamples:\n  roadtest compare results/recovery-bundled-v1 results/recovery-bundled\n  roadtest compare baseline/ runs/pr/ --max-regression recovery_rate=0.02 --format md > comment.md"
+    after_help = "B - A for every metric, with a paired cluster-bootstrap 95 % interval (the same routes or base points drawn for both runs), the exact McNemar test for completed/recovered, P(B > A) and the smallest difference this run size detects (80 % power).\n\nExamples:\n  roadtest compare results/recovery-bundled-v1 results/recovery-bundled\n  roadtest compare baseline/ runs/pr/ --max-regression recovery_rate=0.02 --format md > comment.md\n  roadtest compare baseline/ runs/pr/ --report pr.html"
 )]
 pub struct CompareArgs {
     /// The baseline run directory (A).
@@ -50,6 +50,10 @@ pub struct CompareArgs {
     /// text or md.
     #[arg(long, value_enum, default_value = "text")]
     format: FormatArg,
+    /// Also write this HTML page (as `roadtest report A B`): the paired tables and the
+    /// first episodes whose success differs, filmed side by side.
+    #[arg(long, value_name = "FILE")]
+    report: Option<PathBuf>,
 }
 
 fn parse_regression(s: &str) -> Result<(String, f64), String> {
@@ -109,11 +113,7 @@ fn paired(
 }
 
 /// What `compare` prints: the header, the overall table and the per-condition one.
-fn render(
-    runs: [(&RunIdentity, &std::path::Path); 2],
-    c: &Comparison,
-    md: bool,
-) -> String {
+fn render(runs: [(&RunIdentity, &std::path::Path); 2], c: &Comparison, md: bool) -> String {
     let mut s = compare_table::header(runs, c, md);
     s.push_str(&compare_table::table(&c.overall, "metric", md));
     if !c.by_condition.is_empty() {
@@ -132,10 +132,18 @@ pub(super) fn tables(run_a: &std::path::Path, run_b: &std::path::Path) -> Result
     Ok(render([(&ida, run_a), (&idb, run_b)], &c, true))
 }
 
-pub fn run(args: CompareArgs) -> Result<ExitCode> {
+pub fn run(ctx: &super::Context, args: CompareArgs) -> Result<ExitCode> {
     let (ida, idb, c) = paired(&args.run_a, &args.run_b)?;
     let md = matches!(args.format, FormatArg::Md);
-    print!("{}", render([(&ida, &args.run_a), (&idb, &args.run_b)], &c, md));
+    print!(
+        "{}",
+        render([(&ida, &args.run_a), (&idb, &args.run_b)], &c, md)
+    );
+    if let Some(page) = &args.report {
+        let runs = [args.run_a.clone(), args.run_b.clone()];
+        super::report::write(ctx, &runs, page, 10, None, &Default::default())?;
+        eprintln!("report: {}", page.display());
+    }
     let mut failed = false;
     for (metric, delta) in &args.max_regression {
         let Some(m) = c.overall.iter().find(|m| m.metric == metric) else {

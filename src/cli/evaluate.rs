@@ -91,6 +91,10 @@ pub struct EvaluateArgs {
     /// success, or touched anything), all or none.
     #[arg(long, value_enum, default_value = "failed")]
     record: RecordArg,
+    /// Also write RUN/report.html (as `roadtest report RUN`): tables, pictures, the ten
+    /// worst episodes filmed (MP4 where ffmpeg runs, else GIF).
+    #[arg(long)]
+    report: bool,
 }
 
 /// `--record`.
@@ -335,6 +339,20 @@ pub fn run(ctx: &Context, args: EvaluateArgs) -> Result<ExitCode> {
         plan.out.display()
     );
     write_extras(&args, &plan, &report)?;
+    if args.report {
+        let page = plan.out.join("report.html");
+        let remake =
+            super::verify::Remake::for_run(args.jobs, args.maps_dir.clone(), args.vehicle.clone());
+        super::report::write(
+            ctx,
+            std::slice::from_ref(&plan.out),
+            &page,
+            10,
+            None,
+            &remake,
+        )?;
+        println!("report: {}", page.display());
+    }
     check_gates(report.overall(), &args)
 }
 

@@ -44,7 +44,10 @@ impl Filmed {
 
 /// The words heading each frame of episode `rec` of `run`.
 pub(super) fn title(run: &std::path::Path, rec: &EpisodeRecord, plan: &Plan) -> String {
-    let name = run.file_name().map_or_else(|| run.display().to_string(), |n| n.to_string_lossy().into_owned());
+    let name = run.file_name().map_or_else(
+        || run.display().to_string(),
+        |n| n.to_string_lossy().into_owned(),
+    );
     format!(
         "{name} · episode {} · {} · {} · {}",
         rec.index, rec.town, plan.id.policy_name, rec.outcome
@@ -68,7 +71,12 @@ pub(super) fn film(
     };
     let town = plan.town(&spec.town)?;
     let mut policy = plan.make_policy().map_err(BadInput)?;
-    let props: Vec<_> = town.scene.props.iter().map(|p| p.boxes[0].corners()).collect();
+    let props: Vec<_> = town
+        .scene
+        .props
+        .iter()
+        .map(|p| p.boxes[0].corners())
+        .collect();
     let steps_hint = recorded.map_or(plan.protocol.steps(), |r| r.steps.len());
     let mut filmer = Filmer::new(&Scenery {
         map: &town.scene.map,
@@ -78,9 +86,15 @@ pub(super) fn film(
         total_steps: steps_hint,
         ego_half_m: (0.5 * plan.vehicle.length_m, 0.5 * plan.vehicle.width_m),
     })?;
-    let mut writer = VideoWriter::new(kind, film::WIDTH_PX as usize, film::HEIGHT_PX as usize, FPS)?;
-    let (mut camera, mut lidar) = (Camera::new(bench_core::contract::CAMERA_RENDER_PX), Lidar::new(0.0, 0));
-    let every = (1.0 / (FPS as f64 * bench_core::world::sim::STEP_S)).round().max(1.0) as usize;
+    let mut writer =
+        VideoWriter::new(kind, film::WIDTH_PX as usize, film::HEIGHT_PX as usize, FPS)?;
+    let (mut camera, mut lidar) = (
+        Camera::new(bench_core::contract::CAMERA_RENDER_PX),
+        Lidar::new(0.0, 0),
+    );
+    let every = (1.0 / (FPS as f64 * bench_core::world::sim::STEP_S))
+        .round()
+        .max(1.0) as usize;
     let mut made: Vec<ReplayStep> = Vec::new();
     let mut frames = 0;
     let mut failed = None;
@@ -88,7 +102,7 @@ pub(super) fn film(
         let t = made.len();
         made.push(step.clone());
         filmer.remember(t, &step.pose, step.events);
-        if failed.is_some() || (t + 1) % every != 0 {
+        if failed.is_some() || !(t + 1).is_multiple_of(every) {
             return;
         }
         let (rgb, bev) = env.film(&mut camera, &mut lidar);

@@ -12,9 +12,9 @@ mod lane;
 mod leaderboard;
 mod policy;
 mod rederive;
-mod report;
 mod render;
 mod replay;
+mod report;
 mod resolve;
 mod study;
 mod towns;
@@ -183,7 +183,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Evaluate(args) => evaluate::run(&ctx, args),
         Command::Merge(args) => leaderboard::merge(&ctx, args),
         Command::Leaderboard(args) => leaderboard::leaderboard(args),
-        Command::Compare(args) => compare::run(args),
+        Command::Compare(args) => compare::run(&ctx, args),
         Command::Scenarios(cmd) => builtin::run(cmd),
         Command::Train(args) => {
             crate::keep_freed_pages();

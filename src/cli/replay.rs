@@ -120,7 +120,9 @@ pub fn run(ctx: &Context, args: ReplayArgs) -> Result<ExitCode> {
     }
     if let Some(video) = &args.video {
         let Some(n) = args.episode else {
-            bail!(BadInput("--video: name the episode to film with --episode N".into()));
+            bail!(BadInput(
+                "--video: name the episode to film with --episode N".into()
+            ));
         };
         return film(ctx, &args, n, video);
     }
@@ -203,7 +205,10 @@ fn film(ctx: &Context, args: &ReplayArgs, n: usize, video: &std::path::Path) -> 
     let recorded = kept.exists().then(|| read(&kept)).transpose()?;
     let (records, plan) = remake(ctx, &args.run, &args.remake, "none")?;
     let Some(rec) = records.iter().find(|r| r.index == n) else {
-        bail!(BadInput(format!("{}: holds no episode {n}", args.run.display())));
+        bail!(BadInput(format!(
+            "{}: holds no episode {n}",
+            args.run.display()
+        )));
     };
     let title = super::film::title(&args.run, rec, &plan);
     let filmed = super::film::film(&plan, n, kind, title, recorded.as_ref())?;

@@ -61,8 +61,12 @@ struct Run {
 fn read_run(dir: &Path) -> Result<Run> {
     let (id, records) = rundir::read_finished(dir)?;
     let file = super::builtin::resolve(&id.protocol_file)?;
-    let text = bench_core::fsutil::read_to_string(&file)
-        .map_err(|e| BadInput(format!("{}: cannot read the run's protocol: {e}", file.display())))?;
+    let text = bench_core::fsutil::read_to_string(&file).map_err(|e| {
+        BadInput(format!(
+            "{}: cannot read the run's protocol: {e}",
+            file.display()
+        ))
+    })?;
     let protocol = Protocol::from_toml(&file.display().to_string(), &text)
         .map_err(|e| BadInput(e.to_string()))?;
     let run_toml = bench_core::fsutil::read_to_string(dir.join(rundir::RUN_FILE))
@@ -77,8 +81,10 @@ fn read_run(dir: &Path) -> Result<Run> {
 }
 
 fn name(dir: &Path) -> String {
-    dir.file_name()
-        .map_or_else(|| dir.display().to_string(), |n| n.to_string_lossy().into_owned())
+    dir.file_name().map_or_else(
+        || dir.display().to_string(),
+        |n| n.to_string_lossy().into_owned(),
+    )
 }
 
 /// Films episodes of one run; remembers why it cannot, once.
@@ -90,15 +96,24 @@ struct Camera<'a> {
 
 impl Camera<'_> {
     /// Each of `episodes` of `run` filmed, or the one reason none could be.
-    fn film(&self, run: &Run, episodes: &[usize]) -> std::result::Result<Vec<(usize, Media)>, String> {
+    fn film(
+        &self,
+        run: &Run,
+        episodes: &[usize],
+    ) -> std::result::Result<Vec<(usize, Media)>, String> {
         if episodes.is_empty() {
             return Ok(Vec::new());
         }
-        let (_, plan) = remake(self.ctx, &run.dir, self.remake, "none").map_err(|e| format!("{e:#}"))?;
+        let (_, plan) =
+            remake(self.ctx, &run.dir, self.remake, "none").map_err(|e| format!("{e:#}"))?;
         let bar = super::progress_bar(episodes.len() as u64, "videos");
         let mut out = Vec::new();
         for &n in episodes {
-            let rec = run.records.iter().find(|r| r.index == n).expect("an episode of the run");
+            let rec = run
+                .records
+                .iter()
+                .find(|r| r.index == n)
+                .expect("an episode of the run");
             let kept = replay::path(&run.dir, n);
             let recorded: Option<Replay> = bench_core::fsutil::read(&kept)
                 .ok()
@@ -107,9 +122,18 @@ impl Camera<'_> {
             let filmed = super::film::film(&plan, n, self.kind, title, recorded.as_ref())
                 .map_err(|e| format!("episode {n}: {e:#}"))?;
             if let Some(Some(t)) = filmed.against_record {
-                eprintln!("warning: {} episode {n}: the film differs from the kept replay from step {t}", run.dir.display());
+                eprintln!(
+                    "warning: {} episode {n}: the film differs from the kept replay from step {t}",
+                    run.dir.display()
+                );
             }
-            out.push((n, Media { mime: self.kind.mime(), bytes: filmed.bytes }));
+            out.push((
+                n,
+                Media {
+                    mime: self.kind.mime(),
+                    bytes: filmed.bytes,
+                },
+            ));
             bar.inc(1);
         }
         bar.finish_and_clear();
@@ -118,7 +142,11 @@ impl Camera<'_> {
 }
 
 fn figure(media: &Media, caption: &str) -> String {
-    format!("<figure>{}<figcaption>{}</figcaption></figure>", html::media(media, caption), html::esc(caption))
+    format!(
+        "<figure>{}<figcaption>{}</figcaption></figure>",
+        html::media(media, caption),
+        html::esc(caption)
+    )
 }
 
 /// The run's own pictures (`*.svg` beside its CSV files), inline.
@@ -133,7 +161,13 @@ fn pictures(run: &Run) -> Option<Section> {
         .iter()
         .filter_map(|p| {
             let bytes = std::fs::read(p).ok()?;
-            Some(html::media(&Media { mime: "image/svg+xml", bytes }, &name(p)))
+            Some(html::media(
+                &Media {
+                    mime: "image/svg+xml",
+                    bytes,
+                },
+                &name(p),
+            ))
         })
         .collect();
     (!imgs.is_empty()).then(|| Section {
@@ -176,12 +210,15 @@ fn videos_section(heading: &str, filmed: std::result::Result<String, String>) ->
 }
 
 /// The page of one run.
-fn one(camera: Option<&Camera>, run: &Run, videos: usize) -> Result<String> {
+fn one(camera: &Camera, run: &Run, videos: usize) -> Result<String> {
     let report = RunReport::new(&run.protocol, &run.records);
     let overall = report.overall();
     let metrics = html::shown_metrics(overall);
     let mut sections = vec![
-        Section { heading: "Headline".into(), html: html::headline(overall, "headline") },
+        Section {
+            heading: "Headline".into(),
+            html: html::headline(overall, &metrics, "headline"),
+        },
         Section {
             heading: "By condition".into(),
             html: html::groups_table("condition", &report.groups, &metrics, "conditions"),
@@ -193,31 +230,52 @@ fn one(camera: Option<&Camera>, run: &Run, videos: usize) -> Result<String> {
     ];
     sections.extend(pictures(run));
     let worst = html::worst(&run.records, videos);
-    if let Some(camera) = camera.filter(|_| videos > 0) {
+    if videos > 0 {
         let filmed = camera.film(run, &worst).map(|films| {
             films
                 .iter()
                 .map(|(n, m)| {
-                    let rec = run.records.iter().find(|r| r.index == *n).expect("filmed from the run");
+                    let rec = run
+                        .records
+                        .iter()
+                        .find(|r| r.index == *n)
+                        .expect("filmed from the run");
                     figure(m, &html::caption(rec))
                 })
                 .collect::<String>()
         });
-        sections.push(videos_section(&format!("The {} worst episodes", worst.len()), filmed));
+        sections.push(videos_section(
+            &format!("The {} worst episodes", worst.len()),
+            filmed,
+        ));
     }
-    sections.push(Section { heading: "Episodes".into(), html: episode_table(run)? });
-    sections.push(Section { heading: "Provenance".into(), html: provenance(run) });
+    sections.push(Section {
+        heading: "Episodes".into(),
+        html: episode_table(run)?,
+    });
+    sections.push(Section {
+        heading: "Provenance".into(),
+        html: provenance(run),
+    });
     Ok(html::page(
         &format!("{} · {}", run.id.protocol_name, run.id.policy_name),
-        &format!("{}: {} episodes; made by roadtest {}", name(&run.dir), run.records.len(), env!("CARGO_PKG_VERSION")),
+        &format!(
+            "{}: {} episodes; made by roadtest {}",
+            name(&run.dir),
+            run.records.len(),
+            env!("CARGO_PKG_VERSION")
+        ),
         &sections,
     ))
 }
 
 /// The page of two runs of one protocol.
-fn two(camera: Option<&Camera>, a: &Run, b: &Run, videos: usize) -> Result<String> {
+fn two(camera: &Camera, a: &Run, b: &Run, videos: usize) -> Result<String> {
     let md = super::compare::tables(&a.dir, &b.dir)?;
-    let mut sections = vec![Section { heading: "B - A, paired".into(), html: html::markdown_tables(&md, "paired") }];
+    let mut sections = vec![Section {
+        heading: "B - A, paired".into(),
+        html: html::markdown_tables(&md, "paired"),
+    }];
     let disagree: Vec<usize> = a
         .records
         .iter()
@@ -227,7 +285,7 @@ fn two(camera: Option<&Camera>, a: &Run, b: &Run, videos: usize) -> Result<Strin
         })
         .take(videos)
         .collect();
-    if let Some(camera) = camera.filter(|_| videos > 0) {
+    if videos > 0 {
         let filmed = camera.film(a, &disagree).and_then(|fa| {
             let fb = camera.film(b, &disagree)?;
             Ok(fa
@@ -235,39 +293,86 @@ fn two(camera: Option<&Camera>, a: &Run, b: &Run, videos: usize) -> Result<Strin
                 .zip(&fb)
                 .map(|((n, ma), (_, mb))| {
                     let cap = |run: &Run| {
-                        let rec = run.records.iter().find(|r| r.index == *n).expect("filmed from the run");
+                        let rec = run
+                            .records
+                            .iter()
+                            .find(|r| r.index == *n)
+                            .expect("filmed from the run");
                         format!("{}: {}", name(&run.dir), html::caption(rec))
                     };
-                    format!("<div class=\"pair\">{}{}</div>", figure(ma, &cap(a)), figure(mb, &cap(b)))
+                    format!(
+                        "<div class=\"pair\">{}{}</div>",
+                        figure(ma, &cap(a)),
+                        figure(mb, &cap(b))
+                    )
                 })
                 .collect::<String>())
         });
-        let heading = format!("The first {} episodes where one succeeded and the other did not", disagree.len());
+        let heading = format!(
+            "The first {} episodes where one succeeded and the other did not",
+            disagree.len()
+        );
         sections.push(videos_section(&heading, filmed));
     }
     for (label, run) in [("A", a), ("B", b)] {
         let report = RunReport::new(&run.protocol, &run.records);
+        let overall = report.overall();
         sections.push(Section {
             heading: format!("{label}: {}", name(&run.dir)),
-            html: format!("{}{}", html::headline(report.overall(), &format!("headline-{label}")), provenance(run)),
+            html: format!(
+                "{}{}",
+                html::headline(
+                    overall,
+                    &html::shown_metrics(overall),
+                    &format!("headline-{label}")
+                ),
+                provenance(run)
+            ),
         });
     }
     Ok(html::page(
-        &format!("{}: {} vs {}", a.id.protocol_name, name(&a.dir), name(&b.dir)),
-        &format!("A = {} ({}), B = {} ({}); made by roadtest {}", name(&a.dir), a.id.policy_name, name(&b.dir), b.id.policy_name, env!("CARGO_PKG_VERSION")),
+        &format!(
+            "{}: {} vs {}",
+            a.id.protocol_name,
+            name(&a.dir),
+            name(&b.dir)
+        ),
+        &format!(
+            "A = {} ({}), B = {} ({}); made by roadtest {}",
+            name(&a.dir),
+            a.id.policy_name,
+            name(&b.dir),
+            b.id.policy_name,
+            env!("CARGO_PKG_VERSION")
+        ),
         &sections,
     ))
 }
 
 /// Write the report of `runs` (one or two) to `out`, filming `videos` episodes; the page's
 /// size in bytes.
-pub(super) fn write(ctx: &Context, runs: &[PathBuf], out: &Path, videos: usize, kind: Option<VideoKind>, opts: &Remake) -> Result<usize> {
+pub(super) fn write(
+    ctx: &Context,
+    runs: &[PathBuf],
+    out: &Path,
+    videos: usize,
+    kind: Option<VideoKind>,
+    opts: &Remake,
+) -> Result<usize> {
     let read: Vec<Run> = runs.iter().map(|d| read_run(d)).collect::<Result<_>>()?;
-    let kind = kind.unwrap_or(if video::ffmpeg().is_some() { VideoKind::Mp4 } else { VideoKind::Gif });
-    let camera = Camera { ctx, remake: opts, kind };
+    let kind = kind.unwrap_or(if video::ffmpeg().is_some() {
+        VideoKind::Mp4
+    } else {
+        VideoKind::Gif
+    });
+    let camera = Camera {
+        ctx,
+        remake: opts,
+        kind,
+    };
     let page = match &read[..] {
-        [a] => one(Some(&camera), a, videos)?,
-        [a, b] => two(Some(&camera), a, b, videos)?,
+        [a] => one(&camera, a, videos)?,
+        [a, b] => two(&camera, a, b, videos)?,
         _ => unreachable!("clap takes one or two runs"),
     };
     bench_core::fsutil::write(out, page.as_bytes())?;

@@ -280,6 +280,21 @@ pub struct Remake {
     vehicle: Option<PathBuf>,
 }
 
+impl Remake {
+    /// The remake of a run this process has just made with these arguments.
+    pub(super) fn for_run(
+        jobs: Option<usize>,
+        maps_dir: Option<PathBuf>,
+        vehicle: Option<PathBuf>,
+    ) -> Self {
+        Self {
+            jobs,
+            maps_dir,
+            vehicle,
+        }
+    }
+}
+
 fn verify_run(ctx: &Context, args: &VerifyArgs) -> Result<ExitCode> {
     let (records, mut plan) = remake(ctx, &args.run, &args.remake, "none")?;
     let tmp = plan.out.clone();

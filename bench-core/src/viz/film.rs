@@ -35,7 +35,11 @@ pub const EVENTS: [(u8, [u8; 3], &str); 4] = [
     (event::PROP_CONTACT, [255, 150, 0], "touched a prop"),
     (event::VEHICLE_CONTACT, [235, 45, 45], "touched a car"),
     (event::LEFT_ROAD, [240, 220, 40], "left the driving lanes"),
-    (event::INTERVENTION, [200, 80, 230], "safety driver stepped in"),
+    (
+        event::INTERVENTION,
+        [200, 80, 230],
+        "safety driver stepped in",
+    ),
 ];
 
 /// What stays the same through the episode.
@@ -122,7 +126,9 @@ impl Filmer {
             width: w,
             height: h,
         })?;
-        town.fill(tiny_skia::Color::from_rgba8(GRASS[0], GRASS[1], GRASS[2], 255));
+        town.fill(tiny_skia::Color::from_rgba8(
+            GRASS[0], GRASS[1], GRASS[2], 255,
+        ));
         let mut filmer = Self {
             town: Pixmap::new(1, 1).expect("1 px"),
             lo,
@@ -138,9 +144,19 @@ impl Filmer {
             if y { [236, 200, 40] } else { [240, 240, 240] }
         });
         for quad in &scenery.props {
-            fill_polygon(&mut town, quad.iter().map(|c| to_px(c.x, c.y)), &paint([70, 62, 58], 255));
+            fill_polygon(
+                &mut town,
+                quad.iter().map(|c| to_px(c.x, c.y)),
+                &paint([70, 62, 58], 255),
+            );
         }
-        stroke(&mut town, scenery.route.iter().map(|p| to_px(p.x, p.y)), [40, 140, 255], 3.0, 160);
+        stroke(
+            &mut town,
+            scenery.route.iter().map(|p| to_px(p.x, p.y)),
+            [40, 140, 255],
+            3.0,
+            160,
+        );
         filmer.town = town;
         Ok(filmer)
     }
@@ -156,7 +172,12 @@ impl Filmer {
     /// or not, so the path and the events of the steps between frames are drawn too.
     pub fn frame(&self, shot: &Shot) -> Vec<u8> {
         let mut canvas = Pixmap::new(WIDTH_PX, HEIGHT_PX).expect("frame size");
-        canvas.fill(tiny_skia::Color::from_rgba8(BACKDROP[0], BACKDROP[1], BACKDROP[2], 255));
+        canvas.fill(tiny_skia::Color::from_rgba8(
+            BACKDROP[0],
+            BACKDROP[1],
+            BACKDROP[2],
+            255,
+        ));
         let top = HEADER_PX;
         let (cam_x, bev_x, map_x) = (PAD_PX, 2 * PAD_PX + PANEL_PX, 3 * PAD_PX + 2 * PANEL_PX);
         self.camera(&mut canvas, shot, cam_x, top);
@@ -165,9 +186,27 @@ impl Filmer {
         blit(&mut canvas, &panel, map_x, top);
         let mut labels = vec![
             label(PAD_PX, 4, self.title.clone(), 13.0, [240, 240, 240]),
-            label(cam_x + 3, top + 3, "camera 224 px".into(), 11.0, [255, 255, 255]),
-            label(bev_x + 3, top + 3, format!("LiDAR BEV, {BEV_X_MAX_M:.0} m ahead"), 11.0, [255, 255, 255]),
-            label(map_x + 3, top + 3, "map, 90 m across, north up".into(), 11.0, [255, 255, 255]),
+            label(
+                cam_x + 3,
+                top + 3,
+                "camera 224 px".into(),
+                11.0,
+                [255, 255, 255],
+            ),
+            label(
+                bev_x + 3,
+                top + 3,
+                format!("LiDAR BEV, {BEV_X_MAX_M:.0} m ahead"),
+                11.0,
+                [255, 255, 255],
+            ),
+            label(
+                map_x + 3,
+                top + 3,
+                "map, 90 m across, north up".into(),
+                11.0,
+                [255, 255, 255],
+            ),
         ];
         labels.extend(self.strip(&mut canvas, shot));
         chart::label_pixmap(&mut canvas, &labels);
@@ -218,12 +257,18 @@ impl Filmer {
     fn map_panel(&self, shot: &Shot) -> Pixmap {
         let mut panel = Pixmap::new(PANEL_PX, PANEL_PX).expect("panel size");
         let (ex, ey) = self.to_px(shot.pose.position_m.x, shot.pose.position_m.y);
-        let (ox, oy) = (ex.round() as i64 - PANEL_PX as i64 / 2, ey.round() as i64 - PANEL_PX as i64 / 2);
+        let (ox, oy) = (
+            ex.round() as i64 - PANEL_PX as i64 / 2,
+            ey.round() as i64 - PANEL_PX as i64 / 2,
+        );
         let (tw, th) = (self.town.width() as i64, self.town.height() as i64);
         let src = self.town.pixels();
         let grass = pixel(GRASS);
         for (i, out) in panel.pixels_mut().iter_mut().enumerate() {
-            let (x, y) = (ox + (i as i64 % PANEL_PX as i64), oy + (i as i64 / PANEL_PX as i64));
+            let (x, y) = (
+                ox + (i as i64 % PANEL_PX as i64),
+                oy + (i as i64 / PANEL_PX as i64),
+            );
             *out = if (0..tw).contains(&x) && (0..th).contains(&y) {
                 src[(y * tw + x) as usize]
             } else {
@@ -235,14 +280,35 @@ impl Filmer {
             (x - ox as f32, y - oy as f32)
         };
         for quad in shot.cars {
-            fill_polygon(&mut panel, quad.iter().map(local), &paint(super::VEHICLE_RGB, 255));
+            fill_polygon(
+                &mut panel,
+                quad.iter().map(local),
+                &paint(super::VEHICLE_RGB, 255),
+            );
         }
         let (l, w) = self.ego_half_m;
         let p = &shot.pose;
-        let ego = [p.from_local(-l, -w), p.from_local(l, -w), p.from_local(l, w), p.from_local(-l, w)];
-        fill_polygon(&mut panel, ego.iter().map(local), &paint([60, 210, 255], 255));
-        let nose = [p.from_local(l, 0.0), p.from_local(0.2 * l, -w), p.from_local(0.2 * l, w)];
-        fill_polygon(&mut panel, nose.iter().map(local), &paint([10, 40, 80], 255));
+        let ego = [
+            p.from_local(-l, -w),
+            p.from_local(l, -w),
+            p.from_local(l, w),
+            p.from_local(-l, w),
+        ];
+        fill_polygon(
+            &mut panel,
+            ego.iter().map(local),
+            &paint([60, 210, 255], 255),
+        );
+        let nose = [
+            p.from_local(l, 0.0),
+            p.from_local(0.2 * l, -w),
+            p.from_local(0.2 * l, w),
+        ];
+        fill_polygon(
+            &mut panel,
+            nose.iter().map(local),
+            &paint([10, 40, 80], 255),
+        );
         panel
     }
 
@@ -253,7 +319,10 @@ impl Filmer {
         let mut labels = vec![label(
             PAD_PX,
             y0,
-            format!("{:6.2} s   step {:5}   {:5.2} m/s", shot.time_s, shot.step, shot.speed_mps),
+            format!(
+                "{:6.2} s   step {:5}   {:5.2} m/s",
+                shot.time_s, shot.step, shot.speed_mps
+            ),
             13.0,
             text,
         )];
@@ -279,10 +348,20 @@ impl Filmer {
             } else {
                 rect(canvas, x, y + 14.0, v.max(0.0) * bar_w, 8.0, rgb);
             }
-            labels.push(label(x as u32, y0 - 4, format!("{name} {value:+.2}"), 11.0, text));
+            labels.push(label(
+                x as u32,
+                y0 - 4,
+                format!("{name} {value:+.2}"),
+                11.0,
+                text,
+            ));
         }
         // The timeline: the whole episode, how far it is, and each event so far.
-        let (tx, ty, tw) = (PAD_PX as f32, (y0 + 36) as f32, (WIDTH_PX - 2 * PAD_PX) as f32);
+        let (tx, ty, tw) = (
+            PAD_PX as f32,
+            (y0 + 36) as f32,
+            (WIDTH_PX - 2 * PAD_PX) as f32,
+        );
         rect(canvas, tx, ty, tw, 10.0, [70, 70, 76]);
         let at = |step: usize| tx + tw * (step + 1) as f32 / self.total_steps as f32;
         rect(canvas, tx, ty, at(shot.step) - tx, 10.0, [130, 130, 140]);
@@ -303,23 +382,51 @@ impl Filmer {
     }
 }
 
-fn stroke(pix: &mut Pixmap, pts: impl Iterator<Item = (f32, f32)>, rgb: [u8; 3], width: f32, alpha: u8) {
+fn stroke(
+    pix: &mut Pixmap,
+    pts: impl Iterator<Item = (f32, f32)>,
+    rgb: [u8; 3],
+    width: f32,
+    alpha: u8,
+) {
     let mut pb = PathBuilder::new();
     for (k, (x, y)) in pts.enumerate() {
-        if k == 0 { pb.move_to(x, y) } else { pb.line_to(x, y) }
+        if k == 0 {
+            pb.move_to(x, y)
+        } else {
+            pb.line_to(x, y)
+        }
     }
     if let Some(path) = pb.finish() {
-        let stroke = Stroke { width, ..Stroke::default() };
-        pix.stroke_path(&path, &paint(rgb, alpha), &stroke, Transform::identity(), None);
+        let stroke = Stroke {
+            width,
+            ..Stroke::default()
+        };
+        pix.stroke_path(
+            &path,
+            &paint(rgb, alpha),
+            &stroke,
+            Transform::identity(),
+            None,
+        );
     }
 }
 
 fn ring(pix: &mut Pixmap, x: f32, y: f32, radius: f32, rgb: [u8; 3]) {
     if let Some(c) = PathBuilder::from_circle(x, y, radius) {
-        let stroke = Stroke { width: 2.0, ..Stroke::default() };
+        let stroke = Stroke {
+            width: 2.0,
+            ..Stroke::default()
+        };
         pix.stroke_path(&c, &paint(rgb, 255), &stroke, Transform::identity(), None);
         if let Some(dot) = PathBuilder::from_circle(x, y, 1.5) {
-            pix.fill_path(&dot, &paint(rgb, 255), FillRule::Winding, Transform::identity(), None);
+            pix.fill_path(
+                &dot,
+                &paint(rgb, 255),
+                FillRule::Winding,
+                Transform::identity(),
+                None,
+            );
         }
     }
 }
@@ -327,7 +434,14 @@ fn ring(pix: &mut Pixmap, x: f32, y: f32, radius: f32, rgb: [u8; 3]) {
 /// The BEV as [`super::bev_png`] draws it (far rows on top), zoomed, centred in its panel.
 fn bev(canvas: &mut Pixmap, bev: &[f32], x0: u32, y0: u32) {
     let n = BEV_CELLS;
-    rect(canvas, x0 as f32, y0 as f32, PANEL_PX as f32, PANEL_PX as f32, [0, 0, 0]);
+    rect(
+        canvas,
+        x0 as f32,
+        y0 as f32,
+        PANEL_PX as f32,
+        PANEL_PX as f32,
+        [0, 0, 0],
+    );
     if bev.len() != n * n {
         return;
     }
@@ -340,7 +454,8 @@ fn bev(canvas: &mut Pixmap, bev: &[f32], x0: u32, y0: u32) {
             let (cr, cc) = (r / BEV_ZOOM as usize, c / BEV_ZOOM as usize);
             let v = bev[(n - 1 - cr) * n + cc].sqrt();
             let b = byte(v);
-            data[(y0 as usize + off + r) * w + x0 as usize + off + c] = pixel([b, b, byte(0.15 + 0.85 * v)]);
+            data[(y0 as usize + off + r) * w + x0 as usize + off + c] =
+                pixel([b, b, byte(0.15 + 0.85 * v)]);
         }
     }
 }

@@ -5,10 +5,10 @@
 
 pub mod chart;
 pub mod film;
-pub mod video;
 mod heatmap;
 mod image;
 mod lines;
+pub mod video;
 
 pub use chart::{Chart, rate_rgb};
 pub use heatmap::{HeatCell, Heatmap};

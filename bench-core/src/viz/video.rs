@@ -140,13 +140,19 @@ fn palette() -> Vec<u8> {
 fn palette_lut() -> Vec<u8> {
     // The nearest level to the middle of the 5-bit bucket.
     let round = |v5: usize, n: usize| {
-        (((v5 * 8 + 4) * (n - 1)) as f64 / 255.0).round().min((n - 1) as f64) as usize
+        (((v5 * 8 + 4) * (n - 1)) as f64 / 255.0)
+            .round()
+            .min((n - 1) as f64) as usize
     };
     let mut lut = vec![0u8; 32 * 32 * 32];
     for r in 0..32 {
         for g in 0..32 {
             for b in 0..32 {
-                let (ri, gi, bi) = (round(r, LEVELS[0]), round(g, LEVELS[1]), round(b, LEVELS[2]));
+                let (ri, gi, bi) = (
+                    round(r, LEVELS[0]),
+                    round(g, LEVELS[1]),
+                    round(b, LEVELS[2]),
+                );
                 lut[(r << 10) | (g << 5) | b] = ((ri * LEVELS[1] + gi) * LEVELS[2] + bi) as u8;
             }
         }
@@ -174,7 +180,8 @@ impl VideoWriter {
             }
             VideoKind::Mp4 | VideoKind::Webp => {
                 let path = ffmpeg().ok_or(VideoError::NoFfmpeg(kind.extension()))?;
-                static NEXT: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+                static NEXT: std::sync::atomic::AtomicUsize =
+                    std::sync::atomic::AtomicUsize::new(0);
                 let out = std::env::temp_dir().join(format!(
                     "roadtest-video-{}-{}.{}",
                     std::process::id(),
@@ -184,16 +191,47 @@ impl VideoWriter {
                 let size = format!("{width}x{height}");
                 let rate = fps.to_string();
                 let mut args: Vec<&str> = vec![
-                    "-hide_banner", "-loglevel", "error", "-y", "-f", "rawvideo", "-pix_fmt",
-                    "rgb24", "-s", &size, "-r", &rate, "-i", "-", "-threads", "1",
+                    "-hide_banner",
+                    "-loglevel",
+                    "error",
+                    "-y",
+                    "-f",
+                    "rawvideo",
+                    "-pix_fmt",
+                    "rgb24",
+                    "-s",
+                    &size,
+                    "-r",
+                    &rate,
+                    "-i",
+                    "-",
+                    "-threads",
+                    "1",
                 ];
                 match kind {
                     VideoKind::Mp4 => args.extend([
-                        "-c:v", "libx264", "-preset", "veryfast", "-crf", "26", "-pix_fmt",
-                        "yuv420p", "-movflags", "+faststart", "-f", "mp4",
+                        "-c:v",
+                        "libx264",
+                        "-preset",
+                        "veryfast",
+                        "-crf",
+                        "26",
+                        "-pix_fmt",
+                        "yuv420p",
+                        "-movflags",
+                        "+faststart",
+                        "-f",
+                        "mp4",
                     ]),
                     _ => args.extend([
-                        "-c:v", "libwebp_anim", "-quality", "70", "-loop", "0", "-f", "webp",
+                        "-c:v",
+                        "libwebp_anim",
+                        "-quality",
+                        "70",
+                        "-loop",
+                        "0",
+                        "-f",
+                        "webp",
                     ]),
                 }
                 let child = Command::new(&path)
@@ -210,7 +248,11 @@ impl VideoWriter {
                 Inner::Ffmpeg { child, path, out }
             }
         };
-        Ok(Self { width, height, inner })
+        Ok(Self {
+            width,
+            height,
+            inner,
+        })
     }
 
     /// Add one frame of packed RGB.
@@ -245,7 +287,9 @@ impl VideoWriter {
                 let mut index: Vec<u8> = rgb
                     .chunks_exact(3)
                     .map(|p| {
-                        let k = ((p[0] as usize >> 3) << 10) | ((p[1] as usize >> 3) << 5) | (p[2] as usize >> 3);
+                        let k = ((p[0] as usize >> 3) << 10)
+                            | ((p[1] as usize >> 3) << 5)
+                            | (p[2] as usize >> 3);
                         lut[k]
                     })
                     .collect();
@@ -291,7 +335,9 @@ impl VideoWriter {
                     path: path.display().to_string(),
                     message,
                 };
-                let done = child.wait_with_output().map_err(|e| failed(e.to_string()))?;
+                let done = child
+                    .wait_with_output()
+                    .map_err(|e| failed(e.to_string()))?;
                 let bytes = std::fs::read(&out);
                 let _ = std::fs::remove_file(&out);
                 if !done.status.success() {
@@ -345,7 +391,10 @@ mod tests {
         for &(r, g, b) in &[(100u8, 150u8, 200u8), (30, 220, 90), (128, 128, 128)] {
             let got = look(r, g, b);
             for (want, have) in [r, g, b].iter().zip(got) {
-                assert!((*want as i32 - have as i32).abs() <= 30, "{r},{g},{b} -> {got:?}");
+                assert!(
+                    (*want as i32 - have as i32).abs() <= 30,
+                    "{r},{g},{b} -> {got:?}"
+                );
             }
         }
     }
@@ -355,10 +404,15 @@ mod tests {
         let (w, h) = (32, 16);
         let mut v = VideoWriter::new(VideoKind::Gif, w, h, 10).unwrap();
         for k in 0..3u8 {
-            let frame: Vec<u8> = (0..w * h).flat_map(|i| [k * 100, (i % 256) as u8, 40]).collect();
+            let frame: Vec<u8> = (0..w * h)
+                .flat_map(|i| [k * 100, (i % 256) as u8, 40])
+                .collect();
             v.push(&frame).unwrap();
         }
-        assert!(matches!(v.push(&[0; 5]), Err(VideoError::FrameSize { got: 5, .. })));
+        assert!(matches!(
+            v.push(&[0; 5]),
+            Err(VideoError::FrameSize { got: 5, .. })
+        ));
         let bytes = v.finish().unwrap();
         let mut opts = gif::DecodeOptions::new();
         opts.set_color_output(gif::ColorOutput::Indexed);

@@ -63,13 +63,20 @@ pub fn media(m: &Media, alt: &str) -> String {
             esc(alt)
         )
     } else {
-        format!("<img class=\"film\" src=\"{}\" alt=\"{}\">", data_uri(m), esc(alt))
+        format!(
+            "<img class=\"film\" src=\"{}\" alt=\"{}\">",
+            data_uri(m),
+            esc(alt)
+        )
     }
 }
 
 /// A table the reader can sort by clicking a column's heading.
 pub fn table(header: &[String], rows: &[Vec<String>], id: &str) -> String {
-    let mut s = format!("<div class=\"scroll\"><table class=\"sortable\" id=\"{}\"><thead><tr>", esc(id));
+    let mut s = format!(
+        "<div class=\"scroll\"><table class=\"sortable\" id=\"{}\"><thead><tr>",
+        esc(id)
+    );
     for h in header {
         let _ = write!(s, "<th>{}</th>", esc(h));
     }
@@ -86,23 +93,31 @@ pub fn table(header: &[String], rows: &[Vec<String>], id: &str) -> String {
 }
 
 fn fmt(v: f64) -> String {
-    if v.is_finite() { format!("{v:.3}") } else { "-".into() }
+    if v.is_finite() {
+        format!("{v:.3}")
+    } else {
+        "-".into()
+    }
 }
 
-/// The metrics `overall` has a value for, in [`METRICS`] order.
+/// The metrics `overall` has a value for, in [`METRICS`] order but for a recovery run's,
+/// which lead (its route completion is of a short stretch, not a route).
 pub fn shown_metrics(overall: &Aggregate) -> Vec<&'static str> {
-    METRICS
+    let mut shown: Vec<&'static str> = METRICS
         .iter()
         .map(|m| m.name)
         .filter(|n| overall.estimate(n).value.is_finite())
-        .collect()
+        .collect();
+    let lead = |n: &&str| !n.starts_with("recovery_rate") && !n.starts_with("time_to_recover");
+    shown.sort_by_key(lead);
+    shown
 }
 
-/// The headline: each metric with its estimate and 95 % interval.
-pub fn headline(overall: &Aggregate, id: &str) -> String {
+/// The headline: each of `metrics` with its estimate and 95 % interval.
+pub fn headline(overall: &Aggregate, metrics: &[&str], id: &str) -> String {
     let header = ["metric", "estimate", "95 % low", "95 % high"].map(String::from);
-    let rows: Vec<Vec<String>> = shown_metrics(overall)
-        .into_iter()
+    let rows: Vec<Vec<String>> = metrics
+        .iter()
         .map(|n| {
             let e = overall.estimate(n);
             vec![n.to_string(), fmt(e.value), fmt(e.lo), fmt(e.hi)]
@@ -112,7 +127,12 @@ pub fn headline(overall: &Aggregate, id: &str) -> String {
 }
 
 /// One row per group (condition, town), one column per metric: "value [lo, hi]".
-pub fn groups_table(first: &str, groups: &[(String, Aggregate)], metrics: &[&str], id: &str) -> String {
+pub fn groups_table(
+    first: &str,
+    groups: &[(String, Aggregate)],
+    metrics: &[&str],
+    id: &str,
+) -> String {
     let mut header = vec![first.to_string(), "episodes".into()];
     header.extend(metrics.iter().map(|m| m.to_string()));
     let rows: Vec<Vec<String>> = groups
@@ -159,7 +179,10 @@ pub fn worst(records: &[EpisodeRecord], n: usize) -> Vec<usize> {
         let (ka, kb) = (key(a), key(b));
         ka.0.cmp(&kb.0)
             .then(ka.1.total_cmp(&kb.1))
-            .then((b.collisions + b.collisions_vehicle + b.interventions).cmp(&(a.collisions + a.collisions_vehicle + a.interventions)))
+            .then(
+                (b.collisions + b.collisions_vehicle + b.interventions)
+                    .cmp(&(a.collisions + a.collisions_vehicle + a.interventions)),
+            )
             .then(a.index.cmp(&b.index))
     });
     ranked.into_iter().take(n).map(|r| r.index).collect()
@@ -188,7 +211,11 @@ pub fn markdown_tables(md: &str, id: &str) -> String {
     let mut out = String::new();
     let mut rows: Vec<Vec<String>> = Vec::new();
     let cells = |line: &str| -> Vec<String> {
-        line.trim().trim_matches('|').split('|').map(|c| c.trim().replace('`', "")).collect()
+        line.trim()
+            .trim_matches('|')
+            .split('|')
+            .map(|c| c.trim().replace('`', ""))
+            .collect()
     };
     let mut k = 0;
     let mut flush = |rows: &mut Vec<Vec<String>>, out: &mut String| {
@@ -229,9 +256,14 @@ pub fn page(title: &str, subtitle: &str, sections: &[Section]) -> String {
     }
     s.push_str("</nav></header><main>");
     for (i, sec) in sections.iter().enumerate() {
-        let _ = write!(s, "<section id=\"s{i}\"><h2>{}</h2>{}</section>", esc(&sec.heading), sec.html);
+        let _ = write!(
+            s,
+            "<section id=\"s{i}\"><h2>{}</h2>{}</section>",
+            esc(&sec.heading),
+            sec.html
+        );
     }
-    let _ = write!(s, "</main><script>{SCRIPT}</script></body></html>\n");
+    let _ = writeln!(s, "</main><script>{SCRIPT}</script></body></html>");
     s
 }
 
@@ -286,18 +318,44 @@ mod tests {
 
     #[test]
     fn text_is_escaped_everywhere_it_goes() {
-        assert_eq!(esc("<a href=\"x\">&'"), "&lt;a href=&quot;x&quot;&gt;&amp;&#39;");
+        assert_eq!(
+            esc("<a href=\"x\">&'"),
+            "&lt;a href=&quot;x&quot;&gt;&amp;&#39;"
+        );
         let t = table(&["<b>".into()], &[vec!["1 < 2".into()]], "t");
         assert!(t.contains("<th>&lt;b&gt;</th>") && t.contains("<td>1 &lt; 2</td>"));
-        let p = page("a<b", "c&d", &[Section { heading: "h>".into(), html: "<p>raw</p>".into() }]);
-        assert!(p.contains("<title>a&lt;b</title>") && p.contains("c&amp;d") && p.contains("<p>raw</p>"));
+        let p = page(
+            "a<b",
+            "c&d",
+            &[Section {
+                heading: "h>".into(),
+                html: "<p>raw</p>".into(),
+            }],
+        );
+        assert!(
+            p.contains("<title>a&lt;b</title>")
+                && p.contains("c&amp;d")
+                && p.contains("<p>raw</p>")
+        );
     }
 
     #[test]
     fn media_is_inline_and_videos_get_a_player() {
-        let v = media(&Media { mime: "video/mp4", bytes: b"abc".to_vec() }, "ep 1");
+        let v = media(
+            &Media {
+                mime: "video/mp4",
+                bytes: b"abc".to_vec(),
+            },
+            "ep 1",
+        );
         assert!(v.starts_with("<video") && v.contains("src=\"data:video/mp4;base64,YWJj\""));
-        let g = media(&Media { mime: "image/gif", bytes: b"ab".to_vec() }, "ep 2");
+        let g = media(
+            &Media {
+                mime: "image/gif",
+                bytes: b"ab".to_vec(),
+            },
+            "ep 2",
+        );
         assert!(g.starts_with("<img") && g.contains("data:image/gif;base64,YWI="));
     }
 
@@ -314,7 +372,10 @@ mod tests {
     #[test]
     fn the_worst_episodes_are_the_failed_ones_least_driven_first() {
         let mut rs: Vec<EpisodeRecord> = (0..4).map(|_| EpisodeRecord::default()).collect();
-        for (i, (completed, completion)) in [(true, 1.0), (false, 0.5), (false, 0.2), (true, 1.0)].into_iter().enumerate() {
+        for (i, (completed, completion)) in [(true, 1.0), (false, 0.5), (false, 0.2), (true, 1.0)]
+            .into_iter()
+            .enumerate()
+        {
             rs[i].index = i;
             rs[i].route_completion = completion;
             rs[i].outcome = if completed {
