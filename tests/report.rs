@@ -135,6 +135,18 @@ fn count(hay: &str, needle: &str) -> usize {
     hay.matches(needle).count()
 }
 
+/// `roadtest report ARGS... --out OUT`, which must succeed; the page it wrote.
+fn report(args: &[&str], out: &Path) -> String {
+    let mut argv = vec!["report"];
+    argv.extend_from_slice(args);
+    argv.extend(["--out", out.to_str().unwrap()]);
+    let o = roadtest(&argv);
+    assert_eq!(o.status.code(), Some(0), "{}{}", stdout(&o), stderr(&o));
+    let page = std::fs::read_to_string(out).unwrap();
+    self_contained(&page);
+    page
+}
+
 /// Nothing the page loads comes from anywhere but itself.
 fn self_contained(page: &str) {
     for attr in [
@@ -153,19 +165,16 @@ fn self_contained(page: &str) {
 fn a_report_is_one_page_with_tables_films_and_provenance() {
     let run = late_run();
     let out = scratch("report-one").join("r.html");
-    let o = roadtest(&[
-        "report",
-        run.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--videos",
-        "2",
-        "--video-format",
-        "gif",
-    ]);
-    assert_eq!(o.status.code(), Some(0), "{}{}", stdout(&o), stderr(&o));
-    let page = std::fs::read_to_string(&out).unwrap();
-    self_contained(&page);
+    let page = report(
+        &[
+            run.to_str().unwrap(),
+            "--videos",
+            "2",
+            "--video-format",
+            "gif",
+        ],
+        &out,
+    );
     for heading in [
         "Headline",
         "By condition",
@@ -203,20 +212,8 @@ fn two_runs_report_the_paired_table_and_where_they_disagree_side_by_side() {
     let run = late_run();
     let plain = run.parent().unwrap().join("plain");
     let out = scratch("report-two").join("r.html");
-    let o = roadtest(&[
-        "report",
-        plain.to_str().unwrap(),
-        run.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--videos",
-        "1",
-        "--video-format",
-        "gif",
-    ]);
-    assert_eq!(o.status.code(), Some(0), "{}{}", stdout(&o), stderr(&o));
-    let page = std::fs::read_to_string(&out).unwrap();
-    self_contained(&page);
+    let (a, b) = (plain.to_str().unwrap(), run.to_str().unwrap());
+    let page = report(&[a, b, "--videos", "1", "--video-format", "gif"], &out);
     assert!(page.contains("<h2>B - A, paired</h2>"));
     assert!(
         page.contains("<th>metric</th>"),
@@ -362,16 +359,7 @@ fn a_fresh_report_with_mp4_videos_plays_in_chromium() {
     let run = late_run();
     let dir = scratch("report-fresh");
     let out = dir.join("r.html");
-    let o = roadtest(&[
-        "report",
-        run.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--videos",
-        "2",
-    ]);
-    assert_eq!(o.status.code(), Some(0), "{}{}", stdout(&o), stderr(&o));
-    let page = std::fs::read_to_string(&out).unwrap();
+    let page = report(&[run.to_str().unwrap(), "--videos", "2"], &out);
     assert_eq!(count(&page, "<video class=\"film\""), 2);
     let said = check_in_browser(&out, &dir.join("shot.png"));
     assert_eq!(count(&said, "\"advanced_s\""), 2, "{said}");

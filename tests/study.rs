@@ -350,6 +350,7 @@ fn the_committed_study_reports_rederive_from_their_cells() {
             "perturb_effects.csv",
             "differences.csv",
             "report.md",
+            "report.html",
         ] {
             let committed = dir.join("report").join(f);
             if committed.is_file() {

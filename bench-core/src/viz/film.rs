@@ -6,8 +6,8 @@
 
 use tiny_skia::{FillRule, PathBuilder, Pixmap, PremultipliedColorU8, Rect, Stroke, Transform};
 
-use super::VizError;
 use super::chart::{self, Label};
+use super::{VizError, stroke};
 use crate::contract::{BEV_CELLS, BEV_X_MAX_M, CAMERA_RENDER_PX};
 use crate::episode::policy::Action;
 use crate::eval::run::replay::event;
@@ -379,36 +379,6 @@ impl Filmer {
             x += 172;
         }
         labels
-    }
-}
-
-fn stroke(
-    pix: &mut Pixmap,
-    pts: impl Iterator<Item = (f32, f32)>,
-    rgb: [u8; 3],
-    width: f32,
-    alpha: u8,
-) {
-    let mut pb = PathBuilder::new();
-    for (k, (x, y)) in pts.enumerate() {
-        if k == 0 {
-            pb.move_to(x, y)
-        } else {
-            pb.line_to(x, y)
-        }
-    }
-    if let Some(path) = pb.finish() {
-        let stroke = Stroke {
-            width,
-            ..Stroke::default()
-        };
-        pix.stroke_path(
-            &path,
-            &paint(rgb, alpha),
-            &stroke,
-            Transform::identity(),
-            None,
-        );
     }
 }
 

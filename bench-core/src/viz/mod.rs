@@ -91,28 +91,13 @@ impl Frame {
     }
 
     fn polyline(&self, pix: &mut Pixmap, pts: &[Point2], rgb: [u8; 3], width: f32) {
-        let mut pb = PathBuilder::new();
-        for (k, p) in pts.iter().enumerate() {
-            let (x, y) = self.to_px(p.x, p.y);
-            if k == 0 {
-                pb.move_to(x, y)
-            } else {
-                pb.line_to(x, y)
-            }
-        }
-        if let Some(path) = pb.finish() {
-            let stroke = Stroke {
-                width,
-                ..Stroke::default()
-            };
-            pix.stroke_path(
-                &path,
-                &paint(rgb, 220),
-                &stroke,
-                Transform::identity(),
-                None,
-            );
-        }
+        stroke(
+            pix,
+            pts.iter().map(|p| self.to_px(p.x, p.y)),
+            rgb,
+            width,
+            220,
+        );
     }
 
     fn dot(&self, pix: &mut Pixmap, x: f32, y: f32, radius: f32, rgb: [u8; 3]) {
@@ -125,6 +110,37 @@ impl Frame {
                 None,
             );
         }
+    }
+}
+
+/// A polyline through `pts` (px), `width` px wide.
+fn stroke(
+    pix: &mut Pixmap,
+    pts: impl Iterator<Item = (f32, f32)>,
+    rgb: [u8; 3],
+    width: f32,
+    alpha: u8,
+) {
+    let mut pb = PathBuilder::new();
+    for (k, (x, y)) in pts.enumerate() {
+        if k == 0 {
+            pb.move_to(x, y)
+        } else {
+            pb.line_to(x, y)
+        }
+    }
+    if let Some(path) = pb.finish() {
+        let stroke = Stroke {
+            width,
+            ..Stroke::default()
+        };
+        pix.stroke_path(
+            &path,
+            &paint(rgb, alpha),
+            &stroke,
+            Transform::identity(),
+            None,
+        );
     }
 }
 

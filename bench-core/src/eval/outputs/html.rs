@@ -206,6 +206,25 @@ pub fn caption(r: &EpisodeRecord) -> String {
     s
 }
 
+/// A line of markdown prose, escaped, with its `code` and **strong** spans marked up.
+fn inline(text: &str) -> String {
+    let mut out = String::new();
+    for (i, part) in esc(text).split('`').enumerate() {
+        if i % 2 == 1 {
+            let _ = write!(out, "<code>{part}</code>");
+        } else {
+            for (j, p) in part.split("**").enumerate() {
+                if j % 2 == 1 {
+                    let _ = write!(out, "<strong>{p}</strong>");
+                } else {
+                    out.push_str(p);
+                }
+            }
+        }
+    }
+    out
+}
+
 /// A markdown table (`compare --format md`) as an HTML table; other lines as paragraphs.
 pub fn markdown_tables(md: &str, id: &str) -> String {
     let mut out = String::new();
@@ -235,7 +254,7 @@ pub fn markdown_tables(md: &str, id: &str) -> String {
         } else {
             flush(&mut rows, &mut out);
             if !t.is_empty() {
-                let _ = write!(out, "<p>{}</p>", esc(t.trim_start_matches('#').trim()));
+                let _ = write!(out, "<p>{}</p>", inline(t.trim_start_matches('#').trim()));
             }
         }
     }
@@ -367,6 +386,8 @@ mod tests {
         assert!(h.contains("<td>x</td><td>1</td><td>2</td>"), "{h}");
         assert!(!h.contains("---"));
         assert!(h.contains("<p>after</p>"));
+        assert!(h.contains("<p><strong>A</strong> vs B</p>"), "{h}");
+        assert_eq!(inline("a `b<c` d"), "a <code>b&lt;c</code> d");
     }
 
     #[test]

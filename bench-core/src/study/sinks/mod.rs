@@ -9,11 +9,13 @@
 //!   `offsets-EVAL.png/.svg` (recovery rate by |offset|) and
 //!   `perturb-PROTOCOL-METRIC.png/.svg` (settings x perturbations).
 //! - [`Markdown`]: `report.md`, the headline metrics as tables.
+//! - [`Html`]: `report.html`, those tables and the charts as one self-contained page.
 //!
 //! A new table is a field of [`StudyResults`] (computed once) and a few lines in the sink
 //! that shows it; no sink computes a statistic.
 
 mod charts;
+mod html;
 mod markdown;
 mod tables;
 
@@ -36,9 +38,11 @@ pub struct Csv;
 pub struct Charts;
 /// `report.md`.
 pub struct Markdown;
+/// `report.html`.
+pub struct Html;
 
 /// Every sink a report writes, in the order it writes them.
-pub const SINKS: [&dyn Sink; 3] = [&Csv, &Charts, &Markdown];
+pub const SINKS: [&dyn Sink; 4] = [&Csv, &Charts, &Markdown, &Html];
 
 /// A CSV number: six decimals, empty for NaN.
 fn num(v: f64) -> String {
