@@ -3,7 +3,8 @@
 //! the same episode (`roadtest replay --check`). Per step: the ego's pose and speed, the
 //! action that acted, the other cars' poses and what happened (contacts, leaving the road,
 //! an intervention); the cars every [`CAR_EVERY`] steps. Stored quantized (1 cm, 1e-4
-//! rad, 1 cm/s, 1/255 of a pedal, 1/127 of the steering range), each pose as the zig-zag
+//! rad, 1 cm/s, 1/255 of a pedal, 1/127 of the steering range; the other cars 5 cm and
+//! 1e-3 rad), each pose as the zig-zag
 //! varints of its error against a constant-velocity prediction, deflated; beside it a 32-bit digest of the step's exact state (every bit of
 //! the poses, the speed and the action), so that a re-run that differs in the last bit
 //! shows at the step where it starts to.
@@ -131,7 +132,10 @@ pub fn write(
 pub const CAR_EVERY: usize = 4;
 
 const MAGIC: &[u8; 8] = b"RTREPLAY";
-const VERSION: u8 = 1;
+/// Version 2 keeps the other cars at 5 cm and 1e-3 rad (version 1, still read: 1 cm and
+/// 1e-4 rad, as the ego): enough to draw and inspect them, and among 51 cars it takes
+/// the expert's record from 22.5 to 18.8 KB a minute; their exact poses are in the digests.
+const VERSION: u8 = 2;
 
 /// Why a replay file cannot be read.
 #[derive(Debug, thiserror::Error)]
@@ -154,12 +158,37 @@ fn put_signed(out: &mut Vec<u8>, v: i64) {
     put_varint(out, ((v << 1) ^ (v >> 63)) as u64);
 }
 
-/// The quantized values of a pose: cm, cm, 1e-4 rad.
-fn pose_q(p: &Pose2) -> [i64; 3] {
+/// How finely a pose is stored: steps per metre and per radian.
+#[derive(Clone, Copy)]
+struct Grain {
+    per_m: f64,
+    per_rad: f64,
+}
+
+/// The ego's grain (every version): 1 cm, 1e-4 rad.
+const EGO: Grain = Grain {
+    per_m: 100.0,
+    per_rad: 1e4,
+};
+
+/// The other cars' grain in a file of `version`.
+fn car_grain(version: u8) -> Grain {
+    if version == 1 {
+        EGO
+    } else {
+        Grain {
+            per_m: 20.0,
+            per_rad: 1e3,
+        }
+    }
+}
+
+/// The quantized values of a pose at `g`.
+fn pose_q(p: &Pose2, g: Grain) -> [i64; 3] {
     [
-        quantize(p.position_m.x, 100.0),
-        quantize(p.position_m.y, 100.0),
-        quantize(p.heading_rad, 1e4),
+        quantize(p.position_m.x, g.per_m),
+        quantize(p.position_m.y, g.per_m),
+        quantize(p.heading_rad, g.per_rad),
     ]
 }
 
@@ -195,13 +224,18 @@ impl Track {
 impl Replay {
     /// The file's bytes.
     pub fn encode(&self) -> Vec<u8> {
+        self.encode_as(VERSION)
+    }
+
+    /// The file's bytes in format `version` (an older one for the tests that read it).
+    fn encode_as(&self, version: u8) -> Vec<u8> {
         let mut body = Vec::new();
         put_varint(&mut body, self.steps.len() as u64);
         let mut ego = Track::default();
         let mut speed = 0i64;
         let mut cars: Vec<Track> = Vec::new();
         for (t, s) in self.steps.iter().enumerate() {
-            for r in ego.residual(pose_q(&s.pose)) {
+            for r in ego.residual(pose_q(&s.pose, EGO)) {
                 put_signed(&mut body, r);
             }
             let v = quantize(s.speed_mps, 100.0);
@@ -219,7 +253,7 @@ impl Replay {
             put_varint(&mut body, s.cars.len() as u64);
             cars.resize(s.cars.len(), Track::default());
             for (c, track) in s.cars.iter().zip(cars.iter_mut()) {
-                for r in track.residual(pose_q(c)) {
+                for r in track.residual(pose_q(c, car_grain(version))) {
                     put_signed(&mut body, r);
                 }
             }
@@ -229,7 +263,7 @@ impl Replay {
         let _ = z.write_all(&body);
         let packed = z.finish().unwrap_or_default();
         let mut out = MAGIC.to_vec();
-        out.push(VERSION);
+        out.push(version);
         out.extend_from_slice(&packed);
         out
     }
@@ -242,10 +276,10 @@ impl Replay {
         if bytes.len() < 9 || &bytes[..8] != MAGIC {
             return Err(bad("no RTREPLAY header"));
         }
-        if bytes[8] != VERSION {
+        let version = bytes[8];
+        if !(1..=VERSION).contains(&version) {
             return Err(bad(&format!(
-                "version {}, this roadtest reads {VERSION}",
-                bytes[8]
+                "version {version}, this roadtest reads 1 to {VERSION}"
             )));
         }
         let mut body = Vec::new();
@@ -259,9 +293,9 @@ impl Replay {
         let mut steps = Vec::with_capacity(n.min(1 << 20));
         let (mut ego, mut speed) = (Track::default(), 0i64);
         let mut cars: Vec<Track> = Vec::new();
-        let pose = |q: [i64; 3]| Pose2 {
-            position_m: crate::geom::Point2::new(q[0] as f64 / 100.0, q[1] as f64 / 100.0),
-            heading_rad: q[2] as f64 / 1e4,
+        let pose = |q: [i64; 3], g: Grain| Pose2 {
+            position_m: crate::geom::Point2::new(q[0] as f64 / g.per_m, q[1] as f64 / g.per_m),
+            heading_rad: q[2] as f64 / g.per_rad,
         };
         for step in 0..n {
             let t = || bad("truncated");
@@ -291,11 +325,11 @@ impl Replay {
                 cars.resize(m, Track::default());
                 poses.reserve(m);
                 for track in cars.iter_mut() {
-                    poses.push(pose(track.value(three(&mut r)?)));
+                    poses.push(pose(track.value(three(&mut r)?), car_grain(version)));
                 }
             }
             steps.push(ReplayStep {
-                pose: pose(ego_q),
+                pose: pose(ego_q, EGO),
                 speed_mps: speed as f64 / 100.0,
                 action,
                 events,
@@ -407,8 +441,20 @@ mod tests {
             assert_eq!(a.events, b.events);
             assert!((a.action.steer - b.action.steer).abs() <= 0.5 / 127.0);
             assert_eq!(a.cars.len(), b.cars.len());
+            for (ca, cb) in a.cars.iter().zip(&b.cars) {
+                assert!((ca.position_m - cb.position_m).norm() <= 0.025 * 2f64.sqrt());
+                assert!((ca.heading_rad - cb.heading_rad).abs() <= 5e-4);
+            }
         }
         assert_eq!(r.first_difference(&back), None);
+        // A version-1 file (cars at the ego's grain) still reads, its cars finer.
+        let old = Replay::decode(&r.encode_as(1), "old.replay").unwrap();
+        assert_eq!(r.first_difference(&old), None);
+        for (a, b) in r.steps.iter().zip(&old.steps) {
+            for (ca, cb) in a.cars.iter().zip(&b.cars) {
+                assert!((ca.position_m - cb.position_m).norm() <= 0.005 * 2f64.sqrt());
+            }
+        }
         // A minute of driving with two cars, well under 20 KB.
         assert!(bytes.len() < 20_000, "{} bytes", bytes.len());
     }
