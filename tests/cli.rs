@@ -235,6 +235,24 @@ fn render_rejects_a_spawn_point_the_town_lacks() {
 }
 
 #[test]
+fn bench_video_reports_each_pass_against_driving() {
+    let out = roadtest(&["bench", "video", "--steps", "20"]);
+    let (stdout, stderr) = text(&out);
+    assert!(out.status.success(), "{stderr}");
+    assert!(
+        stdout.contains("10 frames of 704x336 at 10 fps"),
+        "{stdout}"
+    );
+    for row in [
+        "drive (expert, full rig)",
+        "drive + draw frames",
+        "drive + draw + GIF",
+    ] {
+        assert!(stdout.contains(row), "{row} missing:\n{stdout}");
+    }
+}
+
+#[test]
 fn bench_sim_reports_every_configuration() {
     let out = roadtest(&[
         "bench", "sim", "--map", "town-b", "--steps", "5", "--rounds", "1",

@@ -5,6 +5,7 @@ pub(super) mod eval;
 mod protocol;
 mod sim;
 mod train;
+mod video;
 
 use std::process::ExitCode;
 
@@ -86,6 +87,19 @@ pub enum BenchCommand {
         #[arg(long)]
         with_exact: bool,
     },
+    /// What filming an episode costs (replay --video): drawing and encoding against
+    /// driving unfilmed, in seconds per minute of driving.
+    #[command(
+        after_help = "Examples:\n  roadtest bench video\n  taskset -c 0 roadtest bench video --steps 2400"
+    )]
+    Video {
+        /// A built-in town name or an OpenDRIVE file.
+        #[arg(long, default_value = "town-a")]
+        map: String,
+        /// Steps to drive (1200: a minute).
+        #[arg(long, default_value_t = 1200)]
+        steps: usize,
+    },
     /// Training windows/s of the committed configurations (synthetic data, no dataset needed).
     #[command(
         after_help = "Examples:\n  roadtest bench train\n  roadtest bench train --config training/configs/paper.toml --batch 64 --steps 5\n  roadtest bench train --config training/configs/compact.toml --batch 409 --dataset data/demos"
@@ -137,6 +151,7 @@ pub fn run(ctx: &Context, cmd: BenchCommand) -> Result<ExitCode> {
             },
         ),
         BenchCommand::Sim { map, steps, rounds } => sim::bench_sim(ctx, &map, steps, rounds),
+        BenchCommand::Video { map, steps } => video::bench_video(ctx, &map, steps.max(2)),
         BenchCommand::Train {
             mut configs,
             batch,
