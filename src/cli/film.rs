@@ -3,6 +3,7 @@
 //! each step's replay record is compared with the kept one, so a video says whether it
 //! shows exactly the recorded drive. Used by `replay --video` and `report`.
 
+use std::ops::Range;
 use std::time::Instant;
 
 use anyhow::{Result, bail};
@@ -54,13 +55,30 @@ pub(super) fn title(run: &std::path::Path, rec: &EpisodeRecord, plan: &Plan) -> 
     )
 }
 
-/// Film episode `index` of the run `plan` re-makes, as `kind`; `title` heads each frame.
+/// The steps a report films of an episode of `steps` steps: all of a minute or less; else
+/// the minute around the first event the kept record shows (45 s before it, 15 s after),
+/// or the last minute.
+pub(super) fn report_window(steps: usize, recorded: Option<&Replay>) -> Range<usize> {
+    let minute = (60.0 / bench_core::world::sim::STEP_S) as usize;
+    if steps <= minute {
+        return 0..steps;
+    }
+    let first_event = recorded.and_then(|r| r.steps.iter().position(|s| s.events != 0));
+    let end = first_event.map_or(steps, |t| (t + minute / 4).min(steps));
+    let start = end.saturating_sub(minute);
+    start..(start + minute).min(steps)
+}
+
+/// Film the steps `window` of episode `index` of the run `plan` re-makes, as `kind`
+/// (the path and the events of every step drawn, frames only inside the window); `title`
+/// heads each frame.
 pub(super) fn film(
     plan: &Plan,
     index: usize,
     kind: VideoKind,
     title: String,
     recorded: Option<&Replay>,
+    window: Range<usize>,
 ) -> Result<Filmed> {
     let started = Instant::now();
     let Some(spec) = plan.all_specs.iter().find(|s| s.index == index) else {
@@ -102,7 +120,7 @@ pub(super) fn film(
         let t = made.len();
         made.push(step.clone());
         filmer.remember(t, &step.pose, step.events);
-        if failed.is_some() || !(t + 1).is_multiple_of(every) {
+        if failed.is_some() || !window.contains(&t) || !(t + 1).is_multiple_of(every) {
             return;
         }
         let (rgb, bev) = env.film(&mut camera, &mut lidar);
@@ -146,4 +164,40 @@ pub(super) fn film(
         secs: started.elapsed().as_secs_f64(),
         against_record: recorded.map(|r| r.first_difference(&again)),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use bench_core::episode::policy::Action;
+    use bench_core::geom::Pose2;
+
+    fn record(steps: usize, event_at: Option<usize>) -> Replay {
+        let step = |t: usize| {
+            let events = u8::from(Some(t) == event_at);
+            ReplayStep::new(
+                Pose2::new(0.0, 0.0, 0.0),
+                0.0,
+                Action::default(),
+                events,
+                std::iter::empty(),
+                false,
+            )
+        };
+        Replay {
+            steps: (0..steps).map(step).collect(),
+        }
+    }
+
+    #[test]
+    fn a_report_films_the_minute_around_the_first_event() {
+        assert_eq!(report_window(800, None), 0..800);
+        assert_eq!(report_window(6000, None), 4800..6000);
+        let r = record(6000, Some(3000));
+        assert_eq!(report_window(6000, Some(&r)), 2100..3300);
+        let early = record(6000, Some(100));
+        assert_eq!(report_window(6000, Some(&early)), 0..1200);
+        let late = record(6000, Some(5990));
+        assert_eq!(report_window(6000, Some(&late)), 4800..6000);
+    }
 }

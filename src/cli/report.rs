@@ -119,7 +119,8 @@ impl Camera<'_> {
                 .ok()
                 .and_then(|b| Replay::decode(&b, &kept.display().to_string()).ok());
             let title = super::film::title(&run.dir, rec, &plan);
-            let filmed = super::film::film(&plan, n, self.kind, title, recorded.as_ref())
+            let window = super::film::report_window(rec.steps as usize, recorded.as_ref());
+            let filmed = super::film::film(&plan, n, self.kind, title, recorded.as_ref(), window)
                 .map_err(|e| format!("episode {n}: {e:#}"))?;
             if let Some(Some(t)) = filmed.against_record {
                 eprintln!(
