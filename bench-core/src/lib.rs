@@ -9,13 +9,17 @@
 //!    interface and the privileged expert.
 //! 4. [`eval`] — protocols, the parallel runner and its judge, records, metrics with
 //!    intervals that resample routes, the run's report and every file a run writes; gates,
-//!    paired comparisons and the leaderboard over finished runs.
+//!    paired comparisons and the leaderboard over finished runs; replay records and the
+//!    self-contained HTML report's markup.
 //! 5. [`study`] — a grid of train-and-evaluate cells: the study file, its cells, and one
-//!    results value over the finished cells with its sinks (CSV, charts, `report.md`).
+//!    results value over the finished cells with its sinks (CSV, charts, `report.md`,
+//!    `report.html`).
 //!
 //! Beside them: the measurement kernels of `roadtest bench` ([`mod@bench`]), planar
 //! geometry in the internal frame ([`geom`]), stable hashes and random streams
-//! ([`seed`]), atomic files ([`fsutil`]) and pictures ([`viz`]).
+//! ([`seed`]), atomic files ([`fsutil`]) and pictures ([`viz`]: maps, charts, the frames
+//! of an episode's video and their encoders, GIF in Rust and MP4/WebP through an ffmpeg
+//! child process, the one program this crate runs).
 //!
 //! Must not touch: ONNX engines and policy files (the `policies` crate), training and
 //! burn (the `training` crate), command-line parsing, progress bars and exit codes (the
