@@ -101,6 +101,22 @@ fn a_video_films_the_recorded_drive() {
             b"ftyp",
             "an MP4 file starts with its ftyp box"
         );
+        let webp = dir.join("ep.webp");
+        let o = roadtest(&[
+            "replay",
+            run.to_str().unwrap(),
+            "--episode",
+            &n,
+            "--video",
+            webp.to_str().unwrap(),
+        ]);
+        assert_eq!(o.status.code(), Some(0), "{}{}", stdout(&o), stderr(&o));
+        let bytes = std::fs::read(&webp).unwrap();
+        assert!(
+            &bytes[..4] == b"RIFF" && &bytes[8..12] == b"WEBP",
+            "a WebP file is a RIFF WEBP"
+        );
+        assert!(bytes.windows(4).any(|w| w == b"ANIM"), "an animated one");
     } else {
         eprintln!("skipped the MP4 half: no ffmpeg on PATH (ROADTEST_FFMPEG unset)");
     }
