@@ -101,3 +101,44 @@ fn failed_episodes_keep_a_replay_that_re_makes_exactly() {
         stderr(&o)
     );
 }
+
+#[test]
+fn a_merged_run_keeps_its_shards_replays_and_can_be_made_again() {
+    let dir = scratch("replay-merged");
+    let protocol = data("mini-routes.toml");
+    let shards: Vec<_> = (0..2).map(|i| dir.join(format!("s{i}"))).collect();
+    for (i, s) in shards.iter().enumerate() {
+        let shard = format!("{i}/2");
+        let o = evaluate_expert(
+            &protocol,
+            s,
+            &["--degrade", "lag_steps=10", "--shard", &shard],
+        );
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    let kept: usize = shards.iter().map(|s| replays(s).len()).sum();
+    assert!(kept > 0, "the late expert fails somewhere");
+    let all = dir.join("all");
+    let o = roadtest(&[
+        "merge",
+        "--out",
+        all.to_str().unwrap(),
+        shards[0].to_str().unwrap(),
+        shards[1].to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stdout(&o).contains(&format!("({kept} replays)")),
+        "{}",
+        stdout(&o)
+    );
+    assert_eq!(replays(&all).len(), kept);
+    // The shards agree on their policy argument, so the merged run names it and is made
+    // again as one run.
+    let run_toml = std::fs::read_to_string(all.join("run.toml")).unwrap();
+    assert!(run_toml.contains("spec = \"expert\""), "{run_toml}");
+    let o = roadtest(&["replay", all.to_str().unwrap(), "--check"]);
+    assert_eq!(o.status.code(), Some(0), "{}{}", stdout(&o), stderr(&o));
+    let o = roadtest(&["verify", all.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}{}", stdout(&o), stderr(&o));
+}

@@ -1,10 +1,11 @@
 //! `roadtest merge` (shards into one run) and `roadtest leaderboard` (runs ranked per
 //! protocol); both are bench-core's run directory and leaderboard behind arguments.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use anyhow::{Result, bail};
+use anyhow::{Context as _, Result, bail};
+use bench_core::eval::run::replay;
 use bench_core::eval::{outputs::leaderboard, run::rundir};
 use clap::Args;
 
@@ -59,6 +60,14 @@ pub fn merge(ctx: &Context, args: MergeArgs) -> Result<ExitCode> {
     for r in &records {
         rundir::write_episode(&args.out, r)?;
     }
+    let kept = copy_replays(&args.dirs, &args.out)?;
+    // The shards' policy argument where they agree: the merged run can then be made
+    // again (verify, replay --check, videos) as one run.
+    let specs: Vec<Option<String>> = args.dirs.iter().map(|d| policy_spec(d)).collect();
+    let spec = match &specs[..] {
+        [Some(first), rest @ ..] if rest.iter().all(|s| s.as_ref() == Some(first)) => first.clone(),
+        _ => format!("merged from {} shards", args.dirs.len()),
+    };
     let mut towns: Vec<String> = records.iter().map(|r| r.town.clone()).collect();
     towns.dedup();
     rundir::write_run_toml(
@@ -70,7 +79,7 @@ pub fn merge(ctx: &Context, args: MergeArgs) -> Result<ExitCode> {
             jobs: 0,
             seeds: &protocol.protocol.seeds,
             towns: &towns,
-            policy_spec: &format!("merged from {} shards", args.dirs.len()),
+            policy_spec: &spec,
             git_revision: &super::git_revision(),
             note: rundir::route_note(&protocol, first.knows_route),
         },
@@ -78,12 +87,44 @@ pub fn merge(ctx: &Context, args: MergeArgs) -> Result<ExitCode> {
     let report = rundir::write_outputs(&args.out, &protocol, &records, &first.policy_name)?;
     print!("{}", report.table());
     println!(
-        "merged {} episodes from {} shards into {}",
+        "merged {} episodes ({kept} replays) from {} shards into {}",
         records.len(),
         args.dirs.len(),
         args.out.display()
     );
     Ok(ExitCode::SUCCESS)
+}
+
+/// The `[policy] spec` a run's `run.toml` records, if it can be read.
+fn policy_spec(dir: &Path) -> Option<String> {
+    let table: toml::Table = bench_core::fsutil::read_to_string(dir.join(rundir::RUN_FILE))
+        .ok()?
+        .parse()
+        .ok()?;
+    Some(table.get("policy")?.get("spec")?.as_str()?.to_string())
+}
+
+/// Every replay record the shards kept, copied into `out` (whose old ones go first: the
+/// directory is replaced whole); how many.
+fn copy_replays(dirs: &[PathBuf], out: &Path) -> Result<usize> {
+    let _ = std::fs::remove_dir_all(out.join(replay::REPLAYS_DIR));
+    let mut kept = 0;
+    for dir in dirs {
+        let Ok(entries) = std::fs::read_dir(dir.join(replay::REPLAYS_DIR)) else {
+            continue;
+        };
+        for e in entries {
+            let from = e?.path();
+            if from.extension().is_some_and(|x| x == "replay") {
+                let bytes = bench_core::fsutil::read(&from)
+                    .with_context(|| format!("{}: cannot read", from.display()))?;
+                let name = from.file_name().expect("a file in the folder");
+                bench_core::fsutil::write(&out.join(replay::REPLAYS_DIR).join(name), &bytes)?;
+                kept += 1;
+            }
+        }
+    }
+    Ok(kept)
 }
 
 #[derive(Args)]
