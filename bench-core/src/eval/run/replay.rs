@@ -2,7 +2,7 @@
 //! failed episode (`evaluate --record`) and exact enough to tell whether a re-run drove
 //! the same episode (`roadtest replay --check`). Per step: the ego's pose and speed, the
 //! action that acted, the other cars' poses and what happened (contacts, leaving the road,
-//! an intervention); the cars every [`CAR_EVERY`] steps. Stored quantized (1 cm, 1e-4
+//! an intervention); the cars every [`CAR_EVERY`] steps (2.5 Hz). Stored quantized (1 cm, 1e-4
 //! rad, 1 cm/s, 1/255 of a pedal, 1/127 of the steering range; the other cars 5 cm and
 //! 1e-3 rad), each pose as the zig-zag
 //! varints of its error against a constant-velocity prediction, deflated; beside it a 32-bit digest of the step's exact state (every bit of
@@ -127,15 +127,20 @@ pub fn write(
     )?)
 }
 
-/// The other cars are kept every this many steps (5 Hz; they drive smoothly along
+/// The other cars are kept every this many steps (2.5 Hz; they drive smoothly along
 /// lanes), their exact poses every step in the digests.
-pub const CAR_EVERY: usize = 4;
+pub const CAR_EVERY: usize = 8;
+
+/// The steps between kept car poses in a file of `version` (5 Hz before version 3).
+fn car_every(version: u8) -> usize {
+    if version < 3 { 4 } else { CAR_EVERY }
+}
 
 const MAGIC: &[u8; 8] = b"RTREPLAY";
-/// Version 2 keeps the other cars at 5 cm and 1e-3 rad (version 1, still read: 1 cm and
-/// 1e-4 rad, as the ego): enough to draw and inspect them, and among 51 cars it takes
-/// the expert's record from 22.5 to 18.8 KB a minute; their exact poses are in the digests.
-const VERSION: u8 = 2;
+/// Version 2 keeps the other cars at 5 cm and 1e-3 rad (version 1: 1 cm and 1e-4 rad, as
+/// the ego), version 3 at 2.5 Hz (before: 5 Hz): enough to draw and inspect them; their
+/// exact poses are in the digests. Every version is still read.
+const VERSION: u8 = 3;
 
 /// Why a replay file cannot be read.
 #[derive(Debug, thiserror::Error)]
@@ -247,7 +252,7 @@ impl Replay {
             body.push(((a.steer.clamp(-1.0, 1.0) * 127.0).round() as i8) as u8);
             body.push(s.events);
             body.extend_from_slice(&s.digest.to_le_bytes());
-            if !t.is_multiple_of(CAR_EVERY) {
+            if !t.is_multiple_of(car_every(version)) {
                 continue;
             }
             put_varint(&mut body, s.cars.len() as u64);
@@ -317,7 +322,7 @@ impl Replay {
             let events = raw[3];
             let digest = u32::from_le_bytes([raw[4], raw[5], raw[6], raw[7]]);
             let mut poses = Vec::new();
-            if step.is_multiple_of(CAR_EVERY) {
+            if step.is_multiple_of(car_every(version)) {
                 let m = r.varint().ok_or_else(t)? as usize;
                 if m > 10_000 {
                     return Err(bad("more than 10000 cars in a step"));
