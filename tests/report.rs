@@ -85,38 +85,22 @@ fn a_video_films_the_recorded_drive() {
     assert_eq!(u16::from_le_bytes([bytes[6], bytes[7]]), 704);
     assert_eq!(u16::from_le_bytes([bytes[8], bytes[9]]), 336);
     if ffmpeg() {
-        let mp4 = dir.join("ep.mp4");
-        let o = roadtest(&[
-            "replay",
-            run.to_str().unwrap(),
-            "--episode",
-            &n,
-            "--video",
-            mp4.to_str().unwrap(),
-        ]);
-        assert_eq!(o.status.code(), Some(0), "{}{}", stdout(&o), stderr(&o));
-        let bytes = std::fs::read(&mp4).unwrap();
-        assert_eq!(
-            &bytes[4..8],
-            b"ftyp",
-            "an MP4 file starts with its ftyp box"
-        );
-        let webp = dir.join("ep.webp");
-        let o = roadtest(&[
-            "replay",
-            run.to_str().unwrap(),
-            "--episode",
-            &n,
-            "--video",
-            webp.to_str().unwrap(),
-        ]);
-        assert_eq!(o.status.code(), Some(0), "{}{}", stdout(&o), stderr(&o));
-        let bytes = std::fs::read(&webp).unwrap();
+        // Each through ffmpeg: the file the command wrote.
+        let film = |name: &str| {
+            let path = dir.join(name);
+            let (run, path_s) = (run.to_str().unwrap(), path.to_str().unwrap());
+            let o = roadtest(&["replay", run, "--episode", &n, "--video", path_s]);
+            assert_eq!(o.status.code(), Some(0), "{}{}", stdout(&o), stderr(&o));
+            std::fs::read(&path).unwrap()
+        };
+        let mp4 = film("ep.mp4");
+        assert_eq!(&mp4[4..8], b"ftyp", "an MP4 file starts with its ftyp box");
+        let webp = film("ep.webp");
         assert!(
-            &bytes[..4] == b"RIFF" && &bytes[8..12] == b"WEBP",
+            &webp[..4] == b"RIFF" && &webp[8..12] == b"WEBP",
             "a WebP file is a RIFF WEBP"
         );
-        assert!(bytes.windows(4).any(|w| w == b"ANIM"), "an animated one");
+        assert!(webp.windows(4).any(|w| w == b"ANIM"), "an animated one");
     } else {
         eprintln!("skipped the MP4 half: no ffmpeg on PATH (ROADTEST_FFMPEG unset)");
     }
