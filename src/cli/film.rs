@@ -7,11 +7,14 @@ use std::ops::Range;
 use std::time::Instant;
 
 use anyhow::{Result, bail};
+use bench_core::episode::env::Env;
 use bench_core::eval::EpisodeRecord;
+use bench_core::eval::Town;
 use bench_core::eval::run::replay::{Replay, ReplayStep};
 use bench_core::viz::film::{self, Filmer, Scenery, Shot};
 use bench_core::viz::video::{VideoKind, VideoWriter};
 use bench_core::world::sensors::{Camera, Lidar};
+use bench_core::world::sim::STEP_S;
 
 use super::BadInput;
 use super::evaluate::Plan;
@@ -43,15 +46,23 @@ impl Filmed {
     }
 }
 
-/// The words heading each frame of episode `rec` of `run`.
-pub(super) fn title(run: &std::path::Path, rec: &EpisodeRecord, plan: &Plan) -> String {
-    let name = run.file_name().map_or_else(
+/// A run's name: its folder's.
+pub(super) fn run_name(run: &std::path::Path) -> String {
+    run.file_name().map_or_else(
         || run.display().to_string(),
         |n| n.to_string_lossy().into_owned(),
-    );
+    )
+}
+
+/// The words heading each frame of episode `rec` of `run`.
+pub(super) fn title(run: &std::path::Path, rec: &EpisodeRecord, plan: &Plan) -> String {
     format!(
-        "{name} · episode {} · {} · {} · {}",
-        rec.index, rec.town, plan.id.policy_name, rec.outcome
+        "{} · episode {} · {} · {} · {}",
+        run_name(run),
+        rec.index,
+        rec.town,
+        plan.id.policy_name,
+        rec.outcome
     )
 }
 
@@ -59,7 +70,7 @@ pub(super) fn title(run: &std::path::Path, rec: &EpisodeRecord, plan: &Plan) -> 
 /// the minute around the first event the kept record shows (45 s before it, 15 s after),
 /// or the last minute.
 pub(super) fn report_window(steps: usize, recorded: Option<&Replay>) -> Range<usize> {
-    let minute = (60.0 / bench_core::world::sim::STEP_S) as usize;
+    let minute = (60.0 / STEP_S) as usize;
     if steps <= minute {
         return 0..steps;
     }
@@ -69,11 +80,81 @@ pub(super) fn report_window(steps: usize, recorded: Option<&Replay>) -> Range<us
     start..(start + minute).min(steps)
 }
 
-/// Film the steps `window` of episode `index` of the run `plan` re-makes, as `kind`
-/// (the path and the events of every step drawn, frames only inside the window); `title`
-/// heads each frame.
+/// The frames of one episode as they are made, into one video: the map and the path of
+/// every step, a frame every other step inside the window (`replay --video`, `report`,
+/// `bench video`).
+pub(super) struct Reel {
+    filmer: Filmer,
+    /// None: frames are drawn and dropped (what `bench video` measures drawing with).
+    writer: Option<VideoWriter>,
+    camera: Camera,
+    lidar: Lidar,
+    frames: usize,
+    failed: Option<bench_core::viz::video::VideoError>,
+}
+
+impl Reel {
+    /// A reel of `scenery`, encoded as `kind` (None: not encoded).
+    pub(super) fn new(scenery: &Scenery, kind: Option<VideoKind>) -> Result<Self> {
+        let (w, h) = (film::WIDTH_PX as usize, film::HEIGHT_PX as usize);
+        Ok(Self {
+            filmer: Filmer::new(scenery)?,
+            writer: kind.map(|k| VideoWriter::new(k, w, h, FPS)).transpose()?,
+            camera: Camera::new(bench_core::contract::CAMERA_RENDER_PX),
+            lidar: Lidar::new(0.0, 0),
+            frames: 0,
+            failed: None,
+        })
+    }
+
+    /// Step `t` (0-based) of the episode has just been simulated into `env`, as `step`
+    /// says; a frame of it is made when `t` is inside `window` and on a frame's step.
+    pub(super) fn step(&mut self, env: &Env, t: usize, step: &ReplayStep, window: &Range<usize>) {
+        self.filmer.remember(t, &step.pose, step.events);
+        let every = (1.0 / (FPS as f64 * STEP_S)).round().max(1.0) as usize;
+        if self.failed.is_some() || !window.contains(&t) || !(t + 1).is_multiple_of(every) {
+            return;
+        }
+        let (rgb, bev) = env.film(&mut self.camera, &mut self.lidar);
+        let cars: Vec<_> = env
+            .traffic()
+            .map(|t| t.boxes().iter().map(|b| b.corners()).collect())
+            .unwrap_or_default();
+        let frame = self.filmer.frame(&Shot {
+            step: t,
+            time_s: (t + 1) as f64 * STEP_S,
+            rgb_224: &rgb,
+            bev: &bev,
+            pose: step.pose,
+            speed_mps: step.speed_mps,
+            action: step.action,
+            cars: &cars,
+        });
+        match self.writer.as_mut().map(|w| w.push(&frame)) {
+            Some(Err(e)) => self.failed = Some(e),
+            _ => self.frames += 1,
+        }
+    }
+
+    /// The video's bytes (empty when not encoded) and its frames.
+    pub(super) fn finish(self) -> Result<(Vec<u8>, usize)> {
+        if let Some(e) = self.failed {
+            return Err(e.into());
+        }
+        let bytes = match self.writer {
+            Some(w) => w.finish()?,
+            None => Vec::new(),
+        };
+        Ok((bytes, self.frames))
+    }
+}
+
+/// Film the steps `window` of episode `index` of the run `plan` re-makes, in `town` (one
+/// of the run's, built by [`Plan::town`]), as `kind` (the path and the events of every
+/// step drawn, frames only inside the window); `title` heads each frame.
 pub(super) fn film(
     plan: &Plan,
+    town: &Town,
     index: usize,
     kind: VideoKind,
     title: String,
@@ -87,7 +168,6 @@ pub(super) fn film(
             plan.all_specs.len()
         )));
     };
-    let town = plan.town(&spec.town)?;
     let mut policy = plan.make_policy().map_err(BadInput)?;
     let props: Vec<_> = town
         .scene
@@ -95,72 +175,39 @@ pub(super) fn film(
         .iter()
         .map(|p| p.boxes[0].corners())
         .collect();
-    let steps_hint = recorded.map_or(plan.protocol.steps(), |r| r.steps.len());
-    let mut filmer = Filmer::new(&Scenery {
-        map: &town.scene.map,
-        route: &town.paths[spec.route].points,
-        props,
-        title,
-        total_steps: steps_hint,
-        ego_half_m: (0.5 * plan.vehicle.length_m, 0.5 * plan.vehicle.width_m),
-    })?;
-    let mut writer =
-        VideoWriter::new(kind, film::WIDTH_PX as usize, film::HEIGHT_PX as usize, FPS)?;
-    let (mut camera, mut lidar) = (
-        Camera::new(bench_core::contract::CAMERA_RENDER_PX),
-        Lidar::new(0.0, 0),
-    );
-    let every = (1.0 / (FPS as f64 * bench_core::world::sim::STEP_S))
-        .round()
-        .max(1.0) as usize;
-    let mut made: Vec<ReplayStep> = Vec::new();
-    let mut frames = 0;
-    let mut failed = None;
-    let mut tap = |env: &bench_core::episode::env::Env, step: &ReplayStep| {
-        let t = made.len();
-        made.push(step.clone());
-        filmer.remember(t, &step.pose, step.events);
-        if failed.is_some() || !window.contains(&t) || !(t + 1).is_multiple_of(every) {
-            return;
-        }
-        let (rgb, bev) = env.film(&mut camera, &mut lidar);
-        let cars: Vec<_> = env
-            .traffic()
-            .map(|t| t.boxes().iter().map(|b| b.corners()).collect())
-            .unwrap_or_default();
-        let frame = filmer.frame(&Shot {
-            step: t,
-            time_s: (t + 1) as f64 * bench_core::world::sim::STEP_S,
-            rgb_224: &rgb,
-            bev: &bev,
-            pose: step.pose,
-            speed_mps: step.speed_mps,
-            action: step.action,
-            cars: &cars,
-        });
-        match writer.push(&frame) {
-            Ok(()) => frames += 1,
-            Err(e) => failed = Some(e),
-        }
-    };
-    bench_core::eval::run::runner::run_episode_filmed(
+    let mut reel = Reel::new(
+        &Scenery {
+            map: &town.scene.map,
+            route: &town.paths[spec.route].points,
+            props,
+            title,
+            total_steps: recorded.map_or(plan.protocol.steps(), |r| r.steps.len()),
+            ego_half_m: (0.5 * plan.vehicle.length_m, 0.5 * plan.vehicle.width_m),
+        },
+        Some(kind),
+    )?;
+    let mut t = 0;
+    let rec = bench_core::eval::run::runner::run_episode_filmed(
         &plan.protocol,
-        &town,
+        town,
         spec,
         policy.as_mut(),
         &plan.vehicle,
-        &mut tap,
+        &mut |env, step| {
+            reel.step(env, t, step, &window);
+            t += 1;
+        },
     );
-    if let Some(e) = failed {
-        return Err(e.into());
-    }
-    let bytes = writer.finish()?;
-    let again = Replay { steps: made };
-    let steps = again.steps.len();
+    let (bytes, frames) = reel.finish()?;
+    // The runner keeps the episode's replay record itself: the one to compare.
+    let again = rec
+        .replay
+        .0
+        .expect("the runner keeps every episode's replay");
     Ok(Filmed {
         bytes,
         frames,
-        steps,
+        steps: again.steps.len(),
         secs: started.elapsed().as_secs_f64(),
         against_record: recorded.map(|r| r.first_difference(&again)),
     })

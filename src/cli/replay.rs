@@ -211,7 +211,16 @@ fn film(ctx: &Context, args: &ReplayArgs, n: usize, video: &std::path::Path) -> 
         )));
     };
     let title = super::film::title(&args.run, rec, &plan);
-    let filmed = super::film::film(&plan, n, kind, title, recorded.as_ref(), 0..usize::MAX)?;
+    let town = plan.town(&rec.town)?;
+    let filmed = super::film::film(
+        &plan,
+        &town,
+        n,
+        kind,
+        title,
+        recorded.as_ref(),
+        0..usize::MAX,
+    )?;
     bench_core::fsutil::write(video, &filmed.bytes)?;
     println!(
         "wrote {}: episode {n}, {} frames ({:.1} s at {} fps, {}x{}), {:.0} KB, made in {:.1} s; {}",

@@ -17,6 +17,7 @@ use bench_core::eval::{EpisodeRecord, Protocol, RunIdentity, RunReport};
 use bench_core::viz::video::{self, VideoKind};
 use clap::{Args, ValueEnum};
 
+use super::film::run_name as name;
 use super::verify::{Remake, remake};
 use super::{BadInput, Context};
 
@@ -80,13 +81,6 @@ fn read_run(dir: &Path) -> Result<Run> {
     })
 }
 
-fn name(dir: &Path) -> String {
-    dir.file_name().map_or_else(
-        || dir.display().to_string(),
-        |n| n.to_string_lossy().into_owned(),
-    )
-}
-
 /// Films episodes of one run; remembers why it cannot, once.
 struct Camera<'a> {
     ctx: &'a Context,
@@ -108,6 +102,8 @@ impl Camera<'_> {
             remake(self.ctx, &run.dir, self.remake, "none").map_err(|e| format!("{e:#}"))?;
         let bar = super::progress_bar(episodes.len() as u64, "videos");
         let mut out = Vec::new();
+        // Each town built once, however many of its episodes are filmed.
+        let mut towns: Vec<bench_core::eval::Town> = Vec::new();
         for &n in episodes {
             let rec = run
                 .records
@@ -120,8 +116,26 @@ impl Camera<'_> {
                 .and_then(|b| Replay::decode(&b, &kept.display().to_string()).ok());
             let title = super::film::title(&run.dir, rec, &plan);
             let window = super::film::report_window(rec.steps as usize, recorded.as_ref());
-            let filmed = super::film::film(&plan, n, self.kind, title, recorded.as_ref(), window)
-                .map_err(|e| format!("episode {n}: {e:#}"))?;
+            let at = match towns.iter().position(|t| t.name == rec.town) {
+                Some(i) => i,
+                None => {
+                    towns.push(
+                        plan.town(&rec.town)
+                            .map_err(|e| format!("episode {n}: {e:#}"))?,
+                    );
+                    towns.len() - 1
+                }
+            };
+            let filmed = super::film::film(
+                &plan,
+                &towns[at],
+                n,
+                self.kind,
+                title,
+                recorded.as_ref(),
+                window,
+            )
+            .map_err(|e| format!("episode {n}: {e:#}"))?;
             if let Some(Some(t)) = filmed.against_record {
                 eprintln!(
                     "warning: {} episode {n}: the film differs from the kept replay from step {t}",

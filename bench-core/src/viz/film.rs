@@ -91,6 +91,14 @@ pub struct Filmer {
     timeline: Vec<(usize, u8)>,
 }
 
+/// Where a world point (m) lands in the picture of the town with bounds `lo`..`hi`.
+fn town_px(lo: Point2, hi: Point2, x: f64, y: f64) -> (f32, f32) {
+    (
+        ((x - lo.x + MAP_MARGIN_M) * MAP_PX_PER_M) as f32,
+        ((hi.y + MAP_MARGIN_M - y) * MAP_PX_PER_M) as f32,
+    )
+}
+
 fn pixel(rgb: [u8; 3]) -> PremultipliedColorU8 {
     PremultipliedColorU8::from_rgba(rgb[0], rgb[1], rgb[2], 255).expect("opaque colour")
 }
@@ -129,17 +137,7 @@ impl Filmer {
         town.fill(tiny_skia::Color::from_rgba8(
             GRASS[0], GRASS[1], GRASS[2], 255,
         ));
-        let mut filmer = Self {
-            town: Pixmap::new(1, 1).expect("1 px"),
-            lo,
-            hi,
-            title: scenery.title.clone(),
-            total_steps: scenery.total_steps.max(1),
-            ego_half_m: scenery.ego_half_m,
-            last: None,
-            timeline: Vec::new(),
-        };
-        let to_px = |x: f64, y: f64| filmer.to_px(x, y);
+        let to_px = |x: f64, y: f64| town_px(lo, hi, x, y);
         crate::world::scene::paint_road(&mut town, scenery.map, &to_px, &super::lane_color, &|y| {
             if y { [236, 200, 40] } else { [240, 240, 240] }
         });
@@ -157,15 +155,20 @@ impl Filmer {
             3.0,
             160,
         );
-        filmer.town = town;
-        Ok(filmer)
+        Ok(Self {
+            town,
+            lo,
+            hi,
+            title: scenery.title.clone(),
+            total_steps: scenery.total_steps.max(1),
+            ego_half_m: scenery.ego_half_m,
+            last: None,
+            timeline: Vec::new(),
+        })
     }
 
     fn to_px(&self, x: f64, y: f64) -> (f32, f32) {
-        (
-            ((x - self.lo.x + MAP_MARGIN_M) * MAP_PX_PER_M) as f32,
-            ((self.hi.y + MAP_MARGIN_M - y) * MAP_PX_PER_M) as f32,
-        )
+        town_px(self.lo, self.hi, x, y)
     }
 
     /// The frame of `shot`, packed RGB. Every step is [`Self::remember`]ed first, filmed

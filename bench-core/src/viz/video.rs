@@ -269,9 +269,7 @@ impl VideoWriter {
                 let stdin = child.stdin.as_mut().expect("ffmpeg's stdin is piped");
                 if let Err(e) = stdin.write_all(rgb) {
                     // ffmpeg has gone: what it said is worth more than the broken pipe.
-                    let message = child
-                        .wait_with_output_lossy()
-                        .unwrap_or_else(|| e.to_string());
+                    let message = what_it_said(child).unwrap_or_else(|| e.to_string());
                     return Err(VideoError::Ffmpeg {
                         path: path.display().to_string(),
                         message,
@@ -353,20 +351,14 @@ impl VideoWriter {
     }
 }
 
-trait WaitLossy {
-    fn wait_with_output_lossy(&mut self) -> Option<String>;
-}
-
-impl WaitLossy for Child {
-    /// What a finished child said on stderr.
-    fn wait_with_output_lossy(&mut self) -> Option<String> {
-        use std::io::Read;
-        drop(self.stdin.take());
-        let status = self.wait().ok()?;
-        let mut said = String::new();
-        self.stderr.as_mut()?.read_to_string(&mut said).ok()?;
-        Some(format!("{status}: {}", said.trim()))
-    }
+/// What a child that has gone said on stderr, with its exit status.
+fn what_it_said(child: &mut Child) -> Option<String> {
+    use std::io::Read;
+    drop(child.stdin.take());
+    let status = child.wait().ok()?;
+    let mut said = String::new();
+    child.stderr.as_mut()?.read_to_string(&mut said).ok()?;
+    Some(format!("{status}: {}", said.trim()))
 }
 
 #[cfg(test)]

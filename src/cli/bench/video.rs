@@ -11,15 +11,16 @@ use anyhow::Result;
 use bench_core::episode::env::{Env, EnvConfig, EpisodeStart};
 use bench_core::episode::expert::{Expert, ExpertConfig};
 use bench_core::episode::policy::{Inputs, Policy};
-use bench_core::viz::film::{self, Filmer, Scenery, Shot};
-use bench_core::viz::video::{self, VideoKind, VideoWriter};
+use bench_core::eval::run::replay::ReplayStep;
+use bench_core::viz::film::{self, Scenery};
+use bench_core::viz::video::{self, VideoKind};
 use bench_core::world::map::RoutePath;
 use bench_core::world::routes::route_set;
 use bench_core::world::scene::Scene;
-use bench_core::world::sensors::{Camera, Lidar};
 use bench_core::world::sim::{STEP_S, VehicleSpec};
 
 use crate::cli::Context;
+use crate::cli::film::Reel;
 use crate::cli::resolve::resolve_map;
 
 /// What a pass does beside driving.
@@ -46,27 +47,21 @@ fn pass(
     let mut env = Env::new(scene.clone(), config, start);
     let mut expert = Expert::new(ExpertConfig::default(), &vehicle);
     let props: Vec<_> = scene.props.iter().map(|p| p.boxes[0].corners()).collect();
-    let mut filmer = Filmer::new(&Scenery {
-        map: &scene.map,
-        route: &start.route.points,
-        props,
-        title: "bench video".into(),
-        total_steps: steps,
-        ego_half_m: (0.5 * vehicle.length_m, 0.5 * vehicle.width_m),
-    })?;
-    let mut writer = match what {
-        Pass::Encode(kind) => Some(VideoWriter::new(
-            kind,
-            film::WIDTH_PX as usize,
-            film::HEIGHT_PX as usize,
-            crate::cli::film::FPS,
-        )?),
+    let kind = match what {
+        Pass::Encode(kind) => Some(kind),
         _ => None,
     };
-    let (mut camera, mut lidar) = (
-        Camera::new(bench_core::contract::CAMERA_RENDER_PX),
-        Lidar::new(0.0, 0),
-    );
+    let mut reel = Reel::new(
+        &Scenery {
+            map: &scene.map,
+            route: &start.route.points,
+            props,
+            title: "bench video".into(),
+            total_steps: steps,
+            ego_half_m: (0.5 * vehicle.length_m, 0.5 * vehicle.width_m),
+        },
+        kind,
+    )?;
     let started = Instant::now();
     for t in 0..steps {
         let action = expert.act(&[env.observation()])?[0];
@@ -75,30 +70,18 @@ fn pass(
             continue;
         }
         let state = env.state();
-        filmer.remember(t, &state.pose, 0);
-        if !(t + 1).is_multiple_of(2) {
-            continue;
-        }
-        let (rgb, bev) = env.film(&mut camera, &mut lidar);
-        let frame = filmer.frame(&Shot {
-            step: t,
-            time_s: (t + 1) as f64 * STEP_S,
-            rgb_224: &rgb,
-            bev: &bev,
-            pose: state.pose,
-            speed_mps: state.speed_mps,
+        let step = ReplayStep::new(
+            state.pose,
+            state.speed_mps,
             action,
-            cars: &[],
-        });
-        if let Some(w) = writer.as_mut() {
-            w.push(&frame)?;
-        }
+            0,
+            std::iter::empty(),
+            false,
+        );
+        reel.step(&env, t, &step, &(0..steps));
     }
-    let bytes = match writer {
-        Some(w) => w.finish()?.len(),
-        None => 0,
-    };
-    Ok((started.elapsed().as_secs_f64(), bytes))
+    let (bytes, _) = reel.finish()?;
+    Ok((started.elapsed().as_secs_f64(), bytes.len()))
 }
 
 pub fn bench_video(ctx: &Context, name: &str, steps: usize) -> Result<ExitCode> {
